@@ -1,0 +1,145 @@
+//! Thin, validating wrappers over `hdf5` (the `hdf5-metno` crate).
+//!
+//! Every read names the file and dataset in its error and checks shape and
+//! finiteness, so higher layers never see a half-valid array.
+use crate::error::SchemaError;
+use hdf5::types::VarLenUnicode;
+use hdf5::{Dataset, File, Group, H5Type, Location};
+use std::path::Path;
+
+/// Open an HDF5 file for reading.
+pub fn open(path: &Path) -> Result<File, SchemaError> {
+    if !path.exists() {
+        return Err(SchemaError::new(path, "/", "file does not exist"));
+    }
+    File::open(path).map_err(|e| SchemaError::new(path, "/", format!("not a readable HDF5 file ({e})")))
+}
+
+fn dataset(file: &File, path: &Path, name: &str) -> Result<Dataset, SchemaError> {
+    if !link_exists(file, name) {
+        return Err(SchemaError::new(path, name, "missing dataset"));
+    }
+    file.dataset(name).map_err(|e| SchemaError::new(path, name, format!("cannot open dataset ({e})")))
+}
+
+/// Whether `name` (an absolute path such as `/particles/radius`) exists,
+/// checking each parent group first (HDF5 errors on missing parents).
+pub fn link_exists(file: &File, name: &str) -> bool {
+    let mut prefix = String::new();
+    for part in name.trim_start_matches('/').split('/') {
+        let parent = if prefix.is_empty() { "/".to_string() } else { prefix.clone() };
+        let Ok(g) = file.group(&parent) else { return false };
+        if !g.link_exists(part) {
+            return false;
+        }
+        prefix = format!("{prefix}/{part}");
+    }
+    true
+}
+
+/// Read an `n × C` dataset into rows, checking the shape (`n = None` accepts
+/// any row count).
+pub fn read_rows<T: H5Type + Copy + Default, const C: usize>(
+    file: &File,
+    path: &Path,
+    name: &str,
+    n: Option<usize>,
+) -> Result<Vec<[T; C]>, SchemaError> {
+    let ds = dataset(file, path, name)?;
+    let shape = ds.shape();
+    let rows_ok = shape.len() == 2 && shape[1] == C && n.map_or(true, |n| shape[0] == n);
+    // An empty contact list may be stored as shape (0, C).
+    if !rows_ok {
+        let want = match n {
+            Some(n) => format!("({n}, {C})"),
+            None => format!("(n, {C})"),
+        };
+        return Err(SchemaError::new(path, name, format!("wrong shape: expected {want}, found {shape:?}")));
+    }
+    let raw: Vec<T> = ds.read_raw().map_err(|e| SchemaError::new(path, name, format!("cannot read ({e})")))?;
+    Ok(raw
+        .chunks_exact(C)
+        .map(|c| {
+            let mut row = [T::default(); C];
+            row.copy_from_slice(c);
+            row
+        })
+        .collect())
+}
+
+/// Read a 1-D dataset of length `n` (`None`: any length).
+pub fn read_vec<T: H5Type + Copy>(file: &File, path: &Path, name: &str, n: Option<usize>) -> Result<Vec<T>, SchemaError> {
+    let ds = dataset(file, path, name)?;
+    let shape = ds.shape();
+    if shape.len() != 1 || n.map_or(false, |n| shape[0] != n) {
+        let want = n.map_or("(n,)".to_string(), |n| format!("({n},)"));
+        return Err(SchemaError::new(path, name, format!("wrong shape: expected {want}, found {shape:?}")));
+    }
+    ds.read_raw().map_err(|e| SchemaError::new(path, name, format!("cannot read ({e})")))
+}
+
+/// Reject NaN or infinite entries, naming the first bad row.
+pub fn check_finite<const C: usize>(path: &Path, name: &str, rows: &[[f64; C]]) -> Result<(), SchemaError> {
+    if let Some((i, row)) = rows.iter().enumerate().find(|(_, r)| r.iter().any(|v| !v.is_finite())) {
+        return Err(SchemaError::new(path, name, format!("row {i} is not finite: {row:?} (NaN/inf)")));
+    }
+    Ok(())
+}
+
+/// Write an `n × C` dataset.
+pub fn write_rows<T: H5Type + Copy, const C: usize>(g: &Group, name: &str, rows: &[[T; C]]) -> hdf5::Result<Dataset> {
+    let flat: Vec<T> = rows.iter().flat_map(|r| r.iter().copied()).collect();
+    let arr = ndarray::Array2::from_shape_vec((rows.len(), C), flat).expect("shape matches by construction");
+    g.new_dataset_builder().with_data(&arr).create(name)
+}
+
+/// Write a 1-D dataset.
+pub fn write_vec<T: H5Type + Copy>(g: &Group, name: &str, v: &[T]) -> hdf5::Result<Dataset> {
+    g.new_dataset_builder().with_data(v).create(name)
+}
+
+/// Write a scalar f64 attribute.
+pub fn write_attr_f64(loc: &Location, name: &str, v: f64) -> hdf5::Result<()> {
+    loc.new_attr::<f64>().create(name)?.write_scalar(&v)
+}
+
+/// Write a scalar u32 attribute.
+pub fn write_attr_u32(loc: &Location, name: &str, v: u32) -> hdf5::Result<()> {
+    loc.new_attr::<u32>().create(name)?.write_scalar(&v)
+}
+
+/// Write a UTF-8 string attribute.
+pub fn write_attr_str(loc: &Location, name: &str, v: &str) -> hdf5::Result<()> {
+    let s: VarLenUnicode = v.parse().map_err(|e| hdf5::Error::from(format!("{e:?}").as_str()))?;
+    loc.new_attr::<VarLenUnicode>().create(name)?.write_scalar(&s)
+}
+
+fn attr(loc: &Location, path: &Path, at: &str, name: &str) -> Result<hdf5::Attribute, SchemaError> {
+    let names = loc.attr_names().unwrap_or_default();
+    if !names.iter().any(|n| n == name) {
+        return Err(SchemaError::new(path, format!("{at}@{name}"), "missing attribute"));
+    }
+    loc.attr(name).map_err(|e| SchemaError::new(path, format!("{at}@{name}"), format!("cannot open attribute ({e})")))
+}
+
+/// Read a scalar f64 attribute `name` of the object at `at` (for messages).
+pub fn read_attr_f64(loc: &Location, path: &Path, at: &str, name: &str) -> Result<f64, SchemaError> {
+    attr(loc, path, at, name)?
+        .read_scalar::<f64>()
+        .map_err(|e| SchemaError::new(path, format!("{at}@{name}"), format!("expected a scalar float ({e})")))
+}
+
+/// Read a scalar u32 attribute.
+pub fn read_attr_u32(loc: &Location, path: &Path, at: &str, name: &str) -> Result<u32, SchemaError> {
+    attr(loc, path, at, name)?
+        .read_scalar::<u32>()
+        .map_err(|e| SchemaError::new(path, format!("{at}@{name}"), format!("expected a scalar integer ({e})")))
+}
+
+/// Read a string attribute.
+pub fn read_attr_str(loc: &Location, path: &Path, at: &str, name: &str) -> Result<String, SchemaError> {
+    attr(loc, path, at, name)?
+        .read_scalar::<VarLenUnicode>()
+        .map(|s| s.as_str().to_string())
+        .map_err(|e| SchemaError::new(path, format!("{at}@{name}"), format!("expected a string ({e})")))
+}

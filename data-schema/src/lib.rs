@@ -1,0 +1,19 @@
+//! File formats of agglo: the agglomerate file, material parameters, XDMF
+//! companions for ParaView, and the small I/O helpers every stage shares.
+//!
+//! Only this crate knows the byte layout of agglo's files (ARCHITECTURE.md).
+//! Every reader validates what it reads and reports problems as a
+//! [`SchemaError`] naming the file, the dataset or attribute, and what is
+//! wrong, so a user can find the broken piece without a hex editor.
+
+pub mod agglomerate;
+pub mod atomic;
+pub mod error;
+pub mod h5util;
+pub mod material;
+pub mod xdmf;
+
+pub use agglomerate::{AgglomerateFile, ContactRecord, Provenance, AGGLOMERATE_SCHEMA, AGGLOMERATE_SCHEMA_VERSION};
+pub use atomic::{atomic_path, commit_atomic};
+pub use error::SchemaError;
+pub use material::Material;

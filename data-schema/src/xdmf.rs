@@ -1,0 +1,180 @@
+//! XDMF 3 companions so ParaView (and VisIt) open agglo's HDF5 output.
+//!
+//! Two kinds: fields on a uniform grid (`3DCoRectMesh`), and particle point
+//! sets (`Polyvertex`) with per-particle attributes. Each writer produces an
+//! HDF5 file and an `.xmf` next to it that references the HDF5 file by its
+//! bare name, so the pair can be moved together. Both are written atomically.
+//!
+//! In memory, grid fields use agglo's layout: index `(ix·ny + iy)·nz + iz`
+//! (x slowest). XDMF lists dimensions slowest first and ParaView reads the
+//! first as z, so the writer stores the data transposed to z-slowest and
+//! writes `nz ny nx`, origin `oz oy ox`, spacing `dz dy dx`.
+use crate::atomic::{atomic_path, commit_atomic, write_text_atomic};
+use crate::error::SchemaError;
+use crate::h5util::{write_rows, write_vec};
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// Geometry of a uniform grid of nodes `origin + i·spacing`, `i < n`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GridGeometry {
+    pub n: [usize; 3],
+    pub origin: [f64; 3],
+    pub spacing: [f64; 3],
+}
+
+/// Values of one attribute, one entry per grid node or per point.
+pub enum Values<'a> {
+    Scalar(&'a [f64]),
+    Vector(&'a [[f64; 3]]),
+    Int(&'a [i64]),
+}
+
+impl Values<'_> {
+    fn len(&self) -> usize {
+        match self {
+            Values::Scalar(v) => v.len(),
+            Values::Vector(v) => v.len(),
+            Values::Int(v) => v.len(),
+        }
+    }
+}
+
+/// A named attribute.
+pub struct Attribute<'a> {
+    pub name: &'a str,
+    pub values: Values<'a>,
+}
+
+fn check_name(path: &Path, name: &str) -> Result<(), SchemaError> {
+    if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+        return Err(SchemaError::new(path, name, "attribute names must be non-empty [A-Za-z0-9_]"));
+    }
+    Ok(())
+}
+
+fn attr_xml(xml: &mut String, h5name: &str, a: &Attribute, dims: &str, center: &str) {
+    let (kind, extra, number, prec) = match a.values {
+        Values::Scalar(_) => ("Scalar", String::new(), "Float", 8),
+        Values::Vector(_) => ("Vector", " 3".to_string(), "Float", 8),
+        Values::Int(_) => ("Scalar", String::new(), "Int", 8),
+    };
+    let _ = writeln!(xml, r#"      <Attribute Name="{0}" AttributeType="{kind}" Center="{center}">"#, a.name);
+    let _ = writeln!(
+        xml,
+        r#"        <DataItem Dimensions="{dims}{extra}" NumberType="{number}" Precision="{prec}" Format="HDF">{h5name}:/{0}</DataItem>"#,
+        a.name
+    );
+    let _ = writeln!(xml, "      </Attribute>");
+}
+
+fn h5_err(path: &Path, at: &str, e: hdf5::Error) -> SchemaError {
+    SchemaError::new(path, at, format!("cannot write ({e})"))
+}
+
+fn bare_name(path: &Path) -> String {
+    path.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
+}
+
+fn time_xml(time: Option<f64>) -> String {
+    time.map(|t| format!("      <Time Value=\"{t:e}\"/>\n")).unwrap_or_default()
+}
+
+/// Write grid fields to `h5` and an XDMF description to `xmf`.
+pub fn write_grid_fields(h5: &Path, xmf: &Path, grid: &GridGeometry, fields: &[Attribute], time: Option<f64>) -> Result<(), SchemaError> {
+    let [nx, ny, nz] = grid.n;
+    let total = nx * ny * nz;
+    for a in fields {
+        check_name(h5, a.name)?;
+        if a.values.len() != total {
+            return Err(SchemaError::new(h5, a.name, format!("expected {total} values ({nx}×{ny}×{nz}), found {}", a.values.len())));
+        }
+    }
+    let src = |ix: usize, iy: usize, iz: usize| (ix * ny + iy) * nz + iz;
+    let tmp = atomic_path(h5);
+    {
+        let f = hdf5::File::create(&tmp).map_err(|e| h5_err(h5, "/", e))?;
+        for a in fields {
+            let shape3 = (nz, ny, nx);
+            let r = match &a.values {
+                Values::Scalar(v) => {
+                    let arr = ndarray::Array3::from_shape_fn(shape3, |(iz, iy, ix)| v[src(ix, iy, iz)]);
+                    f.new_dataset_builder().with_data(&arr).create(a.name).map(|_| ())
+                }
+                Values::Int(v) => {
+                    let arr = ndarray::Array3::from_shape_fn(shape3, |(iz, iy, ix)| v[src(ix, iy, iz)]);
+                    f.new_dataset_builder().with_data(&arr).create(a.name).map(|_| ())
+                }
+                Values::Vector(v) => {
+                    let arr = ndarray::Array4::from_shape_fn((nz, ny, nx, 3), |(iz, iy, ix, c)| v[src(ix, iy, iz)][c]);
+                    f.new_dataset_builder().with_data(&arr).create(a.name).map(|_| ())
+                }
+            };
+            r.map_err(|e| h5_err(h5, a.name, e))?;
+        }
+        f.close().map_err(|e| h5_err(h5, "/", e))?;
+    }
+    commit_atomic(&tmp, h5).map_err(|e| SchemaError::new(h5, "/", format!("cannot rename ({e})")))?;
+
+    let dims = format!("{nz} {ny} {nx}");
+    let mut xml = String::new();
+    xml.push_str("<?xml version=\"1.0\" ?>\n<Xdmf Version=\"3.0\">\n  <Domain>\n    <Grid Name=\"fields\" GridType=\"Uniform\">\n");
+    xml.push_str(&time_xml(time));
+    let _ = writeln!(xml, r#"      <Topology TopologyType="3DCoRectMesh" Dimensions="{dims}"/>"#);
+    let _ = writeln!(xml, r#"      <Geometry GeometryType="ORIGIN_DXDYDZ">"#);
+    let [ox, oy, oz] = grid.origin;
+    let [dx, dy, dz] = grid.spacing;
+    let _ = writeln!(xml, r#"        <DataItem Dimensions="3" NumberType="Float" Precision="8" Format="XML">{oz:e} {oy:e} {ox:e}</DataItem>"#);
+    let _ = writeln!(xml, r#"        <DataItem Dimensions="3" NumberType="Float" Precision="8" Format="XML">{dz:e} {dy:e} {dx:e}</DataItem>"#);
+    let _ = writeln!(xml, "      </Geometry>");
+    let h5name = bare_name(h5);
+    for a in fields {
+        attr_xml(&mut xml, &h5name, a, &dims, "Node");
+    }
+    xml.push_str("    </Grid>\n  </Domain>\n</Xdmf>\n");
+    write_text_atomic(xmf, &xml).map_err(|e| SchemaError::new(xmf, "/", format!("cannot write ({e})")))
+}
+
+/// Write a particle point set (positions plus per-point attributes).
+pub fn write_points(h5: &Path, xmf: &Path, positions: &[[f64; 3]], attributes: &[Attribute], time: Option<f64>) -> Result<(), SchemaError> {
+    let n = positions.len();
+    for a in attributes {
+        check_name(h5, a.name)?;
+        if a.name == "position" {
+            return Err(SchemaError::new(h5, a.name, "\"position\" is reserved for the geometry"));
+        }
+        if a.values.len() != n {
+            return Err(SchemaError::new(h5, a.name, format!("expected {n} values (one per point), found {}", a.values.len())));
+        }
+    }
+    let tmp = atomic_path(h5);
+    {
+        let f = hdf5::File::create(&tmp).map_err(|e| h5_err(h5, "/", e))?;
+        let root = f.group("/").map_err(|e| h5_err(h5, "/", e))?;
+        write_rows(&root, "position", positions).map_err(|e| h5_err(h5, "position", e))?;
+        for a in attributes {
+            let r = match &a.values {
+                Values::Scalar(v) => write_vec(&root, a.name, v).map(|_| ()),
+                Values::Int(v) => write_vec(&root, a.name, v).map(|_| ()),
+                Values::Vector(v) => write_rows(&root, a.name, v).map(|_| ()),
+            };
+            r.map_err(|e| h5_err(h5, a.name, e))?;
+        }
+        f.close().map_err(|e| h5_err(h5, "/", e))?;
+    }
+    commit_atomic(&tmp, h5).map_err(|e| SchemaError::new(h5, "/", format!("cannot rename ({e})")))?;
+
+    let h5name = bare_name(h5);
+    let mut xml = String::new();
+    xml.push_str("<?xml version=\"1.0\" ?>\n<Xdmf Version=\"3.0\">\n  <Domain>\n    <Grid Name=\"particles\" GridType=\"Uniform\">\n");
+    xml.push_str(&time_xml(time));
+    let _ = writeln!(xml, r#"      <Topology TopologyType="Polyvertex" NumberOfElements="{n}" NodesPerElement="1"/>"#);
+    let _ = writeln!(xml, r#"      <Geometry GeometryType="XYZ">"#);
+    let _ = writeln!(xml, r#"        <DataItem Dimensions="{n} 3" NumberType="Float" Precision="8" Format="HDF">{h5name}:/position</DataItem>"#);
+    let _ = writeln!(xml, "      </Geometry>");
+    for a in attributes {
+        attr_xml(&mut xml, &h5name, a, &n.to_string(), "Node");
+    }
+    xml.push_str("    </Grid>\n  </Domain>\n</Xdmf>\n");
+    write_text_atomic(xmf, &xml).map_err(|e| SchemaError::new(xmf, "/", format!("cannot write ({e})")))
+}

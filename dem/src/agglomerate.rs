@@ -1,0 +1,253 @@
+//! Agglomerates: connected components of the touching graph (METHODS.md
+//! §1.6) and their geometry (§2, §5).
+//!
+//! An agglomerate is a component with at least two particles; lone particles
+//! are not agglomerates and get the label [`LONE`]. Labels are numbered in
+//! the order of each component's smallest particle index, so they are
+//! deterministic. Geometry unwraps periodic images along the contact graph
+//! before computing centroid and `Rg = [(1/N) Σ |x_i − x̄|²]^(1/2)`.
+use crate::domain::Domain;
+use crate::Vec3;
+
+/// Label of a particle that belongs to no agglomerate.
+pub const LONE: i64 = -1;
+
+/// Union–find with path halving and union by size.
+#[derive(Clone, Debug)]
+pub struct UnionFind {
+    parent: Vec<u32>,
+    size: Vec<u32>,
+}
+
+impl UnionFind {
+    pub fn new(n: usize) -> Self {
+        Self { parent: (0..n as u32).collect(), size: vec![1; n] }
+    }
+
+    pub fn find(&mut self, mut x: usize) -> usize {
+        while self.parent[x] as usize != x {
+            let gp = self.parent[self.parent[x] as usize];
+            self.parent[x] = gp;
+            x = gp as usize;
+        }
+        x
+    }
+
+    pub fn union(&mut self, a: usize, b: usize) {
+        let (mut ra, mut rb) = (self.find(a), self.find(b));
+        if ra == rb {
+            return;
+        }
+        if self.size[ra] < self.size[rb] {
+            std::mem::swap(&mut ra, &mut rb);
+        }
+        self.parent[rb] = ra as u32;
+        self.size[ra] += self.size[rb];
+    }
+}
+
+/// Agglomerate label of every particle (`LONE` for isolated ones) and the
+/// number of agglomerates.
+pub fn label(n: usize, edges: &[[u32; 2]]) -> (Vec<i64>, usize) {
+    let mut uf = UnionFind::new(n);
+    for &[a, b] in edges {
+        uf.union(a as usize, b as usize);
+    }
+    let mut root_label = vec![LONE; n];
+    let mut labels = vec![LONE; n];
+    let mut count = 0usize;
+    let mut sizes = vec![0u32; n];
+    for i in 0..n {
+        sizes[uf.find(i)] += 1;
+    }
+    for i in 0..n {
+        let r = uf.find(i);
+        if sizes[r] < 2 {
+            continue;
+        }
+        if root_label[r] == LONE {
+            root_label[r] = count as i64;
+            count += 1;
+        }
+        labels[i] = root_label[r];
+    }
+    (labels, count)
+}
+
+/// Geometry of one agglomerate.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AgglomerateStats {
+    pub label: i64,
+    /// Number of particles N.
+    pub n: usize,
+    /// Centroid (of the unwrapped agglomerate, wrapped back into the domain).
+    pub centroid: Vec3,
+    /// Radius of gyration.
+    pub rg: f64,
+    /// Coordination number: mean number of live contacts per particle.
+    pub coordination: f64,
+    /// Member particles, ascending.
+    pub members: Vec<usize>,
+    /// Unwrapped member positions (same order as `members`).
+    pub unwrapped: Vec<Vec3>,
+}
+
+/// Radius of gyration of a set of (unwrapped) positions.
+pub fn radius_of_gyration(pos: &[Vec3]) -> f64 {
+    let c = centroid(pos);
+    (pos.iter().map(|x| (x - c).norm_squared()).sum::<f64>() / pos.len() as f64).sqrt()
+}
+
+/// Arithmetic mean of positions.
+pub fn centroid(pos: &[Vec3]) -> Vec3 {
+    pos.iter().fold(Vec3::zeros(), |a, x| a + x) / pos.len() as f64
+}
+
+/// Statistics of every agglomerate, in label order.
+pub fn agglomerates(pos: &[Vec3], edges: &[[u32; 2]], domain: &Domain) -> (Vec<i64>, Vec<AgglomerateStats>) {
+    let n = pos.len();
+    let (labels, count) = label(n, edges);
+    // Adjacency (CSR) of the contact graph.
+    let mut start = vec![0usize; n + 1];
+    for &[a, b] in edges {
+        start[a as usize + 1] += 1;
+        start[b as usize + 1] += 1;
+    }
+    for i in 0..n {
+        start[i + 1] += start[i];
+    }
+    let mut fill = start.clone();
+    let mut adj = vec![0usize; 2 * edges.len()];
+    for &[a, b] in edges {
+        let (a, b) = (a as usize, b as usize);
+        adj[fill[a]] = b;
+        fill[a] += 1;
+        adj[fill[b]] = a;
+        fill[b] += 1;
+    }
+    let mut members: Vec<Vec<usize>> = vec![Vec::new(); count];
+    for (i, &l) in labels.iter().enumerate() {
+        if l != LONE {
+            members[l as usize].push(i);
+        }
+    }
+    // Unwrap each agglomerate by a breadth-first walk from its first member.
+    let mut unwrapped = vec![Vec3::zeros(); n];
+    let mut visited = vec![false; n];
+    let mut queue = std::collections::VecDeque::new();
+    let stats = members
+        .into_iter()
+        .enumerate()
+        .map(|(l, mem)| {
+            let s = mem[0];
+            unwrapped[s] = pos[s];
+            visited[s] = true;
+            queue.push_back(s);
+            while let Some(a) = queue.pop_front() {
+                for &b in &adj[start[a]..start[a + 1]] {
+                    if !visited[b] {
+                        visited[b] = true;
+                        unwrapped[b] = unwrapped[a] + domain.minimal_image(pos[b] - pos[a]);
+                        queue.push_back(b);
+                    }
+                }
+            }
+            let up: Vec<Vec3> = mem.iter().map(|&i| unwrapped[i]).collect();
+            let contacts: usize = mem.iter().map(|&i| start[i + 1] - start[i]).sum();
+            AgglomerateStats {
+                label: l as i64,
+                n: mem.len(),
+                centroid: domain.wrap(centroid(&up)),
+                rg: radius_of_gyration(&up),
+                coordination: contacts as f64 / mem.len() as f64,
+                members: mem,
+                unwrapped: up,
+            }
+        })
+        .collect();
+    (labels, stats)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Rng;
+
+    /// Components by repeated graph search over an adjacency matrix.
+    fn brute_components(n: usize, edges: &[[u32; 2]]) -> Vec<Vec<usize>> {
+        let mut m = vec![vec![false; n]; n];
+        for &[a, b] in edges {
+            m[a as usize][b as usize] = true;
+            m[b as usize][a as usize] = true;
+        }
+        let mut seen = vec![false; n];
+        let mut comps = Vec::new();
+        for s in 0..n {
+            if seen[s] {
+                continue;
+            }
+            let mut comp = vec![s];
+            seen[s] = true;
+            let mut k = 0;
+            while k < comp.len() {
+                let a = comp[k];
+                for b in 0..n {
+                    if m[a][b] && !seen[b] {
+                        seen[b] = true;
+                        comp.push(b);
+                    }
+                }
+                k += 1;
+            }
+            comp.sort();
+            if comp.len() >= 2 {
+                comps.push(comp);
+            }
+        }
+        comps
+    }
+
+    #[test]
+    fn union_find_matches_brute_force_on_random_graphs() {
+        let mut rng = Rng::new(11);
+        for trial in 0..50 {
+            let n = 5 + rng.below(200);
+            let m = rng.below(n + n / 2);
+            let edges: Vec<[u32; 2]> = (0..m)
+                .filter_map(|_| {
+                    let (a, b) = (rng.below(n) as u32, rng.below(n) as u32);
+                    (a != b).then(|| [a.min(b), a.max(b)])
+                })
+                .collect();
+            let (labels, count) = label(n, &edges);
+            let brute = brute_components(n, &edges);
+            assert_eq!(count, brute.len(), "trial {trial}");
+            for (l, comp) in brute.iter().enumerate() {
+                // Brute components are found in order of their smallest member: same numbering.
+                for &i in comp {
+                    assert_eq!(labels[i], l as i64, "trial {trial}");
+                }
+            }
+            let in_comp: usize = brute.iter().map(Vec::len).sum();
+            assert_eq!(labels.iter().filter(|&&l| l == LONE).count(), n - in_comp);
+        }
+    }
+
+    #[test]
+    fn geometry_unwraps_across_periodic_boundaries() {
+        // A chain of 5 touching particles straddling x = 0 of a periodic box.
+        let l = 1.0;
+        let domain = Domain::periodic_cube(l);
+        let xs = [0.92, 0.96, 0.0, 0.04, 0.08];
+        let pos: Vec<Vec3> = xs.iter().map(|&x| Vec3::new(x, 0.5, 0.5)).collect();
+        let edges = [[0, 1], [1, 2], [2, 3], [3, 4]];
+        let (_, st) = agglomerates(&pos, &edges, &domain);
+        assert_eq!(st.len(), 1);
+        let a = &st[0];
+        assert_eq!(a.n, 5);
+        assert!((a.centroid.x - 0.0).abs() < 1e-12 || (a.centroid.x - 1.0).abs() < 1e-12);
+        // Spacing 0.04: Rg² = (1/5) Σ (k·0.04)², k = −2..2 → 0.04²·2.
+        assert!((a.rg - 0.04 * 2f64.sqrt()).abs() < 1e-12);
+        assert!((a.coordination - 8.0 / 5.0).abs() < 1e-15);
+    }
+}

@@ -1,0 +1,29 @@
+//! Dominik–Tielens rolling resistance with a critical angle (METHODS.md §1.2).
+//!
+//! Rolling velocity `v_L = −R (Ωi − Ωj) × n` (R the reduced radius; exact for
+//! equal spheres), rolling displacement `ξ_R = ∫ v_L dt` kept in the contact
+//! plane, torque magnitude `M_r = −k_R |ξ_R|` with `k_R = 4 F_c (a/a0)^(3/2)`.
+//! `|ξ_R|` is capped at `ξ_crit = θ_crit R`: beyond it the contact rolls
+//! plastically at constant torque `k_R ξ_crit`. The torque on particle i is
+//! `M_r (t_R × n) = −k_R ξ_R × n`; particle j receives the opposite couple.
+use crate::Vec3;
+
+/// Rolling stiffness `k_R = 4 F_c (a/a0)^(3/2)`.
+#[inline]
+pub fn stiffness(f_c: f64, a: f64, a0: f64) -> f64 {
+    let x = a / a0;
+    4.0 * f_c * x * x.sqrt()
+}
+
+/// Advance the rolling spring and return the rolling torque on particle i.
+/// Returns `(M_i, capped)`.
+#[inline]
+pub fn update(xi: &mut Vec3, v_l: &Vec3, dt: f64, k_r: f64, xi_crit: f64, n: &Vec3) -> (Vec3, bool) {
+    *xi += v_l * dt;
+    let mag = xi.norm();
+    let capped = mag > xi_crit;
+    if capped {
+        *xi *= xi_crit / mag;
+    }
+    (-k_r * xi.cross(n), capped)
+}

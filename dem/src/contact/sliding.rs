@@ -1,0 +1,36 @@
+//! Mindlin sliding spring with the Thornton friction cap (METHODS.md §1.2).
+//!
+//! `F_s = −k_T ξ_s`, `k_T = 8 G* a`, with the effective shear modulus
+//! `1/G* = (2−σi)/Gi + (2−σj)/Gj`, `G = E/(2(1+σ))` (Marshall 2009).
+//! `ξ_s` integrates the tangential relative surface velocity at the contact
+//! point and is kept in the contact plane. The contact slips when
+//! `|F_s| ≥ F_crit = μ_f |F_ne + 2F_c|`; then `|F_s| = F_crit` and `ξ_s` is
+//! truncated to match.
+use crate::Vec3;
+
+/// Effective shear modulus `1/G* = (2−σi)/Gi + (2−σj)/Gj`.
+pub fn effective_shear_modulus(e_i: f64, sigma_i: f64, e_j: f64, sigma_j: f64) -> f64 {
+    let g_i = e_i / (2.0 * (1.0 + sigma_i));
+    let g_j = e_j / (2.0 * (1.0 + sigma_j));
+    1.0 / ((2.0 - sigma_i) / g_i + (2.0 - sigma_j) / g_j)
+}
+
+/// Thornton's sliding threshold `F_crit = μ_f |F_ne + 2F_c|`.
+#[inline]
+pub fn critical_force(friction: f64, f_ne: f64, f_c: f64) -> f64 {
+    friction * (f_ne + 2.0 * f_c).abs()
+}
+
+/// Advance the spring by `v_s dt` and return the sliding force on particle i.
+/// Returns `(F_s, slipped)`.
+#[inline]
+pub fn update(xi: &mut Vec3, v_s: &Vec3, dt: f64, k_t: f64, f_crit: f64) -> (Vec3, bool) {
+    *xi += v_s * dt;
+    let f_mag = k_t * xi.norm();
+    if f_mag > f_crit && f_mag > 0.0 {
+        *xi *= f_crit / f_mag;
+        (-k_t * *xi, true)
+    } else {
+        (-k_t * *xi, false)
+    }
+}

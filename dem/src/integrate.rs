@@ -1,0 +1,473 @@
+//! The multi-time-step integrator (METHODS.md §1.5).
+//!
+//! Three nested steps: the fluid step Δt (owned by the stage), the particle
+//! step Δt_p, over which the fluid forces are held (drag coefficient β,
+//! lifts, pressure gradient evaluated once from the fluid sample at the
+//! particle), and the collision sub-step h = Δt_p / n_sub, over which the
+//! contacts are integrated. One sub-step is a velocity-Verlet step for the
+//! contact forces with the held fluid forces integrated exactly:
+//! ```text
+//! v ← v + F_c h/(2m);  Ω ← Ω + M_c h/(2I)                   (half kick)
+//! v ← u* + (v − u*) e^(−βh/m),  u* = u + F_held/β            (exact drag)
+//! Ω ← ω/2 + (Ω − ω/2) e^(−β_R h/I)                            (exact torque)
+//! x ← x + v h;  contacts at the new positions (springs advance with v h)
+//! v ← v + F_c h/(2m);  Ω ← Ω + M_c h/(2I)                   (half kick)
+//! ```
+//! Without fluid it is plain velocity Verlet (energy-conserving for
+//! conservative contacts); without contacts a lone particle relaxes exactly
+//! as `v − u ∝ exp(−t/τ_p)`, `τ_p = m/(3πμdf)`.
+//!
+//! The momentum the fluid gave each particle over the particle step,
+//! `J = m Δv − Σ F_c h`, is returned so that the stage can spread `−J/Δt_p`
+//! back to the grid: the exchange conserves momentum exactly.
+use crate::contact::{ContactModel, PairForce, PairKinematics};
+use crate::domain::Domain;
+use crate::fluid_force::FluidForceModel;
+use crate::history::PairState;
+use crate::neighbors::PairList;
+use crate::particles::Particles;
+use crate::Vec3;
+use rayon::prelude::*;
+
+/// The fluid as seen by one particle (interpolated at its centre).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FluidSample {
+    pub u: Vec3,
+    pub vorticity: Vec3,
+    pub void_fraction: f64,
+    /// Fluid acceleration Du/Dt (used by the pressure-gradient and added-mass switches).
+    pub accel: Vec3,
+}
+
+impl Default for FluidSample {
+    fn default() -> Self {
+        Self { u: Vec3::zeros(), vorticity: Vec3::zeros(), void_fraction: 1.0, accel: Vec3::zeros() }
+    }
+}
+
+/// Particles, their contacts and the contact model.
+#[derive(Clone, Debug)]
+pub struct DemSystem {
+    pub particles: Particles,
+    pub pairs: PairList,
+    pub model: ContactModel,
+    pub domain: Domain,
+    /// Simulated time.
+    pub time: f64,
+    /// Contact force and torque on each particle at the current state
+    /// (part of the state: checkpoint them for a bitwise resume).
+    pub contact_force: Vec<Vec3>,
+    pub contact_torque: Vec<Vec3>,
+    /// Whether `contact_force`/`contact_torque` belong to the current state.
+    pub forces_current: bool,
+    pair_force: Vec<PairForce>,
+    // Scratch of the particle step (no allocation inside steps).
+    held: Vec<Held>,
+    v_start: Vec<Vec3>,
+    contact_impulse: Vec<Vec3>,
+}
+
+/// Fluid coefficients held over a particle step.
+#[derive(Clone, Copy, Debug, Default)]
+struct Held {
+    /// Translational inertia (m, or m + C_A m_f).
+    m_in: f64,
+    /// Drag coefficient β (0 without fluid).
+    beta: f64,
+    /// Steady velocity under drag plus held forces, u + F_held/β.
+    u_star: Vec3,
+    /// Held non-drag force when β = 0.
+    f_held: Vec3,
+    beta_r: f64,
+    half_vort: Vec3,
+}
+
+/// How many particles a rayon task handles (fixed, so results never depend
+/// on the thread count; the work per item is independent anyway).
+const CHUNK: usize = 256;
+
+impl DemSystem {
+    pub fn new(particles: Particles, model: ContactModel, domain: Domain, skin: f64) -> Self {
+        let n = particles.len();
+        Self {
+            particles,
+            pairs: PairList::new(skin),
+            model,
+            domain,
+            time: 0.0,
+            contact_force: vec![Vec3::zeros(); n],
+            contact_torque: vec![Vec3::zeros(); n],
+            forces_current: false,
+            pair_force: Vec::new(),
+            held: vec![Held::default(); n],
+            v_start: vec![Vec3::zeros(); n],
+            contact_impulse: vec![Vec3::zeros(); n],
+        }
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.particles.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.particles.is_empty()
+    }
+
+    fn ensure_scratch(&mut self) {
+        let n = self.particles.len();
+        if self.held.len() != n {
+            self.contact_force.resize(n, Vec3::zeros());
+            self.contact_torque.resize(n, Vec3::zeros());
+            self.held.resize(n, Held::default());
+            self.v_start.resize(n, Vec3::zeros());
+            self.contact_impulse.resize(n, Vec3::zeros());
+            self.forces_current = false;
+        }
+    }
+
+    /// Evaluate all contacts at the current positions, advancing the springs
+    /// by `dt` (0 to evaluate without advancing history).
+    pub fn compute_contact_forces(&mut self, dt: f64) {
+        self.ensure_scratch();
+        self.pairs.ensure(&self.particles, &self.domain, &self.model);
+        let p = &self.particles;
+        let model = &self.model;
+        let domain = &self.domain;
+        let pl = &mut self.pairs;
+        self.pair_force.resize(pl.pairs.len(), PairForce::default());
+        self.pair_force
+            .par_chunks_mut(CHUNK)
+            .zip(pl.state.par_chunks_mut(CHUNK))
+            .zip(pl.pairs.par_chunks(CHUNK).zip(pl.consts.par_chunks(CHUNK)))
+            .for_each(|((out, st), (prs, pcs))| {
+                for k in 0..out.len() {
+                    let [i, j] = prs[k];
+                    let (i, j) = (i as usize, j as usize);
+                    let kin = PairKinematics {
+                        dx: domain.minimal_image(p.pos[j] - p.pos[i]),
+                        v_i: p.vel[i],
+                        v_j: p.vel[j],
+                        w_i: p.omega[i],
+                        w_j: p.omega[j],
+                    };
+                    out[k] = model.interact(&pcs[k], &mut st[k], &kin, dt);
+                }
+            });
+        let pf = &self.pair_force;
+        let pl = &self.pairs;
+        self.contact_force
+            .par_chunks_mut(CHUNK)
+            .zip(self.contact_torque.par_chunks_mut(CHUNK))
+            .enumerate()
+            .for_each(|(c, (fs, ts))| {
+                for q in 0..fs.len() {
+                    let p_idx = c * CHUNK + q;
+                    let mut f = Vec3::zeros();
+                    let mut t = Vec3::zeros();
+                    for (k, is_j) in pl.pairs_of(p_idx) {
+                        let pk = &pf[k];
+                        if is_j {
+                            f -= pk.f_i;
+                            t += pk.t_j;
+                        } else {
+                            f += pk.f_i;
+                            t += pk.t_i;
+                        }
+                    }
+                    fs[q] = f;
+                    ts[q] = t;
+                }
+            });
+        self.forces_current = true;
+    }
+
+    /// Advance by one particle step `dt_p` in `n_sub` collision sub-steps.
+    ///
+    /// `fluid` gives the fluid model and one sample per particle; without it
+    /// the particles move in vacuum. Returns nothing; the fluid impulse per
+    /// particle of this step is in `impulse_out` when given (length N).
+    pub fn advance(&mut self, dt_p: f64, n_sub: usize, fluid: Option<(&FluidForceModel, &[FluidSample])>, impulse_out: Option<&mut [Vec3]>) {
+        assert!(n_sub >= 1, "at least one collision sub-step");
+        self.ensure_scratch();
+        if !self.forces_current {
+            self.compute_contact_forces(0.0);
+        }
+        let h = dt_p / n_sub as f64;
+        let p = &self.particles;
+        // Hold the fluid coefficients over the particle step.
+        self.held.par_chunks_mut(CHUNK).enumerate().for_each(|(c, hs)| {
+            for (q, hd) in hs.iter_mut().enumerate() {
+                let i = c * CHUNK + q;
+                let m = p.mass[i];
+                *hd = match fluid {
+                    None => Held { m_in: m, ..Held::default() },
+                    Some((fm, samples)) => {
+                        let s = &samples[i];
+                        let d = 2.0 * p.radius[i];
+                        let slip = (p.vel[i] - s.u).norm();
+                        let beta = fm.drag_coefficient(d, slip, s.void_fraction);
+                        let f_held = fm.held_force(d, &p.vel[i], &p.omega[i], s);
+                        let u_star = if beta > 0.0 { s.u + f_held / beta } else { s.u };
+                        Held { m_in: fm.inertia_mass(m, d), beta, u_star, f_held, beta_r: fm.torque_coefficient(d), half_vort: s.vorticity * 0.5 }
+                    }
+                };
+            }
+        });
+        self.v_start.copy_from_slice(&self.particles.vel);
+        self.contact_impulse.iter_mut().for_each(|j| *j = Vec3::zeros());
+        for _ in 0..n_sub {
+            self.collision_substep(h);
+        }
+        self.time += dt_p;
+        if let Some(out) = impulse_out {
+            let p = &self.particles;
+            for i in 0..p.len() {
+                out[i] = (p.vel[i] - self.v_start[i]) * p.mass[i] - self.contact_impulse[i];
+            }
+        }
+    }
+
+    fn collision_substep(&mut self, h: f64) {
+        let half = 0.5 * h;
+        {
+            let domain = self.domain;
+            let p = &mut self.particles;
+            let held = &self.held;
+            let fc = &self.contact_force;
+            let tc = &self.contact_torque;
+            let imp = &mut self.contact_impulse;
+            p.pos
+                .par_chunks_mut(CHUNK)
+                .zip(p.vel.par_chunks_mut(CHUNK))
+                .zip(p.omega.par_chunks_mut(CHUNK))
+                .zip(imp.par_chunks_mut(CHUNK))
+                .enumerate()
+                .for_each(|(c, (((xs, vs), ws), js))| {
+                    for q in 0..xs.len() {
+                        let i = c * CHUNK + q;
+                        let hd = &held[i];
+                        let inertia = p.inertia[i];
+                        vs[q] += fc[i] * (half / hd.m_in);
+                        ws[q] += tc[i] * (half / inertia);
+                        js[q] += fc[i] * half;
+                        if hd.beta > 0.0 {
+                            let e = (-hd.beta * h / hd.m_in).exp();
+                            vs[q] = hd.u_star + (vs[q] - hd.u_star) * e;
+                        } else {
+                            vs[q] += hd.f_held * (h / hd.m_in);
+                        }
+                        if hd.beta_r > 0.0 {
+                            let e = (-hd.beta_r * h / inertia).exp();
+                            ws[q] = hd.half_vort + (ws[q] - hd.half_vort) * e;
+                        }
+                        xs[q] = domain.wrap(xs[q] + vs[q] * h);
+                    }
+                });
+        }
+        self.compute_contact_forces(h);
+        let p = &mut self.particles;
+        let held = &self.held;
+        let fc = &self.contact_force;
+        let tc = &self.contact_torque;
+        let inertia = &p.inertia;
+        p.vel
+            .par_chunks_mut(CHUNK)
+            .zip(p.omega.par_chunks_mut(CHUNK))
+            .zip(self.contact_impulse.par_chunks_mut(CHUNK))
+            .enumerate()
+            .for_each(|(c, ((vs, ws), js))| {
+                for q in 0..vs.len() {
+                    let i = c * CHUNK + q;
+                    vs[q] += fc[i] * (half / held[i].m_in);
+                    ws[q] += tc[i] * (half / inertia[i]);
+                    js[q] += fc[i] * half;
+                }
+            });
+    }
+
+    /// Pair forces of the last evaluation, one per listed pair.
+    pub fn pair_forces(&self) -> &[PairForce] {
+        &self.pair_force
+    }
+
+    /// Per-particle total compressive normal force: the sum of the positive
+    /// (repulsive) `F_ne` over the particle's live contacts.
+    pub fn compressive_force(&self) -> Vec<f64> {
+        let mut out = vec![0.0; self.len()];
+        for (k, &[i, j]) in self.pairs.pairs.iter().enumerate() {
+            if let Some(pf) = self.pair_force.get(k) {
+                if self.pairs.state[k].alive && pf.f_ne > 0.0 {
+                    out[i as usize] += pf.f_ne;
+                    out[j as usize] += pf.f_ne;
+                }
+            }
+        }
+        out
+    }
+
+    /// The live contacts with their history, sorted by pair.
+    pub fn live_contacts(&self) -> Vec<([u32; 2], PairState)> {
+        self.pairs.pairs.iter().zip(&self.pairs.state).filter(|(_, s)| s.alive).map(|(p, s)| (*p, *s)).collect()
+    }
+
+    /// The live contact graph as edges.
+    pub fn contact_edges(&self) -> Vec<[u32; 2]> {
+        self.live_contacts().into_iter().map(|(p, _)| p).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use data_schema::Material;
+
+    fn two_particles(material: &Material, v_rel: f64, gap: f64) -> Particles {
+        let r = material.radius();
+        let mut p = Particles::default();
+        p.push(Vec3::new(-r - 0.5 * gap, 0.0, 0.0), r, material, 0);
+        p.push(Vec3::new(r + 0.5 * gap, 0.0, 0.0), r, material, 1);
+        p.vel[0] = Vec3::new(0.5 * v_rel, 0.0, 0.0);
+        p.vel[1] = Vec3::new(-0.5 * v_rel, 0.0, 0.0);
+        p
+    }
+
+    /// Run a head-on collision; returns (final relative normal velocity
+    /// (positive = separating), contact alive at the end).
+    fn collide(model: ContactModel, v_rel: f64) -> (f64, bool) {
+        let m = model.material;
+        let mass = m.particle_mass();
+        let h = model.collision_time_step(m.radius(), mass, v_rel, 50.0);
+        let gap = 4.0 * v_rel * h;
+        let mut sys = DemSystem::new(two_particles(&m, v_rel, gap), model, Domain::open(), 0.1 * m.radius());
+        let contact_time = 2.0 * model.collision_time_step(m.radius(), mass, v_rel, 1.0);
+        let steps = ((20.0 * contact_time) / h) as usize + 100;
+        for _ in 0..steps {
+            sys.advance(h, 1, None, None);
+        }
+        let v = sys.particles.vel[1].x - sys.particles.vel[0].x;
+        (v, sys.pairs.alive_count() > 0)
+    }
+
+    #[test]
+    fn restitution_of_head_on_collision_with_default_damping() {
+        // The study's material at the weakest and strongest adhesion, and
+        // without adhesion, over a range of impact speeds.
+        println!("gamma     v_rel   e        stuck");
+        for gamma in [0.0, 0.00385, 0.0577] {
+            for v in [0.01, 0.1, 1.0] {
+                let model = ContactModel::new(Material { surface_energy: gamma, ..Material::default() });
+                let (v_out, stuck) = collide(model, v);
+                let e = v_out.max(0.0) / v;
+                println!("{gamma:<9} {v:<7} {e:<8.5} {stuck}");
+                assert!(stuck || e < 0.05, "γ = {gamma}, v = {v}: e = {e}");
+            }
+        }
+    }
+
+    #[test]
+    fn energy_conserved_without_damping_and_adhesion() {
+        let m = Material::default();
+        let model = ContactModel { adhesion: false, damping: false, ..ContactModel::new(m) };
+        let mass = m.particle_mass();
+        let v_rel = 0.2;
+        let h = model.collision_time_step(m.radius(), mass, v_rel, 2000.0);
+        let gap = 10.0 * v_rel * h;
+        let mut sys = DemSystem::new(two_particles(&m, v_rel, gap), model, Domain::open(), 0.1 * m.radius());
+        let e0 = sys.particles.kinetic_energy();
+        let mut touched = false;
+        for _ in 0..6000 {
+            sys.advance(h, 1, None, None);
+            touched |= sys.pairs.alive_count() > 0;
+        }
+        assert!(touched, "the particles collided");
+        assert_eq!(sys.pairs.alive_count(), 0, "and separated");
+        let e1 = sys.particles.kinetic_energy();
+        let rel = ((e1 - e0) / e0).abs();
+        println!("relative energy change: {rel:e}");
+        assert!(rel < 1e-6, "relative energy change {rel}");
+        // Elastic rebound: restitution 1.
+        let v = sys.particles.vel[1].x - sys.particles.vel[0].x;
+        assert!(((v - v_rel) / v_rel).abs() < 1e-3);
+    }
+
+    #[test]
+    fn lone_particle_relaxes_with_stokes_time_constant() {
+        let m = Material::default();
+        let mut p = Particles::default();
+        p.push(Vec3::zeros(), m.radius(), &m, 0);
+        let mu = 0.0003;
+        let fm = FluidForceModel { crowding: false, ..FluidForceModel::new(mu, 1.0) };
+        let u = Vec3::new(1e-6, -2e-6, 0.5e-6); // small slip: Re_p ~ 1e-4, so f − 1 ~ 3e-4
+        let samples = [FluidSample { u, ..FluidSample::default() }];
+        let mut sys = DemSystem::new(p, ContactModel::new(m), Domain::open(), 0.001);
+        let mass = m.particle_mass();
+        let dt = 0.01;
+        let mut t = 0.0;
+        for _ in 0..300 {
+            // Hold f at the start of each particle step, as the integrator does.
+            let slip = (sys.particles.vel[0] - u).norm();
+            let f = fm.drag_factor(m.diameter, slip, 1.0);
+            let tau = mass / (3.0 * std::f64::consts::PI * mu * m.diameter * f);
+            let v0 = sys.particles.vel[0];
+            sys.advance(dt, 4, Some((&fm, &samples)), None);
+            t += dt;
+            let expect = u + (v0 - u) * (-dt / tau).exp();
+            assert!((sys.particles.vel[0] - expect).norm() <= 1e-13 * u.norm(), "t = {t}");
+        }
+        // Overall: with f → 1 as the slip decays, v − u decays at 1/τ_p, τ_p = m/(3πμd).
+        let tau0 = mass / (3.0 * std::f64::consts::PI * mu * m.diameter);
+        let ratio = (sys.particles.vel[0] - u).norm() / u.norm();
+        let expect = (-t / tau0).exp();
+        assert!(((ratio - expect) / expect).abs() < 2e-3, "{ratio} vs {expect}");
+    }
+
+    #[test]
+    fn fluid_impulse_accounts_for_all_momentum_change() {
+        // Two touching particles in a moving fluid: m Δv = J_fluid + contact
+        // impulses, and contact impulses cancel pairwise.
+        let m = Material::default();
+        let mut p = two_particles(&m, 0.05, 0.0);
+        p.omega[0] = Vec3::new(0.0, 0.0, 3.0);
+        let fm = FluidForceModel::new(0.0003, 1.0);
+        let samples = vec![FluidSample { u: Vec3::new(0.1, 0.02, 0.0), void_fraction: 0.95, ..FluidSample::default() }; 2];
+        let mut sys = DemSystem::new(p, ContactModel::new(m), Domain::open(), 0.002);
+        let mut j = vec![Vec3::zeros(); 2];
+        for _ in 0..50 {
+            let p0 = sys.particles.momentum();
+            sys.advance(0.005, 20, Some((&fm, &samples)), Some(&mut j));
+            let dp = sys.particles.momentum() - p0;
+            let jt = j[0] + j[1];
+            assert!((dp - jt).norm() <= 1e-15 + 1e-12 * dp.norm(), "{dp:?} vs {jt:?}");
+        }
+    }
+
+    #[test]
+    fn results_do_not_depend_on_thread_count() {
+        let m = Material { surface_energy: 0.03, ..Material::default() };
+        let mut rng = crate::rng::Rng::new(5);
+        let mut p = Particles::default();
+        // A dense random cluster with many contacts.
+        while p.len() < 1500 {
+            let x = rng.vec(0.3);
+            if p.pos.iter().all(|y| (y - x).norm() > 0.0395) {
+                p.push(x, m.radius(), &m, 0);
+                let v = rng.vec(0.05);
+                *p.vel.last_mut().unwrap() = v;
+            }
+        }
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| {
+                let mut sys = DemSystem::new(p.clone(), ContactModel::new(m), Domain::open(), 0.004);
+                for _ in 0..200 {
+                    sys.advance(2e-4, 2, None, None);
+                }
+                sys.particles
+            })
+        };
+        let a = run(1);
+        let b = run(3);
+        assert_eq!(a, b, "bitwise identical");
+    }
+}

@@ -1,0 +1,40 @@
+//! `dem`: the particle physics shared by both stages of agglo.
+//!
+//! Soft-sphere adhesive DEM after METHODS.md §1 and the conservative blob
+//! coupling of §3. One module a concept (ARCHITECTURE.md):
+//! - [`contact`]: JKR normal force ([`contact::jkr`]), Tsuji damping,
+//!   Mindlin sliding with the Thornton cap, Dominik–Tielens rolling, composed
+//!   by [`contact::ContactModel`];
+//! - [`fluid_force`]: drag with Schiller–Naumann × Di Felice, viscous torque,
+//!   switchable added mass, pressure gradient, Saffman and Magnus lifts;
+//! - [`history`]: per-pair springs and the alive flag;
+//! - [`neighbors`]: cell-list pair search, pair-keyed history that survives
+//!   rebuilds;
+//! - [`integrate`]: the particle/collision multi-time-step integrator;
+//! - [`agglomerate`]: union-find labelling, N, centroid, Rg, coordination;
+//! - [`grid`] and [`coupling`]: blob spreading and interpolation on a
+//!   [`grid::UniformGrid`] with periodic and wall-clipped axes.
+//!
+//! Particles are a structure of arrays ([`particles::Particles`]). Parallel
+//! loops use rayon with fixed chunking and per-particle gathers, so results
+//! are bitwise independent of the thread count.
+
+pub mod agglomerate;
+pub mod contact;
+pub mod coupling;
+pub mod domain;
+pub mod fluid_force;
+pub mod grid;
+pub mod history;
+pub mod integrate;
+pub mod neighbors;
+pub mod particles;
+pub mod rng;
+
+/// The 3-vector used throughout.
+pub type Vec3 = nalgebra::Vector3<f64>;
+
+pub use contact::ContactModel;
+pub use domain::Domain;
+pub use integrate::{DemSystem, FluidSample};
+pub use particles::Particles;

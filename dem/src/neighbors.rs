@@ -1,0 +1,337 @@
+//! Neighbour search by cell lists and the pair list that owns contact
+//! history (METHODS.md §1.5).
+//!
+//! The list holds every pair closer than `r_i + r_j + δ_c + skin`, sorted by
+//! `(i, j)` with `i < j`. It is rebuilt when some particle has moved more
+//! than `skin/2` since the last build, so no pair can come into contact, or
+//! leave the necking range, unseen in between. On a rebuild the history of
+//! every surviving pair is carried over by a merge of the two sorted lists:
+//! history is keyed by the pair, not by its slot.
+use crate::contact::{ContactModel, PairConstants};
+use crate::domain::Domain;
+use crate::history::PairState;
+use crate::particles::Particles;
+use crate::Vec3;
+use rayon::prelude::*;
+
+/// The pair list with per-pair constants and history.
+#[derive(Clone, Debug, Default)]
+pub struct PairList {
+    pub pairs: Vec<[u32; 2]>,
+    pub state: Vec<PairState>,
+    pub consts: Vec<PairConstants>,
+    /// Extra search distance beyond the contact + necking range.
+    pub skin: f64,
+    /// Number of rebuilds so far (diagnostics).
+    pub rebuilds: usize,
+    ref_pos: Vec<Vec3>,
+    /// CSR adjacency: for particle p, `adj[adj_start[p]..adj_start[p+1]]`
+    /// holds `2·k + side` for each pair k of p (side 0: p is i; 1: p is j),
+    /// in increasing pair order.
+    adj_start: Vec<u32>,
+    adj: Vec<u32>,
+}
+
+impl PairList {
+    pub fn new(skin: f64) -> Self {
+        Self { skin, ..Default::default() }
+    }
+
+    /// The pairs of particle `p` as `(pair index, p is j)`.
+    #[inline]
+    pub fn pairs_of(&self, p: usize) -> impl Iterator<Item = (usize, bool)> + '_ {
+        let (s, e) = (self.adj_start[p] as usize, self.adj_start[p + 1] as usize);
+        self.adj[s..e].iter().map(|&v| ((v >> 1) as usize, v & 1 == 1))
+    }
+
+    /// Whether a rebuild is due (first use, particle count changed, or a
+    /// displacement above skin/2).
+    pub fn needs_rebuild(&self, p: &Particles, domain: &Domain) -> bool {
+        if self.ref_pos.len() != p.len() || self.adj_start.len() != p.len() + 1 {
+            return true;
+        }
+        let half2 = 0.25 * self.skin * self.skin;
+        p.pos.par_iter().zip(&self.ref_pos).any(|(x, x0)| domain.minimal_image(x - x0).norm_squared() > half2)
+    }
+
+    /// Rebuild if due; returns whether it rebuilt.
+    pub fn ensure(&mut self, p: &Particles, domain: &Domain, model: &ContactModel) -> bool {
+        if self.needs_rebuild(p, domain) {
+            self.rebuild(p, domain, model);
+            true
+        } else {
+            false
+        }
+    }
+
+    /// Rebuild from scratch, carrying history over by pair key.
+    pub fn rebuild(&mut self, p: &Particles, domain: &Domain, model: &ContactModel) {
+        let n = p.len();
+        let r_max = p.max_radius();
+        let reach = model.max_necking(r_max) + self.skin;
+        let new_pairs = find_pairs(p, domain, 2.0 * r_max + reach, reach);
+
+        // Merge history from the old sorted list into the new one.
+        let mut state = vec![PairState::default(); new_pairs.len()];
+        let mut k_old = 0;
+        for (k, pr) in new_pairs.iter().enumerate() {
+            while k_old < self.pairs.len() && self.pairs[k_old] < *pr {
+                debug_assert!(!self.state[k_old].alive, "a live contact {:?} left the pair list", self.pairs[k_old]);
+                k_old += 1;
+            }
+            if k_old < self.pairs.len() && self.pairs[k_old] == *pr {
+                state[k] = self.state[k_old];
+                k_old += 1;
+            }
+        }
+        // Per-pair constants; monodisperse systems reuse one value.
+        let mut memo: Option<(f64, f64, f64, f64, PairConstants)> = None;
+        let consts = new_pairs
+            .iter()
+            .map(|&[i, j]| {
+                let (i, j) = (i as usize, j as usize);
+                let key = (p.radius[i], p.radius[j], p.mass[i], p.mass[j]);
+                match memo {
+                    Some((a, b, c, d, pc)) if (a, b, c, d) == key => pc,
+                    _ => {
+                        let pc = model.pair_constants(key.0, key.1, key.2, key.3);
+                        memo = Some((key.0, key.1, key.2, key.3, pc));
+                        pc
+                    }
+                }
+            })
+            .collect();
+
+        // CSR adjacency in increasing pair order.
+        let mut count = vec![0u32; n + 1];
+        for &[i, j] in &new_pairs {
+            count[i as usize + 1] += 1;
+            count[j as usize + 1] += 1;
+        }
+        for q in 0..n {
+            count[q + 1] += count[q];
+        }
+        let mut fill = count.clone();
+        let mut adj = vec![0u32; 2 * new_pairs.len()];
+        for (k, &[i, j]) in new_pairs.iter().enumerate() {
+            adj[fill[i as usize] as usize] = (k as u32) << 1;
+            fill[i as usize] += 1;
+            adj[fill[j as usize] as usize] = ((k as u32) << 1) | 1;
+            fill[j as usize] += 1;
+        }
+
+        self.pairs = new_pairs;
+        self.state = state;
+        self.consts = consts;
+        self.adj_start = count;
+        self.adj = adj;
+        self.ref_pos = p.pos.clone();
+        self.rebuilds += 1;
+    }
+
+    /// Number of pairs currently in contact.
+    pub fn alive_count(&self) -> usize {
+        self.state.iter().filter(|s| s.alive).count()
+    }
+
+    /// Set history from stored contacts (e.g. read from an agglomerate
+    /// file). Pairs must be in the list (call [`PairList::rebuild`] first);
+    /// returns the first pair that is not.
+    pub fn import_history(&mut self, contacts: &[([u32; 2], PairState)]) -> Result<(), [u32; 2]> {
+        for (pr, st) in contacts {
+            match self.pairs.binary_search(pr) {
+                Ok(k) => self.state[k] = *st,
+                Err(_) => return Err(*pr),
+            }
+        }
+        Ok(())
+    }
+}
+
+/// All pairs `i < j` with `|x_j − x_i| < r_i + r_j + reach`, sorted, via a
+/// cell list with cells no smaller than `cut` (≥ the largest such distance).
+fn find_pairs(p: &Particles, domain: &Domain, cut: f64, reach: f64) -> Vec<[u32; 2]> {
+    let n = p.len();
+    if n < 2 {
+        return Vec::new();
+    }
+    // Cell geometry per axis.
+    let mut lo = [0.0; 3];
+    let mut nc = [1usize; 3];
+    let mut width = [cut; 3];
+    for a in 0..3 {
+        if domain.periodic[a] {
+            lo[a] = domain.lo[a];
+            let l = domain.length(a);
+            nc[a] = ((l / cut).floor() as usize).max(1);
+            width[a] = l / nc[a] as f64;
+        } else {
+            let (mn, mx) = p.pos.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(mn, mx), x| (mn.min(x[a]), mx.max(x[a])));
+            lo[a] = mn;
+            nc[a] = (((mx - mn) / cut).floor() as usize).max(1);
+            width[a] = ((mx - mn) / nc[a] as f64).max(cut);
+        }
+    }
+    // Keep the cell count proportional to N for sparse, spread-out sets.
+    let cap = (4 * n).max(27);
+    while nc[0] * nc[1] * nc[2] > cap {
+        for a in 0..3 {
+            if !domain.periodic[a] || nc[a] > 3 {
+                nc[a] = (nc[a] / 2).max(1);
+                width[a] = if domain.periodic[a] { domain.length(a) / nc[a] as f64 } else { width[a] * 2.0 };
+            }
+        }
+    }
+    let cell_coord = |x: &Vec3| -> [usize; 3] {
+        let mut c = [0usize; 3];
+        for a in 0..3 {
+            let v = ((x[a] - lo[a]) / width[a]).floor();
+            c[a] = if domain.periodic[a] { (v as i64).rem_euclid(nc[a] as i64) as usize } else { (v.max(0.0) as usize).min(nc[a] - 1) };
+        }
+        c
+    };
+    let flat = |c: [usize; 3]| (c[0] * nc[1] + c[1]) * nc[2] + c[2];
+    let ncell = nc[0] * nc[1] * nc[2];
+    let coords: Vec<[usize; 3]> = p.pos.par_iter().map(cell_coord).collect();
+    let mut start = vec![0u32; ncell + 1];
+    for c in &coords {
+        start[flat(*c) + 1] += 1;
+    }
+    for q in 0..ncell {
+        start[q + 1] += start[q];
+    }
+    let mut fill = start.clone();
+    let mut items = vec![0u32; n];
+    for (i, c) in coords.iter().enumerate() {
+        let f = flat(*c);
+        items[fill[f] as usize] = i as u32;
+        fill[f] += 1;
+    }
+
+    let per_particle: Vec<Vec<u32>> = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            let c = coords[i];
+            let mut out = Vec::new();
+            let mut seen_cells = [usize::MAX; 27];
+            let mut ns = 0;
+            for dx in -1i64..=1 {
+                for dy in -1i64..=1 {
+                    for dz in -1i64..=1 {
+                        let mut q = [0usize; 3];
+                        let mut ok = true;
+                        for (a, d) in [dx, dy, dz].into_iter().enumerate() {
+                            let v = c[a] as i64 + d;
+                            if domain.periodic[a] {
+                                q[a] = v.rem_euclid(nc[a] as i64) as usize;
+                            } else if v < 0 || v >= nc[a] as i64 {
+                                ok = false;
+                            } else {
+                                q[a] = v as usize;
+                            }
+                        }
+                        if !ok {
+                            continue;
+                        }
+                        let f = flat(q);
+                        if seen_cells[..ns].contains(&f) {
+                            continue;
+                        }
+                        seen_cells[ns] = f;
+                        ns += 1;
+                        for &j in &items[start[f] as usize..start[f + 1] as usize] {
+                            let j_us = j as usize;
+                            if j_us <= i {
+                                continue;
+                            }
+                            let d = domain.minimal_image(p.pos[j_us] - p.pos[i]);
+                            let lim = p.radius[i] + p.radius[j_us] + reach;
+                            if d.norm_squared() < lim * lim {
+                                out.push(j);
+                            }
+                        }
+                    }
+                }
+            }
+            out.sort_unstable();
+            out
+        })
+        .collect();
+    let total = per_particle.iter().map(Vec::len).sum();
+    let mut pairs = Vec::with_capacity(total);
+    for (i, js) in per_particle.into_iter().enumerate() {
+        pairs.extend(js.into_iter().map(|j| [i as u32, j]));
+    }
+    pairs
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use data_schema::Material;
+
+    fn brute(p: &Particles, domain: &Domain, reach: f64) -> Vec<[u32; 2]> {
+        let mut out = Vec::new();
+        for i in 0..p.len() {
+            for j in i + 1..p.len() {
+                let d = domain.minimal_image(p.pos[j] - p.pos[i]).norm();
+                if d < p.radius[i] + p.radius[j] + reach {
+                    out.push([i as u32, j as u32]);
+                }
+            }
+        }
+        out
+    }
+
+    fn cloud(n: usize, l: f64, seed: u64) -> Particles {
+        let mut rng = crate::rng::Rng::new(seed);
+        let mut p = Particles::default();
+        let m = Material::default();
+        for _ in 0..n {
+            p.push(Vec3::new(rng.uniform() * l, rng.uniform() * l, rng.uniform() * l), 0.02 * (0.8 + 0.4 * rng.uniform()), &m, 0);
+        }
+        p
+    }
+
+    #[test]
+    fn cell_list_matches_brute_force_periodic_open_and_mixed() {
+        let model = ContactModel::new(Material::default());
+        for (domain, seed) in [
+            (Domain::periodic_cube(0.5), 1u64),
+            (Domain::open(), 2),
+            (Domain { lo: [0.0; 3], hi: [0.5, 0.0, 0.5], periodic: [true, false, true] }, 3),
+            (Domain::periodic_cube(0.12), 4), // fewer than 3 cells per axis
+        ] {
+            let p = cloud(600, if domain.hi[0] > 0.2 || !domain.periodic[0] { 0.5 } else { 0.12 }, seed);
+            let mut list = PairList::new(0.01);
+            list.rebuild(&p, &domain, &model);
+            let reach = model.max_necking(p.max_radius()) + 0.01;
+            assert_eq!(list.pairs, brute(&p, &domain, reach), "domain {domain:?}");
+        }
+    }
+
+    #[test]
+    fn history_survives_rebuilds() {
+        let model = ContactModel::new(Material::default());
+        let domain = Domain::periodic_cube(0.5);
+        let mut p = cloud(400, 0.5, 9);
+        let mut list = PairList::new(0.01);
+        list.rebuild(&p, &domain, &model);
+        // Mark every third pair with a distinct history.
+        for (k, st) in list.state.iter_mut().enumerate() {
+            if k % 3 == 0 {
+                *st = PairState { xi_s: Vec3::new(k as f64, 0.0, 0.0), xi_r: Vec3::new(0.0, k as f64, 0.0), alive: true };
+            }
+        }
+        let keyed: Vec<([u32; 2], PairState)> = list.pairs.iter().cloned().zip(list.state.iter().cloned()).filter(|(_, s)| s.alive).collect();
+        // Reorder particles' neighbours by a tiny move and rebuild: every kept pair keeps its state.
+        for x in p.pos.iter_mut() {
+            x.x += 1e-4;
+        }
+        list.rebuild(&p, &domain, &model);
+        for (pr, st) in keyed {
+            let k = list.pairs.binary_search(&pr).expect("pair still listed");
+            assert_eq!(list.state[k], st);
+        }
+    }
+}
