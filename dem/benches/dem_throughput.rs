@@ -1,1 +1,83 @@
-fn main(){}
+//! DEM throughput: ns per contact-step and per particle-step for two
+//! clusters of about 4000 adhesive particles (no fluid), on 1 and 2 threads.
+//!
+//! Material: d = 0.04, ρp = 10, E = 1e6, σ = 0.25, γ = 0.03, μ_f = 0.3;
+//! JKR + damping + sliding + rolling. Clusters:
+//! - a dense FCC ball, nearest neighbours at the JKR equilibrium overlap
+//!   (12 contacts per interior particle);
+//! - a loose cluster grown by random particle–cluster attachment (a random
+//!   tree, coordination ≈ 2).
+//!
+//! Each particle gets a small random velocity so contacts are loaded and
+//! springs move. One step = one collision step (neighbour-list upkeep,
+//! every pair, the gather, two half-kicks and a drift).
+//!
+//! Run with `make bench` (or `cargo bench -p dem --bench dem_throughput`).
+use data_schema::Material;
+use dem::contact::ContactModel;
+use dem::cluster::{fcc_ball, random_attachment};
+use dem::rng::Rng;
+use dem::{DemSystem, Domain, Particles};
+use std::time::Instant;
+
+fn material() -> Material {
+    Material { diameter: 0.04, density_particle: 10.0, young: 1e6, poisson: 0.25, surface_energy: 0.03, friction: 0.3, ..Material::default() }
+}
+
+fn run(name: &str, particles: &Particles, threads: usize) {
+    let m = material();
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    pool.install(|| {
+        let mut p = particles.clone();
+        let mut rng = Rng::new(17);
+        for v in p.vel.iter_mut() {
+            *v = rng.vec(0.01);
+        }
+        for w in p.omega.iter_mut() {
+            *w = rng.vec(0.5);
+        }
+        let model = ContactModel::new(m);
+        let h = model.collision_time_step(m.radius(), m.particle_mass(), 0.02, 30.0);
+        let mut sys = DemSystem::new(p, model, Domain::open(), 0.1 * m.radius());
+        for _ in 0..50 {
+            sys.advance(h, 1, None, None);
+        }
+        let steps = 400;
+        let mut contacts = 0usize;
+        let t0 = Instant::now();
+        for _ in 0..steps {
+            sys.advance(h, 1, None, None);
+            contacts += sys.pairs.alive_count();
+        }
+        let secs = t0.elapsed().as_secs_f64();
+        // alive_count is outside the hot path but inside the timer: measure and subtract it.
+        let t1 = Instant::now();
+        let mut sink = 0usize;
+        for _ in 0..steps {
+            sink += sys.pairs.alive_count();
+        }
+        let overhead = t1.elapsed().as_secs_f64();
+        let secs = secs - overhead;
+        let n = sys.len();
+        let mean_contacts = contacts as f64 / steps as f64;
+        println!(
+            "{name:<12} threads={threads}  N={n:5}  contacts={mean_contacts:7.0}  pairs listed={:6}  {:7.1} ns/contact-step  {:7.1} ns/particle-step  {:.3} ms/step  (rebuilds {}, check {sink})",
+            sys.pairs.pairs.len(),
+            secs * 1e9 / (steps as f64 * mean_contacts),
+            secs * 1e9 / (steps as f64 * n as f64),
+            secs * 1e3 / steps as f64,
+            sys.pairs.rebuilds,
+        );
+    });
+}
+
+fn main() {
+    // `cargo bench` passes --bench; ignore arguments.
+    let ball = fcc_ball(4000, &material());
+    let loose = random_attachment(4000, &material(), 3);
+    println!("DEM throughput (JKR + damping + sliding + rolling, no fluid; d = 0.04, E = 1e6, γ = 0.03)");
+    for threads in [1, 2] {
+        run("fcc-ball", &ball, threads);
+        run("loose", &loose, threads);
+    }
+}

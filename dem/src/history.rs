@@ -12,4 +12,9 @@ pub struct PairState {
     pub xi_r: Vec3,
     /// Whether the pair is in contact (formed at δ ≥ 0, kept while δ > −δ_c).
     pub alive: bool,
+    /// Warm start of the JKR contact-radius solve (the branch offset of the
+    /// last evaluation; 0 = none). A cache, not physics: it changes results
+    /// only at round-off, but checkpoints that promise a bitwise resume
+    /// store it.
+    pub jkr_cache: f64,
 }

@@ -20,6 +20,7 @@
 //! are bitwise independent of the thread count.
 
 pub mod agglomerate;
+pub mod cluster;
 pub mod contact;
 pub mod coupling;
 pub mod domain;

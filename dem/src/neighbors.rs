@@ -320,7 +320,7 @@ mod tests {
         // Mark every third pair with a distinct history.
         for (k, st) in list.state.iter_mut().enumerate() {
             if k % 3 == 0 {
-                *st = PairState { xi_s: Vec3::new(k as f64, 0.0, 0.0), xi_r: Vec3::new(0.0, k as f64, 0.0), alive: true };
+                *st = PairState { xi_s: Vec3::new(k as f64, 0.0, 0.0), xi_r: Vec3::new(0.0, k as f64, 0.0), alive: true, jkr_cache: 0.0 };
             }
         }
         let keyed: Vec<([u32; 2], PairState)> = list.pairs.iter().cloned().zip(list.state.iter().cloned()).filter(|(_, s)| s.alive).collect();

@@ -49,6 +49,8 @@ pub struct Jkr {
     pub a0: f64,
     /// Critical (necking) overlap δ_c = a0²/(2·6^(1/3) R).
     pub delta_c: f64,
+    /// 1/(6^(1/3) δ_c), to map δ to the quartic's right-hand side.
+    inv_scale: f64,
 }
 
 impl Jkr {
@@ -56,7 +58,7 @@ impl Jkr {
         let f_c = 3.0 * std::f64::consts::PI * gamma * r;
         let a0 = (9.0 * std::f64::consts::PI * gamma * r * r / e_star).cbrt();
         let delta_c = a0 * a0 / (2.0 * CBRT6 * r);
-        Self { r, e_star, gamma, f_c, a0, delta_c }
+        Self { r, e_star, gamma, f_c, a0, delta_c, inv_scale: 1.0 / (CBRT6 * delta_c) }
     }
 
     /// Whether adhesion is off (γ = 0: the Hertz law).
@@ -70,11 +72,36 @@ impl Jkr {
     /// caller breaks the contact there. Returns 0 for Hertz with `δ ≤ 0`.
     #[inline]
     pub fn contact_radius(&self, delta: f64) -> f64 {
+        let mut cache = 0.0;
+        self.contact_radius_cached(delta, &mut cache)
+    }
+
+    /// As [`Jkr::contact_radius`], warm-started from `cache` (the branch
+    /// offset `u` of the previous call on this contact, or 0 for none) and
+    /// updating it. Contacts change little per collision step, so the solve
+    /// then takes one or two Newton steps instead of about six; the result
+    /// agrees with the cold solve to round-off (≤ 1e-15 relative).
+    #[inline]
+    pub fn contact_radius_cached(&self, delta: f64, cache: &mut f64) -> f64 {
+        self.solve_cached(delta, cache).0
+    }
+
+    /// The warm-started solve: `(a, F_ne, (a/a0)^(3/2))` at overlap `δ`
+    /// (the last is 0 for Hertz). With `s = (a/a0)^(1/2)` known, the force
+    /// `F_c (4s⁶ − 4s³)` needs no further root or division.
+    #[inline]
+    pub fn solve_cached(&self, delta: f64, cache: &mut f64) -> (f64, f64, f64) {
         if self.is_hertz() {
-            return (self.r * delta.max(0.0)).sqrt();
+            let a = (self.r * delta.max(0.0)).sqrt();
+            return (a, self.force_at_radius(a), 0.0);
         }
-        let s = S_T + branch_offset((delta / self.delta_c + 1.0).max(0.0) / CBRT6);
-        self.a0 * s * s
+        // (t + 1)/6^(1/3) with t = δ/δ_c.
+        let c = (delta * self.inv_scale + 1.0 / CBRT6).max(0.0);
+        let u = branch_offset(c, *cache);
+        *cache = u;
+        let s = S_T + u;
+        let s3 = s * s * s;
+        (self.a0 * s * s, self.f_c * (4.0 * s3 * s3 - 4.0 * s3), s3)
     }
 
     /// Normal force `F_ne` at contact radius `a` (positive = repulsive).
@@ -95,6 +122,13 @@ impl Jkr {
         (a, self.force_at_radius(a))
     }
 
+    /// `(a, F_ne)` at overlap `δ`, warm-started (see [`Jkr::contact_radius_cached`]).
+    #[inline]
+    pub fn force_cached(&self, delta: f64, cache: &mut f64) -> (f64, f64) {
+        let (a, f, _) = self.solve_cached(delta, cache);
+        (a, f)
+    }
+
     /// Overlap on the JKR curve at contact radius `a` (the inverse relation).
     pub fn overlap_at_radius(&self, a: f64) -> f64 {
         if self.is_hertz() {
@@ -110,23 +144,28 @@ impl Jkr {
     }
 }
 
-/// Solve `u²(12 s_t² + 8 s_t u + 2u²) = c` for `u ≥ 0` (see the module docs).
+/// Solve `u²(12 s_t² + 8 s_t u + 2u²) = c` for `u ≥ 0` (see the module
+/// docs), starting from `guess` when it is positive.
+///
+/// Newton's method on the convex, increasing `h`: from the right it
+/// descends monotonically; from the left its first step lands to the right
+/// of the root. It stops once a step is below 1e-8 of `u`: the error after
+/// that step is of the order of step²/u, i.e. below 1e-16 relative.
 #[inline]
-fn branch_offset(c: f64) -> f64 {
+fn branch_offset(c: f64, guess: f64) -> f64 {
     if c <= 0.0 {
         return 0.0;
     }
     const A2: f64 = 12.0 * S_T * S_T;
     const A3: f64 = 8.0 * S_T;
-    let mut u = (c / A2).sqrt().min((0.5 * c).sqrt().sqrt());
-    for _ in 0..60 {
+    let mut u = if guess > 0.0 { guess } else { (c / A2).sqrt().min((0.5 * c).sqrt().sqrt()) };
+    for _ in 0..100 {
         let u2 = u * u;
         let h = u2 * (A2 + A3 * u + 2.0 * u2) - c;
         let dh = u * (2.0 * A2 + 3.0 * A3 * u + 8.0 * u2);
         let step = h / dh;
         u -= step;
-        // Monotone from the right: stop when the step reaches round-off.
-        if step <= 4.0 * f64::EPSILON * u {
+        if step.abs() <= 1e-8 * u {
             break;
         }
     }
@@ -202,6 +241,21 @@ mod tests {
             assert!(rel(a, x * j.a0) < 1e-10, "x = {x}: got {}", a / j.a0);
             let back = j.overlap_at_radius(a);
             assert!((back - d).abs() <= 1e-12 * j.delta_c.max(d.abs()), "x = {x}");
+        }
+    }
+
+    #[test]
+    fn warm_started_solve_agrees_with_cold_solve() {
+        let j = pair();
+        let mut cache = 0.0;
+        // A contact compressed, released, and pulled to the break, in small and large jumps.
+        let mut deltas: Vec<f64> = (0..400).map(|k| j.delta_c * (3.0 * (k as f64 * 0.05).sin())).collect();
+        deltas.extend([10.0 * j.delta_c, -0.999 * j.delta_c, 50.0 * j.delta_c, 0.0, -j.delta_c]);
+        for d in deltas {
+            let d = d.max(-j.delta_c);
+            let warm = j.contact_radius_cached(d, &mut cache);
+            let cold = j.contact_radius(d);
+            assert!(rel(warm, cold) < 1e-15, "δ/δc = {}: {warm} vs {cold}", d / j.delta_c);
         }
     }
 

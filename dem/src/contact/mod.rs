@@ -134,8 +134,8 @@ impl ContactModel {
         } else {
             *st = PairState { alive: true, ..PairState::default() };
         }
-        let n = k.dx / dist;
-        let (a, f_ne) = pc.jkr.force(delta);
+        let n = k.dx * (1.0 / dist);
+        let (a, f_ne, x15) = pc.jkr.solve_cached(delta, &mut st.jkr_cache);
 
         // Relative velocity of i with respect to j at the contact point.
         let v_r = k.v_i - k.v_j + (k.w_i * pc.r_i + k.w_j * pc.r_j).cross(&n);
@@ -160,7 +160,7 @@ impl ContactModel {
         if self.rolling && !pc.jkr.is_hertz() {
             project_to_plane(&mut st.xi_r, &n);
             let v_l = -pc.jkr.r * (k.w_i - k.w_j).cross(&n);
-            let k_r = rolling::stiffness(pc.jkr.f_c, a, pc.jkr.a0);
+            let k_r = rolling::stiffness(pc.jkr.f_c, x15);
             let (m_r, _) = rolling::update(&mut st.xi_r, &v_l, dt, k_r, pc.xi_crit, &n);
             out.t_i += m_r;
             out.t_j -= m_r;
@@ -247,7 +247,7 @@ mod tests {
         let pc = m.pair_constants(r, r, mass, mass);
         let delta = pc.jkr.equilibrium_overlap();
         let (a, _) = pc.jkr.force(delta);
-        let k_r = 4.0 * pc.jkr.f_c * (a / pc.jkr.a0).powf(1.5);
+        let k_r = 4.0 * pc.jkr.f_c * (a / pc.jkr.a0).powf(1.5); // METHODS.md §1.2, by hand
         let xi_crit = m.material.theta_crit * pc.jkr.r;
         let w = 2.0; // Ω_i = w e_z, n = e_x: |v_L| = R w
         let kin = PairKinematics { dx: Vec3::new(2.0 * r - delta, 0.0, 0.0), v_i: Vec3::zeros(), v_j: Vec3::zeros(), w_i: Vec3::new(0.0, 0.0, w), w_j: Vec3::zeros() };

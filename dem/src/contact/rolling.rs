@@ -8,11 +8,10 @@
 //! `M_r (t_R × n) = −k_R ξ_R × n`; particle j receives the opposite couple.
 use crate::Vec3;
 
-/// Rolling stiffness `k_R = 4 F_c (a/a0)^(3/2)`.
+/// Rolling stiffness `k_R = 4 F_c (a/a0)^(3/2)`, given `x15 = (a/a0)^(3/2)`.
 #[inline]
-pub fn stiffness(f_c: f64, a: f64, a0: f64) -> f64 {
-    let x = a / a0;
-    4.0 * f_c * x * x.sqrt()
+pub fn stiffness(f_c: f64, x15: f64) -> f64 {
+    4.0 * f_c * x15
 }
 
 /// Advance the rolling spring and return the rolling torque on particle i.

@@ -1,0 +1,41 @@
+# agglo: one entry point for building, testing, benchmarking and running.
+#   make demo   the main job on its small embedded default
+#   make test   the test suite (what CI runs)
+#   make bench  performance figures
+# Each target first makes sure the system libraries are present (HDF5 via
+# Debian's libhdf5-dev, found through pkg-config), installing them if not.
+
+CARGO ?= cargo
+SUDO := $(shell [ "$$(id -u)" = "0" ] || echo sudo)
+DEMO_OUT ?= demo-out
+
+.PHONY: all demo test bench deps build clean
+
+deps:
+	@if ! pkg-config --exists hdf5 2>/dev/null; then \
+	  echo "make: installing libhdf5-dev and pkg-config (HDF5 is needed by the file formats)"; \
+	  $(SUDO) apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq libhdf5-dev pkg-config; \
+	fi
+	@pkg-config --exists hdf5 || { echo "make: HDF5 not found through pkg-config after installing libhdf5-dev" >&2; exit 1; }
+
+build: deps
+	$(CARGO) build --release --workspace --all-targets
+
+test: deps
+	$(CARGO) test --workspace
+
+demo: deps
+	$(CARGO) run --release -p dem --example collide -- --out $(DEMO_OUT)
+	@echo "demo: outputs in $(DEMO_OUT)/ (collision.h5: agglomerate file; particles.xmf: open in ParaView)"
+
+bench: deps
+	$(CARGO) bench -p dem --bench dem_throughput
+
+all:
+	@echo "make all (the full study) needs the stage tools (issues 4, 5, 7), which are not implemented yet." >&2
+	@exit 3
+
+clean:
+	$(CARGO) clean
+	rm -rf $(DEMO_OUT)
