@@ -145,16 +145,16 @@ impl AgglomerateFile {
         self.validate(path)?;
         let tmp = atomic_path(path);
         {
-            let f = hdf5::File::create(&tmp).map_err(|e| SchemaError::new(path, "/", format!("cannot create ({e})")))?;
+            let f = create_file(&tmp).map_err(|e| SchemaError::new(path, "/", format!("cannot create ({e})")))?;
             write_attr_str(&f, "schema", AGGLOMERATE_SCHEMA).map_err(h5err(path, "/@schema"))?;
             write_attr_u32(&f, "schema_version", AGGLOMERATE_SCHEMA_VERSION).map_err(h5err(path, "/@schema_version"))?;
-            let p = f.create_group("particles").map_err(h5err(path, "/particles"))?;
+            let p = create_group(&f, "particles").map_err(h5err(path, "/particles"))?;
             write_rows(&p, "position", &self.position).map_err(h5err(path, "/particles/position"))?;
             write_rows(&p, "velocity", &self.velocity).map_err(h5err(path, "/particles/velocity"))?;
             write_rows(&p, "angular_velocity", &self.angular_velocity).map_err(h5err(path, "/particles/angular_velocity"))?;
             write_vec(&p, "radius", &self.radius).map_err(h5err(path, "/particles/radius"))?;
             write_vec(&p, "origin", &self.origin).map_err(h5err(path, "/particles/origin"))?;
-            let c = f.create_group("contacts").map_err(h5err(path, "/contacts"))?;
+            let c = create_group(&f, "contacts").map_err(h5err(path, "/contacts"))?;
             let pairs: Vec<[u32; 2]> = self.contacts.iter().map(|c| [c.i, c.j]).collect();
             let tang: Vec<[f64; 3]> = self.contacts.iter().map(|c| c.tangential).collect();
             let roll: Vec<[f64; 3]> = self.contacts.iter().map(|c| c.rolling).collect();
@@ -163,12 +163,12 @@ impl AgglomerateFile {
             write_rows(&c, "tangential", &tang).map_err(h5err(path, "/contacts/tangential"))?;
             write_rows(&c, "rolling", &roll).map_err(h5err(path, "/contacts/rolling"))?;
             write_vec(&c, "alive", &alive).map_err(h5err(path, "/contacts/alive"))?;
-            let m = f.create_group("material").map_err(h5err(path, "/material"))?;
+            let m = create_group(&f, "material").map_err(h5err(path, "/material"))?;
             for (name, v) in self.material.fields() {
                 write_attr_f64(&m, name, v).map_err(h5err(path, "/material"))?;
             }
             write_attr_str(&m, "units", "dimensionless (reference study units)").map_err(h5err(path, "/material@units"))?;
-            let pr = f.create_group("provenance").map_err(h5err(path, "/provenance"))?;
+            let pr = create_group(&f, "provenance").map_err(h5err(path, "/provenance"))?;
             write_attr_str(&pr, "tool", &self.provenance.tool).map_err(h5err(path, "/provenance@tool"))?;
             write_attr_str(&pr, "version", &self.provenance.version).map_err(h5err(path, "/provenance@version"))?;
             write_attr_str(&pr, "config", &self.provenance.config).map_err(h5err(path, "/provenance@config"))?;

@@ -7,6 +7,18 @@ use hdf5::types::VarLenUnicode;
 use hdf5::{Dataset, File, Group, H5Type, Location};
 use std::path::Path;
 
+/// Create (truncate) an HDF5 file whose bytes depend only on its content:
+/// no object modification times are recorded, so the same content always
+/// gives the same file (reproducible outputs, comparable by checksum).
+pub fn create_file(path: &Path) -> hdf5::Result<File> {
+    File::with_options().with_fcpl(|p| p.obj_track_times(false)).create(path)
+}
+
+/// Create a group without time tracking (see [`create_file`]).
+pub fn create_group(parent: &Group, name: &str) -> hdf5::Result<Group> {
+    parent.create_group_builder().obj_track_times(false).create(name)
+}
+
 /// Open an HDF5 file for reading.
 pub fn open(path: &Path) -> Result<File, SchemaError> {
     if !path.exists() {

@@ -93,7 +93,7 @@ pub fn write_grid_fields(h5: &Path, xmf: &Path, grid: &GridGeometry, fields: &[A
     let src = |ix: usize, iy: usize, iz: usize| (ix * ny + iy) * nz + iz;
     let tmp = atomic_path(h5);
     {
-        let f = hdf5::File::create(&tmp).map_err(|e| h5_err(h5, "/", e))?;
+        let f = crate::h5util::create_file(&tmp).map_err(|e| h5_err(h5, "/", e))?;
         for a in fields {
             let shape3 = (nz, ny, nx);
             let r = match &a.values {
@@ -149,7 +149,7 @@ pub fn write_points(h5: &Path, xmf: &Path, positions: &[[f64; 3]], attributes: &
     }
     let tmp = atomic_path(h5);
     {
-        let f = hdf5::File::create(&tmp).map_err(|e| h5_err(h5, "/", e))?;
+        let f = crate::h5util::create_file(&tmp).map_err(|e| h5_err(h5, "/", e))?;
         let root = f.group("/").map_err(|e| h5_err(h5, "/", e))?;
         write_rows(&root, "position", positions).map_err(|e| h5_err(h5, "position", e))?;
         for a in attributes {

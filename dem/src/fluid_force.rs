@@ -72,6 +72,9 @@ impl FluidForceModel {
     /// Drag coefficient β with `F_d = β (u − v)`: `β = 3π μ d f`.
     #[inline]
     pub fn drag_coefficient(&self, d: f64, slip: f64, void_fraction: f64) -> f64 {
+        if self.viscosity == 0.0 {
+            return 0.0; // inviscid: no drag (and no 0/0 in Re_p)
+        }
         3.0 * PI * self.viscosity * d * self.drag_factor(d, slip, void_fraction)
     }
 
@@ -164,5 +167,45 @@ mod tests {
         assert!((crowding(0.9, 1.0) - 0.9f64.powf(1.0 - z1)).abs() < 1e-15);
         assert!((crowding(0.9, 1.0) - 1.299_838_185_314_794).abs() < 1e-12);
         assert_eq!(crowding(1.0, 3.0), 1.0);
+    }
+
+    #[test]
+    fn saffman_lift_moves_a_lagging_particle_towards_faster_fluid() {
+        let fm = FluidForceModel { saffman: true, ..FluidForceModel::new(0.0003, 1.0) };
+        let (s, y, d) = (0.5, 0.3, 0.04);
+        // Particle at rest in u = (S y, 0, 0): ω = (0, 0, −S).
+        let u_minus_v = Vec3::new(s * y, 0.0, 0.0);
+        let f = fm.saffman_lift(d, &u_minus_v, &Vec3::new(0.0, 0.0, -s));
+        let mag = 1.61 * d * d * (1.0f64 * 0.0003).sqrt() / s.sqrt() * (s * y) * s;
+        assert!((f - Vec3::new(0.0, mag, 0.0)).norm() < 1e-15 * mag.max(1e-300) + 1e-20);
+        assert!(f.y > 0.0);
+    }
+
+    #[test]
+    fn magnus_lift_of_a_spinning_particle() {
+        let fm = FluidForceModel { magnus: true, ..FluidForceModel::new(0.0003, 1.0) };
+        let d = 0.04;
+        // Moving +x through still fluid, spinning about +z: lift along +y, (π/8) ρ d³ |Ω| |v|.
+        let f = fm.magnus_lift(d, &Vec3::new(0.0, 0.0, 2.0), &Vec3::zeros(), &Vec3::new(-0.1, 0.0, 0.0));
+        let mag = PI / 8.0 * d * d * d * 2.0 * 0.1;
+        assert!((f - Vec3::new(0.0, mag, 0.0)).norm() < 1e-15 * mag);
+    }
+
+    #[test]
+    fn neutrally_buoyant_particle_follows_an_accelerating_flow() {
+        // Pressure gradient + added mass: (m + m_f/2) dv/dt = (3/2) m_f a, so
+        // with ρp = ρf the particle accelerates with the fluid exactly.
+        use crate::{ContactModel, DemSystem, Domain, Particles};
+        let m = data_schema::Material { density_particle: 1.0, ..data_schema::Material::default() };
+        let mut p = Particles::default();
+        p.push(Vec3::zeros(), m.radius(), &m, 0);
+        let fm = FluidForceModel { added_mass: true, pressure_gradient: true, ..FluidForceModel::new(0.0, 1.0) };
+        let a = Vec3::new(0.2, -0.1, 0.05);
+        let sample = [crate::FluidSample { accel: a, ..Default::default() }];
+        let mut sys = DemSystem::new(p, ContactModel::new(m), Domain::open(), 0.001);
+        for _ in 0..10 {
+            sys.advance(0.01, 3, Some((&fm, &sample)), None);
+        }
+        assert!((sys.particles.vel[0] - a * 0.1).norm() < 1e-15);
     }
 }
