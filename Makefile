@@ -26,8 +26,11 @@ test: deps
 	$(CARGO) test --workspace
 
 demo: deps
-	$(CARGO) run --release -p dem --example collide -- --out $(DEMO_OUT)
-	@echo "demo: outputs in $(DEMO_OUT)/ (collision.h5: agglomerate file; particles.xmf: open in ParaView)"
+	$(CARGO) build --release -p turb-agglom -p dem --example collide
+	mkdir -p $(DEMO_OUT)
+	./target/release/turb-agglom synth --n 328 --rg-over-d 4.81 --df 2.27 --seed 1 --out $(DEMO_OUT)/g1.h5
+	./target/release/examples/collide --agglomerate $(DEMO_OUT)/g1.h5 --speed 0.5 --time 0.5 --out $(DEMO_OUT)
+	@echo "demo: outputs in $(DEMO_OUT)/ (g1.h5: synthetic G1 agglomerate; collision.h5: the collided pair; particles.xmf: open in ParaView)"
 
 bench: deps
 	$(CARGO) bench -p dem --bench dem_throughput

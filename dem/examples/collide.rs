@@ -17,7 +17,11 @@ use std::time::Instant;
 #[derive(Parser, serde::Serialize)]
 #[command(about = "Collide two loose adhesive clusters in vacuum and write the result (agglomerate file + ParaView point set)")]
 struct Args {
-    /// Particles per cluster.
+    /// Agglomerate file to collide two copies of (e.g. from `turb-agglom synth`);
+    /// without it, a loose random-attachment cluster of --n particles.
+    #[arg(long)]
+    agglomerate: Option<PathBuf>,
+    /// Particles per cluster (without --agglomerate).
     #[arg(long, default_value_t = 150)]
     n: usize,
     /// Relative approach speed.
@@ -26,9 +30,9 @@ struct Args {
     /// Impact parameter as a fraction of the clusters' Rg.
     #[arg(long, default_value_t = 0.5)]
     offset: f64,
-    /// Surface energy γ.
-    #[arg(long, default_value_t = 0.0192)]
-    gamma: f64,
+    /// Surface energy γ (default: the agglomerate file's, or 0.0192).
+    #[arg(long)]
+    gamma: Option<f64>,
     /// Simulated time after first contact.
     #[arg(long, default_value_t = 0.4)]
     time: f64,
@@ -42,7 +46,7 @@ struct Args {
 
 fn main() {
     let a = Args::parse();
-    if a.n < 2 || !(a.speed > 0.0) || !(a.time > 0.0) || !(a.gamma >= 0.0) {
+    if a.n < 2 || !(a.speed > 0.0) || !(a.time > 0.0) || !(a.gamma.unwrap_or(0.0) >= 0.0) {
         eprintln!("collide: need --n >= 2, --speed > 0, --time > 0, --gamma >= 0");
         std::process::exit(2);
     }
@@ -50,8 +54,26 @@ fn main() {
         eprintln!("collide: cannot create {}: {e}", a.out.display());
         std::process::exit(1);
     }
-    let material = Material { surface_energy: a.gamma, ..Material::default() };
-    let one = random_attachment(a.n, &material, a.seed);
+    let (material, one) = match &a.agglomerate {
+        Some(path) => {
+            let f = AgglomerateFile::read(path).unwrap_or_else(|e| {
+                eprintln!("collide: {e}");
+                std::process::exit(2)
+            });
+            let material = Material { surface_energy: a.gamma.unwrap_or(f.material.surface_energy), ..f.material };
+            let mut one = Particles::default();
+            for (x, r) in f.position.iter().zip(&f.radius) {
+                one.push(Vec3::from(*x), *r, &material, 0);
+            }
+            let c = dem::agglomerate::centroid(&one.pos);
+            one.pos.iter_mut().for_each(|x| *x -= c);
+            (material, one)
+        }
+        None => {
+            let material = Material { surface_energy: a.gamma.unwrap_or(0.0192), ..Material::default() };
+            (material, random_attachment(a.n, &material, a.seed))
+        }
+    };
     let rg = dem::agglomerate::radius_of_gyration(&one.pos);
     let extent = one.pos.iter().map(|x| x.norm()).fold(0.0, f64::max) + material.radius();
     let mut p = Particles::default();
@@ -70,7 +92,7 @@ fn main() {
     let t_flight = 2.0 * (extent + 0.01) / a.speed;
     let max_steps = ((t_flight + a.time) / h).ceil() as usize;
     let mut sys = DemSystem::new(p, model, Domain::open(), 0.1 * material.radius());
-    println!("collide: 2 × {} particles (Rg/d = {:.2}), γ = {}, v_rel = {}, collision step {:.2e}", a.n, rg / material.diameter, a.gamma, a.speed, h);
+    println!("collide: 2 × {} particles (Rg/d = {:.2}), γ = {}, v_rel = {}, collision step {:.2e}", one.len(), rg / material.diameter, material.surface_energy, a.speed, h);
     let start = Instant::now();
     let cross_contacts = |sys: &DemSystem| sys.contact_edges().iter().filter(|[i, j]| sys.particles.origin[*i as usize] != sys.particles.origin[*j as usize]).count();
     let mut t_contact = None;
