@@ -7,7 +7,7 @@
 //! cargo run --release -p dem --example collide -- --out demo-out
 use clap::Parser;
 use data_schema::xdmf::{write_points, Attribute, Values};
-use data_schema::{AgglomerateFile, ContactRecord, Material, Provenance};
+use data_schema::{AgglomerateFile, Material, Provenance};
 use dem::agglomerate::agglomerates;
 use dem::cluster::random_attachment;
 use dem::{ContactModel, DemSystem, Domain, Particles, Vec3};
@@ -61,10 +61,7 @@ fn main() {
                 std::process::exit(2)
             });
             let material = Material { surface_energy: a.gamma.unwrap_or(f.material.surface_energy), ..f.material };
-            let mut one = Particles::default();
-            for (x, r) in f.position.iter().zip(&f.radius) {
-                one.push(Vec3::from(*x), *r, &material, 0);
-            }
+            let (mut one, _) = dem::io::particles_from_file(&f);
             let c = dem::agglomerate::centroid(&one.pos);
             one.pos.iter_mut().for_each(|x| *x -= c);
             (material, one)
@@ -136,22 +133,9 @@ fn main() {
     }
 
     // Agglomerate file of the final state.
+    let prov = Provenance { tool: "dem/examples/collide".into(), version: env!("CARGO_PKG_VERSION").into(), config: serde_json::to_string(&a).unwrap_or_default(), sim_time: sys.time };
+    let file = dem::io::system_to_file(&sys, prov);
     let p = &sys.particles;
-    let v3 = |v: &[Vec3]| -> Vec<[f64; 3]> { v.iter().map(|x| [x.x, x.y, x.z]).collect() };
-    let file = AgglomerateFile {
-        position: v3(&p.pos),
-        velocity: v3(&p.vel),
-        angular_velocity: v3(&p.omega),
-        radius: p.radius.clone(),
-        origin: p.origin.clone(),
-        contacts: sys
-            .live_contacts()
-            .into_iter()
-            .map(|([i, j], st)| ContactRecord { i, j, tangential: [st.xi_s.x, st.xi_s.y, st.xi_s.z], rolling: [st.xi_r.x, st.xi_r.y, st.xi_r.z], alive: st.alive })
-            .collect(),
-        material,
-        provenance: Provenance { tool: "dem/examples/collide".into(), version: env!("CARGO_PKG_VERSION").into(), config: serde_json::to_string(&a).unwrap_or_default(), sim_time: sys.time },
-    };
     let agg_path = a.out.join("collision.h5");
     if let Err(e) = file.write(&agg_path) {
         eprintln!("collide: {e}");

@@ -28,6 +28,7 @@ pub mod fluid_force;
 pub mod grid;
 pub mod history;
 pub mod integrate;
+pub mod io;
 pub mod neighbors;
 pub mod particles;
 pub mod rng;

@@ -1,6 +1,6 @@
 //! End to end through `dem` and `data-schema`: two adhesive clusters collide
 //! in vacuum, the result is written as an agglomerate file and read back.
-use data_schema::{AgglomerateFile, ContactRecord, Material, Provenance};
+use data_schema::{AgglomerateFile, Material, Provenance};
 use dem::agglomerate::{agglomerates, label};
 use dem::cluster::random_attachment;
 use dem::{ContactModel, DemSystem, Domain, Particles, Vec3};
@@ -32,17 +32,7 @@ fn two_clusters_collide_stick_and_round_trip_through_the_file() {
     let cross = edges.iter().filter(|[i, j]| sys.particles.origin[*i as usize] != sys.particles.origin[*j as usize]).count();
     assert!(cross > 0, "the clusters touched and stuck");
 
-    let v3 = |v: &[Vec3]| -> Vec<[f64; 3]> { v.iter().map(|x| [x.x, x.y, x.z]).collect() };
-    let file = AgglomerateFile {
-        position: v3(&sys.particles.pos),
-        velocity: v3(&sys.particles.vel),
-        angular_velocity: v3(&sys.particles.omega),
-        radius: sys.particles.radius.clone(),
-        origin: sys.particles.origin.clone(),
-        contacts: sys.live_contacts().into_iter().map(|([i, j], s)| ContactRecord { i, j, tangential: s.xi_s.into(), rolling: s.xi_r.into(), alive: s.alive }).collect(),
-        material: m,
-        provenance: Provenance { tool: "test".into(), version: "0".into(), config: "{}".into(), sim_time: sys.time },
-    };
+    let file = dem::io::system_to_file(&sys, Provenance { tool: "test".into(), version: "0".into(), config: "{}".into(), sim_time: sys.time });
     let dir = std::env::temp_dir().join(format!("agglo-e2e-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("collision.h5");
