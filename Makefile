@@ -9,7 +9,7 @@ CARGO ?= cargo
 SUDO := $(shell [ "$$(id -u)" = "0" ] || echo sudo)
 DEMO_OUT ?= demo-out
 
-.PHONY: all demo test bench deps build clean
+.PHONY: all demo test bench deps build clean paraview-check
 
 deps:
 	@if ! pkg-config --exists hdf5 2>/dev/null; then \
@@ -34,6 +34,14 @@ demo: deps
 
 bench: deps
 	$(CARGO) bench -p dem --bench dem_throughput
+
+# Open the demo's XDMF output with ParaView's XDMF 3 reader (headless pvbatch).
+# Installs Debian's paraview + python3-paraview (large) when pvbatch is missing.
+paraview-check: demo
+	@if ! python3 -c 'import sys' || ! command -v pvbatch >/dev/null 2>&1 || ! pvbatch --version >/dev/null 2>&1; then \
+	  $(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq --no-install-recommends paraview python3-paraview; \
+	fi
+	pvbatch scripts/check_xdmf.py $(CURDIR)/$(DEMO_OUT)/particles.xmf
 
 all:
 	@echo "make all (the full study) needs the stage tools (issues 4, 5, 7), which are not implemented yet." >&2

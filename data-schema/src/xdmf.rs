@@ -140,8 +140,8 @@ pub fn write_points(h5: &Path, xmf: &Path, positions: &[[f64; 3]], attributes: &
     let n = positions.len();
     for a in attributes {
         check_name(h5, a.name)?;
-        if a.name == "position" {
-            return Err(SchemaError::new(h5, a.name, "\"position\" is reserved for the geometry"));
+        if a.name == "position" || a.name == "connectivity" {
+            return Err(SchemaError::new(h5, a.name, "\"position\" and \"connectivity\" are reserved for the geometry"));
         }
         if a.values.len() != n {
             return Err(SchemaError::new(h5, a.name, format!("expected {n} values (one per point), found {}", a.values.len())));
@@ -152,6 +152,10 @@ pub fn write_points(h5: &Path, xmf: &Path, positions: &[[f64; 3]], attributes: &
         let f = crate::h5util::create_file(&tmp).map_err(|e| h5_err(h5, "/", e))?;
         let root = f.group("/").map_err(|e| h5_err(h5, "/", e))?;
         write_rows(&root, "position", positions).map_err(|e| h5_err(h5, "position", e))?;
+        // Explicit vertex connectivity: without it ParaView's XDMF 3 reader
+        // makes the points but no cells, and most representations show nothing.
+        let conn: Vec<i64> = (0..n as i64).collect();
+        write_vec(&root, "connectivity", &conn).map_err(|e| h5_err(h5, "connectivity", e))?;
         for a in attributes {
             let r = match &a.values {
                 Values::Scalar(v) => write_vec(&root, a.name, v).map(|_| ()),
@@ -168,7 +172,9 @@ pub fn write_points(h5: &Path, xmf: &Path, positions: &[[f64; 3]], attributes: &
     let mut xml = String::new();
     xml.push_str("<?xml version=\"1.0\" ?>\n<Xdmf Version=\"3.0\">\n  <Domain>\n    <Grid Name=\"particles\" GridType=\"Uniform\">\n");
     xml.push_str(&time_xml(time));
-    let _ = writeln!(xml, r#"      <Topology TopologyType="Polyvertex" NumberOfElements="{n}" NodesPerElement="1"/>"#);
+    let _ = writeln!(xml, r#"      <Topology TopologyType="Polyvertex" NumberOfElements="{n}" NodesPerElement="1">"#);
+    let _ = writeln!(xml, r#"        <DataItem Dimensions="{n}" NumberType="Int" Precision="8" Format="HDF">{h5name}:/connectivity</DataItem>"#);
+    let _ = writeln!(xml, "      </Topology>");
     let _ = writeln!(xml, r#"      <Geometry GeometryType="XYZ">"#);
     let _ = writeln!(xml, r#"        <DataItem Dimensions="{n} 3" NumberType="Float" Precision="8" Format="HDF">{h5name}:/position</DataItem>"#);
     let _ = writeln!(xml, "      </Geometry>");

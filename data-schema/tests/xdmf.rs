@@ -60,6 +60,8 @@ fn point_sets_carry_their_attributes() {
     assert_eq!(f.dataset("origin").unwrap().read_raw::<i64>().unwrap(), origin);
     let xml = std::fs::read_to_string(&xmf).unwrap();
     assert!(xml.contains(r#"TopologyType="Polyvertex" NumberOfElements="3""#));
+    assert_eq!(f.dataset("connectivity").unwrap().read_raw::<i64>().unwrap(), vec![0, 1, 2]);
+    assert!(xml.contains("p.h5:/connectivity"));
     assert!(xml.contains("p.h5:/position") && xml.contains("p.h5:/origin") && xml.contains(r#"NumberType="Int""#));
     // Wrong lengths are refused, naming the attribute.
     let err = write_points(&h5, &xmf, &pos, &[Attribute { name: "w", values: Values::Scalar(&w[..2]) }], None).unwrap_err();
