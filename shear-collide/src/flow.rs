@@ -1,0 +1,223 @@
+//! The fractional-step shear-flow solver (METHODS.md §4).
+//!
+//! Per Rai–Moin RK3 substep k (γ = 8/15, 5/12, 3/4; ζ = 0, −17/60, −5/12;
+//! α_k = (γ_k + ζ_k)/2):
+//! 1. `ũ = u + Δt [2α ν ∇²u − 2α ∇p − γ H − ζ H_old]`, `H = (u·∇)u − F_p`;
+//! 2. `(1 − α ν Δt ∇²) u* = ũ − α ν Δt ∇²u` (Helmholtz, exact);
+//! 3. `∇·∇φ = ∇·u*/(2αΔt)` (div-of-grad, exact; see `solvers`);
+//! 4. `u = u* − 2αΔt ∇φ`;  5. `p = p + φ − α ν Δt ∇²φ`.
+//!
+//! After the three substeps the 10th-order filter is applied to each
+//! velocity component with `q = 0.05`. Walls at y = ∓2 move with
+//! `u = ∓U_w`; x and z are periodic.
+use crate::fft::{Transform2D, C64};
+use crate::operators::{convective, divergence, filter_blend, gradient, laplacian, ShearGrid};
+use crate::solvers::{helmholtz, Projection};
+use rayon::prelude::*;
+
+/// RK3 coefficients γ_k.
+pub const GAMMA: [f64; 3] = [8.0 / 15.0, 5.0 / 12.0, 3.0 / 4.0];
+/// RK3 coefficients ζ_k.
+pub const ZETA: [f64; 3] = [0.0, -17.0 / 60.0, -5.0 / 12.0];
+
+/// α_k = (γ_k + ζ_k)/2.
+pub fn alpha(k: usize) -> f64 {
+    0.5 * (GAMMA[k] + ZETA[k])
+}
+
+/// Flow parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FlowParams {
+    pub nu: f64,
+    pub dt: f64,
+    /// Speed of the top wall (y = +2); the bottom wall moves at −wall_speed.
+    pub wall_speed: f64,
+    /// Filter blending factor q (0 disables the filter).
+    pub filter_q: f64,
+}
+
+impl FlowParams {
+    /// The study: ν = 0.0003, Δt = 0.005, walls at ±1 (S = 0.5), q = 0.05.
+    pub fn study() -> Self {
+        Self { nu: 0.0003, dt: 0.005, wall_speed: 1.0, filter_q: 0.05 }
+    }
+
+    /// Shear rate S = 2 U_w / L_y.
+    pub fn shear_rate(&self) -> f64 {
+        self.wall_speed / ShearGrid::HALF
+    }
+}
+
+/// Velocity, pressure and the work arrays of one solver.
+pub struct FlowSolver {
+    pub g: ShearGrid,
+    pub params: FlowParams,
+    pub u: [Vec<f64>; 3],
+    pub p: Vec<f64>,
+    pub time: f64,
+    pub step: u64,
+    /// Body force per unit mass (the particles' reaction, METHODS.md §3).
+    pub body_force: [Vec<f64>; 3],
+    h_old: [Vec<f64>; 3],
+    h: [Vec<f64>; 3],
+    work: [Vec<f64>; 3],
+    lap: Vec<f64>,
+    phi: Vec<f64>,
+    spec: Vec<C64>,
+    fft: Transform2D,
+    proj: Projection,
+}
+
+impl FlowSolver {
+    /// A solver with the fluid at rest inside moving walls.
+    pub fn new(g: ShearGrid, params: FlowParams) -> Self {
+        let n = g.len();
+        let fft = Transform2D::new(g.nx, g.ny, g.nz);
+        let proj = Projection::new(g, &fft);
+        let z = || vec![0.0; n];
+        let mut s = Self {
+            g,
+            params,
+            u: [z(), z(), z()],
+            p: z(),
+            time: 0.0,
+            step: 0,
+            body_force: [z(), z(), z()],
+            h_old: [z(), z(), z()],
+            h: [z(), z(), z()],
+            work: [z(), z(), z()],
+            lap: z(),
+            phi: z(),
+            spec: vec![C64::default(); fft.spectral_len()],
+            fft,
+            proj,
+        };
+        s.apply_wall_values();
+        s
+    }
+
+    /// Set the linear Couette profile `u = S y` (the study's initial state).
+    pub fn set_couette(&mut self) {
+        let g = self.g;
+        let s = self.params.shear_rate();
+        for ix in 0..g.nx {
+            for iy in 0..g.ny {
+                for iz in 0..g.nz {
+                    let n = g.idx(ix, iy, iz);
+                    self.u[0][n] = s * g.y(iy);
+                    self.u[1][n] = 0.0;
+                    self.u[2][n] = 0.0;
+                }
+            }
+        }
+        self.apply_wall_values();
+    }
+
+    /// Impose the wall velocities on the wall rows.
+    pub fn apply_wall_values(&mut self) {
+        let g = self.g;
+        let uw = self.params.wall_speed;
+        for ix in 0..g.nx {
+            for iz in 0..g.nz {
+                for (iy, val) in [(0, -uw), (g.ny - 1, uw)] {
+                    let n = g.idx(ix, iy, iz);
+                    self.u[0][n] = val;
+                    self.u[1][n] = 0.0;
+                    self.u[2][n] = 0.0;
+                }
+            }
+        }
+    }
+
+    /// One full time step (three RK3 substeps and the filter).
+    pub fn advance(&mut self) {
+        for k in 0..3 {
+            self.substep(k);
+        }
+        if self.params.filter_q > 0.0 {
+            let g = self.g;
+            let q = self.params.filter_q;
+            let [t1, t2, _] = &mut self.work;
+            for c in 0..3 {
+                filter_blend(&g, &mut self.u[c], q, t1, t2);
+            }
+        }
+        self.time += self.params.dt;
+        self.step += 1;
+    }
+
+    fn substep(&mut self, k: usize) {
+        let g = self.g;
+        let FlowParams { nu, dt, .. } = self.params;
+        let a = alpha(k);
+        let (gam, zet) = (GAMMA[k], ZETA[k]);
+        // H = (u·∇)u − F_p at interior nodes.
+        convective(&g, &self.u, &mut self.h);
+        for c in 0..3 {
+            self.h[c].par_iter_mut().zip(self.body_force[c].par_iter()).for_each(|(h, f)| *h -= f);
+        }
+        // Pressure gradient of the previous substep into work.
+        gradient(&g, &self.p, &mut self.work);
+        for c in 0..3 {
+            // rhs = u + Δt[α ν ∇²u − 2α ∇p − γ H − ζ H_old] (interior); walls keep their values.
+            laplacian(&g, &self.u[c], &mut self.lap);
+            let (u, lap, gp, h, ho) = (&mut self.u[c], &self.lap, &self.work[c], &self.h[c], &self.h_old[c]);
+            u.par_chunks_mut(g.ny * g.nz).enumerate().for_each(|(ix, s)| {
+                for iy in 1..g.ny - 1 {
+                    for iz in 0..g.nz {
+                        let kk = iy * g.nz + iz;
+                        let n = g.idx(ix, iy, iz);
+                        s[kk] += dt * (a * nu * lap[n] - 2.0 * a * gp[n] - gam * h[n] - zet * ho[n]);
+                    }
+                }
+            });
+            // (1 − α ν Δt ∇²) u* = rhs.
+            self.fft.forward(&self.u[c], &mut self.spec);
+            helmholtz(&g, &self.fft, a * nu * dt, &mut self.spec);
+            self.fft.inverse(&self.spec, &mut self.u[c]);
+        }
+        self.apply_wall_values();
+        // Projection.
+        self.project(2.0 * a * dt);
+        // p ← p + φ − α ν Δt ∇²φ (interior); walls p ← p + φ.
+        laplacian(&g, &self.phi, &mut self.lap);
+        let (p, phi, lap) = (&mut self.p, &self.phi, &self.lap);
+        p.par_iter_mut().zip(phi.par_iter()).zip(lap.par_iter()).for_each(|((p, f), l)| *p += f - a * nu * dt * l);
+        std::mem::swap(&mut self.h, &mut self.h_old);
+    }
+
+    /// Make the velocity discretely divergence-free: `u ← u − c Gφ` with
+    /// `D G φ = D u / c`. Leaves φ in `self.phi`.
+    pub fn project(&mut self, c: f64) {
+        let g = self.g;
+        divergence(&g, &self.u, &mut self.phi);
+        let inv = 1.0 / c;
+        self.phi.par_iter_mut().for_each(|v| *v *= inv);
+        self.fft.forward(&self.phi, &mut self.spec);
+        self.proj.solve(&mut self.spec);
+        self.fft.inverse(&self.spec, &mut self.phi);
+        gradient(&g, &self.phi, &mut self.work);
+        for comp in 0..3 {
+            self.u[comp].par_iter_mut().zip(self.work[comp].par_iter()).for_each(|(u, gp)| *u -= c * gp);
+        }
+    }
+
+    /// Maximum |D u| over interior nodes.
+    pub fn max_divergence(&mut self) -> f64 {
+        let g = self.g;
+        divergence(&g, &self.u, &mut self.lap);
+        self.lap.iter().fold(0.0, |m, v| m.max(v.abs()))
+    }
+}
+
+/// The explicit part of one RK3 substep on a scalar ODE du/dt = f(u): what
+/// the solver's step 1 does to each node without the implicit terms.
+pub fn rk3_explicit_step(mut u: f64, dt: f64, f: impl Fn(f64) -> f64) -> f64 {
+    let mut h_old = 0.0;
+    for k in 0..3 {
+        let h = -f(u); // H is the negative tendency
+        u += dt * (-GAMMA[k] * h - ZETA[k] * h_old);
+        h_old = h;
+    }
+    u
+}
