@@ -11,7 +11,7 @@
 //! velocity component with `q = 0.05`. Walls at y = ∓2 move with
 //! `u = ∓U_w`; x and z are periodic.
 use crate::fft::{Transform2D, C64};
-use crate::operators::{convective, divergence, filter_blend, gradient, laplacian, ShearGrid};
+use crate::operators::{convective, divergence, filter_blend, gradient, helmholtz_jacobi_sweep, jacobi_contraction, laplacian, ShearGrid};
 use crate::solvers::{helmholtz, Projection};
 use rayon::prelude::*;
 
@@ -24,6 +24,11 @@ pub const ZETA: [f64; 3] = [0.0, -17.0 / 60.0, -5.0 / 12.0];
 pub fn alpha(k: usize) -> f64 {
     0.5 * (GAMMA[k] + ZETA[k])
 }
+
+/// Use Jacobi sweeps for the Helmholtz solves below this contraction factor.
+const JACOBI_MAX_CONTRACTION: f64 = 0.05;
+/// Upper bound on Jacobi sweeps (at ρ < 0.05, 12 sweeps reach 1e-15 from any start).
+const MAX_JACOBI_SWEEPS: usize = 16;
 
 /// Flow parameters.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -172,9 +177,7 @@ impl FlowSolver {
                 }
             });
             // (1 − α ν Δt ∇²) u* = rhs.
-            self.fft.forward(&self.u[c], &mut self.spec);
-            helmholtz(&g, &self.fft, a * nu * dt, &mut self.spec);
-            self.fft.inverse(&self.spec, &mut self.u[c]);
+            self.solve_helmholtz(c, a * nu * dt);
         }
         self.apply_wall_values();
         // Projection.
@@ -184,6 +187,36 @@ impl FlowSolver {
         let (p, phi, lap) = (&mut self.p, &self.phi, &self.lap);
         p.par_iter_mut().zip(phi.par_iter()).zip(lap.par_iter()).for_each(|((p, f), l)| *p += f - a * nu * dt * l);
         std::mem::swap(&mut self.h, &mut self.h_old);
+    }
+
+    /// Solve `(1 − β∇²) u_c = r` in place (`u_c` holds r at interior nodes
+    /// and the wall values). Jacobi sweeps from `r` when they contract fast
+    /// (the study: factor 2.4e-3 per sweep, 4–5 sweeps to round-off), else
+    /// the exact FFT + tridiagonal solve. Both reach round-off.
+    fn solve_helmholtz(&mut self, c: usize, beta: f64) {
+        let jacobi = jacobi_contraction(&self.g, beta) < JACOBI_MAX_CONTRACTION;
+        self.solve_helmholtz_by(c, beta, jacobi);
+    }
+
+    fn solve_helmholtz_by(&mut self, c: usize, beta: f64, jacobi: bool) {
+        let g = self.g;
+        let rho = jacobi_contraction(&g, beta);
+        if jacobi {
+            self.lap.copy_from_slice(&self.u[c]);
+            let scale = self.u[c].iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
+            for _ in 0..MAX_JACOBI_SWEEPS {
+                let d = helmholtz_jacobi_sweep(&g, beta, &self.lap, &self.u[c], &mut self.phi);
+                std::mem::swap(&mut self.u[c], &mut self.phi);
+                // The remaining error is about ρ/(1−ρ) times the last change.
+                if d * rho / (1.0 - rho) <= 1e-15 * scale {
+                    break;
+                }
+            }
+        } else {
+            self.fft.forward(&self.u[c], &mut self.spec);
+            helmholtz(&g, &self.fft, beta, &mut self.spec);
+            self.fft.inverse(&self.spec, &mut self.u[c]);
+        }
     }
 
     /// Make the velocity discretely divergence-free: `u ← u − c Gφ` with
@@ -220,4 +253,37 @@ pub fn rk3_explicit_step(mut u: f64, dt: f64, f: impl Fn(f64) -> f64) -> f64 {
         h_old = h;
     }
     u
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn jacobi_and_fft_helmholtz_agree_to_round_off() {
+        let g = ShearGrid::cube(24).unwrap();
+        let mut s = FlowSolver::new(g, FlowParams::study());
+        let mut rng = dem::rng::Rng::new(2);
+        for v in s.u[0].iter_mut() {
+            *v = rng.uniform() - 0.5;
+        }
+        s.apply_wall_values();
+        let r = s.u[0].clone();
+        // The study's largest β = α1 ν Δt.
+        let beta = alpha(0) * 0.0003 * 0.005;
+        assert!(jacobi_contraction(&g, beta) < JACOBI_MAX_CONTRACTION);
+        s.solve_helmholtz_by(0, beta, true);
+        let jac = s.u[0].clone();
+        s.u[0].copy_from_slice(&r);
+        s.solve_helmholtz_by(0, beta, false);
+        let diff = jac.iter().zip(&s.u[0]).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(diff < 1e-14, "max difference {diff}");
+        // And it is a solution: residual of (1 − β∇²)u − r at round-off.
+        let mut lap = vec![0.0; g.len()];
+        crate::operators::laplacian(&g, &jac, &mut lap);
+        for iy in 1..g.ny - 1 {
+            let n = g.idx(2, iy, 3);
+            assert!((jac[n] - beta * lap[n] - r[n]).abs() < 1e-14);
+        }
+    }
 }

@@ -98,119 +98,277 @@ fn wrap(i: i64, n: usize) -> usize {
     i.rem_euclid(n as i64) as usize
 }
 
-/// 10th-order derivatives of `f` at node (ix, iy, iz): (∂x, ∂y, ∂z).
-#[inline(always)]
-fn grad10(g: &ShearGrid, f: &[f64], ix: usize, iy: usize, iz: usize) -> [f64; 3] {
-    let (nx, ny, nz) = (g.nx, g.ny, g.nz);
-    let mut dx = 0.0;
-    let mut dy = 0.0;
-    let mut dz = 0.0;
-    let row = |i: usize| (i * ny + iy) * nz + iz;
-    let base_y = ix * ny * nz + iz;
-    let line = (ix * ny + iy) * nz;
-    for (m, a) in D10.iter().enumerate() {
-        let m1 = m as i64 + 1;
-        dx += a * (f[row(wrap(ix as i64 + m1, nx))] - f[row(wrap(ix as i64 - m1, nx))]);
-        dy += a * (ycol(f, base_y, nz, ny, iy as i64 + m1) - ycol(f, base_y, nz, ny, iy as i64 - m1));
-        dz += a * (f[line + wrap(iz as i64 + m1, nz)] - f[line + wrap(iz as i64 - m1, nz)]);
+/// Add `Σ_m c_m (f(+m) − f(−m))` (antisymmetric, `sym = false`) or
+/// `Σ_m c_m (f(+m) + f(−m))` (`sym = true`) along y to `out` for the line
+/// (ix, iy, ·) of a slab; rows beyond the walls are linear extrapolations.
+#[inline]
+fn y_stencil(slab: &[f64], ny: usize, nz: usize, iy: usize, coef: &[f64], sym: bool, out: &mut [f64]) {
+    let sgn = if sym { 1.0 } else { -1.0 };
+    let reach = coef.len();
+    if iy >= reach && iy + reach < ny {
+        for (m, c) in coef.iter().enumerate() {
+            let p = &slab[(iy + m + 1) * nz..(iy + m + 2) * nz];
+            let q = &slab[(iy - m - 1) * nz..(iy - m) * nz];
+            for iz in 0..nz {
+                out[iz] += c * (p[iz] + sgn * q[iz]);
+            }
+        }
+    } else {
+        for (m, c) in coef.iter().enumerate() {
+            let m1 = m as i64 + 1;
+            for (iz, o) in out.iter_mut().enumerate() {
+                *o += c * (ycol(slab, iz, nz, ny, iy as i64 + m1) + sgn * ycol(slab, iz, nz, ny, iy as i64 - m1));
+            }
+        }
     }
-    [dx / g.hx, dy / g.hy, dz / g.hz]
+}
+
+/// The same along x: `xs[m]`, `xm[m]` are the slab offsets of ix ± (m+1).
+#[inline]
+fn x_stencil(f: &[f64], xp: &[usize], xm: &[usize], line: usize, nz: usize, coef: &[f64], sym: bool, out: &mut [f64]) {
+    let sgn = if sym { 1.0 } else { -1.0 };
+    for (m, c) in coef.iter().enumerate() {
+        let p = &f[xp[m] + line..xp[m] + line + nz];
+        let q = &f[xm[m] + line..xm[m] + line + nz];
+        for iz in 0..nz {
+            out[iz] += c * (p[iz] + sgn * q[iz]);
+        }
+    }
+}
+
+/// The same along z on a line copied into `pad` with five periodic ghosts each side.
+#[inline]
+fn z_stencil(line: &[f64], pad: &mut [f64], coef: &[f64], sym: bool, out: &mut [f64]) {
+    let nz = line.len();
+    let r = 5;
+    pad[r..r + nz].copy_from_slice(line);
+    for k in 0..r {
+        pad[k] = line[nz - r + k];
+        pad[r + nz + k] = line[k];
+    }
+    let sgn = if sym { 1.0 } else { -1.0 };
+    for (m, c) in coef.iter().enumerate() {
+        let (p, q) = (&pad[r + m + 1..r + m + 1 + nz], &pad[r - m - 1..r - m - 1 + nz]);
+        for iz in 0..nz {
+            out[iz] += c * (p[iz] + sgn * q[iz]);
+        }
+    }
+}
+
+/// Slab offsets of ix ± 1..=5 (periodic).
+fn x_offsets(g: &ShearGrid, ix: usize) -> ([usize; 5], [usize; 5]) {
+    let slab = g.ny * g.nz;
+    let mut xp = [0; 5];
+    let mut xm = [0; 5];
+    for m in 0..5 {
+        xp[m] = wrap(ix as i64 + m as i64 + 1, g.nx) * slab;
+        xm[m] = wrap(ix as i64 - m as i64 - 1, g.nx) * slab;
+    }
+    (xp, xm)
 }
 
 /// Convective term `H_c = (u·∇) u_c` at interior nodes (0 on the walls),
-/// with the 10th-order derivative.
+/// with the 10th-order derivative. Line-by-line, so the inner loops run
+/// over contiguous z and vectorise.
 pub fn convective(g: &ShearGrid, u: &[Vec<f64>; 3], h: &mut [Vec<f64>; 3]) {
-    let slab = g.ny * g.nz;
+    let (ny, nz) = (g.ny, g.nz);
+    let slab = ny * nz;
     let [h0, h1, h2] = h;
-    h0.par_chunks_mut(slab).zip(h1.par_chunks_mut(slab)).zip(h2.par_chunks_mut(slab)).enumerate().for_each(|(ix, ((a, b), c))| {
-        for iy in 0..g.ny {
-            for iz in 0..g.nz {
-                let k = iy * g.nz + iz;
-                if iy == 0 || iy == g.ny - 1 {
-                    a[k] = 0.0;
-                    b[k] = 0.0;
-                    c[k] = 0.0;
-                    continue;
-                }
-                let n = g.idx(ix, iy, iz);
-                let (uu, vv, ww) = (u[0][n], u[1][n], u[2][n]);
-                let out = [&mut a[k], &mut b[k], &mut c[k]];
-                for (comp, o) in out.into_iter().enumerate() {
-                    let d = grad10(g, &u[comp], ix, iy, iz);
-                    *o = uu * d[0] + vv * d[1] + ww * d[2];
+    h0.par_chunks_mut(slab).zip(h1.par_chunks_mut(slab)).zip(h2.par_chunks_mut(slab)).enumerate().for_each_init(
+        || (vec![0.0; nz + 10], vec![0.0; nz], vec![0.0; nz], vec![0.0; nz]),
+        |(pad, dx, dy, dz), (ix, ((a, b), c))| {
+            let (xp, xm) = x_offsets(g, ix);
+            let out = [a, b, c];
+            for o in out.iter() {
+                debug_assert_eq!(o.len(), slab);
+            }
+            let mut out = out;
+            for o in out.iter_mut() {
+                o[..nz].iter_mut().for_each(|v| *v = 0.0);
+                o[(ny - 1) * nz..].iter_mut().for_each(|v| *v = 0.0);
+            }
+            let base = ix * slab;
+            for iy in 1..ny - 1 {
+                let line = iy * nz;
+                let (uu, vv, ww) = (&u[0][base + line..base + line + nz], &u[1][base + line..base + line + nz], &u[2][base + line..base + line + nz]);
+                for comp in 0..3 {
+                    let f = &u[comp];
+                    dx.iter_mut().for_each(|v| *v = 0.0);
+                    dy.iter_mut().for_each(|v| *v = 0.0);
+                    dz.iter_mut().for_each(|v| *v = 0.0);
+                    x_stencil(f, &xp, &xm, line, nz, &D10, false, dx);
+                    y_stencil(&f[base..base + slab], ny, nz, iy, &D10, false, dy);
+                    z_stencil(&f[base + line..base + line + nz], pad, &D10, false, dz);
+                    let o = &mut out[comp][line..line + nz];
+                    let (ihx, ihy, ihz) = (1.0 / g.hx, 1.0 / g.hy, 1.0 / g.hz);
+                    for iz in 0..nz {
+                        o[iz] = uu[iz] * dx[iz] * ihx + vv[iz] * dy[iz] * ihy + ww[iz] * dz[iz] * ihz;
+                    }
                 }
             }
-        }
-    });
+        },
+    );
 }
 
-/// Apply `op(ix, iy, iz)` at interior nodes, writing `out` (walls set to `wall`).
-fn interior_map(g: &ShearGrid, out: &mut [f64], wall: f64, op: impl Fn(usize, usize, usize) -> f64 + Sync) {
-    out.par_chunks_mut(g.ny * g.nz).enumerate().for_each(|(ix, s)| {
-        for iy in 0..g.ny {
-            for iz in 0..g.nz {
-                s[iy * g.nz + iz] = if iy == 0 || iy == g.ny - 1 { wall } else { op(ix, iy, iz) };
+/// Run `body(ix, iy, line_out, slab_base)` over the interior lines of a
+/// field, in parallel over x slabs; wall rows of `out` are set to 0.
+fn interior_lines(g: &ShearGrid, out: &mut [f64], body: impl Fn(usize, usize, &mut [f64], &mut [f64]) + Sync) {
+    let (ny, nz) = (g.ny, g.nz);
+    out.par_chunks_mut(ny * nz).enumerate().for_each_init(
+        || vec![0.0; nz + 10],
+        |pad, (ix, s)| {
+            s[..nz].iter_mut().for_each(|v| *v = 0.0);
+            s[(ny - 1) * nz..].iter_mut().for_each(|v| *v = 0.0);
+            for iy in 1..ny - 1 {
+                body(ix, iy, &mut s[iy * nz..(iy + 1) * nz], pad);
             }
-        }
-    });
+        },
+    );
+}
+
+/// Copy a z line into `pad` with one periodic ghost on each side (at pad[4], pad[5 + nz]).
+#[inline]
+fn pad_line(line: &[f64], pad: &mut [f64]) {
+    let nz = line.len();
+    pad[5..5 + nz].copy_from_slice(line);
+    pad[4] = line[nz - 1];
+    pad[5 + nz] = line[0];
 }
 
 /// 2nd-order compact Laplacian at interior nodes (0 on the walls).
 pub fn laplacian(g: &ShearGrid, f: &[f64], out: &mut [f64]) {
+    let (ny, nz) = (g.ny, g.nz);
+    let slab = ny * nz;
     let (ihx2, ihy2, ihz2) = (1.0 / (g.hx * g.hx), 1.0 / (g.hy * g.hy), 1.0 / (g.hz * g.hz));
-    interior_map(g, out, 0.0, |ix, iy, iz| {
-        let c = f[g.idx(ix, iy, iz)];
-        let xp = f[g.idx(wrap(ix as i64 + 1, g.nx), iy, iz)];
-        let xm = f[g.idx(wrap(ix as i64 - 1, g.nx), iy, iz)];
-        let yp = f[g.idx(ix, iy + 1, iz)];
-        let ym = f[g.idx(ix, iy - 1, iz)];
-        let zp = f[g.idx(ix, iy, wrap(iz as i64 + 1, g.nz))];
-        let zm = f[g.idx(ix, iy, wrap(iz as i64 - 1, g.nz))];
-        (xp - 2.0 * c + xm) * ihx2 + (yp - 2.0 * c + ym) * ihy2 + (zp - 2.0 * c + zm) * ihz2
+    interior_lines(g, out, |ix, iy, o, pad| {
+        let (xp, xm) = (wrap(ix as i64 + 1, g.nx) * slab, wrap(ix as i64 - 1, g.nx) * slab);
+        let l = ix * slab + iy * nz;
+        let c = &f[l..l + nz];
+        pad_line(c, pad);
+        let (px, mx) = (&f[xp + iy * nz..xp + iy * nz + nz], &f[xm + iy * nz..xm + iy * nz + nz]);
+        let (py, my) = (&f[l + nz..l + 2 * nz], &f[l - nz..l]);
+        for iz in 0..nz {
+            let c2 = 2.0 * c[iz];
+            o[iz] = (px[iz] + mx[iz] - c2) * ihx2 + (py[iz] + my[iz] - c2) * ihy2 + (pad[iz + 6] + pad[iz + 4] - c2) * ihz2;
+        }
     });
+}
+
+/// One Jacobi sweep of `(1 − β ∇²) u = r` (compact Laplacian) at interior
+/// nodes: `out = (r + β Σ_neighbours/h²) / (1 + β Σ 2/h²)`; wall rows of
+/// `out` are copied from `u` (Dirichlet). Returns max |out − u|.
+pub fn helmholtz_jacobi_sweep(g: &ShearGrid, beta: f64, r: &[f64], u: &[f64], out: &mut [f64]) -> f64 {
+    let (ny, nz) = (g.ny, g.nz);
+    let slab = ny * nz;
+    let (ihx2, ihy2, ihz2) = (1.0 / (g.hx * g.hx), 1.0 / (g.hy * g.hy), 1.0 / (g.hz * g.hz));
+    let inv_diag = 1.0 / (1.0 + 2.0 * beta * (ihx2 + ihy2 + ihz2));
+    out.par_chunks_mut(slab)
+        .enumerate()
+        .map_init(
+            || vec![0.0; nz + 10],
+            |pad, (ix, s)| {
+                let base = ix * slab;
+                s[..nz].copy_from_slice(&u[base..base + nz]);
+                s[(ny - 1) * nz..].copy_from_slice(&u[base + (ny - 1) * nz..base + slab]);
+                let (xp, xm) = (wrap(ix as i64 + 1, g.nx) * slab, wrap(ix as i64 - 1, g.nx) * slab);
+                let mut dmax: f64 = 0.0;
+                for iy in 1..ny - 1 {
+                    let l = base + iy * nz;
+                    let c = &u[l..l + nz];
+                    pad_line(c, pad);
+                    let (px, mx) = (&u[xp + iy * nz..xp + iy * nz + nz], &u[xm + iy * nz..xm + iy * nz + nz]);
+                    let (py, my) = (&u[l + nz..l + 2 * nz], &u[l - nz..l]);
+                    let rr = &r[l..l + nz];
+                    let o = &mut s[iy * nz..(iy + 1) * nz];
+                    for iz in 0..nz {
+                        let nb = (px[iz] + mx[iz]) * ihx2 + (py[iz] + my[iz]) * ihy2 + (pad[iz + 6] + pad[iz + 4]) * ihz2;
+                        o[iz] = (rr[iz] + beta * nb) * inv_diag;
+                        dmax = dmax.max((o[iz] - c[iz]).abs());
+                    }
+                }
+                dmax
+            },
+        )
+        .reduce(|| 0.0, f64::max)
+}
+
+/// Contraction factor of the Jacobi iteration for `(1 − β ∇²)`.
+pub fn jacobi_contraction(g: &ShearGrid, beta: f64) -> f64 {
+    let s = 2.0 * beta * (1.0 / (g.hx * g.hx) + 1.0 / (g.hy * g.hy) + 1.0 / (g.hz * g.hz));
+    s / (1.0 + s)
 }
 
 /// 2nd-order centred divergence at interior nodes (0 on the walls).
 pub fn divergence(g: &ShearGrid, u: &[Vec<f64>; 3], out: &mut [f64]) {
-    interior_map(g, out, 0.0, |ix, iy, iz| {
-        let du = u[0][g.idx(wrap(ix as i64 + 1, g.nx), iy, iz)] - u[0][g.idx(wrap(ix as i64 - 1, g.nx), iy, iz)];
-        let dv = u[1][g.idx(ix, iy + 1, iz)] - u[1][g.idx(ix, iy - 1, iz)];
-        let dw = u[2][g.idx(ix, iy, wrap(iz as i64 + 1, g.nz))] - u[2][g.idx(ix, iy, wrap(iz as i64 - 1, g.nz))];
-        du / (2.0 * g.hx) + dv / (2.0 * g.hy) + dw / (2.0 * g.hz)
+    let (ny, nz) = (g.ny, g.nz);
+    let slab = ny * nz;
+    let (ax, ay, az) = (0.5 / g.hx, 0.5 / g.hy, 0.5 / g.hz);
+    interior_lines(g, out, |ix, iy, o, pad| {
+        let (xp, xm) = (wrap(ix as i64 + 1, g.nx) * slab + iy * nz, wrap(ix as i64 - 1, g.nx) * slab + iy * nz);
+        let l = ix * slab + iy * nz;
+        pad_line(&u[2][l..l + nz], pad);
+        let (pu, mu) = (&u[0][xp..xp + nz], &u[0][xm..xm + nz]);
+        let (pv, mv) = (&u[1][l + nz..l + 2 * nz], &u[1][l - nz..l]);
+        for iz in 0..nz {
+            o[iz] = (pu[iz] - mu[iz]) * ax + (pv[iz] - mv[iz]) * ay + (pad[iz + 6] - pad[iz + 4]) * az;
+        }
     });
 }
 
 /// 2nd-order centred gradient at interior nodes (0 on the walls); uses the
 /// wall-row values of `f` for the y difference at the first interior nodes.
 pub fn gradient(g: &ShearGrid, f: &[f64], out: &mut [Vec<f64>; 3]) {
+    let (ny, nz) = (g.ny, g.nz);
+    let slab = ny * nz;
+    let (ax, ay, az) = (0.5 / g.hx, 0.5 / g.hy, 0.5 / g.hz);
     let [o0, o1, o2] = out;
-    interior_map(g, o0, 0.0, |ix, iy, iz| (f[g.idx(wrap(ix as i64 + 1, g.nx), iy, iz)] - f[g.idx(wrap(ix as i64 - 1, g.nx), iy, iz)]) / (2.0 * g.hx));
-    interior_map(g, o1, 0.0, |ix, iy, iz| (f[g.idx(ix, iy + 1, iz)] - f[g.idx(ix, iy - 1, iz)]) / (2.0 * g.hy));
-    interior_map(g, o2, 0.0, |ix, iy, iz| (f[g.idx(ix, iy, wrap(iz as i64 + 1, g.nz))] - f[g.idx(ix, iy, wrap(iz as i64 - 1, g.nz))]) / (2.0 * g.hz));
+    interior_lines(g, o0, |ix, iy, o, _| {
+        let (xp, xm) = (wrap(ix as i64 + 1, g.nx) * slab + iy * nz, wrap(ix as i64 - 1, g.nx) * slab + iy * nz);
+        for iz in 0..nz {
+            o[iz] = (f[xp + iz] - f[xm + iz]) * ax;
+        }
+    });
+    interior_lines(g, o1, |ix, iy, o, _| {
+        let l = ix * slab + iy * nz;
+        for iz in 0..nz {
+            o[iz] = (f[l + nz + iz] - f[l - nz + iz]) * ay;
+        }
+    });
+    interior_lines(g, o2, |ix, iy, o, pad| {
+        let l = ix * slab + iy * nz;
+        pad_line(&f[l..l + nz], pad);
+        for iz in 0..nz {
+            o[iz] = (pad[iz + 6] - pad[iz + 4]) * az;
+        }
+    });
 }
 
 /// One 1-D filter pass along `axis` (0 x, 1 y, 2 z), written to `out` at
 /// every node; y uses the linear-extrapolation ghosts.
 pub fn filter_axis(g: &ShearGrid, f: &[f64], out: &mut [f64], axis: usize) {
-    out.par_chunks_mut(g.ny * g.nz).enumerate().for_each(|(ix, s)| {
-        for iy in 0..g.ny {
-            for iz in 0..g.nz {
-                let mut acc = FILTER[0] * f[g.idx(ix, iy, iz)];
-                for m in 1..=5i64 {
-                    let w = FILTER[m as usize];
-                    acc += w * match axis {
-                        0 => f[g.idx(wrap(ix as i64 + m, g.nx), iy, iz)] + f[g.idx(wrap(ix as i64 - m, g.nx), iy, iz)],
-                        1 => {
-                            let base = ix * g.ny * g.nz + iz;
-                            ycol(f, base, g.nz, g.ny, iy as i64 + m) + ycol(f, base, g.nz, g.ny, iy as i64 - m)
-                        }
-                        _ => f[g.idx(ix, iy, wrap(iz as i64 + m, g.nz))] + f[g.idx(ix, iy, wrap(iz as i64 - m, g.nz))],
-                    };
+    let (ny, nz) = (g.ny, g.nz);
+    let slab = ny * nz;
+    let w = &FILTER[1..];
+    out.par_chunks_mut(slab).enumerate().for_each_init(
+        || vec![0.0; nz + 10],
+        |pad, (ix, s)| {
+            let (xp, xm) = x_offsets(g, ix);
+            let base = ix * slab;
+            for iy in 0..ny {
+                let line = iy * nz;
+                let o = &mut s[line..line + nz];
+                let c = &f[base + line..base + line + nz];
+                for iz in 0..nz {
+                    o[iz] = FILTER[0] * c[iz];
                 }
-                s[iy * g.nz + iz] = acc;
+                match axis {
+                    0 => x_stencil(f, &xp, &xm, line, nz, w, true, o),
+                    1 => y_stencil(&f[base..base + slab], ny, nz, iy, w, true, o),
+                    _ => z_stencil(c, pad, w, true, o),
+                }
             }
-        }
-    });
+        },
+    );
 }
 
 /// Filter and blend one field: `u ← (1 − q) u + q F_x F_y F_z u` at
@@ -220,11 +378,8 @@ pub fn filter_blend(g: &ShearGrid, u: &mut [f64], q: f64, t1: &mut [f64], t2: &m
     filter_axis(g, t1, t2, 1);
     filter_axis(g, t2, t1, 0);
     u.par_chunks_mut(g.ny * g.nz).zip(t1.par_chunks(g.ny * g.nz)).for_each(|(s, f)| {
-        for iy in 1..g.ny - 1 {
-            for iz in 0..g.nz {
-                let k = iy * g.nz + iz;
-                s[k] = (1.0 - q) * s[k] + q * f[k];
-            }
+        for k in g.nz..(g.ny - 1) * g.nz {
+            s[k] = (1.0 - q) * s[k] + q * f[k];
         }
     });
 }
