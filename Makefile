@@ -34,6 +34,7 @@ demo: deps
 
 bench: deps
 	$(CARGO) bench -p dem --bench dem_throughput
+	$(CARGO) bench -p shear-collide --bench flow_step
 
 # Open the demo's XDMF output with ParaView's XDMF 3 reader (headless pvbatch).
 # Installs Debian's paraview + python3-paraview (large) when pvbatch is missing.

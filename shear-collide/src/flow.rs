@@ -167,13 +167,14 @@ impl FlowSolver {
             // rhs = u + Δt[α ν ∇²u − 2α ∇p − γ H − ζ H_old] (interior); walls keep their values.
             laplacian(&g, &self.u[c], &mut self.lap);
             let (u, lap, gp, h, ho) = (&mut self.u[c], &self.lap, &self.work[c], &self.h[c], &self.h_old[c]);
-            u.par_chunks_mut(g.ny * g.nz).enumerate().for_each(|(ix, s)| {
-                for iy in 1..g.ny - 1 {
-                    for iz in 0..g.nz {
-                        let kk = iy * g.nz + iz;
-                        let n = g.idx(ix, iy, iz);
-                        s[kk] += dt * (a * nu * lap[n] - 2.0 * a * gp[n] - gam * h[n] - zet * ho[n]);
-                    }
+            let slab = g.ny * g.nz;
+            let (c_lap, c_gp) = (dt * a * nu, dt * 2.0 * a);
+            let (c_h, c_ho) = (dt * gam, dt * zet);
+            u.par_chunks_mut(slab).enumerate().for_each(|(ix, s)| {
+                let (lo, hi) = (ix * slab + g.nz, (ix + 1) * slab - g.nz);
+                let (lap, gp, h, ho) = (&lap[lo..hi], &gp[lo..hi], &h[lo..hi], &ho[lo..hi]);
+                for (k, v) in s[g.nz..slab - g.nz].iter_mut().enumerate() {
+                    *v += c_lap * lap[k] - c_gp * gp[k] - c_h * h[k] - c_ho * ho[k];
                 }
             });
             // (1 − α ν Δt ∇²) u* = rhs.
@@ -203,7 +204,7 @@ impl FlowSolver {
         let rho = jacobi_contraction(&g, beta);
         if jacobi {
             self.lap.copy_from_slice(&self.u[c]);
-            let scale = self.u[c].iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
+            let scale = crate::operators::max_abs(&self.u[c]).max(1e-300);
             for _ in 0..MAX_JACOBI_SWEEPS {
                 let d = helmholtz_jacobi_sweep(&g, beta, &self.lap, &self.u[c], &mut self.phi);
                 std::mem::swap(&mut self.u[c], &mut self.phi);

@@ -283,13 +283,22 @@ pub fn helmholtz_jacobi_sweep(g: &ShearGrid, beta: f64, r: &[f64], u: &[f64], ou
                     for iz in 0..nz {
                         let nb = (px[iz] + mx[iz]) * ihx2 + (py[iz] + my[iz]) * ihy2 + (pad[iz + 6] + pad[iz + 4]) * ihz2;
                         o[iz] = (rr[iz] + beta * nb) * inv_diag;
-                        dmax = dmax.max((o[iz] - c[iz]).abs());
+                        let d = (o[iz] - c[iz]).abs();
+                        // Not f64::max: its NaN rule blocks vectorisation (a NaN is caught by the run's NaN check).
+                        dmax = if d > dmax { d } else { dmax };
                     }
                 }
                 dmax
             },
         )
         .reduce(|| 0.0, f64::max)
+}
+
+/// max |f| (vectorisable; NaN-blind — the run's NaN check covers NaNs).
+pub fn max_abs(f: &[f64]) -> f64 {
+    f.par_chunks(4096)
+        .map(|c| c.iter().fold(0.0f64, |m, v| if v.abs() > m { v.abs() } else { m }))
+        .reduce(|| 0.0, |a, b| if a > b { a } else { b })
 }
 
 /// Contraction factor of the Jacobi iteration for `(1 − β ∇²)`.
