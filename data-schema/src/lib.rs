@@ -11,9 +11,11 @@ pub mod atomic;
 pub mod error;
 pub mod h5util;
 pub mod material;
+pub mod run;
 pub mod xdmf;
 
 pub use agglomerate::{AgglomerateFile, ContactRecord, Provenance, AGGLOMERATE_SCHEMA, AGGLOMERATE_SCHEMA_VERSION};
 pub use atomic::{atomic_path, commit_atomic};
 pub use error::SchemaError;
 pub use material::Material;
+pub use run::{ParticleSnapshot, RunFile, RunInfo};

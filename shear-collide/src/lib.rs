@@ -9,4 +9,5 @@
 pub mod fft;
 pub mod flow;
 pub mod operators;
+pub mod run;
 pub mod solvers;

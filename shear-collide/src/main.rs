@@ -1,18 +1,185 @@
-//! `shear-collide`: Stage 2: four-way coupled wall-bounded shear flow, single and pair agglomerate runs (METHODS.md §4).
+//! `shear-collide`: stage 2 of agglo — one agglomerate (`single`) or two
+//! colliding copies (`pair`) in the wall-bounded shear flow, four-way
+//! coupled (METHODS.md §3, §4).
 //!
-//! PLACEHOLDER: this stage is not implemented yet (issue 4). The binary exists so
-//! the workspace layout of ARCHITECTURE.md is in place; it does no work.
-use clap::Parser;
+//! Exit status: 0 success, 1 failure during the run (blow-up, I/O),
+//! 2 bad arguments or input files.
+use clap::{Args, Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use shear_collide::flow::FlowParams;
+use shear_collide::run::{ensure_dir, Kind, RunConfig, RunError, Simulation};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
 
-/// Stage 2: four-way coupled wall-bounded shear flow, single and pair agglomerate runs (METHODS.md §4).
-///
-/// NOT IMPLEMENTED YET (issue 4): this binary is a placeholder and exits with status 3.
 #[derive(Parser)]
-#[command(name = "shear-collide", version, about, long_about = None)]
-struct Cli {}
+#[command(name = "shear-collide", version, about = "Stage 2: agglomerates in a wall-bounded shear flow, four-way coupled CFD-DEM (single agglomerate or colliding pair)")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
 
-fn main() {
-    let _cli = Cli::parse();
-    eprintln!("shear-collide: not implemented yet (issue 4); see README.md for what works today");
-    std::process::exit(3);
+#[derive(Subcommand)]
+enum Cmd {
+    /// One agglomerate centred in the shear flow.
+    Single(Common),
+    /// Two copies at (−X0, +D_a) and (+X0, −D_a), carried into each other by the shear.
+    Pair {
+        #[command(flatten)]
+        common: Common,
+        /// Vertical offset D_a/Rg0 of each copy from the centre plane.
+        #[arg(long)]
+        da_over_rg0: f64,
+        /// Half-distance X0 of the copies along x (default R_ext + 5 S D_a: contact near t = 5).
+        #[arg(long)]
+        x0: Option<f64>,
+    },
+}
+
+#[derive(Args)]
+struct Common {
+    /// Agglomerate file (from `turb-agglom synth` or stage 1).
+    #[arg(long)]
+    agglomerate: PathBuf,
+    /// Adhesion number Ad = γ/(μ S Rg0); sets γ.
+    #[arg(long)]
+    ad: f64,
+    /// Grid nodes per direction (even, ≥ 12; the study: 128).
+    #[arg(long, default_value_t = 128)]
+    grid: usize,
+    /// End time (the study: 30).
+    #[arg(long, default_value_t = 30.0)]
+    t_end: f64,
+    /// Time step (the study: 0.005).
+    #[arg(long, default_value_t = 0.005)]
+    dt: f64,
+    /// Kinematic viscosity (the study: 0.0003).
+    #[arg(long, default_value_t = 0.0003)]
+    nu: f64,
+    /// Young's modulus override (default: the agglomerate file's).
+    #[arg(long)]
+    young: Option<f64>,
+    /// Time between diagnostics records.
+    #[arg(long, default_value_t = 0.1)]
+    diag_every: f64,
+    /// Time between particle snapshots.
+    #[arg(long, default_value_t = 1.0)]
+    snapshot_every: f64,
+    /// Times of field snapshots (comma-separated; default: the end time).
+    #[arg(long, value_delimiter = ',')]
+    field_times: Vec<f64>,
+    /// Case name recorded in the run file.
+    #[arg(long, default_value = "custom")]
+    case: String,
+    /// Output folder (run.h5, fields_*.h5/.xmf).
+    #[arg(long)]
+    out: PathBuf,
+}
+
+fn config(c: Common, kind: Kind, da: f64, x0: Option<f64>) -> Result<RunConfig, String> {
+    if !(c.t_end > 0.0 && c.dt > 0.0 && c.nu > 0.0 && c.diag_every > 0.0 && c.snapshot_every > 0.0) {
+        return Err("--t-end, --dt, --nu, --diag-every and --snapshot-every must be > 0".into());
+    }
+    if kind == Kind::Pair && !(da > 0.0) {
+        return Err(format!("--da-over-rg0 must be > 0, found {da}"));
+    }
+    let field_times = if c.field_times.is_empty() { vec![c.t_end] } else { c.field_times };
+    Ok(RunConfig {
+        case: c.case,
+        kind,
+        agglomerate: c.agglomerate,
+        ad: c.ad,
+        da_over_rg0: da,
+        x0,
+        grid: c.grid,
+        flow: FlowParams { nu: c.nu, dt: c.dt, ..FlowParams::study() },
+        t_end: c.t_end,
+        diag_every: c.diag_every,
+        snapshot_every: c.snapshot_every,
+        field_times,
+        out: c.out,
+        young: c.young,
+    })
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let cfg = match cli.cmd {
+        Cmd::Single(c) => config(c, Kind::Single, 0.0, None),
+        Cmd::Pair { common, da_over_rg0, x0 } => config(common, Kind::Pair, da_over_rg0, x0),
+    };
+    let cfg = match cfg {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("shear-collide: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    if let Err(e) = ensure_dir(&cfg.out) {
+        eprintln!("shear-collide: {e}");
+        return ExitCode::from(1);
+    }
+    let mut sim = match Simulation::new(cfg) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("shear-collide: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    eprintln!(
+        "shear-collide {}: {} particles, Rg0/d = {:.3}, γ = {:.5}, X0 = {:.3}, grid {}³, {} collision sub-steps per fluid step",
+        sim.record.info.kind,
+        sim.dem.len(),
+        sim.rg0 / sim.dem.model.material.diameter,
+        sim.gamma,
+        sim.x0,
+        sim.cfg.grid,
+        sim.n_sub
+    );
+    let t_end = sim.cfg.t_end;
+    let start = Instant::now();
+    let bar = if std::io::stderr().is_terminal() {
+        let b = ProgressBar::new(((t_end / sim.cfg.flow.dt).round()) as u64);
+        b.set_style(ProgressStyle::with_template("{bar:40} t = {msg} [{elapsed_precise} < {eta_precise}, {per_sec}]").unwrap());
+        Some(b)
+    } else {
+        None
+    };
+    let mut last_log = Instant::now();
+    let result = sim.run(|s| {
+        let t = s.flow.time;
+        if let Some(b) = &bar {
+            b.set_position(s.flow.step);
+            b.set_message(format!("{t:.3}/{t_end}"));
+        } else if last_log.elapsed().as_secs_f64() > 10.0 {
+            let rate = s.flow.step as f64 / start.elapsed().as_secs_f64();
+            let eta = (t_end - t) / s.cfg.flow.dt / rate.max(1e-12);
+            eprintln!("  t = {t:.3}/{t_end}  step {}  {rate:.2} steps/s  ETA {eta:.0} s", s.flow.step);
+            last_log = Instant::now();
+        }
+    });
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    // Always write what there is: a failed run's file says finished = 0.
+    let written = sim.write_run_file();
+    match (&result, written) {
+        (Ok(()), Ok(p)) => {
+            eprintln!("wrote {} ({} steps in {:.1} s)", p.display(), sim.flow.step, start.elapsed().as_secs_f64());
+            ExitCode::SUCCESS
+        }
+        (Err(e), w) => {
+            eprintln!("shear-collide: {e}");
+            if let Ok(p) = w {
+                eprintln!("shear-collide: the diagnostics up to the failure are in {} (finished = 0)", p.display());
+            }
+            let _ = matches!(e, RunError::Input(_));
+            ExitCode::from(1)
+        }
+        (Ok(()), Err(e)) => {
+            eprintln!("shear-collide: {e}");
+            ExitCode::from(1)
+        }
+    }
 }

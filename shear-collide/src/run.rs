@@ -1,0 +1,432 @@
+//! Single and pair agglomerate runs in the shear flow, four-way coupled
+//! (METHODS.md §3, §4).
+//!
+//! Per fluid step Δt: blob stencils at the particle positions; particle
+//! concentration c spread from the particle volumes (ε = 1 − c); u, ω and ε
+//! interpolated at each particle; the DEM advanced over Δt in collision
+//! sub-steps with the fluid forces held (`dem::integrate`); the momentum
+//! the fluid gave each particle, `J`, spread back as the body force
+//! `F_p = −J/(Δt ρf)` per unit mass (conservative); then the fluid step.
+//!
+//! Initial state (§4): fluid `u = S y`; the agglomerate centred at the
+//! origin (single), or two copies at (−X0, +D_a, 0) rotated +45° about z
+//! and (+X0, −D_a, 0) rotated −45° (pair); particles in rigid rotation at
+//! `Ω = −S/2 e_z` about their agglomerate's centroid plus the ambient
+//! velocity at the centroid. Default `X0 = R_ext + 5 S D_a` (R_ext: the
+//! agglomerate's outer radius), which brings the copies into contact near
+//! t ≈ 5 at any offset. Surface energy from `Ad = γ/(μ S Rg0)`.
+//!
+//! Particle–wall contacts are not modelled: a particle reaching a wall
+//! stops the run with an error (the study's agglomerates stay near the
+//! centre plane).
+use crate::flow::{FlowParams, FlowSolver};
+use crate::operators::{max_abs, vorticity, ShearGrid};
+use data_schema::xdmf::{write_grid_fields, Attribute, GridGeometry, Values};
+use data_schema::{AgglomerateFile, ParticleSnapshot, RunFile, RunInfo};
+use dem::agglomerate::{agglomerates, radius_of_gyration};
+use dem::coupling::BlobSpreader;
+use dem::fluid_force::FluidForceModel;
+use dem::{ContactModel, DemSystem, Domain, FluidSample, Particles, Vec3};
+use std::path::{Path, PathBuf};
+
+/// Single agglomerate or colliding pair.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    Single,
+    Pair,
+}
+
+/// Everything a run needs.
+#[derive(Clone, Debug)]
+pub struct RunConfig {
+    pub case: String,
+    pub kind: Kind,
+    pub agglomerate: PathBuf,
+    pub ad: f64,
+    /// D_a/Rg0 (pairs).
+    pub da_over_rg0: f64,
+    /// Half-distance of the copies along x; None: R_ext + 5 S D_a.
+    pub x0: Option<f64>,
+    pub grid: usize,
+    pub flow: FlowParams,
+    pub t_end: f64,
+    /// Time between recorded diagnostics.
+    pub diag_every: f64,
+    /// Time between particle snapshots.
+    pub snapshot_every: f64,
+    /// Times at which to write field snapshots.
+    pub field_times: Vec<f64>,
+    pub out: PathBuf,
+    /// Young's modulus override (None: the agglomerate file's).
+    pub young: Option<f64>,
+}
+
+/// What went wrong in a run.
+#[derive(Debug)]
+pub enum RunError {
+    Input(String),
+    BlowUp(String),
+    Io(String),
+}
+
+impl std::fmt::Display for RunError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RunError::Input(s) => write!(f, "{s}"),
+            RunError::BlowUp(s) => write!(f, "the run blew up: {s}"),
+            RunError::Io(s) => write!(f, "{s}"),
+        }
+    }
+}
+
+/// The coupled system.
+pub struct Simulation {
+    pub cfg: RunConfig,
+    pub flow: FlowSolver,
+    pub dem: DemSystem,
+    pub fluid_model: FluidForceModel,
+    pub n_sub: usize,
+    pub rg0: f64,
+    pub x0: f64,
+    pub gamma: f64,
+    spreader: BlobSpreader,
+    samples: Vec<FluidSample>,
+    impulse: Vec<Vec3>,
+    vort: [Vec<f64>; 3],
+    conc: Vec<f64>,
+    scalar_in: Vec<f64>,
+    scalar_out: Vec<f64>,
+    pub record: RunFile,
+    next_diag: f64,
+    next_snapshot: f64,
+}
+
+fn rotate_z(v: Vec3, angle: f64) -> Vec3 {
+    let (s, c) = angle.sin_cos();
+    Vec3::new(c * v.x - s * v.y, s * v.x + c * v.y, v.z)
+}
+
+impl Simulation {
+    pub fn new(cfg: RunConfig) -> Result<Self, RunError> {
+        let g = ShearGrid::cube(cfg.grid).map_err(RunError::Input)?;
+        let file = AgglomerateFile::read(&cfg.agglomerate).map_err(|e| RunError::Input(e.to_string()))?;
+        let s_rate = cfg.flow.shear_rate();
+        let (one, contacts) = dem::io::particles_from_file(&file);
+        let c0 = dem::agglomerate::centroid(&one.pos);
+        let rel: Vec<Vec3> = one.pos.iter().map(|x| x - c0).collect();
+        let rg0 = radius_of_gyration(&rel);
+        let r_ext = rel.iter().zip(&one.radius).map(|(x, r)| x.norm() + r).fold(0.0, f64::max);
+        let mu = cfg.flow.nu * file.material.density_fluid;
+        let gamma = cfg.ad * mu * s_rate * rg0;
+        if !(cfg.ad > 0.0) {
+            return Err(RunError::Input(format!("Ad must be > 0, found {}", cfg.ad)));
+        }
+        let material = data_schema::Material { surface_energy: gamma, young: cfg.young.unwrap_or(file.material.young), ..file.material };
+        let da = cfg.da_over_rg0 * rg0;
+        let x0 = cfg.x0.unwrap_or(r_ext + 5.0 * s_rate * da);
+        let placements: Vec<(Vec3, f64, u32)> = match cfg.kind {
+            Kind::Single => vec![(Vec3::zeros(), 0.0, 0)],
+            Kind::Pair => vec![(Vec3::new(-x0, da, 0.0), std::f64::consts::FRAC_PI_4, 0), (Vec3::new(x0, -da, 0.0), -std::f64::consts::FRAC_PI_4, 1)],
+        };
+        let omega = Vec3::new(0.0, 0.0, -0.5 * s_rate);
+        let mut p = Particles::default();
+        let mut history = Vec::new();
+        for (k, (centre, angle, origin)) in placements.iter().enumerate() {
+            let off = (k * one.len()) as u32;
+            for (x, r) in rel.iter().zip(&one.radius) {
+                let d = rotate_z(*x, *angle);
+                p.push(centre + d, *r, &material, *origin);
+                *p.vel.last_mut().unwrap() = Vec3::new(s_rate * centre.y, 0.0, 0.0) + omega.cross(&d);
+                *p.omega.last_mut().unwrap() = omega;
+            }
+            history.extend(contacts.iter().map(|([i, j], st)| ([i + off, j + off], *st)));
+        }
+        let wall_gap = ShearGrid::HALF - p.pos.iter().zip(&p.radius).map(|(x, r)| x.y.abs() + r).fold(0.0, f64::max);
+        if wall_gap <= 0.0 {
+            return Err(RunError::Input(format!("the agglomerate(s) reach a wall (gap {wall_gap:.3}); reduce D_a/Rg0 or the agglomerate size")));
+        }
+        if p.pos.iter().any(|x| x.x.abs() >= ShearGrid::HALF || x.z.abs() >= ShearGrid::HALF) {
+            return Err(RunError::Input(format!("X0 = {x0:.3} places particles outside the periodic box (−2, 2); choose a smaller --x0")));
+        }
+        let domain = Domain { lo: [-ShearGrid::HALF; 3], hi: [ShearGrid::HALF; 3], periodic: [true, false, true] };
+        let model = ContactModel::new(material);
+        let mut dem = DemSystem::new(p, model, domain, 0.1 * material.radius());
+        dem.pairs.rebuild(&dem.particles, &dem.domain, &dem.model);
+        dem.pairs.import_history(&history).map_err(|pr| RunError::Input(format!("{}: stored contact {pr:?} is not a neighbour pair", cfg.agglomerate.display())))?;
+        if cfg.kind == Kind::Pair {
+            dem.compute_contact_forces(0.0);
+            let cross = cross_pairs(&dem).0;
+            if cross > 0 {
+                return Err(RunError::Input(format!("the two copies touch at t = 0 ({cross} contacts): choose a larger --x0")));
+            }
+        }
+        let dt_c = model.collision_time_step(material.radius(), material.particle_mass(), 2.0 * cfg.flow.wall_speed, 30.0);
+        let n_sub = (cfg.flow.dt / dt_c).ceil().max(1.0) as usize;
+        let mut flow = FlowSolver::new(g, cfg.flow);
+        flow.set_couette();
+        let n = dem.len();
+        let spreader = BlobSpreader::new(g.uniform_grid(), g.hx, 3.0);
+        let info = RunInfo {
+            case: cfg.case.clone(),
+            kind: match cfg.kind {
+                Kind::Single => "single".into(),
+                Kind::Pair => "pair".into(),
+            },
+            config: format!(
+                "{{\"agglomerate\": {:?}, \"ad\": {}, \"da_over_rg0\": {}, \"x0\": {x0}, \"grid\": {}, \"t_end\": {}, \"young\": {}}}",
+                cfg.agglomerate.display().to_string(),
+                cfg.ad,
+                cfg.da_over_rg0,
+                cfg.grid,
+                cfg.t_end,
+                material.young
+            ),
+            tool: "shear-collide".into(),
+            version: env!("CARGO_PKG_VERSION").into(),
+            ad: cfg.ad,
+            gamma,
+            da_over_rg0: cfg.da_over_rg0,
+            x0,
+            nu: cfg.flow.nu,
+            dt: cfg.flow.dt,
+            t_end: cfg.t_end,
+            shear_rate: s_rate,
+            grid: cfg.grid as u32,
+        };
+        let len = g.len();
+        Ok(Self {
+            fluid_model: FluidForceModel::new(mu, material.density_fluid),
+            n_sub,
+            rg0,
+            x0,
+            gamma,
+            spreader,
+            samples: vec![FluidSample::default(); n],
+            impulse: vec![Vec3::zeros(); n],
+            vort: [vec![0.0; len], vec![0.0; len], vec![0.0; len]],
+            conc: vec![0.0; len],
+            scalar_in: vec![0.0; n],
+            scalar_out: vec![0.0; n],
+            record: RunFile { info, ..RunFile::default() },
+            next_diag: 0.0,
+            next_snapshot: 0.0,
+            cfg,
+            flow,
+            dem,
+        })
+    }
+
+    fn interpolate(&mut self, field: usize, comp: usize) {
+        let f = match field {
+            0 => &self.flow.u[comp],
+            1 => &self.vort[comp],
+            _ => &self.conc,
+        };
+        self.spreader.interpolate(f, &mut self.scalar_out);
+    }
+
+    /// One coupled fluid step.
+    pub fn step(&mut self) -> Result<(), RunError> {
+        let n = self.dem.len();
+        let empty = self.spreader.prepare(&self.dem.particles.pos);
+        if empty > 0 {
+            return Err(RunError::BlowUp(format!("{empty} particle(s) left the domain at t = {:.4}", self.flow.time)));
+        }
+        // Concentration c from particle volumes.
+        for (v, r) in self.scalar_in.iter_mut().zip(&self.dem.particles.radius) {
+            *v = 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
+        }
+        self.spreader.spread(&self.scalar_in, &mut self.conc);
+        vorticity(&self.flow.g, &self.flow.u, &mut self.vort);
+        for field in 0..3 {
+            for comp in 0..if field == 2 { 1 } else { 3 } {
+                self.interpolate(field, comp);
+                for i in 0..n {
+                    let v = self.scalar_out[i];
+                    match field {
+                        0 => self.samples[i].u[comp] = v,
+                        1 => self.samples[i].vorticity[comp] = v,
+                        _ => self.samples[i].void_fraction = (1.0 - v).max(0.05),
+                    }
+                }
+            }
+        }
+        self.dem.advance(self.cfg.flow.dt, self.n_sub, Some((&self.fluid_model, &self.samples)), Some(&mut self.impulse));
+        // Reaction on the fluid: −J/Δt per particle, spread as force per unit mass.
+        let scale = -1.0 / (self.cfg.flow.dt * self.fluid_model.density);
+        for comp in 0..3 {
+            for i in 0..n {
+                self.scalar_in[i] = self.impulse[i][comp] * scale;
+            }
+            self.spreader.spread(&self.scalar_in, &mut self.flow.body_force[comp]);
+        }
+        self.flow.advance();
+        self.check()
+    }
+
+    fn check(&self) -> Result<(), RunError> {
+        let g = self.flow.g;
+        for (c, name) in ["u", "v", "w"].iter().enumerate() {
+            if let Some(k) = self.flow.u[c].iter().position(|v| !v.is_finite() || v.abs() > 100.0) {
+                let (ix, iy, iz) = (k / (g.ny * g.nz), (k / g.nz) % g.ny, k % g.nz);
+                return Err(RunError::BlowUp(format!(
+                    "step {}, t = {:.4}: fluid {name} = {} at node ({ix}, {iy}, {iz}) = ({:.3}, {:.3}, {:.3})",
+                    self.flow.step,
+                    self.flow.time,
+                    self.flow.u[c][k],
+                    g.x(ix),
+                    g.y(iy),
+                    g.z(iz)
+                )));
+            }
+        }
+        if let Some(i) = self.dem.particles.vel.iter().position(|v| !v.iter().all(|x| x.is_finite()) || v.norm() > 100.0) {
+            let x = self.dem.particles.pos[i];
+            return Err(RunError::BlowUp(format!(
+                "step {}, t = {:.4}: particle {i} velocity {:?} at ({:.3}, {:.3}, {:.3})",
+                self.flow.step, self.flow.time, self.dem.particles.vel[i], x.x, x.y, x.z
+            )));
+        }
+        Ok(())
+    }
+
+    /// Record diagnostics, snapshots and fields when due.
+    pub fn observe(&mut self) -> Result<(), RunError> {
+        let t = self.flow.time;
+        let eps = 1e-9 * self.cfg.flow.dt;
+        if t + eps >= self.next_diag {
+            self.record_diagnostics();
+            self.next_diag += self.cfg.diag_every;
+        }
+        if t + eps >= self.next_snapshot {
+            self.record_snapshot();
+            self.next_snapshot += self.cfg.snapshot_every;
+        }
+        let due: Vec<f64> = self.cfg.field_times.iter().cloned().filter(|ft| (t - ft).abs() < 0.5 * self.cfg.flow.dt).collect();
+        for ft in due {
+            let name = self.write_fields(ft)?;
+            self.record.field_files.push(name);
+        }
+        Ok(())
+    }
+
+    fn record_diagnostics(&mut self) {
+        let t = self.flow.time;
+        let edges = self.dem.contact_edges();
+        let p = &self.dem.particles;
+        let (_, stats) = agglomerates(&p.pos, &edges, &self.dem.domain);
+        for s in &stats {
+            let coord = s.coordination;
+            let mean_v = s.members.iter().map(|&i| p.vel[i].norm()).sum::<f64>() / s.n as f64;
+            let mean_w = s.members.iter().map(|&i| (p.vel[i] - self.samples[i].u).norm()).sum::<f64>() / s.n as f64;
+            self.record.agglomerates.push([t, s.label as f64, s.n as f64, s.centroid.x, s.centroid.y, s.centroid.z, s.rg, coord, mean_v, mean_w]);
+        }
+        if self.cfg.kind == Kind::Pair {
+            let (cross, force) = cross_pairs(&self.dem);
+            self.record.pair.push([t, cross as f64, force]);
+        }
+        let mut flow_div = 0.0;
+        if self.flow.step > 0 {
+            flow_div = self.flow.max_divergence();
+        }
+        self.record.global.push([t, stats.len() as f64, flow_div, self.dem.particles.kinetic_energy()]);
+    }
+
+    fn record_snapshot(&mut self) {
+        let p = &self.dem.particles;
+        let edges = self.dem.contact_edges();
+        let (labels, _) = agglomerates(&p.pos, &edges, &self.dem.domain);
+        let v3 = |v: &[Vec3]| -> Vec<[f64; 3]> { v.iter().map(|x| [x.x, x.y, x.z]).collect() };
+        self.record.snapshots.push(ParticleSnapshot {
+            time: self.flow.time,
+            position: v3(&p.pos),
+            velocity: v3(&p.vel),
+            origin: p.origin.clone(),
+            agglomerate: labels,
+            compressive_force: self.dem.compressive_force(),
+        });
+    }
+
+    /// Write u, u_rel, ω_rel and c at the current time; returns the XDMF name.
+    pub fn write_fields(&mut self, label_time: f64) -> Result<String, RunError> {
+        let g = self.flow.g;
+        let s_rate = self.cfg.flow.shear_rate();
+        vorticity(&g, &self.flow.u, &mut self.vort);
+        let n = g.len();
+        let mut u = vec![[0.0; 3]; n];
+        let mut u_rel = vec![[0.0; 3]; n];
+        let mut w_rel = vec![[0.0; 3]; n];
+        let mut w_mag = vec![0.0; n];
+        for ix in 0..g.nx {
+            for iy in 0..g.ny {
+                for iz in 0..g.nz {
+                    let k = g.idx(ix, iy, iz);
+                    u[k] = [self.flow.u[0][k], self.flow.u[1][k], self.flow.u[2][k]];
+                    u_rel[k] = [u[k][0] - s_rate * g.y(iy), u[k][1], u[k][2]];
+                    w_rel[k] = [self.vort[0][k], self.vort[1][k], self.vort[2][k] + s_rate];
+                    w_mag[k] = (w_rel[k][0].powi(2) + w_rel[k][1].powi(2) + w_rel[k][2].powi(2)).sqrt();
+                }
+            }
+        }
+        let stem = format!("fields_t{:08.3}", label_time);
+        let (h5, xmf) = (self.cfg.out.join(format!("{stem}.h5")), self.cfg.out.join(format!("{stem}.xmf")));
+        let geom = GridGeometry { n: [g.nx, g.ny, g.nz], origin: [-ShearGrid::HALF; 3], spacing: [g.hx, g.hy, g.hz] };
+        let attrs = [
+            Attribute { name: "u", values: Values::Vector(&u) },
+            Attribute { name: "u_rel", values: Values::Vector(&u_rel) },
+            Attribute { name: "omega_rel", values: Values::Vector(&w_rel) },
+            Attribute { name: "omega_rel_mag", values: Values::Scalar(&w_mag) },
+            Attribute { name: "c", values: Values::Scalar(&self.conc) },
+        ];
+        write_grid_fields(&h5, &xmf, &geom, &attrs, Some(self.flow.time)).map_err(|e| RunError::Io(e.to_string()))?;
+        Ok(format!("{stem}.xmf"))
+    }
+
+    /// Run to the end time, calling `progress(t)` after each step.
+    pub fn run(&mut self, mut progress: impl FnMut(&Simulation)) -> Result<(), RunError> {
+        self.observe()?;
+        let steps = ((self.cfg.t_end - self.flow.time) / self.cfg.flow.dt - 1e-9).ceil().max(0.0) as u64;
+        for _ in 0..steps {
+            self.step()?;
+            self.observe()?;
+            progress(self);
+        }
+        self.record.finished = true;
+        Ok(())
+    }
+
+    /// Write the run file into the output folder.
+    pub fn write_run_file(&self) -> Result<PathBuf, RunError> {
+        let path = self.cfg.out.join("run.h5");
+        self.record.write(&path).map_err(|e| RunError::Io(e.to_string()))?;
+        Ok(path)
+    }
+
+    /// Maximum fluid speed (diagnostics).
+    pub fn max_speed(&self) -> f64 {
+        (0..3).map(|c| max_abs(&self.flow.u[c])).fold(0.0, f64::max)
+    }
+}
+
+/// Live contacts between particles of different origin, and the total
+/// compressive normal force between the two origins.
+pub fn cross_pairs(dem: &DemSystem) -> (usize, f64) {
+    let o = &dem.particles.origin;
+    let pf = dem.pair_forces();
+    let mut count = 0;
+    let mut force = 0.0;
+    for (k, &[i, j]) in dem.pairs.pairs.iter().enumerate() {
+        if dem.pairs.state[k].alive && o[i as usize] != o[j as usize] {
+            count += 1;
+            if let Some(f) = pf.get(k) {
+                force += f.f_ne.max(0.0);
+            }
+        }
+    }
+    (count, force)
+}
+
+/// The output folder exists or is created.
+pub fn ensure_dir(p: &Path) -> Result<(), RunError> {
+    std::fs::create_dir_all(p).map_err(|e| RunError::Io(format!("cannot create {}: {e}", p.display())))
+}
