@@ -31,7 +31,7 @@ enum Cmd {
         /// Vertical offset D_a/Rg0 of each copy from the centre plane.
         #[arg(long)]
         da_over_rg0: f64,
-        /// Half-distance X0 of the copies along x (default R_ext + 5 S D_a: contact near t = 5).
+        /// Half-distance X0 of the copies along x (default: ballistic first contact at t = 5).
         #[arg(long)]
         x0: Option<f64>,
     },

@@ -12,9 +12,9 @@
 //! origin (single), or two copies at (−X0, +D_a, 0) rotated +45° about z
 //! and (+X0, −D_a, 0) rotated −45° (pair); particles in rigid rotation at
 //! `Ω = −S/2 e_z` about their agglomerate's centroid plus the ambient
-//! velocity at the centroid. Default `X0 = R_ext + 5 S D_a` (R_ext: the
-//! agglomerate's outer radius), which brings the copies into contact near
-//! t ≈ 5 at any offset. Surface energy from `Ad = γ/(μ S Rg0)`.
+//! velocity at the centroid. The default X0 brings the copies into contact
+//! near t ≈ 5 in ballistic motion ([`default_x0`]). Surface energy from
+//! `Ad = γ/(μ S Rg0)`.
 //!
 //! Particle–wall contacts are not modelled: a particle reaching a wall
 //! stops the run with an error (the study's agglomerates stay near the
@@ -123,7 +123,8 @@ impl Simulation {
         }
         let material = data_schema::Material { surface_energy: gamma, young: cfg.young.unwrap_or(file.material.young), ..file.material };
         let da = cfg.da_over_rg0 * rg0;
-        let x0 = cfg.x0.unwrap_or(r_ext + 5.0 * s_rate * da);
+        let x0 = cfg.x0.unwrap_or_else(|| default_x0(&rel, one.radius[0], da, s_rate));
+        let _ = r_ext;
         let placements: Vec<(Vec3, f64, u32)> = match cfg.kind {
             Kind::Single => vec![(Vec3::zeros(), 0.0, 0)],
             Kind::Pair => vec![(Vec3::new(-x0, da, 0.0), std::f64::consts::FRAC_PI_4, 0), (Vec3::new(x0, -da, 0.0), -std::f64::consts::FRAC_PI_4, 1)],
@@ -406,6 +407,41 @@ impl Simulation {
     pub fn max_speed(&self) -> f64 {
         (0..3).map(|c| max_abs(&self.flow.u[c])).fold(0.0, f64::max)
     }
+}
+
+/// Time of first contact the default X0 aims at (METHODS.md §4).
+pub const DEFAULT_CONTACT_TIME: f64 = 5.0;
+
+/// The default X0: in ballistic motion — the copies carried by the ambient
+/// shear (±S D_a along x) and turning rigidly at −S/2 — they first touch
+/// at t = [`DEFAULT_CONTACT_TIME`]. At time t the orientations are
+/// ±45° − S t/2, and two so-oriented copies offset by 2D_a in y touch once
+/// their half-separation along x falls to ξ(t), the largest over particle
+/// pairs (i of the first, j of the second) closer than 2r across the x axis
+/// of `(√(4r² − ρ²) − (d_j − d_i)·e_x)/2`. The copies are ξ(t) apart at t
+/// when `X0 = ξ(t) + S D_a t`; the maximum of that over t ∈ [0, 5] (50
+/// samples) keeps them apart before t = 5. Hydrodynamic interaction slows
+/// the approach, so the coupled run touches somewhat later.
+pub fn default_x0(rel: &[Vec3], r: f64, da: f64, s_rate: f64) -> f64 {
+    let samples = 50;
+    (0..=samples)
+        .map(|k| {
+            let t = DEFAULT_CONTACT_TIME * k as f64 / samples as f64;
+            let turn = -0.5 * s_rate * t;
+            let a: Vec<Vec3> = rel.iter().map(|d| rotate_z(*d, std::f64::consts::FRAC_PI_4 + turn) + Vec3::new(0.0, da, 0.0)).collect();
+            let b: Vec<Vec3> = rel.iter().map(|d| rotate_z(*d, -std::f64::consts::FRAC_PI_4 + turn) + Vec3::new(0.0, -da, 0.0)).collect();
+            let mut xi: f64 = 0.0;
+            for pa in &a {
+                for pb in &b {
+                    let rho2 = (pa.y - pb.y).powi(2) + (pa.z - pb.z).powi(2);
+                    if rho2 < 4.0 * r * r {
+                        xi = xi.max(0.5 * ((4.0 * r * r - rho2).sqrt() - (pb.x - pa.x)));
+                    }
+                }
+            }
+            xi + s_rate * da * t
+        })
+        .fold(0.0, f64::max)
 }
 
 /// Live contacts between particles of different origin, and the total

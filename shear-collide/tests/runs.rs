@@ -1,0 +1,105 @@
+//! Coupled runs on reduced grids.
+use data_schema::{Material, Provenance, RunFile};
+use shear_collide::flow::FlowParams;
+use shear_collide::run::{cross_pairs, Kind, RunConfig, Simulation};
+use std::path::PathBuf;
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("agglo-runs-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A loose random-attachment cluster of `n` particles written as an agglomerate file.
+fn small_agglomerate(dir: &PathBuf, n: usize) -> PathBuf {
+    let m = Material::default();
+    let path = dir.join("small.h5");
+    let prov = Provenance { tool: "test".into(), version: "0".into(), config: "{}".into(), sim_time: 0.0 };
+    let c = dem::cluster::random_attachment(n, &m, 5);
+    let edges = contacts(&c.pos, m.radius());
+    let mut sys = dem::DemSystem::new(c, dem::ContactModel::new(m), dem::Domain::open(), 0.004);
+    sys.pairs.rebuild(&sys.particles, &sys.domain, &sys.model);
+    let hist: Vec<([u32; 2], dem::history::PairState)> = edges.iter().map(|&e| (e, dem::history::PairState { alive: true, ..Default::default() })).collect();
+    sys.pairs.import_history(&hist).unwrap();
+    dem::io::system_to_file(&sys, prov).write(&path).unwrap();
+    path
+}
+
+fn contacts(p: &[dem::Vec3], r: f64) -> Vec<[u32; 2]> {
+    let mut out = Vec::new();
+    for i in 0..p.len() {
+        for j in i + 1..p.len() {
+            if (p[i] - p[j]).norm() < 2.0 * r {
+                out.push([i as u32, j as u32]);
+            }
+        }
+    }
+    out
+}
+
+fn config(kind: Kind, agg: PathBuf, out: PathBuf, t_end: f64) -> RunConfig {
+    RunConfig {
+        case: "test".into(),
+        kind,
+        agglomerate: agg,
+        ad: 500.0,
+        da_over_rg0: 0.3,
+        x0: None,
+        grid: 32,
+        flow: FlowParams::study(),
+        t_end,
+        diag_every: 0.25,
+        snapshot_every: 1.0,
+        field_times: vec![],
+        out,
+        young: None,
+    }
+}
+
+#[test]
+fn a_32_cubed_pair_run_reaches_contact() {
+    let dir = tmp("pair");
+    let agg = small_agglomerate(&dir, 40);
+    let mut sim = Simulation::new(config(Kind::Pair, agg, dir.clone(), 10.0)).unwrap();
+    assert_eq!(cross_pairs(&sim.dem).0, 0, "apart at t = 0");
+    let mut t_contact = None;
+    while sim.flow.time < 10.0 {
+        sim.step().unwrap();
+        if cross_pairs(&sim.dem).0 > 0 {
+            t_contact = Some(sim.flow.time);
+            break;
+        }
+    }
+    let t = t_contact.expect("the copies touched before t = 10");
+    println!("first cross-origin contact at t = {t:.3} (X0 = {:.3})", sim.x0);
+    // The default X0 aims at ballistic first contact at t = 5; this loose
+    // 40-particle tree stretches in the shear and touches earlier (measured
+    // t = 2.49), the study's G1 at D_a/Rg0 = 0.78 later (t ≈ 7.7 at 32³,
+    // slowed by the hydrodynamic interaction). Not at t = 0, and not never.
+    assert!(t > 1.0 && t < 10.0, "first contact at t = {t}");
+}
+
+#[test]
+fn a_single_run_writes_a_readable_run_file() {
+    let dir = tmp("single");
+    let agg = small_agglomerate(&dir, 30);
+    let mut cfg = config(Kind::Single, agg, dir.clone(), 0.5);
+    cfg.field_times = vec![0.5];
+    let mut sim = Simulation::new(cfg).unwrap();
+    sim.run(|_| {}).unwrap();
+    let path = sim.write_run_file().unwrap();
+    let r = RunFile::read(&path).unwrap();
+    assert!(r.finished);
+    assert_eq!(r.info.kind, "single");
+    // Ad = γ/(μ S Rg0).
+    let mu = 0.0003;
+    assert!((r.info.gamma / (mu * 0.5 * sim.rg0) - 500.0).abs() < 1e-9);
+    assert_eq!(r.global.len(), 3, "diagnostics at t = 0, 0.25, 0.5");
+    assert!(r.agglomerates.iter().all(|a| a[2] == 30.0), "still one agglomerate of 30");
+    assert_eq!(r.snapshots.len(), 1);
+    assert_eq!(r.field_files, vec!["fields_t0000.500.xmf".to_string()]);
+    assert!(dir.join("fields_t0000.500.h5").exists());
+    // The agglomerate starts in rigid rotation at −S/2 and keeps rotating with the flow.
+    let s = &r.snapshots[0];
+    assert_eq!(s.position.len(), 30);
+}
