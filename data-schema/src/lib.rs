@@ -8,6 +8,7 @@
 
 pub mod agglomerate;
 pub mod atomic;
+pub mod checkpoint;
 pub mod error;
 pub mod h5util;
 pub mod material;
@@ -16,6 +17,7 @@ pub mod xdmf;
 
 pub use agglomerate::{AgglomerateFile, ContactRecord, Provenance, AGGLOMERATE_SCHEMA, AGGLOMERATE_SCHEMA_VERSION};
 pub use atomic::{atomic_path, commit_atomic};
+pub use checkpoint::Checkpoint;
 pub use error::SchemaError;
 pub use material::Material;
 pub use run::{ParticleSnapshot, RunFile, RunInfo};

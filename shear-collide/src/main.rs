@@ -72,12 +72,28 @@ struct Common {
     /// Case name recorded in the run file.
     #[arg(long, default_value = "custom")]
     case: String,
-    /// Output folder (run.h5, fields_*.h5/.xmf).
+    /// Output folder (run.h5, checkpoint.h5, fields_*.h5/.xmf).
     #[arg(long)]
     out: PathBuf,
+    /// Steps between checkpoints (0: none).
+    #[arg(long, default_value_t = 200)]
+    checkpoint_every: u64,
+    /// Continue an interrupted run from the checkpoint in --out (bitwise as if uninterrupted).
+    #[arg(long)]
+    resume: bool,
+    /// Overwrite existing results in --out.
+    #[arg(long)]
+    force: bool,
 }
 
-fn config(c: Common, kind: Kind, da: f64, x0: Option<f64>) -> Result<RunConfig, String> {
+/// Run options that are not part of the physics configuration.
+struct Control {
+    checkpoint_every: u64,
+    resume: bool,
+    force: bool,
+}
+
+fn config(c: Common, kind: Kind, da: f64, x0: Option<f64>) -> Result<(RunConfig, Control), String> {
     if !(c.t_end > 0.0 && c.dt > 0.0 && c.nu > 0.0 && c.diag_every > 0.0 && c.snapshot_every > 0.0) {
         return Err("--t-end, --dt, --nu, --diag-every and --snapshot-every must be > 0".into());
     }
@@ -85,7 +101,8 @@ fn config(c: Common, kind: Kind, da: f64, x0: Option<f64>) -> Result<RunConfig, 
         return Err(format!("--da-over-rg0 must be > 0, found {da}"));
     }
     let field_times = if c.field_times.is_empty() { vec![c.t_end] } else { c.field_times };
-    Ok(RunConfig {
+    let control = Control { checkpoint_every: c.checkpoint_every, resume: c.resume, force: c.force };
+    Ok((RunConfig {
         case: c.case,
         kind,
         agglomerate: c.agglomerate,
@@ -100,7 +117,7 @@ fn config(c: Common, kind: Kind, da: f64, x0: Option<f64>) -> Result<RunConfig, 
         field_times,
         out: c.out,
         young: c.young,
-    })
+    }, control))
 }
 
 fn main() -> ExitCode {
@@ -109,18 +126,28 @@ fn main() -> ExitCode {
         Cmd::Single(c) => config(c, Kind::Single, 0.0, None),
         Cmd::Pair { common, da_over_rg0, x0 } => config(common, Kind::Pair, da_over_rg0, x0),
     };
-    let cfg = match cfg {
+    let (cfg, control) = match cfg {
         Ok(c) => c,
         Err(e) => {
             eprintln!("shear-collide: {e}");
             return ExitCode::from(2);
         }
     };
+    let existing = cfg.out.join("run.h5");
+    if !control.resume && !control.force && (existing.exists() || cfg.out.join("checkpoint.h5").exists()) {
+        eprintln!(
+            "shear-collide: {} already holds a run; use --resume to continue it or --force to start over",
+            cfg.out.display()
+        );
+        return ExitCode::from(2);
+    }
+    let checkpoint_every = control.checkpoint_every;
     if let Err(e) = ensure_dir(&cfg.out) {
         eprintln!("shear-collide: {e}");
         return ExitCode::from(1);
     }
-    let mut sim = match Simulation::new(cfg) {
+    let made = if control.resume { Simulation::resume(cfg) } else { Simulation::new(cfg) };
+    let mut sim = match made {
         Ok(s) => s,
         Err(e) => {
             eprintln!("shear-collide: {e}");
@@ -147,7 +174,7 @@ fn main() -> ExitCode {
         None
     };
     let mut last_log = Instant::now();
-    let result = sim.run(|s| {
+    let result = sim.run(checkpoint_every, |s| {
         let t = s.flow.time;
         if let Some(b) = &bar {
             b.set_position(s.flow.step);
@@ -174,7 +201,9 @@ fn main() -> ExitCode {
             if let Ok(p) = w {
                 eprintln!("shear-collide: the diagnostics up to the failure are in {} (finished = 0)", p.display());
             }
-            let _ = matches!(e, RunError::Input(_));
+            if !matches!(e, RunError::Input(_)) && sim.checkpoint_path().exists() {
+                eprintln!("shear-collide: the last good checkpoint is {}; rerun with --resume after fixing the cause", sim.checkpoint_path().display());
+            }
             ExitCode::from(1)
         }
         (Ok(()), Err(e)) => {

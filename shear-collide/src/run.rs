@@ -22,7 +22,7 @@
 use crate::flow::{FlowParams, FlowSolver};
 use crate::operators::{max_abs, vorticity, ShearGrid};
 use data_schema::xdmf::{write_grid_fields, Attribute, GridGeometry, Values};
-use data_schema::{AgglomerateFile, ParticleSnapshot, RunFile, RunInfo};
+use data_schema::{AgglomerateFile, Checkpoint, ParticleSnapshot, RunFile, RunInfo};
 use dem::agglomerate::{agglomerates, radius_of_gyration};
 use dem::coupling::BlobSpreader;
 use dem::fluid_force::FluidForceModel;
@@ -383,17 +383,121 @@ impl Simulation {
         Ok(format!("{stem}.xmf"))
     }
 
-    /// Run to the end time, calling `progress(t)` after each step.
-    pub fn run(&mut self, mut progress: impl FnMut(&Simulation)) -> Result<(), RunError> {
-        self.observe()?;
+    /// Run to the end time, calling `progress` after each step and writing a
+    /// checkpoint every `checkpoint_every` steps (0: never). A fresh run
+    /// records its initial state first; a resumed one continues.
+    pub fn run(&mut self, checkpoint_every: u64, mut progress: impl FnMut(&Simulation)) -> Result<(), RunError> {
+        if self.flow.step == 0 {
+            self.observe()?;
+        }
         let steps = ((self.cfg.t_end - self.flow.time) / self.cfg.flow.dt - 1e-9).ceil().max(0.0) as u64;
         for _ in 0..steps {
             self.step()?;
             self.observe()?;
+            if checkpoint_every > 0 && self.flow.step % checkpoint_every == 0 {
+                self.write_checkpoint()?;
+            }
             progress(self);
         }
         self.record.finished = true;
         Ok(())
+    }
+
+    /// Path of the checkpoint in the output folder.
+    pub fn checkpoint_path(&self) -> PathBuf {
+        self.cfg.out.join("checkpoint.h5")
+    }
+
+    /// Write the complete state (and the run file so far, `finished = 0`).
+    /// The previous checkpoint is replaced atomically.
+    pub fn write_checkpoint(&self) -> Result<(), RunError> {
+        let mut c = Checkpoint::new("shear-collide");
+        for k in 0..3 {
+            c.f64s.insert(format!("u{k}"), self.flow.u[k].clone());
+        }
+        c.f64s.insert("p".into(), self.flow.p.clone());
+        let flat = |v: &[Vec3]| -> Vec<f64> { v.iter().flat_map(|x| [x.x, x.y, x.z]).collect() };
+        let d = &self.dem;
+        c.f64s.insert("pos".into(), flat(&d.particles.pos));
+        c.f64s.insert("vel".into(), flat(&d.particles.vel));
+        c.f64s.insert("omega".into(), flat(&d.particles.omega));
+        c.f64s.insert("contact_force".into(), flat(&d.contact_force));
+        c.f64s.insert("contact_torque".into(), flat(&d.contact_torque));
+        let live: Vec<([u32; 2], dem::history::PairState)> = d.live_contacts();
+        c.u32s.insert("pairs".into(), live.iter().flat_map(|(p, _)| *p).collect());
+        c.f64s.insert("xi_s".into(), live.iter().flat_map(|(_, s)| [s.xi_s.x, s.xi_s.y, s.xi_s.z]).collect());
+        c.f64s.insert("xi_r".into(), live.iter().flat_map(|(_, s)| [s.xi_r.x, s.xi_r.y, s.xi_r.z]).collect());
+        c.f64s.insert("jkr_cache".into(), live.iter().map(|(_, s)| s.jkr_cache).collect());
+        for (k, v) in [
+            ("time", self.flow.time),
+            ("step", self.flow.step as f64),
+            ("dem_time", d.time),
+            ("forces_current", d.forces_current as u8 as f64),
+            ("next_diag", self.next_diag),
+            ("next_snapshot", self.next_snapshot),
+        ] {
+            c.scalars.insert(k.into(), v);
+        }
+        self.write_run_file()?;
+        c.write(&self.checkpoint_path()).map_err(|e| RunError::Io(e.to_string()))
+    }
+
+    /// Continue from the checkpoint in the output folder. The configuration
+    /// must be the one that wrote it.
+    pub fn resume(cfg: RunConfig) -> Result<Self, RunError> {
+        let mut sim = Self::new(cfg)?;
+        let path = sim.checkpoint_path();
+        if !path.exists() {
+            return Err(RunError::Input(format!("{}: no checkpoint to resume from", path.display())));
+        }
+        let run = RunFile::read(&sim.cfg.out.join("run.h5")).map_err(|e| RunError::Input(e.to_string()))?;
+        if run.info.config != sim.record.info.config || run.info.case != sim.record.info.case || run.info.kind != sim.record.info.kind {
+            return Err(RunError::Input(format!(
+                "{}: the checkpoint was written by another configuration ({}) than this one ({})",
+                path.display(),
+                run.info.config,
+                sim.record.info.config
+            )));
+        }
+        let c = Checkpoint::read(&path).map_err(|e| RunError::Input(e.to_string()))?;
+        let bad = |e: data_schema::SchemaError| RunError::Input(e.to_string());
+        let ng = sim.flow.g.len();
+        for k in 0..3 {
+            sim.flow.u[k].copy_from_slice(c.f64s(&path, &format!("u{k}"), Some(ng)).map_err(bad)?);
+        }
+        sim.flow.p.copy_from_slice(c.f64s(&path, "p", Some(ng)).map_err(bad)?);
+        let n = sim.dem.len();
+        let unflat = |v: &[f64]| -> Vec<Vec3> { v.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect() };
+        sim.dem.particles.pos = unflat(c.f64s(&path, "pos", Some(3 * n)).map_err(bad)?);
+        sim.dem.particles.vel = unflat(c.f64s(&path, "vel", Some(3 * n)).map_err(bad)?);
+        sim.dem.particles.omega = unflat(c.f64s(&path, "omega", Some(3 * n)).map_err(bad)?);
+        sim.dem.contact_force = unflat(c.f64s(&path, "contact_force", Some(3 * n)).map_err(bad)?);
+        sim.dem.contact_torque = unflat(c.f64s(&path, "contact_torque", Some(3 * n)).map_err(bad)?);
+        let pairs = c.u32s(&path, "pairs", None).map_err(bad)?;
+        let m = pairs.len() / 2;
+        let xs = unflat(c.f64s(&path, "xi_s", Some(3 * m)).map_err(bad)?);
+        let xr = unflat(c.f64s(&path, "xi_r", Some(3 * m)).map_err(bad)?);
+        let jc = c.f64s(&path, "jkr_cache", Some(m)).map_err(bad)?;
+        let hist: Vec<([u32; 2], dem::history::PairState)> =
+            (0..m).map(|k| ([pairs[2 * k], pairs[2 * k + 1]], dem::history::PairState { xi_s: xs[k], xi_r: xr[k], alive: true, jkr_cache: jc[k] })).collect();
+        // A fresh list with every stored pair alive; pairs not stored start unloaded.
+        for st in sim.dem.pairs.state.iter_mut() {
+            *st = dem::history::PairState::default();
+        }
+        sim.dem.pairs.rebuild(&sim.dem.particles, &sim.dem.domain, &sim.dem.model);
+        for st in sim.dem.pairs.state.iter_mut() {
+            *st = dem::history::PairState::default();
+        }
+        sim.dem.pairs.import_history(&hist).map_err(|pr| RunError::Input(format!("{}: stored contact {pr:?} is not a neighbour pair", path.display())))?;
+        let sc = |k: &str| c.scalar(&path, k).map_err(bad);
+        sim.flow.time = sc("time")?;
+        sim.flow.step = sc("step")? as u64;
+        sim.dem.time = sc("dem_time")?;
+        sim.dem.forces_current = sc("forces_current")? != 0.0;
+        sim.next_diag = sc("next_diag")?;
+        sim.next_snapshot = sc("next_snapshot")?;
+        sim.record = RunFile { finished: false, ..run };
+        Ok(sim)
     }
 
     /// Write the run file into the output folder.

@@ -86,7 +86,7 @@ fn a_single_run_writes_a_readable_run_file() {
     let mut cfg = config(Kind::Single, agg, dir.clone(), 0.5);
     cfg.field_times = vec![0.5];
     let mut sim = Simulation::new(cfg).unwrap();
-    sim.run(|_| {}).unwrap();
+    sim.run(0, |_| {}).unwrap();
     let path = sim.write_run_file().unwrap();
     let r = RunFile::read(&path).unwrap();
     assert!(r.finished);
@@ -102,4 +102,44 @@ fn a_single_run_writes_a_readable_run_file() {
     // The agglomerate starts in rigid rotation at −S/2 and keeps rotating with the flow.
     let s = &r.snapshots[0];
     assert_eq!(s.position.len(), 30);
+}
+
+#[test]
+fn resume_after_an_interruption_is_bitwise_identical() {
+    let dir_a = tmp("resume-a");
+    let dir_b = tmp("resume-b");
+    let agg = small_agglomerate(&dir_a, 30);
+    let mut cfg = config(Kind::Pair, agg.clone(), dir_a.clone(), 0.3);
+    cfg.da_over_rg0 = 0.3;
+    cfg.x0 = Some(0.16); // close, so contacts form and break during the test
+    cfg.diag_every = 0.05;
+    // Uninterrupted.
+    let mut a = Simulation::new(cfg.clone()).unwrap();
+    a.run(0, |_| {}).unwrap();
+    // Interrupted after 25 steps (a checkpoint every 25), then resumed in a new process state.
+    let mut cfg_b = cfg.clone();
+    cfg_b.out = dir_b.clone();
+    let mut b = Simulation::new(cfg_b.clone()).unwrap();
+    b.observe().unwrap();
+    for _ in 0..25 {
+        b.step().unwrap();
+        b.observe().unwrap();
+    }
+    b.write_checkpoint().unwrap();
+    drop(b);
+    let mut b = Simulation::resume(cfg_b).unwrap();
+    b.run(0, |_| {}).unwrap();
+    assert_eq!(a.flow.step, b.flow.step);
+    for c in 0..3 {
+        assert!(a.flow.u[c].iter().zip(&b.flow.u[c]).all(|(x, y)| x.to_bits() == y.to_bits()), "fluid component {c}");
+    }
+    assert!(a.flow.p.iter().zip(&b.flow.p).all(|(x, y)| x.to_bits() == y.to_bits()), "pressure");
+    assert_eq!(a.dem.particles.pos, b.dem.particles.pos);
+    assert_eq!(a.dem.particles.vel, b.dem.particles.vel);
+    assert_eq!(a.dem.live_contacts(), b.dem.live_contacts());
+    assert_eq!(a.record.global, b.record.global, "diagnostics continue seamlessly");
+    // A different configuration refuses to resume from this checkpoint.
+    let mut other = config(Kind::Pair, agg, dir_b.clone(), 0.3);
+    other.ad = 700.0;
+    assert!(Simulation::resume(other).is_err());
 }
