@@ -60,6 +60,11 @@ pub struct DemSystem {
     pub contact_torque: Vec<Vec3>,
     /// Whether `contact_force`/`contact_torque` belong to the current state.
     pub forces_current: bool,
+    /// Below this many particles the loops run on the calling thread: a
+    /// collision sub-step of a few hundred particles takes microseconds,
+    /// less than handing work to the thread pool costs. The chunking is the
+    /// same either way, so the results are identical.
+    pub par_min_particles: usize,
     pair_force: Vec<PairForce>,
     // Scratch of the particle step (no allocation inside steps).
     held: Vec<Held>,
@@ -85,6 +90,8 @@ struct Held {
 /// How many particles a rayon task handles (fixed, so results never depend
 /// on the thread count; the work per item is independent anyway).
 const CHUNK: usize = 256;
+/// Default of [`DemSystem::par_min_particles`].
+pub const PAR_MIN_PARTICLES: usize = 4096;
 
 impl DemSystem {
     pub fn new(particles: Particles, model: ContactModel, domain: Domain, skin: f64) -> Self {
@@ -98,6 +105,7 @@ impl DemSystem {
             contact_force: vec![Vec3::zeros(); n],
             contact_torque: vec![Vec3::zeros(); n],
             forces_current: false,
+            par_min_particles: PAR_MIN_PARTICLES,
             pair_force: Vec::new(),
             held: vec![Held::default(); n],
             v_start: vec![Vec3::zeros(); n],
@@ -136,49 +144,52 @@ impl DemSystem {
         let domain = &self.domain;
         let pl = &mut self.pairs;
         self.pair_force.resize(pl.pairs.len(), PairForce::default());
-        self.pair_force
-            .par_chunks_mut(CHUNK)
-            .zip(pl.state.par_chunks_mut(CHUNK))
-            .zip(pl.pairs.par_chunks(CHUNK).zip(pl.consts.par_chunks(CHUNK)))
-            .for_each(|((out, st), (prs, pcs))| {
-                for k in 0..out.len() {
-                    let [i, j] = prs[k];
-                    let (i, j) = (i as usize, j as usize);
-                    let kin = PairKinematics {
-                        dx: domain.minimal_image(p.pos[j] - p.pos[i]),
-                        v_i: p.vel[i],
-                        v_j: p.vel[j],
-                        w_i: p.omega[i],
-                        w_j: p.omega[j],
-                    };
-                    out[k] = model.interact(&pcs[k], &mut st[k], &kin, dt);
-                }
-            });
+        let par = self.particles.len() >= self.par_min_particles;
+        let body = |((out, st), (prs, pcs)): ((&mut [PairForce], &mut [PairState]), (&[[u32; 2]], &[crate::contact::PairConstants]))| {
+            for k in 0..out.len() {
+                let [i, j] = prs[k];
+                let (i, j) = (i as usize, j as usize);
+                let kin = PairKinematics {
+                    dx: domain.minimal_image(p.pos[j] - p.pos[i]),
+                    v_i: p.vel[i],
+                    v_j: p.vel[j],
+                    w_i: p.omega[i],
+                    w_j: p.omega[j],
+                };
+                out[k] = model.interact(&pcs[k], &mut st[k], &kin, dt);
+            }
+        };
+        if par {
+            self.pair_force.par_chunks_mut(CHUNK).zip(pl.state.par_chunks_mut(CHUNK)).zip(pl.pairs.par_chunks(CHUNK).zip(pl.consts.par_chunks(CHUNK))).for_each(body);
+        } else {
+            self.pair_force.chunks_mut(CHUNK).zip(pl.state.chunks_mut(CHUNK)).zip(pl.pairs.chunks(CHUNK).zip(pl.consts.chunks(CHUNK))).for_each(body);
+        }
         let pf = &self.pair_force;
         let pl = &self.pairs;
-        self.contact_force
-            .par_chunks_mut(CHUNK)
-            .zip(self.contact_torque.par_chunks_mut(CHUNK))
-            .enumerate()
-            .for_each(|(c, (fs, ts))| {
-                for q in 0..fs.len() {
-                    let p_idx = c * CHUNK + q;
-                    let mut f = Vec3::zeros();
-                    let mut t = Vec3::zeros();
-                    for (k, is_j) in pl.pairs_of(p_idx) {
-                        let pk = &pf[k];
-                        if is_j {
-                            f -= pk.f_i;
-                            t += pk.t_j;
-                        } else {
-                            f += pk.f_i;
-                            t += pk.t_i;
-                        }
+        let body = |(c, (fs, ts)): (usize, (&mut [Vec3], &mut [Vec3]))| {
+            for q in 0..fs.len() {
+                let p_idx = c * CHUNK + q;
+                let mut f = Vec3::zeros();
+                let mut t = Vec3::zeros();
+                for (k, is_j) in pl.pairs_of(p_idx) {
+                    let pk = &pf[k];
+                    if is_j {
+                        f -= pk.f_i;
+                        t += pk.t_j;
+                    } else {
+                        f += pk.f_i;
+                        t += pk.t_i;
                     }
-                    fs[q] = f;
-                    ts[q] = t;
                 }
-            });
+                fs[q] = f;
+                ts[q] = t;
+            }
+        };
+        if par {
+            self.contact_force.par_chunks_mut(CHUNK).zip(self.contact_torque.par_chunks_mut(CHUNK)).enumerate().for_each(body);
+        } else {
+            self.contact_force.chunks_mut(CHUNK).zip(self.contact_torque.chunks_mut(CHUNK)).enumerate().for_each(body);
+        }
         self.forces_current = true;
     }
 
@@ -237,33 +248,34 @@ impl DemSystem {
             let fc = &self.contact_force;
             let tc = &self.contact_torque;
             let imp = &mut self.contact_impulse;
-            p.pos
-                .par_chunks_mut(CHUNK)
-                .zip(p.vel.par_chunks_mut(CHUNK))
-                .zip(p.omega.par_chunks_mut(CHUNK))
-                .zip(imp.par_chunks_mut(CHUNK))
-                .enumerate()
-                .for_each(|(c, (((xs, vs), ws), js))| {
-                    for q in 0..xs.len() {
-                        let i = c * CHUNK + q;
-                        let hd = &held[i];
-                        let inertia = p.inertia[i];
-                        vs[q] += fc[i] * (half / hd.m_in);
-                        ws[q] += tc[i] * (half / inertia);
-                        js[q] += fc[i] * half;
-                        if hd.beta > 0.0 {
-                            let e = (-hd.beta * h / hd.m_in).exp();
-                            vs[q] = hd.u_star + (vs[q] - hd.u_star) * e;
-                        } else {
-                            vs[q] += hd.f_held * (h / hd.m_in);
-                        }
-                        if hd.beta_r > 0.0 {
-                            let e = (-hd.beta_r * h / inertia).exp();
-                            ws[q] = hd.half_vort + (ws[q] - hd.half_vort) * e;
-                        }
-                        xs[q] = domain.wrap(xs[q] + vs[q] * h);
+            let par = p.len() >= self.par_min_particles;
+            let inertia_all = &p.inertia;
+            let body = |(c, (((xs, vs), ws), js)): (usize, (((&mut [Vec3], &mut [Vec3]), &mut [Vec3]), &mut [Vec3]))| {
+                for q in 0..xs.len() {
+                    let i = c * CHUNK + q;
+                    let hd = &held[i];
+                    let inertia = inertia_all[i];
+                    vs[q] += fc[i] * (half / hd.m_in);
+                    ws[q] += tc[i] * (half / inertia);
+                    js[q] += fc[i] * half;
+                    if hd.beta > 0.0 {
+                        let e = (-hd.beta * h / hd.m_in).exp();
+                        vs[q] = hd.u_star + (vs[q] - hd.u_star) * e;
+                    } else {
+                        vs[q] += hd.f_held * (h / hd.m_in);
                     }
-                });
+                    if hd.beta_r > 0.0 {
+                        let e = (-hd.beta_r * h / inertia).exp();
+                        ws[q] = hd.half_vort + (ws[q] - hd.half_vort) * e;
+                    }
+                    xs[q] = domain.wrap(xs[q] + vs[q] * h);
+                }
+            };
+            if par {
+                p.pos.par_chunks_mut(CHUNK).zip(p.vel.par_chunks_mut(CHUNK)).zip(p.omega.par_chunks_mut(CHUNK)).zip(imp.par_chunks_mut(CHUNK)).enumerate().for_each(body);
+            } else {
+                p.pos.chunks_mut(CHUNK).zip(p.vel.chunks_mut(CHUNK)).zip(p.omega.chunks_mut(CHUNK)).zip(imp.chunks_mut(CHUNK)).enumerate().for_each(body);
+            }
         }
         self.compute_contact_forces(h);
         let p = &mut self.particles;
@@ -271,19 +283,20 @@ impl DemSystem {
         let fc = &self.contact_force;
         let tc = &self.contact_torque;
         let inertia = &p.inertia;
-        p.vel
-            .par_chunks_mut(CHUNK)
-            .zip(p.omega.par_chunks_mut(CHUNK))
-            .zip(self.contact_impulse.par_chunks_mut(CHUNK))
-            .enumerate()
-            .for_each(|(c, ((vs, ws), js))| {
-                for q in 0..vs.len() {
-                    let i = c * CHUNK + q;
-                    vs[q] += fc[i] * (half / held[i].m_in);
-                    ws[q] += tc[i] * (half / inertia[i]);
-                    js[q] += fc[i] * half;
-                }
-            });
+        let par = p.len() >= self.par_min_particles;
+        let body = |(c, ((vs, ws), js)): (usize, ((&mut [Vec3], &mut [Vec3]), &mut [Vec3]))| {
+            for q in 0..vs.len() {
+                let i = c * CHUNK + q;
+                vs[q] += fc[i] * (half / held[i].m_in);
+                ws[q] += tc[i] * (half / inertia[i]);
+                js[q] += fc[i] * half;
+            }
+        };
+        if par {
+            p.vel.par_chunks_mut(CHUNK).zip(p.omega.par_chunks_mut(CHUNK)).zip(self.contact_impulse.par_chunks_mut(CHUNK)).enumerate().for_each(body);
+        } else {
+            p.vel.chunks_mut(CHUNK).zip(p.omega.chunks_mut(CHUNK)).zip(self.contact_impulse.chunks_mut(CHUNK)).enumerate().for_each(body);
+        }
     }
 
     /// Pair forces of the last evaluation, one per listed pair.
@@ -460,6 +473,7 @@ mod tests {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
             pool.install(|| {
                 let mut sys = DemSystem::new(p.clone(), ContactModel::new(m), Domain::open(), 0.004);
+                sys.par_min_particles = 0; // exercise the parallel path
                 for _ in 0..200 {
                     sys.advance(2e-4, 2, None, None);
                 }

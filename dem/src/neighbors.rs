@@ -51,7 +51,12 @@ impl PairList {
             return true;
         }
         let half2 = 0.25 * self.skin * self.skin;
-        p.pos.par_iter().zip(&self.ref_pos).any(|(x, x0)| domain.minimal_image(x - x0).norm_squared() > half2)
+        let moved = |(x, x0): (&Vec3, &Vec3)| domain.minimal_image(x - x0).norm_squared() > half2;
+        if p.len() >= crate::integrate::PAR_MIN_PARTICLES {
+            p.pos.par_iter().zip(&self.ref_pos).any(moved)
+        } else {
+            p.pos.iter().zip(&self.ref_pos).any(moved)
+        }
     }
 
     /// Rebuild if due; returns whether it rebuilt.

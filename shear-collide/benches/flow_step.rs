@@ -3,11 +3,24 @@
 //! `make bench` runs it; `FLOW_BENCH_N=64,128` chooses the sizes.
 use shear_collide::flow::{FlowParams, FlowSolver};
 use shear_collide::operators::ShearGrid;
+use shear_collide::run::{Kind, RunConfig, Simulation};
 use std::time::Instant;
+
+/// A 577-particle loose agglomerate (the study's largest N) as a file.
+fn agglomerate_file() -> std::path::PathBuf {
+    let m = data_schema::Material::default();
+    let c = dem::cluster::random_attachment(577, &m, 3);
+    let mut sys = dem::DemSystem::new(c, dem::ContactModel::new(m), dem::Domain::open(), 0.004);
+    sys.compute_contact_forces(0.0);
+    let prov = data_schema::Provenance { tool: "bench".into(), version: "0".into(), config: "{}".into(), sim_time: 0.0 };
+    let path = std::env::temp_dir().join(format!("agglo-bench-{}.h5", std::process::id()));
+    dem::io::system_to_file(&sys, prov).write(&path).expect("write bench agglomerate");
+    path
+}
 
 fn main() {
     let sizes: Vec<usize> = std::env::var("FLOW_BENCH_N").ok().map(|s| s.split(',').filter_map(|v| v.trim().parse().ok()).collect()).unwrap_or_else(|| vec![64, 128]);
-    println!("shear-flow solver: seconds per time step (RK3 + CN, 10th-order convection, filter; fluid alone)");
+    println!("shear-flow solver: seconds per time step (RK3 + CN, 10th-order convection, filter), fluid alone and four-way coupled");
     for &n in &sizes {
         for threads in [1, 2] {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
@@ -27,7 +40,36 @@ fn main() {
                     s.advance();
                 }
                 let per = t0.elapsed().as_secs_f64() / steps as f64;
-                println!("  {n}³  threads={threads}  {per:.4} s/step  ({:.1} min for a 6000-step case)", per * 6000.0 / 60.0);
+                println!("  {n}³  threads={threads}  fluid alone            {per:.4} s/step  ({:.1} min for a 6000-step case)", per * 6000.0 / 60.0);
+                let out = std::env::temp_dir().join(format!("agglo-bench-run-{}", std::process::id()));
+                let cfg = RunConfig {
+                    case: "bench".into(),
+                    kind: Kind::Single,
+                    agglomerate: agglomerate_file(),
+                    ad: 999.0,
+                    da_over_rg0: 0.0,
+                    x0: None,
+                    grid: n,
+                    flow: FlowParams::study(),
+                    t_end: 1.0,
+                    diag_every: 1.0,
+                    snapshot_every: 1.0,
+                    field_times: vec![],
+                    out,
+                    young: None,
+                };
+                let mut sim = Simulation::new(cfg).expect("bench simulation");
+                sim.step().unwrap();
+                let t0 = Instant::now();
+                for _ in 0..steps {
+                    sim.step().unwrap();
+                }
+                let per = t0.elapsed().as_secs_f64() / steps as f64;
+                println!(
+                    "  {n}³  threads={threads}  with 577 particles     {per:.4} s/step  ({:.1} min for a 6000-step case; {} collision sub-steps per step)",
+                    per * 6000.0 / 60.0,
+                    sim.n_sub
+                );
             });
         }
     }
