@@ -26,11 +26,13 @@ test: deps
 	$(CARGO) test --workspace
 
 demo: deps
-	$(CARGO) build --release -p turb-agglom -p dem --example collide
+	$(CARGO) build --release -p dem -p turb-agglom -p shear-collide --bins --examples
 	mkdir -p $(DEMO_OUT)
 	./target/release/turb-agglom synth --n 328 --rg-over-d 4.81 --df 2.27 --seed 1 --out $(DEMO_OUT)/g1.h5
-	./target/release/examples/collide --agglomerate $(DEMO_OUT)/g1.h5 --speed 0.5 --time 0.5 --out $(DEMO_OUT)
-	@echo "demo: outputs in $(DEMO_OUT)/ (g1.h5: synthetic G1 agglomerate; collision.h5: the collided pair; particles.xmf: open in ParaView)"
+	./target/release/shear-collide pair --agglomerate $(DEMO_OUT)/g1.h5 --ad 666 --da-over-rg0 0.52 \
+	  --grid 32 --t-end 12 --diag-every 0.5 --snapshot-every 2 --case demo-pair --out $(DEMO_OUT)/pair --force
+	./target/release/examples/summarise_run $(DEMO_OUT)/pair/run.h5
+	@echo "demo: outputs in $(DEMO_OUT)/ (g1.h5: synthetic G1 agglomerate; pair/run.h5: the run file; pair/fields_t0012.000.xmf: open in ParaView)"
 
 bench: deps
 	$(CARGO) bench -p dem --bench dem_throughput
@@ -42,10 +44,11 @@ paraview-check: demo
 	@if ! python3 -c 'import sys' || ! command -v pvbatch >/dev/null 2>&1 || ! pvbatch --version >/dev/null 2>&1; then \
 	  $(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq --no-install-recommends paraview python3-paraview; \
 	fi
-	pvbatch scripts/check_xdmf.py $(CURDIR)/$(DEMO_OUT)/particles.xmf
+	./target/release/examples/collide --agglomerate $(DEMO_OUT)/g1.h5 --speed 0.5 --time 0.5 --out $(DEMO_OUT)/vacuum
+	pvbatch scripts/check_xdmf.py $(CURDIR)/$(DEMO_OUT)/vacuum/particles.xmf $(CURDIR)/$(DEMO_OUT)/pair/fields_t0012.000.xmf
 
 all:
-	@echo "make all (the full study) needs the stage tools (issues 4, 5, 7), which are not implemented yet." >&2
+	@echo "make all (the full study) needs stage 1 and the pipeline (issues 5, 7), which are not implemented yet." >&2
 	@exit 3
 
 clean:
