@@ -11,7 +11,7 @@
 //! velocity component with `q = 0.05`. Walls at y = ∓2 move with
 //! `u = ∓U_w`; x and z are periodic.
 use crate::fft::{Transform2D, C64};
-use crate::operators::{convective, divergence, filter_blend, gradient, helmholtz_jacobi_sweep, jacobi_contraction, laplacian, ShearGrid};
+use crate::operators::{convective, divergence, filter_blend, gradient, helmholtz_jacobi_sweep, jacobi_contraction, laplacian, rk_rhs, ShearGrid};
 use crate::solvers::{helmholtz, Projection};
 use rayon::prelude::*;
 
@@ -164,21 +164,11 @@ impl FlowSolver {
         // Pressure gradient of the previous substep into work.
         gradient(&g, &self.p, &mut self.work);
         for c in 0..3 {
-            // rhs = u + Δt[α ν ∇²u − 2α ∇p − γ H − ζ H_old] (interior); walls keep their values.
-            laplacian(&g, &self.u[c], &mut self.lap);
-            let (u, lap, gp, h, ho) = (&mut self.u[c], &self.lap, &self.work[c], &self.h[c], &self.h_old[c]);
-            let slab = g.ny * g.nz;
-            let (c_lap, c_gp) = (dt * a * nu, dt * 2.0 * a);
-            let (c_h, c_ho) = (dt * gam, dt * zet);
-            u.par_chunks_mut(slab).enumerate().for_each(|(ix, s)| {
-                let (lo, hi) = (ix * slab + g.nz, (ix + 1) * slab - g.nz);
-                let (lap, gp, h, ho) = (&lap[lo..hi], &gp[lo..hi], &h[lo..hi], &ho[lo..hi]);
-                for (k, v) in s[g.nz..slab - g.nz].iter_mut().enumerate() {
-                    *v += c_lap * lap[k] - c_gp * gp[k] - c_h * h[k] - c_ho * ho[k];
-                }
-            });
-            // (1 − α ν Δt ∇²) u* = rhs.
-            self.solve_helmholtz(c, a * nu * dt);
+            // r = u + Δt[α ν ∇²u − 2α ∇p − γ H − ζ H_old] (interior); walls keep their values.
+            let coef = [dt * a * nu, dt * 2.0 * a, dt * gam, dt * zet];
+            let scale = rk_rhs(&g, &self.u[c], &self.work[c], &self.h[c], &self.h_old[c], coef, &mut self.lap);
+            // (1 − α ν Δt ∇²) u* = r.
+            self.solve_helmholtz(c, a * nu * dt, scale);
         }
         self.apply_wall_values();
         // Projection.
@@ -194,27 +184,29 @@ impl FlowSolver {
     /// and the wall values). Jacobi sweeps from `r` when they contract fast
     /// (the study: factor 2.4e-3 per sweep, 4–5 sweeps to round-off), else
     /// the exact FFT + tridiagonal solve. Both reach round-off.
-    fn solve_helmholtz(&mut self, c: usize, beta: f64) {
+    fn solve_helmholtz(&mut self, c: usize, beta: f64, scale: f64) {
         let jacobi = jacobi_contraction(&self.g, beta) < JACOBI_MAX_CONTRACTION;
-        self.solve_helmholtz_by(c, beta, jacobi);
+        self.solve_helmholtz_by(c, beta, scale, jacobi);
     }
 
-    fn solve_helmholtz_by(&mut self, c: usize, beta: f64, jacobi: bool) {
+    /// `self.lap` holds r (interior) and the wall values; the solution goes to `u[c]`.
+    fn solve_helmholtz_by(&mut self, c: usize, beta: f64, scale: f64, jacobi: bool) {
         let g = self.g;
         let rho = jacobi_contraction(&g, beta);
         if jacobi {
-            self.lap.copy_from_slice(&self.u[c]);
-            let scale = crate::operators::max_abs(&self.u[c]).max(1e-300);
-            for _ in 0..MAX_JACOBI_SWEEPS {
-                let d = helmholtz_jacobi_sweep(&g, beta, &self.lap, &self.u[c], &mut self.phi);
-                std::mem::swap(&mut self.u[c], &mut self.phi);
+            // First sweep from the guess u = r, then iterate.
+            let mut d = helmholtz_jacobi_sweep(&g, beta, &self.lap, &self.lap, &mut self.u[c]);
+            let scale = scale.max(1e-300);
+            for _ in 1..MAX_JACOBI_SWEEPS {
                 // The remaining error is about ρ/(1−ρ) times the last change.
                 if d * rho / (1.0 - rho) <= 1e-15 * scale {
                     break;
                 }
+                d = helmholtz_jacobi_sweep(&g, beta, &self.lap, &self.u[c], &mut self.phi);
+                std::mem::swap(&mut self.u[c], &mut self.phi);
             }
         } else {
-            self.fft.forward(&self.u[c], &mut self.spec);
+            self.fft.forward(&self.lap, &mut self.spec);
             helmholtz(&g, &self.fft, beta, &mut self.spec);
             self.fft.inverse(&self.spec, &mut self.u[c]);
         }
@@ -273,10 +265,11 @@ mod tests {
         // The study's largest β = α1 ν Δt.
         let beta = alpha(0) * 0.0003 * 0.005;
         assert!(jacobi_contraction(&g, beta) < JACOBI_MAX_CONTRACTION);
-        s.solve_helmholtz_by(0, beta, true);
+        s.lap.copy_from_slice(&r);
+        s.solve_helmholtz_by(0, beta, 0.5, true);
         let jac = s.u[0].clone();
-        s.u[0].copy_from_slice(&r);
-        s.solve_helmholtz_by(0, beta, false);
+        s.lap.copy_from_slice(&r);
+        s.solve_helmholtz_by(0, beta, 0.5, false);
         let diff = jac.iter().zip(&s.u[0]).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
         assert!(diff < 1e-14, "max difference {diff}");
         // And it is a solution: residual of (1 − β∇²)u − r at round-off.

@@ -294,6 +294,48 @@ pub fn helmholtz_jacobi_sweep(g: &ShearGrid, beta: f64, r: &[f64], u: &[f64], ou
         .reduce(|| 0.0, f64::max)
 }
 
+/// The explicit part of one RK3 substep for one velocity component, fused
+/// with its 2nd-order Laplacian (METHODS.md §4, steps 1–2 right-hand side):
+/// `r = u + c_lap ∇²u − c_gp G_p − c_h H − c_ho H_old` at interior nodes,
+/// wall rows copied from `u`. Returns max |r|.
+#[allow(clippy::too_many_arguments)]
+pub fn rk_rhs(g: &ShearGrid, u: &[f64], gp: &[f64], h: &[f64], ho: &[f64], coef: [f64; 4], r: &mut [f64]) -> f64 {
+    let (ny, nz) = (g.ny, g.nz);
+    let slab = ny * nz;
+    let (ihx2, ihy2, ihz2) = (1.0 / (g.hx * g.hx), 1.0 / (g.hy * g.hy), 1.0 / (g.hz * g.hz));
+    let [c_lap, c_gp, c_h, c_ho] = coef;
+    r.par_chunks_mut(slab)
+        .enumerate()
+        .map_init(
+            || vec![0.0; nz + 10],
+            |pad, (ix, s)| {
+                let base = ix * slab;
+                s[..nz].copy_from_slice(&u[base..base + nz]);
+                s[(ny - 1) * nz..].copy_from_slice(&u[base + (ny - 1) * nz..base + slab]);
+                let mut m = s[..nz].iter().chain(&s[(ny - 1) * nz..]).fold(0.0f64, |a, v| if v.abs() > a { v.abs() } else { a });
+                let (xp, xm) = (wrap(ix as i64 + 1, g.nx) * slab, wrap(ix as i64 - 1, g.nx) * slab);
+                for iy in 1..ny - 1 {
+                    let l = base + iy * nz;
+                    let c = &u[l..l + nz];
+                    pad_line(c, pad);
+                    let (px, mx) = (&u[xp + iy * nz..xp + iy * nz + nz], &u[xm + iy * nz..xm + iy * nz + nz]);
+                    let (py, my) = (&u[l + nz..l + 2 * nz], &u[l - nz..l]);
+                    let (gpl, hl, hol) = (&gp[l..l + nz], &h[l..l + nz], &ho[l..l + nz]);
+                    let o = &mut s[iy * nz..(iy + 1) * nz];
+                    for iz in 0..nz {
+                        let c2 = 2.0 * c[iz];
+                        let lap = (px[iz] + mx[iz] - c2) * ihx2 + (py[iz] + my[iz] - c2) * ihy2 + (pad[iz + 6] + pad[iz + 4] - c2) * ihz2;
+                        let v = c[iz] + c_lap * lap - c_gp * gpl[iz] - c_h * hl[iz] - c_ho * hol[iz];
+                        o[iz] = v;
+                        m = if v.abs() > m { v.abs() } else { m };
+                    }
+                }
+                m
+            },
+        )
+        .reduce(|| 0.0, |a, b| if a > b { a } else { b })
+}
+
 /// max |f| (vectorisable; NaN-blind — the run's NaN check covers NaNs).
 pub fn max_abs(f: &[f64]) -> f64 {
     f.par_chunks(4096)
