@@ -161,12 +161,10 @@ impl FlowSolver {
         for c in 0..3 {
             self.h[c].par_iter_mut().zip(self.body_force[c].par_iter()).for_each(|(h, f)| *h -= f);
         }
-        // Pressure gradient of the previous substep into work.
-        gradient(&g, &self.p, &mut self.work);
         for c in 0..3 {
             // r = u + Δt[α ν ∇²u − 2α ∇p − γ H − ζ H_old] (interior); walls keep their values.
             let coef = [dt * a * nu, dt * 2.0 * a, dt * gam, dt * zet];
-            let scale = rk_rhs(&g, &self.u[c], &self.work[c], &self.h[c], &self.h_old[c], coef, &mut self.lap);
+            let scale = rk_rhs(&g, c, &self.u[c], &self.p, &self.h[c], &self.h_old[c], coef, &mut self.lap);
             // (1 − α ν Δt ∇²) u* = r.
             self.solve_helmholtz(c, a * nu * dt, scale);
         }

@@ -294,12 +294,13 @@ pub fn helmholtz_jacobi_sweep(g: &ShearGrid, beta: f64, r: &[f64], u: &[f64], ou
         .reduce(|| 0.0, f64::max)
 }
 
-/// The explicit part of one RK3 substep for one velocity component, fused
-/// with its 2nd-order Laplacian (METHODS.md §4, steps 1–2 right-hand side):
-/// `r = u + c_lap ∇²u − c_gp G_p − c_h H − c_ho H_old` at interior nodes,
+/// The explicit part of one RK3 substep for velocity component `comp`,
+/// fused with its 2nd-order Laplacian and the component of the centred
+/// pressure gradient (METHODS.md §4, steps 1–2 right-hand side):
+/// `r = u + c_lap ∇²u − c_gp ∂p − c_h H − c_ho H_old` at interior nodes,
 /// wall rows copied from `u`. Returns max |r|.
 #[allow(clippy::too_many_arguments)]
-pub fn rk_rhs(g: &ShearGrid, u: &[f64], gp: &[f64], h: &[f64], ho: &[f64], coef: [f64; 4], r: &mut [f64]) -> f64 {
+pub fn rk_rhs(g: &ShearGrid, comp: usize, u: &[f64], p: &[f64], h: &[f64], ho: &[f64], coef: [f64; 4], r: &mut [f64]) -> f64 {
     let (ny, nz) = (g.ny, g.nz);
     let slab = ny * nz;
     let (ihx2, ihy2, ihz2) = (1.0 / (g.hx * g.hx), 1.0 / (g.hy * g.hy), 1.0 / (g.hz * g.hz));
@@ -320,12 +321,25 @@ pub fn rk_rhs(g: &ShearGrid, u: &[f64], gp: &[f64], h: &[f64], ho: &[f64], coef:
                     pad_line(c, pad);
                     let (px, mx) = (&u[xp + iy * nz..xp + iy * nz + nz], &u[xm + iy * nz..xm + iy * nz + nz]);
                     let (py, my) = (&u[l + nz..l + 2 * nz], &u[l - nz..l]);
-                    let (gpl, hl, hol) = (&gp[l..l + nz], &h[l..l + nz], &ho[l..l + nz]);
+                    let (hl, hol) = (&h[l..l + nz], &ho[l..l + nz]);
+                    // The centred pressure difference along `comp` (periodic wrap in z).
+                    let (pp, pm, inv2h): (&[f64], &[f64], f64) = match comp {
+                        0 => (&p[xp + iy * nz..xp + iy * nz + nz], &p[xm + iy * nz..xm + iy * nz + nz], 0.5 / g.hx),
+                        1 => (&p[l + nz..l + 2 * nz], &p[l - nz..l], 0.5 / g.hy),
+                        _ => (&p[l..l + nz], &p[l..l + nz], 0.5 / g.hz),
+                    };
+                    let pl = &p[l..l + nz];
                     let o = &mut s[iy * nz..(iy + 1) * nz];
                     for iz in 0..nz {
                         let c2 = 2.0 * c[iz];
                         let lap = (px[iz] + mx[iz] - c2) * ihx2 + (py[iz] + my[iz] - c2) * ihy2 + (pad[iz + 6] + pad[iz + 4] - c2) * ihz2;
-                        let v = c[iz] + c_lap * lap - c_gp * gpl[iz] - c_h * hl[iz] - c_ho * hol[iz];
+                        let dp = if comp == 2 {
+                            let (zp, zm) = (if iz + 1 == nz { 0 } else { iz + 1 }, if iz == 0 { nz - 1 } else { iz - 1 });
+                            (pl[zp] - pl[zm]) * inv2h
+                        } else {
+                            (pp[iz] - pm[iz]) * inv2h
+                        };
+                        let v = c[iz] + c_lap * lap - c_gp * dp - c_h * hl[iz] - c_ho * hol[iz];
                         o[iz] = v;
                         m = if v.abs() > m { v.abs() } else { m };
                     }
@@ -568,6 +582,35 @@ mod tests {
         convective(&g, &w, &mut h);
         for iy in 1..g.ny - 1 {
             assert!((h[2][g.idx(0, iy, 0)] - 0.5).abs() < 1e-13);
+        }
+    }
+
+    #[test]
+    fn fused_rk_rhs_equals_its_parts() {
+        let g = ShearGrid::cube(16).unwrap();
+        let mut rng = dem::rng::Rng::new(6);
+        let mut rnd = || (0..g.len()).map(|_| rng.uniform() - 0.5).collect::<Vec<f64>>();
+        let (u, p, h, ho) = (rnd(), rnd(), rnd(), rnd());
+        let coef = [0.3, 0.7, 1.1, -0.4];
+        let mut lap = vec![0.0; g.len()];
+        laplacian(&g, &u, &mut lap);
+        let mut gp = [vec![0.0; g.len()], vec![0.0; g.len()], vec![0.0; g.len()]];
+        gradient(&g, &p, &mut gp);
+        for comp in 0..3 {
+            let mut r = vec![0.0; g.len()];
+            let m = rk_rhs(&g, comp, &u, &p, &h, &ho, coef, &mut r);
+            let mut mx: f64 = 0.0;
+            for ix in 0..g.nx {
+                for iy in 0..g.ny {
+                    for iz in 0..g.nz {
+                        let k = g.idx(ix, iy, iz);
+                        let want = if iy == 0 || iy == g.ny - 1 { u[k] } else { u[k] + coef[0] * lap[k] - coef[1] * gp[comp][k] - coef[2] * h[k] - coef[3] * ho[k] };
+                        assert!((r[k] - want).abs() < 1e-13, "comp {comp} at ({ix}, {iy}, {iz})");
+                        mx = mx.max(want.abs());
+                    }
+                }
+            }
+            assert!((m - mx).abs() < 1e-13);
         }
     }
 }
