@@ -63,6 +63,8 @@ pub struct FlowSolver {
     pub step: u64,
     /// Body force per unit mass (the particles' reaction, METHODS.md §3).
     pub body_force: [Vec<f64>; 3],
+    /// Jacobi sweeps done so far (diagnostics).
+    pub jacobi_sweeps: u64,
     h_old: [Vec<f64>; 3],
     h: [Vec<f64>; 3],
     work: [Vec<f64>; 3],
@@ -88,6 +90,7 @@ impl FlowSolver {
             time: 0.0,
             step: 0,
             body_force: [z(), z(), z()],
+            jacobi_sweeps: 0,
             h_old: [z(), z(), z()],
             h: [z(), z(), z()],
             work: [z(), z(), z()],
@@ -194,6 +197,7 @@ impl FlowSolver {
         if jacobi {
             // First sweep from the guess u = r, then iterate.
             let mut d = helmholtz_jacobi_sweep(&g, beta, &self.lap, &self.lap, &mut self.u[c]);
+            self.jacobi_sweeps += 1;
             let scale = scale.max(1e-300);
             for _ in 1..MAX_JACOBI_SWEEPS {
                 // The remaining error is about ρ/(1−ρ) times the last change.
@@ -201,6 +205,7 @@ impl FlowSolver {
                     break;
                 }
                 d = helmholtz_jacobi_sweep(&g, beta, &self.lap, &self.u[c], &mut self.phi);
+                self.jacobi_sweeps += 1;
                 std::mem::swap(&mut self.u[c], &mut self.phi);
             }
         } else {
