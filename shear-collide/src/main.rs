@@ -22,6 +22,20 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Cmd {
+    /// A case of the study by its id (A.1–A.12 single, B.1–B.30 pair) from configs/cases.json.
+    Case {
+        /// Case id, e.g. A.4 or B.7.
+        #[arg(long)]
+        id: String,
+        /// The study's case table.
+        #[arg(long, default_value = "configs/cases.json")]
+        cases: PathBuf,
+        /// Folder holding the agglomerate files G1.h5, G2.h5, G3.h5.
+        #[arg(long)]
+        agglomerates: PathBuf,
+        #[command(flatten)]
+        common: Common,
+    },
     /// One agglomerate centred in the shear flow.
     Single(Common),
     /// Two copies at (−X0, +D_a) and (+X0, −D_a), carried into each other by the shear.
@@ -39,12 +53,12 @@ enum Cmd {
 
 #[derive(Args)]
 struct Common {
-    /// Agglomerate file (from `turb-agglom synth` or stage 1).
+    /// Agglomerate file (from `turb-agglom synth` or stage 1); `case` takes it from --agglomerates.
     #[arg(long)]
-    agglomerate: PathBuf,
-    /// Adhesion number Ad = γ/(μ S Rg0); sets γ.
+    agglomerate: Option<PathBuf>,
+    /// Adhesion number Ad = γ/(μ S Rg0); sets γ (`case` takes it from the table).
     #[arg(long)]
-    ad: f64,
+    ad: Option<f64>,
     /// Grid nodes per direction (even, ≥ 12; the study: 128).
     #[arg(long, default_value_t = 128)]
     grid: usize,
@@ -105,8 +119,8 @@ fn config(c: Common, kind: Kind, da: f64, x0: Option<f64>) -> Result<(RunConfig,
     Ok((RunConfig {
         case: c.case,
         kind,
-        agglomerate: c.agglomerate,
-        ad: c.ad,
+        agglomerate: c.agglomerate.ok_or("--agglomerate is required")?,
+        ad: c.ad.ok_or("--ad is required")?,
         da_over_rg0: da,
         x0,
         grid: c.grid,
@@ -120,11 +134,45 @@ fn config(c: Common, kind: Kind, da: f64, x0: Option<f64>) -> Result<(RunConfig,
     }, control))
 }
 
+/// (kind, agglomerate key, Ad, D_a/Rg0) of case `id` in the study's table.
+fn lookup_case(path: &std::path::Path, id: &str) -> Result<(Kind, String, f64, f64), String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read ({e})", path.display()))?;
+    let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| format!("{}: not valid JSON ({e})", path.display()))?;
+    for (list, kind) in [("single", Kind::Single), ("pair", Kind::Pair)] {
+        let Some(items) = v.get(list).and_then(|x| x.as_array()) else {
+            return Err(format!("{}: field \"{list}\" missing or not a list", path.display()));
+        };
+        for (k, item) in items.iter().enumerate() {
+            if item.get("case").and_then(|c| c.as_str()) != Some(id) {
+                continue;
+            }
+            let field = |name: &str| format!("{}: {list}[{k}] (case {id}): field \"{name}\"", path.display());
+            let agg = item.get("agglomerate").and_then(|a| a.as_str()).ok_or_else(|| format!("{} missing or not a string", field("agglomerate")))?;
+            let ad = item.get("Ad").and_then(|a| a.as_f64()).ok_or_else(|| format!("{} missing or not a number", field("Ad")))?;
+            let da = match kind {
+                Kind::Pair => item.get("Da_over_Rg0").and_then(|a| a.as_f64()).ok_or_else(|| format!("{} missing or not a number", field("Da_over_Rg0")))?,
+                Kind::Single => 0.0,
+            };
+            return Ok((kind, agg.to_string(), ad, da));
+        }
+    }
+    Err(format!("{}: no case \"{id}\" (cases are A.1–A.12 and B.1–B.30)", path.display()))
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let cfg = match cli.cmd {
         Cmd::Single(c) => config(c, Kind::Single, 0.0, None),
         Cmd::Pair { common, da_over_rg0, x0 } => config(common, Kind::Pair, da_over_rg0, x0),
+        Cmd::Case { id, cases, agglomerates, mut common } => match lookup_case(&cases, &id) {
+            Ok((kind, agg, ad, da)) => {
+                common.agglomerate = Some(agglomerates.join(format!("{agg}.h5")));
+                common.ad = Some(ad);
+                common.case = id;
+                config(common, kind, da, None)
+            }
+            Err(e) => Err(e),
+        },
     };
     let (cfg, control) = match cfg {
         Ok(c) => c,

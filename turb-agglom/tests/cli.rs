@@ -1,0 +1,26 @@
+//! `turb-agglom` command line: help texts, and exit codes for bad arguments
+//! (2) and impossible requests (1).
+use std::process::Command;
+
+fn run(args: &[&str]) -> (i32, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_turb-agglom")).args(args).output().unwrap();
+    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stderr).into_owned() + &String::from_utf8_lossy(&out.stdout))
+}
+
+#[test]
+fn help_and_exit_codes() {
+    for sub in [vec!["--help"], vec!["synth", "--help"], vec!["run", "--help"]] {
+        assert_eq!(run(&sub).0, 0, "{sub:?}");
+    }
+    let out = std::env::temp_dir().join(format!("agglo-synth-cli-{}.h5", std::process::id()));
+    let o = out.to_str().unwrap();
+    assert_eq!(run(&["synth", "--n", "1", "--df", "2", "--kf", "1", "--out", o]).0, 2);
+    assert_eq!(run(&["synth", "--n", "100", "--df", "2", "--out", o]).0, 2, "needs --kf or --rg-over-d");
+    let (code, text) = run(&["synth", "--n", "500", "--df", "1.2", "--kf", "0.3", "--out", o]);
+    assert_eq!(code, 1);
+    assert!(text.contains("raise k_f or d_f"), "{text}");
+    let (code, text) = run(&["synth", "--n", "40", "--df", "2", "--kf", "1.3", "--out", o]);
+    assert_eq!(code, 0, "{text}");
+    assert!(data_schema::AgglomerateFile::read(&out).is_ok());
+    assert_eq!(run(&["run"]).0, 3, "not implemented yet");
+}
