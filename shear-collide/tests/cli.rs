@@ -32,7 +32,8 @@ fn bad_arguments_exit_with_status_2_and_say_why() {
     let (code, text) = run(&["pair", "--ad", "300", "--agglomerate", "x.h5", "--da-over-rg0=-1", "--out", out]);
     assert_eq!(code, 2);
     assert!(text.contains("--da-over-rg0 must be > 0"), "{text}");
-    let (code, text) = run(&["case", "--id", "B.99", "--agglomerates", out, "--out", out]);
+    let cases = concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/cases.json");
+    let (code, text) = run(&["case", "--id", "B.99", "--cases", cases, "--agglomerates", out, "--out", out]);
     assert_eq!(code, 2);
     assert!(text.contains("no case \"B.99\""), "{text}");
     let (code, text) = run(&["single", "--ad", "300", "--agglomerate", "x.h5", "--grid", "15", "--out", out]);
