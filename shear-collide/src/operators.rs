@@ -254,14 +254,42 @@ pub fn laplacian(g: &ShearGrid, f: &[f64], out: &mut [f64]) {
     });
 }
 
-/// One Jacobi sweep of `(1 − β ∇²) u = r` (compact Laplacian) at interior
-/// nodes: `out = (r + β Σ_neighbours/h²) / (1 + β Σ 2/h²)`; wall rows of
-/// `out` are copied from `u` (Dirichlet). Returns max |out − u|.
-pub fn helmholtz_jacobi_sweep(g: &ShearGrid, beta: f64, r: &[f64], u: &[f64], out: &mut [f64]) -> f64 {
+/// The seven-point neighbourhood of one interior z line (ix, iy, ·) of a
+/// field: the line itself, its x and y neighbours, and the line padded
+/// with periodic z ghosts (`z(iz, ±1)`).
+struct Lines<'a> {
+    /// Flat index of the line's first node.
+    l: usize,
+    c: &'a [f64],
+    px: &'a [f64],
+    mx: &'a [f64],
+    py: &'a [f64],
+    my: &'a [f64],
+    pad: &'a [f64],
+    /// Slab offsets of ix ± 1 (for other fields' x neighbours).
+    xp: usize,
+    xm: usize,
+    iy: usize,
+}
+
+impl Lines<'_> {
+    #[inline(always)]
+    fn zp(&self, iz: usize) -> f64 {
+        self.pad[iz + 6]
+    }
+    #[inline(always)]
+    fn zm(&self, iz: usize) -> f64 {
+        self.pad[iz + 4]
+    }
+}
+
+/// Run `body` over every interior line of `u` writing the matching line of
+/// `out`, in parallel over x slabs; wall rows of `out` are copied from `u`.
+/// Returns the maximum of `body`'s results and of |u| on the walls when
+/// `walls_in_max` (a deterministic reduction: max is order-independent).
+fn sweep_lines(g: &ShearGrid, u: &[f64], out: &mut [f64], walls_in_max: bool, body: impl Fn(&Lines, &mut [f64]) -> f64 + Sync) -> f64 {
     let (ny, nz) = (g.ny, g.nz);
     let slab = ny * nz;
-    let (ihx2, ihy2, ihz2) = (1.0 / (g.hx * g.hx), 1.0 / (g.hy * g.hy), 1.0 / (g.hz * g.hz));
-    let inv_diag = 1.0 / (1.0 + 2.0 * beta * (ihx2 + ihy2 + ihz2));
     out.par_chunks_mut(slab)
         .enumerate()
         .map_init(
@@ -270,28 +298,50 @@ pub fn helmholtz_jacobi_sweep(g: &ShearGrid, beta: f64, r: &[f64], u: &[f64], ou
                 let base = ix * slab;
                 s[..nz].copy_from_slice(&u[base..base + nz]);
                 s[(ny - 1) * nz..].copy_from_slice(&u[base + (ny - 1) * nz..base + slab]);
+                let mut m = if walls_in_max { s[..nz].iter().chain(&s[(ny - 1) * nz..]).fold(0.0f64, |a, v| if v.abs() > a { v.abs() } else { a }) } else { 0.0 };
                 let (xp, xm) = (wrap(ix as i64 + 1, g.nx) * slab, wrap(ix as i64 - 1, g.nx) * slab);
-                let mut dmax: f64 = 0.0;
                 for iy in 1..ny - 1 {
                     let l = base + iy * nz;
-                    let c = &u[l..l + nz];
-                    pad_line(c, pad);
-                    let (px, mx) = (&u[xp + iy * nz..xp + iy * nz + nz], &u[xm + iy * nz..xm + iy * nz + nz]);
-                    let (py, my) = (&u[l + nz..l + 2 * nz], &u[l - nz..l]);
-                    let rr = &r[l..l + nz];
-                    let o = &mut s[iy * nz..(iy + 1) * nz];
-                    for iz in 0..nz {
-                        let nb = (px[iz] + mx[iz]) * ihx2 + (py[iz] + my[iz]) * ihy2 + (pad[iz + 6] + pad[iz + 4]) * ihz2;
-                        o[iz] = (rr[iz] + beta * nb) * inv_diag;
-                        let d = (o[iz] - c[iz]).abs();
-                        // Not f64::max: its NaN rule blocks vectorisation (a NaN is caught by the run's NaN check).
-                        dmax = if d > dmax { d } else { dmax };
-                    }
+                    pad_line(&u[l..l + nz], pad);
+                    let lines = Lines {
+                        l,
+                        c: &u[l..l + nz],
+                        px: &u[xp + iy * nz..xp + iy * nz + nz],
+                        mx: &u[xm + iy * nz..xm + iy * nz + nz],
+                        py: &u[l + nz..l + 2 * nz],
+                        my: &u[l - nz..l],
+                        pad,
+                        xp,
+                        xm,
+                        iy,
+                    };
+                    let v = body(&lines, &mut s[iy * nz..(iy + 1) * nz]);
+                    m = if v > m { v } else { m };
                 }
-                dmax
+                m
             },
         )
-        .reduce(|| 0.0, f64::max)
+        .reduce(|| 0.0, |a, b| if a > b { a } else { b })
+}
+
+/// One Jacobi sweep of `(1 − β ∇²) u = r` (compact Laplacian) at interior
+/// nodes: `out = (r + β Σ_neighbours/h²) / (1 + β Σ 2/h²)`; wall rows of
+/// `out` are copied from `u` (Dirichlet). Returns max |out − u|.
+pub fn helmholtz_jacobi_sweep(g: &ShearGrid, beta: f64, r: &[f64], u: &[f64], out: &mut [f64]) -> f64 {
+    let (ihx2, ihy2, ihz2) = (1.0 / (g.hx * g.hx), 1.0 / (g.hy * g.hy), 1.0 / (g.hz * g.hz));
+    let inv_diag = 1.0 / (1.0 + 2.0 * beta * (ihx2 + ihy2 + ihz2));
+    sweep_lines(g, u, out, false, |n, o| {
+        let rr = &r[n.l..n.l + o.len()];
+        let mut dmax: f64 = 0.0;
+        for iz in 0..o.len() {
+            let nb = (n.px[iz] + n.mx[iz]) * ihx2 + (n.py[iz] + n.my[iz]) * ihy2 + (n.zp(iz) + n.zm(iz)) * ihz2;
+            o[iz] = (rr[iz] + beta * nb) * inv_diag;
+            let d = (o[iz] - n.c[iz]).abs();
+            // Not f64::max: its NaN rule blocks vectorisation (a NaN is caught by the run's NaN check).
+            dmax = if d > dmax { d } else { dmax };
+        }
+        dmax
+    })
 }
 
 /// The explicit part of one RK3 substep for velocity component `comp`,
@@ -301,53 +351,35 @@ pub fn helmholtz_jacobi_sweep(g: &ShearGrid, beta: f64, r: &[f64], u: &[f64], ou
 /// wall rows copied from `u`. Returns max |r|.
 #[allow(clippy::too_many_arguments)]
 pub fn rk_rhs(g: &ShearGrid, comp: usize, u: &[f64], p: &[f64], h: &[f64], ho: &[f64], coef: [f64; 4], r: &mut [f64]) -> f64 {
-    let (ny, nz) = (g.ny, g.nz);
-    let slab = ny * nz;
+    let nz = g.nz;
     let (ihx2, ihy2, ihz2) = (1.0 / (g.hx * g.hx), 1.0 / (g.hy * g.hy), 1.0 / (g.hz * g.hz));
     let [c_lap, c_gp, c_h, c_ho] = coef;
-    r.par_chunks_mut(slab)
-        .enumerate()
-        .map_init(
-            || vec![0.0; nz + 10],
-            |pad, (ix, s)| {
-                let base = ix * slab;
-                s[..nz].copy_from_slice(&u[base..base + nz]);
-                s[(ny - 1) * nz..].copy_from_slice(&u[base + (ny - 1) * nz..base + slab]);
-                let mut m = s[..nz].iter().chain(&s[(ny - 1) * nz..]).fold(0.0f64, |a, v| if v.abs() > a { v.abs() } else { a });
-                let (xp, xm) = (wrap(ix as i64 + 1, g.nx) * slab, wrap(ix as i64 - 1, g.nx) * slab);
-                for iy in 1..ny - 1 {
-                    let l = base + iy * nz;
-                    let c = &u[l..l + nz];
-                    pad_line(c, pad);
-                    let (px, mx) = (&u[xp + iy * nz..xp + iy * nz + nz], &u[xm + iy * nz..xm + iy * nz + nz]);
-                    let (py, my) = (&u[l + nz..l + 2 * nz], &u[l - nz..l]);
-                    let (hl, hol) = (&h[l..l + nz], &ho[l..l + nz]);
-                    // The centred pressure difference along `comp` (periodic wrap in z).
-                    let (pp, pm, inv2h): (&[f64], &[f64], f64) = match comp {
-                        0 => (&p[xp + iy * nz..xp + iy * nz + nz], &p[xm + iy * nz..xm + iy * nz + nz], 0.5 / g.hx),
-                        1 => (&p[l + nz..l + 2 * nz], &p[l - nz..l], 0.5 / g.hy),
-                        _ => (&p[l..l + nz], &p[l..l + nz], 0.5 / g.hz),
-                    };
-                    let pl = &p[l..l + nz];
-                    let o = &mut s[iy * nz..(iy + 1) * nz];
-                    for iz in 0..nz {
-                        let c2 = 2.0 * c[iz];
-                        let lap = (px[iz] + mx[iz] - c2) * ihx2 + (py[iz] + my[iz] - c2) * ihy2 + (pad[iz + 6] + pad[iz + 4] - c2) * ihz2;
-                        let dp = if comp == 2 {
-                            let (zp, zm) = (if iz + 1 == nz { 0 } else { iz + 1 }, if iz == 0 { nz - 1 } else { iz - 1 });
-                            (pl[zp] - pl[zm]) * inv2h
-                        } else {
-                            (pp[iz] - pm[iz]) * inv2h
-                        };
-                        let v = c[iz] + c_lap * lap - c_gp * dp - c_h * hl[iz] - c_ho * hol[iz];
-                        o[iz] = v;
-                        m = if v.abs() > m { v.abs() } else { m };
-                    }
-                }
-                m
-            },
-        )
-        .reduce(|| 0.0, |a, b| if a > b { a } else { b })
+    sweep_lines(g, u, r, true, |n, o| {
+        let l = n.l;
+        let (hl, hol, pl) = (&h[l..l + nz], &ho[l..l + nz], &p[l..l + nz]);
+        let iy = n.iy;
+        // The centred pressure difference along `comp` (periodic wrap in z).
+        let (pp, pm, inv2h): (&[f64], &[f64], f64) = match comp {
+            0 => (&p[n.xp + iy * nz..n.xp + iy * nz + nz], &p[n.xm + iy * nz..n.xm + iy * nz + nz], 0.5 / g.hx),
+            1 => (&p[l + nz..l + 2 * nz], &p[l - nz..l], 0.5 / g.hy),
+            _ => (pl, pl, 0.5 / g.hz),
+        };
+        let mut m: f64 = 0.0;
+        for iz in 0..nz {
+            let c2 = 2.0 * n.c[iz];
+            let lap = (n.px[iz] + n.mx[iz] - c2) * ihx2 + (n.py[iz] + n.my[iz] - c2) * ihy2 + (n.zp(iz) + n.zm(iz) - c2) * ihz2;
+            let dp = if comp == 2 {
+                let (zp, zm) = (if iz + 1 == nz { 0 } else { iz + 1 }, if iz == 0 { nz - 1 } else { iz - 1 });
+                (pl[zp] - pl[zm]) * inv2h
+            } else {
+                (pp[iz] - pm[iz]) * inv2h
+            };
+            let v = n.c[iz] + c_lap * lap - c_gp * dp - c_h * hl[iz] - c_ho * hol[iz];
+            o[iz] = v;
+            m = if v.abs() > m { v.abs() } else { m };
+        }
+        m
+    })
 }
 
 /// max |f| (vectorisable; NaN-blind — the run's NaN check covers NaNs).
