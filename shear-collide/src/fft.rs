@@ -3,7 +3,7 @@
 //! Physical fields use the grid layout `(ix, iy, iz)` (z fastest); spectra
 //! use `(kx, kz, iy)` (y fastest), so that the wall-normal solves of the
 //! Poisson and Helmholtz problems run along contiguous lines. Plans are made
-//! once; the transforms reuse two work arrays owned by the transform.
+//! once; the transforms reuse one work array owned by the transform.
 //! The forward transform is unnormalised; the inverse divides by `nx·nz`.
 use rayon::prelude::*;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
@@ -23,8 +23,7 @@ pub struct Transform2D {
     c2r: Arc<dyn ComplexToReal<f64>>,
     fx: Arc<dyn Fft<f64>>,
     ix: Arc<dyn Fft<f64>>,
-    /// Work arrays: `(ix, iy, kz)` and `(iy, kz, kx)`.
-    t1: Vec<C64>,
+    /// Work array in the `(iy, kz, kx)` layout.
     t2: Vec<C64>,
 }
 
@@ -42,7 +41,6 @@ impl Transform2D {
             c2r: rp.plan_fft_inverse(nz),
             fx: cp.plan_fft_forward(nx),
             ix: cp.plan_fft_inverse(nx),
-            t1: vec![C64::default(); nx * ny * nzc],
             t2: vec![C64::default(); nx * ny * nzc],
         }
     }
@@ -53,31 +51,27 @@ impl Transform2D {
     }
 
     /// Physical `(ix, iy, iz)` → spectral `(kx, kz, iy)`.
+    ///
+    /// Per y plane (in parallel): r2c of every z line straight into the
+    /// plane's `(kz, ix)` layout, then the x transforms in place; then one
+    /// transpose into the spectral layout.
     pub fn forward(&mut self, phys: &[f64], spec: &mut [C64]) {
         let (nx, ny, nz, nzc) = (self.nx, self.ny, self.nz, self.nzc);
         assert_eq!(phys.len(), nx * ny * nz);
         assert_eq!(spec.len(), nx * ny * nzc);
-        let r2c = &self.r2c;
-        self.t1.par_chunks_mut(ny * nzc).zip(phys.par_chunks(ny * nz)).for_each_init(
-            || (vec![0.0; nz], r2c.make_scratch_vec()),
-            |(buf, scratch), (out, slab)| {
-                for iy in 0..ny {
-                    buf.copy_from_slice(&slab[iy * nz..(iy + 1) * nz]);
-                    r2c.process_with_scratch(buf, &mut out[iy * nzc..(iy + 1) * nzc], scratch).expect("r2c lengths");
-                }
-            },
-        );
-        let t1 = &self.t1;
-        let fx = &self.fx;
+        let (r2c, fx) = (&self.r2c, &self.fx);
         self.t2.par_chunks_mut(nzc * nx).enumerate().for_each_init(
-            || vec![C64::default(); fx.get_inplace_scratch_len()],
-            |scratch, (iy, plane)| {
-                for kz in 0..nzc {
-                    for i in 0..nx {
-                        plane[kz * nx + i] = t1[(i * ny + iy) * nzc + kz];
+            || (vec![0.0; nz], vec![C64::default(); nzc], r2c.make_scratch_vec(), vec![C64::default(); fx.get_inplace_scratch_len()]),
+            |(buf, line, rs, xs), (iy, plane)| {
+                for i in 0..nx {
+                    let at = (i * ny + iy) * nz;
+                    buf.copy_from_slice(&phys[at..at + nz]);
+                    r2c.process_with_scratch(buf, line, rs).expect("r2c lengths");
+                    for (kz, v) in line.iter().enumerate() {
+                        plane[kz * nx + i] = *v;
                     }
                 }
-                fx.process_with_scratch(plane, scratch);
+                fx.process_with_scratch(plane, xs);
             },
         );
         let t2 = &self.t2;
@@ -107,21 +101,17 @@ impl Transform2D {
                 ifx.process_with_scratch(plane, scratch);
             },
         );
+        // c2r per (ix, iy) line, in parallel over ix slabs of the output.
         let t2 = &self.t2;
-        self.t1.par_chunks_mut(ny * nzc).enumerate().for_each(|(i, slab)| {
-            for iy in 0..ny {
-                for kz in 0..nzc {
-                    slab[iy * nzc + kz] = t2[(iy * nzc + kz) * nx + i];
-                }
-            }
-        });
         let c2r = &self.c2r;
         let norm = 1.0 / (nx * nz) as f64;
-        phys.par_chunks_mut(ny * nz).zip(self.t1.par_chunks_mut(ny * nzc)).for_each_init(
-            || c2r.make_scratch_vec(),
-            |scratch, (out, slab)| {
+        phys.par_chunks_mut(ny * nz).enumerate().for_each_init(
+            || (vec![C64::default(); nzc], c2r.make_scratch_vec()),
+            |(line, scratch), (i, out)| {
                 for iy in 0..ny {
-                    let line = &mut slab[iy * nzc..(iy + 1) * nzc];
+                    for (kz, v) in line.iter_mut().enumerate() {
+                        *v = t2[(iy * nzc + kz) * nx + i];
+                    }
                     // Real fields: the DC and Nyquist imaginary parts are round-off.
                     line[0].im = 0.0;
                     if nz % 2 == 0 {
