@@ -60,11 +60,11 @@ pub struct DemSystem {
     pub contact_torque: Vec<Vec3>,
     /// Whether `contact_force`/`contact_torque` belong to the current state.
     pub forces_current: bool,
-    /// Below this many particles the loops run on the calling thread: a
-    /// collision sub-step of a few hundred particles takes microseconds,
-    /// less than handing work to the thread pool costs. The chunking is the
-    /// same either way, so the results are identical.
-    pub par_min_particles: usize,
+    /// Below this much work (particles + listed pairs) the loops run on the
+    /// calling thread: a collision sub-step of a few hundred particles takes
+    /// microseconds, less than handing work to the thread pool costs. The
+    /// chunking is the same either way, so the results are identical.
+    pub par_min_work: usize,
     pair_force: Vec<PairForce>,
     // Scratch of the particle step (no allocation inside steps).
     held: Vec<Held>,
@@ -90,7 +90,9 @@ struct Held {
 /// How many particles a rayon task handles (fixed, so results never depend
 /// on the thread count; the work per item is independent anyway).
 const CHUNK: usize = 256;
-/// Default of [`DemSystem::par_min_particles`].
+/// Default of [`DemSystem::par_min_work`].
+pub const PAR_MIN_WORK: usize = 8192;
+/// Below this many particles the neighbour-list check runs serially.
 pub const PAR_MIN_PARTICLES: usize = 4096;
 
 impl DemSystem {
@@ -105,7 +107,7 @@ impl DemSystem {
             contact_force: vec![Vec3::zeros(); n],
             contact_torque: vec![Vec3::zeros(); n],
             forces_current: false,
-            par_min_particles: PAR_MIN_PARTICLES,
+            par_min_work: PAR_MIN_WORK,
             pair_force: Vec::new(),
             held: vec![Held::default(); n],
             v_start: vec![Vec3::zeros(); n],
@@ -144,7 +146,7 @@ impl DemSystem {
         let domain = &self.domain;
         let pl = &mut self.pairs;
         self.pair_force.resize(pl.pairs.len(), PairForce::default());
-        let par = self.particles.len() >= self.par_min_particles;
+        let par = self.particles.len() + pl.pairs.len() >= self.par_min_work;
         let body = |((out, st), (prs, pcs)): ((&mut [PairForce], &mut [PairState]), (&[[u32; 2]], &[crate::contact::PairConstants]))| {
             for k in 0..out.len() {
                 let [i, j] = prs[k];
@@ -248,7 +250,7 @@ impl DemSystem {
             let fc = &self.contact_force;
             let tc = &self.contact_torque;
             let imp = &mut self.contact_impulse;
-            let par = p.len() >= self.par_min_particles;
+            let par = p.len() + self.pairs.pairs.len() >= self.par_min_work;
             let inertia_all = &p.inertia;
             let body = |(c, (((xs, vs), ws), js)): (usize, (((&mut [Vec3], &mut [Vec3]), &mut [Vec3]), &mut [Vec3]))| {
                 for q in 0..xs.len() {
@@ -283,7 +285,7 @@ impl DemSystem {
         let fc = &self.contact_force;
         let tc = &self.contact_torque;
         let inertia = &p.inertia;
-        let par = p.len() >= self.par_min_particles;
+        let par = p.len() + self.pairs.pairs.len() >= self.par_min_work;
         let body = |(c, ((vs, ws), js)): (usize, ((&mut [Vec3], &mut [Vec3]), &mut [Vec3]))| {
             for q in 0..vs.len() {
                 let i = c * CHUNK + q;
@@ -473,7 +475,7 @@ mod tests {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
             pool.install(|| {
                 let mut sys = DemSystem::new(p.clone(), ContactModel::new(m), Domain::open(), 0.004);
-                sys.par_min_particles = 0; // exercise the parallel path
+                sys.par_min_work = 0; // exercise the parallel path
                 for _ in 0..200 {
                     sys.advance(2e-4, 2, None, None);
                 }

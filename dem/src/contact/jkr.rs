@@ -86,9 +86,10 @@ impl Jkr {
         self.solve_cached(delta, cache).0
     }
 
-    /// The warm-started solve: `(a, F_ne, (a/a0)^(3/2))` at overlap `δ`
-    /// (the last is 0 for Hertz). With `s = (a/a0)^(1/2)` known, the force
-    /// `F_c (4s⁶ − 4s³)` needs no further root or division.
+    /// The warm-started solve: `(a, F_ne, s)` at overlap `δ`, with
+    /// `s = (a/a0)^(1/2)` (0 for Hertz). With s known, the force
+    /// `F_c (4s⁶ − 4s³)` needs no further root or division, nor do the
+    /// rolling stiffness (∝ s³) and the damping (∝ √a ∝ s).
     #[inline]
     pub fn solve_cached(&self, delta: f64, cache: &mut f64) -> (f64, f64, f64) {
         if self.is_hertz() {
@@ -101,7 +102,7 @@ impl Jkr {
         *cache = u;
         let s = S_T + u;
         let s3 = s * s * s;
-        (self.a0 * s * s, self.f_c * (4.0 * s3 * s3 - 4.0 * s3), s3)
+        (self.a0 * s * s, self.f_c * (4.0 * s3 * s3 - 4.0 * s3), s)
     }
 
     /// Normal force `F_ne` at contact radius `a` (positive = repulsive).

@@ -39,6 +39,9 @@ pub struct PairConstants {
     pub xi_crit: f64,
     /// Breaking overlap −δ_c (0 for Hertz).
     pub break_overlap: f64,
+    /// The damping coefficient at a = a0 (0 for Hertz): since k_N = 2E*a,
+    /// η_N(a) = η_N(a0) (a/a0)^(1/2).
+    pub eta_at_a0: f64,
 }
 
 /// What one pair exerts: the force on i (j gets `−f_i`), the torques on
@@ -107,6 +110,7 @@ impl ContactModel {
             k_t_per_a: 8.0 * g_star,
             xi_crit: m.theta_crit * r,
             break_overlap: -jkr.delta_c,
+            eta_at_a0: damping::damping_coefficient(m.damping, m_i * m_j / (m_i + m_j), damping::normal_stiffness(e_star, jkr.a0)),
         }
     }
 
@@ -135,15 +139,17 @@ impl ContactModel {
             *st = PairState { alive: true, ..PairState::default() };
         }
         let n = k.dx * (1.0 / dist);
-        let (a, f_ne, x15) = pc.jkr.solve_cached(delta, &mut st.jkr_cache);
+        let (a, f_ne, s) = pc.jkr.solve_cached(delta, &mut st.jkr_cache);
 
         // Relative velocity of i with respect to j at the contact point.
         let v_r = k.v_i - k.v_j + (k.w_i * pc.r_i + k.w_j * pc.r_j).cross(&n);
         let v_n = v_r.dot(&n);
-        let f_nd = if self.damping {
+        let f_nd = if !self.damping {
+            0.0
+        } else if pc.jkr.is_hertz() {
             damping::damping_coefficient(self.material.damping, pc.m_eff, damping::normal_stiffness(pc.jkr.e_star, a)) * v_n
         } else {
-            0.0
+            pc.eta_at_a0 * s * v_n
         };
         let mut out = PairForce { f_i: -(f_ne + f_nd) * n, f_ne, ..PairForce::default() };
 
@@ -160,7 +166,7 @@ impl ContactModel {
         if self.rolling && !pc.jkr.is_hertz() {
             project_to_plane(&mut st.xi_r, &n);
             let v_l = -pc.jkr.r * (k.w_i - k.w_j).cross(&n);
-            let k_r = rolling::stiffness(pc.jkr.f_c, x15);
+            let k_r = rolling::stiffness(pc.jkr.f_c, s * s * s);
             let (m_r, _) = rolling::update(&mut st.xi_r, &v_l, dt, k_r, pc.xi_crit, &n);
             out.t_i += m_r;
             out.t_j -= m_r;
