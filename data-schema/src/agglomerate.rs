@@ -146,8 +146,7 @@ impl AgglomerateFile {
         let tmp = atomic_path(path);
         {
             let f = create_file(&tmp).map_err(|e| SchemaError::new(path, "/", format!("cannot create ({e})")))?;
-            write_attr_str(&f, "schema", AGGLOMERATE_SCHEMA).map_err(h5err(path, "/@schema"))?;
-            write_attr_u32(&f, "schema_version", AGGLOMERATE_SCHEMA_VERSION).map_err(h5err(path, "/@schema_version"))?;
+            write_schema(&f, path, AGGLOMERATE_SCHEMA, AGGLOMERATE_SCHEMA_VERSION)?;
             let p = create_group(&f, "particles").map_err(h5err(path, "/particles"))?;
             write_rows(&p, "position", &self.position).map_err(h5err(path, "/particles/position"))?;
             write_rows(&p, "velocity", &self.velocity).map_err(h5err(path, "/particles/velocity"))?;
@@ -181,18 +180,7 @@ impl AgglomerateFile {
     /// Read and validate an agglomerate file.
     pub fn read(path: &Path) -> Result<Self, SchemaError> {
         let f = open(path)?;
-        let schema = read_attr_str(&f, path, "/", "schema")?;
-        if schema != AGGLOMERATE_SCHEMA {
-            return Err(SchemaError::new(path, "/@schema", format!("expected \"{AGGLOMERATE_SCHEMA}\", found \"{schema}\"")));
-        }
-        let version = read_attr_u32(&f, path, "/", "schema_version")?;
-        if version != AGGLOMERATE_SCHEMA_VERSION {
-            return Err(SchemaError::new(
-                path,
-                "/@schema_version",
-                format!("unknown schema version {version}: this build reads version {AGGLOMERATE_SCHEMA_VERSION}"),
-            ));
-        }
+        check_schema(&f, path, AGGLOMERATE_SCHEMA, AGGLOMERATE_SCHEMA_VERSION)?;
         let position: Vec<[f64; 3]> = read_rows(&f, path, "/particles/position", None)?;
         let n = Some(position.len());
         let velocity = read_rows(&f, path, "/particles/velocity", n)?;

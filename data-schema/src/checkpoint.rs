@@ -61,8 +61,7 @@ impl Checkpoint {
         };
         {
             let f = create_file(&tmp).map_err(err("/"))?;
-            write_attr_str(&f, "schema", CHECKPOINT_SCHEMA).map_err(err("/@schema"))?;
-            write_attr_u32(&f, "schema_version", CHECKPOINT_SCHEMA_VERSION).map_err(err("/@schema_version"))?;
+            write_schema(&f, path, CHECKPOINT_SCHEMA, CHECKPOINT_SCHEMA_VERSION)?;
             write_attr_str(&f, "tool", &self.tool).map_err(err("/@tool"))?;
             let g = create_group(&f, "f64").map_err(err("/f64"))?;
             for (k, v) in &self.f64s {
@@ -83,14 +82,7 @@ impl Checkpoint {
 
     pub fn read(path: &Path) -> Result<Self, SchemaError> {
         let f = open(path)?;
-        let schema = read_attr_str(&f, path, "/", "schema")?;
-        if schema != CHECKPOINT_SCHEMA {
-            return Err(SchemaError::new(path, "/@schema", format!("expected \"{CHECKPOINT_SCHEMA}\", found \"{schema}\"")));
-        }
-        let version = read_attr_u32(&f, path, "/", "schema_version")?;
-        if version != CHECKPOINT_SCHEMA_VERSION {
-            return Err(SchemaError::new(path, "/@schema_version", format!("unknown schema version {version}")));
-        }
+        check_schema(&f, path, CHECKPOINT_SCHEMA, CHECKPOINT_SCHEMA_VERSION)?;
         let mut out = Checkpoint::new(&read_attr_str(&f, path, "/", "tool")?);
         let list = |g: &str| -> Result<Vec<String>, SchemaError> {
             f.group(g).and_then(|g| g.member_names()).map_err(|_| SchemaError::new(path, format!("/{g}"), "missing group"))

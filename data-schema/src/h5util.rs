@@ -134,6 +134,25 @@ fn attr(loc: &Location, path: &Path, at: &str, name: &str) -> Result<hdf5::Attri
     loc.attr(name).map_err(|e| SchemaError::new(path, format!("{at}@{name}"), format!("cannot open attribute ({e})")))
 }
 
+/// Check the root `@schema` and `@schema_version` attributes of a file.
+pub fn check_schema(f: &File, path: &Path, schema: &str, version: u32) -> Result<(), SchemaError> {
+    let found = read_attr_str(f, path, "/", "schema")?;
+    if found != schema {
+        return Err(SchemaError::new(path, "/@schema", format!("expected \"{schema}\", found \"{found}\"")));
+    }
+    let v = read_attr_u32(f, path, "/", "schema_version")?;
+    if v != version {
+        return Err(SchemaError::new(path, "/@schema_version", format!("unknown schema version {v}: this build reads version {version}")));
+    }
+    Ok(())
+}
+
+/// Write the root `@schema` and `@schema_version` attributes.
+pub fn write_schema(f: &File, path: &Path, schema: &str, version: u32) -> Result<(), SchemaError> {
+    write_attr_str(f, "schema", schema).map_err(|e| SchemaError::new(path, "/@schema", format!("cannot write ({e})")))?;
+    write_attr_u32(f, "schema_version", version).map_err(|e| SchemaError::new(path, "/@schema_version", format!("cannot write ({e})")))
+}
+
 /// Read a scalar f64 attribute `name` of the object at `at` (for messages).
 pub fn read_attr_f64(loc: &Location, path: &Path, at: &str, name: &str) -> Result<f64, SchemaError> {
     attr(loc, path, at, name)?

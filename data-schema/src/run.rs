@@ -82,8 +82,7 @@ impl RunFile {
         let tmp = atomic_path(path);
         {
             let f = create_file(&tmp).map_err(werr(path, "/"))?;
-            write_attr_str(&f, "schema", RUN_SCHEMA).map_err(werr(path, "/@schema"))?;
-            write_attr_u32(&f, "schema_version", RUN_SCHEMA_VERSION).map_err(werr(path, "/@schema_version"))?;
+            write_schema(&f, path, RUN_SCHEMA, RUN_SCHEMA_VERSION)?;
             f.new_attr::<u8>().create("finished").and_then(|a| a.write_scalar(&(self.finished as u8))).map_err(werr(path, "/@finished"))?;
             let r = create_group(&f, "run").map_err(werr(path, "/run"))?;
             let i = &self.info;
@@ -122,14 +121,7 @@ impl RunFile {
     /// Read and validate a run file.
     pub fn read(path: &Path) -> Result<Self, SchemaError> {
         let f = open(path)?;
-        let schema = read_attr_str(&f, path, "/", "schema")?;
-        if schema != RUN_SCHEMA {
-            return Err(SchemaError::new(path, "/@schema", format!("expected \"{RUN_SCHEMA}\", found \"{schema}\"")));
-        }
-        let version = read_attr_u32(&f, path, "/", "schema_version")?;
-        if version != RUN_SCHEMA_VERSION {
-            return Err(SchemaError::new(path, "/@schema_version", format!("unknown schema version {version}: this build reads version {RUN_SCHEMA_VERSION}")));
-        }
+        check_schema(&f, path, RUN_SCHEMA, RUN_SCHEMA_VERSION)?;
         let finished = f.attr("finished").and_then(|a| a.read_scalar::<u8>()).map_err(|_| SchemaError::new(path, "/@finished", "missing attribute"))? != 0;
         let r = f.group("run").map_err(|_| SchemaError::new(path, "/run", "missing group"))?;
         let s = |k: &str| read_attr_str(&r, path, "/run", k);
