@@ -19,10 +19,14 @@ fn main() {
     t("fft inverse", 5, || fft.inverse(&spec, &mut b));
     let u = [a.clone(), a.clone(), a.clone()];
     let mut h = [a.clone(), a.clone(), a.clone()];
-    t("convective (3 comps)", 3, || convective(&g, &u, &mut h));
+    let f0 = [vec![0.0; g.len()], vec![0.0; g.len()], vec![0.0; g.len()]];
+    t("convective (3 comps)", 3, || convective(&g, &u, &f0, &mut h));
     t("laplacian (1 comp)", 5, || laplacian(&g, &a, &mut b));
     t("divergence", 5, || divergence(&g, &u, &mut b));
     t("gradient (3 comps)", 5, || gradient(&g, &a, &mut h));
+    let r = a.clone();
+    t("jacobi sweep", 5, || { helmholtz_jacobi_sweep(&g, 1e-6, &r, &a, &mut b); });
+    t("rk_rhs (1 comp)", 5, || { rk_rhs(&g, 0, &a, &r, &r, &r, [0.1, 0.2, 0.3, 0.4], &mut b); });
     let (mut t1, mut t2) = (a.clone(), a.clone());
     t("filter_blend (1 comp)", 3, || filter_blend(&g, &mut b, 0.05, &mut t1, &mut t2));
 }

@@ -27,6 +27,8 @@ pub fn alpha(k: usize) -> f64 {
 
 /// Use Jacobi sweeps for the Helmholtz solves below this contraction factor.
 const JACOBI_MAX_CONTRACTION: f64 = 0.05;
+/// Relative accuracy of the Jacobi Helmholtz solves.
+const JACOBI_TOLERANCE: f64 = 1e-13;
 /// Upper bound on Jacobi sweeps (at ρ < 0.05, 12 sweeps reach 1e-15 from any start).
 const MAX_JACOBI_SWEEPS: usize = 16;
 
@@ -160,10 +162,7 @@ impl FlowSolver {
         let a = alpha(k);
         let (gam, zet) = (GAMMA[k], ZETA[k]);
         // H = (u·∇)u − F_p at interior nodes.
-        convective(&g, &self.u, &mut self.h);
-        for c in 0..3 {
-            self.h[c].par_iter_mut().zip(self.body_force[c].par_iter()).for_each(|(h, f)| *h -= f);
-        }
+        convective(&g, &self.u, &self.body_force, &mut self.h);
         for c in 0..3 {
             // r = u + Δt[α ν ∇²u − 2α ∇p − γ H − ζ H_old] (interior); walls keep their values.
             let coef = [dt * a * nu, dt * 2.0 * a, dt * gam, dt * zet];
@@ -200,8 +199,9 @@ impl FlowSolver {
             self.jacobi_sweeps += 1;
             let scale = scale.max(1e-300);
             for _ in 1..MAX_JACOBI_SWEEPS {
-                // The remaining error is about ρ/(1−ρ) times the last change.
-                if d * rho / (1.0 - rho) <= 1e-15 * scale {
+                // The remaining error is about ρ/(1−ρ) times the last change;
+                // stop below 1e-13 of the field (METHODS/issue: "to 1e-13").
+                if d * rho / (1.0 - rho) <= JACOBI_TOLERANCE * scale {
                     break;
                 }
                 d = helmholtz_jacobi_sweep(&g, beta, &self.lap, &self.u[c], &mut self.phi);

@@ -109,8 +109,8 @@ fn y_stencil(slab: &[f64], ny: usize, nz: usize, iy: usize, coef: &[f64], sym: b
         for (m, c) in coef.iter().enumerate() {
             let p = &slab[(iy + m + 1) * nz..(iy + m + 2) * nz];
             let q = &slab[(iy - m - 1) * nz..(iy - m) * nz];
-            for iz in 0..nz {
-                out[iz] += c * (p[iz] + sgn * q[iz]);
+            for ((o, a), b) in out.iter_mut().zip(p).zip(q) {
+                *o += c * (a + sgn * b);
             }
         }
     } else {
@@ -130,8 +130,8 @@ fn x_stencil(f: &[f64], xp: &[usize], xm: &[usize], line: usize, nz: usize, coef
     for (m, c) in coef.iter().enumerate() {
         let p = &f[xp[m] + line..xp[m] + line + nz];
         let q = &f[xm[m] + line..xm[m] + line + nz];
-        for iz in 0..nz {
-            out[iz] += c * (p[iz] + sgn * q[iz]);
+        for ((o, a), b) in out.iter_mut().zip(p).zip(q) {
+            *o += c * (a + sgn * b);
         }
     }
 }
@@ -149,8 +149,8 @@ fn z_stencil(line: &[f64], pad: &mut [f64], coef: &[f64], sym: bool, out: &mut [
     let sgn = if sym { 1.0 } else { -1.0 };
     for (m, c) in coef.iter().enumerate() {
         let (p, q) = (&pad[r + m + 1..r + m + 1 + nz], &pad[r - m - 1..r - m - 1 + nz]);
-        for iz in 0..nz {
-            out[iz] += c * (p[iz] + sgn * q[iz]);
+        for ((o, a), b) in out.iter_mut().zip(p).zip(q) {
+            *o += c * (a + sgn * b);
         }
     }
 }
@@ -167,10 +167,11 @@ fn x_offsets(g: &ShearGrid, ix: usize) -> ([usize; 5], [usize; 5]) {
     (xp, xm)
 }
 
-/// Convective term `H_c = (u·∇) u_c` at interior nodes (0 on the walls),
-/// with the 10th-order derivative. Line-by-line, so the inner loops run
-/// over contiguous z and vectorise.
-pub fn convective(g: &ShearGrid, u: &[Vec<f64>; 3], h: &mut [Vec<f64>; 3]) {
+/// Convective term `H_c = (u·∇) u_c − F_c` at interior nodes (0 on the
+/// walls), with the 10th-order derivative and the body force `F` per unit
+/// mass (METHODS.md §4: `H = (u·∇)u − F_p`). Line-by-line, so the inner
+/// loops run over contiguous z and vectorise.
+pub fn convective(g: &ShearGrid, u: &[Vec<f64>; 3], force: &[Vec<f64>; 3], h: &mut [Vec<f64>; 3]) {
     let (ny, nz) = (g.ny, g.nz);
     let slab = ny * nz;
     let [h0, h1, h2] = h;
@@ -200,9 +201,11 @@ pub fn convective(g: &ShearGrid, u: &[Vec<f64>; 3], h: &mut [Vec<f64>; 3]) {
                     y_stencil(&f[base..base + slab], ny, nz, iy, &D10, false, dy);
                     z_stencil(&f[base + line..base + line + nz], pad, &D10, false, dz);
                     let o = &mut out[comp][line..line + nz];
+                    let fl = &force[comp][base + line..base + line + nz];
                     let (ihx, ihy, ihz) = (1.0 / g.hx, 1.0 / g.hy, 1.0 / g.hz);
-                    for iz in 0..nz {
-                        o[iz] = uu[iz] * dx[iz] * ihx + vv[iz] * dy[iz] * ihy + ww[iz] * dz[iz] * ihz;
+                    let terms = uu.iter().zip(vv.iter()).zip(ww.iter()).zip(dx.iter()).zip(dy.iter()).zip(dz.iter()).zip(fl.iter());
+                    for (o, ((((((a, b), c), x), y), z), f)) in o.iter_mut().zip(terms) {
+                        *o = a * x * ihx + b * y * ihy + c * z * ihz - f;
                     }
                 }
             }
@@ -306,6 +309,7 @@ fn sweep_lines(g: &ShearGrid, u: &[f64], out: &mut [f64], walls_in_max: bool, bo
                     let lines = Lines {
                         l,
                         c: &u[l..l + nz],
+                        // (all slices have length nz; the bodies re-slice `o` to match)
                         px: &u[xp + iy * nz..xp + iy * nz + nz],
                         mx: &u[xm + iy * nz..xm + iy * nz + nz],
                         py: &u[l + nz..l + 2 * nz],
@@ -557,7 +561,7 @@ mod tests {
             let mut h = [zeros.clone(), zeros.clone(), zeros.clone()];
             // Put the test function in the w component so H_2 = 1·∂x sin(kx).
             let u = [u[0].clone(), u[1].clone(), s];
-            convective(&g, &u, &mut h);
+            convective(&g, &u, &[zeros.clone(), zeros.clone(), zeros.clone()], &mut h);
             let kp = d10_modified_wavenumber(k * g.hx, g.hx);
             for ix in 0..g.nx {
                 for iy in 1..g.ny - 1 {
@@ -598,7 +602,7 @@ mod tests {
         let zeros = vec![0.0; g.len()];
         let u = [u0.clone(), zeros.clone(), zeros.clone()];
         let mut h = [zeros.clone(), zeros.clone(), zeros.clone()];
-        convective(&g, &u, &mut h);
+        convective(&g, &u, &[zeros.clone(), zeros.clone(), zeros.clone()], &mut h);
         assert!(h.iter().all(|c| c.iter().all(|v| v.abs() < 1e-15)));
         let mut lap = zeros.clone();
         laplacian(&g, &u0, &mut lap);
@@ -611,7 +615,7 @@ mod tests {
         let v = [zeros.clone(), zeros.clone(), zeros.clone()];
         let w = [zeros.clone(), vec![1.0; g.len()], u0.clone()];
         let mut h = v;
-        convective(&g, &w, &mut h);
+        convective(&g, &w, &[zeros.clone(), zeros.clone(), zeros.clone()], &mut h);
         for iy in 1..g.ny - 1 {
             assert!((h[2][g.idx(0, iy, 0)] - 0.5).abs() < 1e-13);
         }
