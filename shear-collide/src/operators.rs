@@ -114,10 +114,26 @@ fn y_stencil(slab: &[f64], ny: usize, nz: usize, iy: usize, coef: &[f64], sym: b
             }
         }
     } else {
+        // Near a wall: the ghost rows are linear extrapolations of the wall
+        // row and the first interior row, built a whole row at a time.
+        let row = |j: i64, iz: usize| ycol(slab, iz, nz, ny, j);
         for (m, c) in coef.iter().enumerate() {
             let m1 = m as i64 + 1;
-            for (iz, o) in out.iter_mut().enumerate() {
-                *o += c * (ycol(slab, iz, nz, ny, iy as i64 + m1) + sgn * ycol(slab, iz, nz, ny, iy as i64 - m1));
+            let (jp, jm) = (iy as i64 + m1, iy as i64 - m1);
+            let inside = |j: i64| j >= 0 && j < ny as i64;
+            match (inside(jp), inside(jm)) {
+                (true, true) => {
+                    let p = &slab[jp as usize * nz..(jp as usize + 1) * nz];
+                    let q = &slab[jm as usize * nz..(jm as usize + 1) * nz];
+                    for ((o, a), b) in out.iter_mut().zip(p).zip(q) {
+                        *o += c * (a + sgn * b);
+                    }
+                }
+                _ => {
+                    for (iz, o) in out.iter_mut().enumerate() {
+                        *o += c * (row(jp, iz) + sgn * row(jm, iz));
+                    }
+                }
             }
         }
     }
