@@ -325,7 +325,6 @@ fn sweep_lines(g: &ShearGrid, u: &[f64], out: &mut [f64], walls_in_max: bool, bo
                     let lines = Lines {
                         l,
                         c: &u[l..l + nz],
-                        // (all slices have length nz; the bodies re-slice `o` to match)
                         px: &u[xp + iy * nz..xp + iy * nz + nz],
                         mx: &u[xm + iy * nz..xm + iy * nz + nz],
                         py: &u[l + nz..l + 2 * nz],
@@ -400,13 +399,6 @@ pub fn rk_rhs(g: &ShearGrid, comp: usize, u: &[f64], p: &[f64], h: &[f64], ho: &
         }
         m
     })
-}
-
-/// max |f| (vectorisable; NaN-blind — the run's NaN check covers NaNs).
-pub fn max_abs(f: &[f64]) -> f64 {
-    f.par_chunks(4096)
-        .map(|c| c.iter().fold(0.0f64, |m, v| if v.abs() > m { v.abs() } else { m }))
-        .reduce(|| 0.0, |a, b| if a > b { a } else { b })
 }
 
 /// Contraction factor of the Jacobi iteration for `(1 − β ∇²)`.

@@ -20,7 +20,8 @@
 //! stops the run with an error (the study's agglomerates stay near the
 //! centre plane).
 use crate::flow::{FlowParams, FlowSolver};
-use crate::operators::{max_abs, vorticity, ShearGrid};
+use crate::operators::{vorticity, ShearGrid};
+use rayon::prelude::*;
 use data_schema::xdmf::{write_grid_fields, Attribute, GridGeometry, Values};
 use data_schema::{AgglomerateFile, Checkpoint, ParticleSnapshot, RunFile, RunInfo};
 use dem::agglomerate::{agglomerates, radius_of_gyration};
@@ -115,7 +116,6 @@ impl Simulation {
         let c0 = dem::agglomerate::centroid(&one.pos);
         let rel: Vec<Vec3> = one.pos.iter().map(|x| x - c0).collect();
         let rg0 = radius_of_gyration(&rel);
-        let r_ext = rel.iter().zip(&one.radius).map(|(x, r)| x.norm() + r).fold(0.0, f64::max);
         let mu = cfg.flow.nu * file.material.density_fluid;
         let gamma = cfg.ad * mu * s_rate * rg0;
         if !(cfg.ad > 0.0) {
@@ -124,7 +124,6 @@ impl Simulation {
         let material = data_schema::Material { surface_energy: gamma, young: cfg.young.unwrap_or(file.material.young), ..file.material };
         let da = cfg.da_over_rg0 * rg0;
         let x0 = cfg.x0.unwrap_or_else(|| default_x0(&rel, one.radius[0], da, s_rate));
-        let _ = r_ext;
         let placements: Vec<(Vec3, f64, u32)> = match cfg.kind {
             Kind::Single => vec![(Vec3::zeros(), 0.0, 0)],
             Kind::Pair => vec![(Vec3::new(-x0, da, 0.0), std::f64::consts::FRAC_PI_4, 0), (Vec3::new(x0, -da, 0.0), -std::f64::consts::FRAC_PI_4, 1)],
@@ -268,7 +267,12 @@ impl Simulation {
     fn check(&self) -> Result<(), RunError> {
         let g = self.flow.g;
         for (c, name) in ["u", "v", "w"].iter().enumerate() {
-            if let Some(k) = self.flow.u[c].iter().position(|v| !v.is_finite() || v.abs() > 100.0) {
+            // `!(|v| ≤ 100)` also catches NaN; scan in parallel, locate only on failure.
+            let bad = |v: &f64| !(v.abs() <= BLOW_UP_SPEED);
+            if !self.flow.u[c].par_chunks(4096).any(|ch| ch.iter().any(bad)) {
+                continue;
+            }
+            if let Some(k) = self.flow.u[c].iter().position(bad) {
                 let (ix, iy, iz) = (k / (g.ny * g.nz), (k / g.nz) % g.ny, k % g.nz);
                 return Err(RunError::BlowUp(format!(
                     "step {}, t = {:.4}: fluid {name} = {} at node ({ix}, {iy}, {iz}) = ({:.3}, {:.3}, {:.3})",
@@ -281,7 +285,7 @@ impl Simulation {
                 )));
             }
         }
-        if let Some(i) = self.dem.particles.vel.iter().position(|v| !v.iter().all(|x| x.is_finite()) || v.norm() > 100.0) {
+        if let Some(i) = self.dem.particles.vel.iter().position(|v| !(v.norm() <= BLOW_UP_SPEED)) {
             let x = self.dem.particles.pos[i];
             return Err(RunError::BlowUp(format!(
                 "step {}, t = {:.4}: particle {i} velocity {:?} at ({:.3}, {:.3}, {:.3})",
@@ -507,11 +511,10 @@ impl Simulation {
         Ok(path)
     }
 
-    /// Maximum fluid speed (diagnostics).
-    pub fn max_speed(&self) -> f64 {
-        (0..3).map(|c| max_abs(&self.flow.u[c])).fold(0.0, f64::max)
-    }
 }
+
+/// A fluid or particle speed above this (100× the wall speed) stops the run as a blow-up.
+pub const BLOW_UP_SPEED: f64 = 100.0;
 
 /// Time of first contact the default X0 aims at (METHODS.md §4).
 pub const DEFAULT_CONTACT_TIME: f64 = 5.0;
