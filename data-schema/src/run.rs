@@ -1,12 +1,13 @@
 //! The run file of a stage-2 (shear-flow) run: time series, particle
 //! snapshots and references to field snapshots.
 //!
-//! # Layout (schema `agglo-run`, version 1)
+//! # Layout (schema `agglo-run`, version 2; version 1 files are read too)
 //! ```text
 //! /                         @schema = "agglo-run", @schema_version = 1 (u32)
 //!                           @finished (u8: 1 when the run reached its end time)
 //! /run                      @case @kind ("single" | "pair") @config (JSON) @tool @version (strings)
 //!                           @ad @gamma @da_over_rg0 @x0 @nu @dt @t_end @shear_rate (f64), @grid (u32)
+//!                           @particle_radius (f64, v2)
 //! /timeseries/agglomerates  (M, 10) f64: time, label, N, cx, cy, cz, Rg, coordination, mean|v|, mean|w|
 //!                           @columns (the names, comma-separated)
 //! /timeseries/pair          (T, 3) f64: time, cross-origin touching pairs, compressive force between origins
@@ -16,15 +17,25 @@
 //!     origin                (N,) u32
 //!     agglomerate           (N,) i64 (−1: lone particle)
 //!     compressive_force     (N,) f64
+//!     slip                  (N, 3) f64: w = v − u(x_p), the velocity relative to the fluid (v2)
+//!     angular_velocity      (N, 3) f64 (v2)
+//!     coordination          (N,) u32: contacts of each particle (v2)
+//!     radius                (N,) f64 (v2)
 //! /fields                   @files: the field snapshot files (HDF5 + XDMF), comma-separated
 //! ```
+//!
+//! Version 2 added the per-particle slip, angular velocity, coordination and
+//! radius (needed for the second-moment measures of METHODS §5) and the
+//! particle radius of the run. A version-1 file reads with those vectors
+//! empty and `particle_radius = None`; consumers say what they cannot
+//! compute from it.
 use crate::atomic::{atomic_path, commit_atomic};
 use crate::error::SchemaError;
 use crate::h5util::*;
 use std::path::Path;
 
 pub const RUN_SCHEMA: &str = "agglo-run";
-pub const RUN_SCHEMA_VERSION: u32 = 1;
+pub const RUN_SCHEMA_VERSION: u32 = 2;
 pub const AGGLOMERATE_COLUMNS: [&str; 10] = ["time", "label", "N", "cx", "cy", "cz", "Rg", "coordination", "mean_v", "mean_w"];
 pub const PAIR_COLUMNS: [&str; 3] = ["time", "cross_pairs", "compressive_force"];
 pub const GLOBAL_COLUMNS: [&str; 4] = ["time", "agglomerates", "max_div", "kinetic_energy"];
@@ -47,6 +58,8 @@ pub struct RunInfo {
     pub t_end: f64,
     pub shear_rate: f64,
     pub grid: u32,
+    /// Particle radius (None in version-1 files).
+    pub particle_radius: Option<f64>,
 }
 
 /// One particle snapshot.
@@ -58,6 +71,14 @@ pub struct ParticleSnapshot {
     pub origin: Vec<u32>,
     pub agglomerate: Vec<i64>,
     pub compressive_force: Vec<f64>,
+    /// Velocity relative to the fluid at the particle (empty in v1 files).
+    pub slip: Vec<[f64; 3]>,
+    /// Angular velocity (empty in v1 files).
+    pub angular_velocity: Vec<[f64; 3]>,
+    /// Number of contacts of each particle (empty in v1 files).
+    pub coordination: Vec<u32>,
+    /// Particle radii (empty in v1 files).
+    pub radius: Vec<f64>,
 }
 
 /// The whole content of a run file.
@@ -93,6 +114,9 @@ impl RunFile {
                 write_attr_f64(&r, k, v).map_err(werr(path, "/run"))?;
             }
             write_attr_u32(&r, "grid", i.grid).map_err(werr(path, "/run@grid"))?;
+            if let Some(rp) = i.particle_radius {
+                write_attr_f64(&r, "particle_radius", rp).map_err(werr(path, "/run@particle_radius"))?;
+            }
             let ts = create_group(&f, "timeseries").map_err(werr(path, "/timeseries"))?;
             let d = write_rows(&ts, "agglomerates", &self.agglomerates).map_err(werr(path, "/timeseries/agglomerates"))?;
             write_attr_str(&d, "columns", &AGGLOMERATE_COLUMNS.join(",")).map_err(werr(path, "/timeseries/agglomerates@columns"))?;
@@ -110,6 +134,18 @@ impl RunFile {
                 write_vec(&g, "origin", &s.origin).map_err(werr(path, "/snapshots"))?;
                 write_vec(&g, "agglomerate", &s.agglomerate).map_err(werr(path, "/snapshots"))?;
                 write_vec(&g, "compressive_force", &s.compressive_force).map_err(werr(path, "/snapshots"))?;
+                if !s.slip.is_empty() {
+                    write_rows(&g, "slip", &s.slip).map_err(werr(path, "/snapshots"))?;
+                }
+                if !s.angular_velocity.is_empty() {
+                    write_rows(&g, "angular_velocity", &s.angular_velocity).map_err(werr(path, "/snapshots"))?;
+                }
+                if !s.coordination.is_empty() {
+                    write_vec(&g, "coordination", &s.coordination).map_err(werr(path, "/snapshots"))?;
+                }
+                if !s.radius.is_empty() {
+                    write_vec(&g, "radius", &s.radius).map_err(werr(path, "/snapshots"))?;
+                }
             }
             let fg = create_group(&f, "fields").map_err(werr(path, "/fields"))?;
             write_attr_str(&fg, "files", &self.field_files.join(",")).map_err(werr(path, "/fields@files"))?;
@@ -121,7 +157,15 @@ impl RunFile {
     /// Read and validate a run file.
     pub fn read(path: &Path) -> Result<Self, SchemaError> {
         let f = open(path)?;
-        check_schema(&f, path, RUN_SCHEMA, RUN_SCHEMA_VERSION)?;
+        let found = read_attr_str(&f, path, "/", "schema")?;
+        if found != RUN_SCHEMA {
+            return Err(SchemaError::new(path, "/@schema", format!("expected \"{RUN_SCHEMA}\", found \"{found}\"")));
+        }
+        let version = read_attr_u32(&f, path, "/", "schema_version")?;
+        if !(1..=RUN_SCHEMA_VERSION).contains(&version) {
+            return Err(SchemaError::new(path, "/@schema_version", format!("unknown schema version {version}: this build reads versions 1 to {RUN_SCHEMA_VERSION}")));
+        }
+        let v2 = version >= 2;
         let finished = f.attr("finished").and_then(|a| a.read_scalar::<u8>()).map_err(|_| SchemaError::new(path, "/@finished", "missing attribute"))? != 0;
         let r = f.group("run").map_err(|_| SchemaError::new(path, "/run", "missing group"))?;
         let s = |k: &str| read_attr_str(&r, path, "/run", k);
@@ -141,6 +185,7 @@ impl RunFile {
             t_end: x("t_end")?,
             shear_rate: x("shear_rate")?,
             grid: read_attr_u32(&r, path, "/run", "grid")?,
+            particle_radius: if v2 { Some(x("particle_radius")?) } else { None },
         };
         let agglomerates: Vec<[f64; 10]> = read_rows(&f, path, "/timeseries/agglomerates", None)?;
         let pair: Vec<[f64; 3]> = read_rows(&f, path, "/timeseries/pair", None)?;
@@ -161,6 +206,10 @@ impl RunFile {
                 origin: read_vec(&f, path, &format!("{at}/origin"), n)?,
                 agglomerate: read_vec(&f, path, &format!("{at}/agglomerate"), n)?,
                 compressive_force: read_vec(&f, path, &format!("{at}/compressive_force"), n)?,
+                slip: if v2 { read_rows(&f, path, &format!("{at}/slip"), n)? } else { Vec::new() },
+                angular_velocity: if v2 { read_rows(&f, path, &format!("{at}/angular_velocity"), n)? } else { Vec::new() },
+                coordination: if v2 { read_vec(&f, path, &format!("{at}/coordination"), n)? } else { Vec::new() },
+                radius: if v2 { read_vec(&f, path, &format!("{at}/radius"), n)? } else { Vec::new() },
                 position,
             });
         }

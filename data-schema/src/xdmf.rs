@@ -94,6 +94,13 @@ pub fn write_grid_fields(h5: &Path, xmf: &Path, grid: &GridGeometry, fields: &[A
     let tmp = atomic_path(h5);
     {
         let f = crate::h5util::create_file(&tmp).map_err(|e| h5_err(h5, "/", e))?;
+        // Geometry (x, y, z order) and time, so the HDF5 file reads back without its XDMF.
+        for (name, v) in [("origin", grid.origin), ("spacing", grid.spacing)] {
+            f.new_attr::<f64>().shape(3).create(name).and_then(|a| a.write(&v)).map_err(|e| h5_err(h5, name, e))?;
+        }
+        if let Some(t) = time {
+            f.new_attr::<f64>().create("time").and_then(|a| a.write_scalar(&t)).map_err(|e| h5_err(h5, "time", e))?;
+        }
         for a in fields {
             let shape3 = (nz, ny, nx);
             let r = match &a.values {
@@ -133,6 +140,68 @@ pub fn write_grid_fields(h5: &Path, xmf: &Path, grid: &GridGeometry, fields: &[A
     }
     xml.push_str("    </Grid>\n  </Domain>\n</Xdmf>\n");
     write_text_atomic(xmf, &xml).map_err(|e| SchemaError::new(xmf, "/", format!("cannot write ({e})")))
+}
+
+/// One field read back from a grid-field file, in agglo's layout (x slowest).
+#[derive(Clone, Debug, PartialEq)]
+pub enum GridData {
+    Scalar(Vec<f64>),
+    Vector(Vec<[f64; 3]>),
+}
+
+/// Read field `name` of a file written by [`write_grid_fields`], with the
+/// grid geometry and the time (if one was written).
+pub fn read_grid_field(h5: &Path, name: &str) -> Result<(GridGeometry, Option<f64>, GridData), SchemaError> {
+    let f = crate::h5util::open(h5)?;
+    let rd = |k: &str| -> Result<[f64; 3], SchemaError> {
+        let v: Vec<f64> = f
+            .attr(k)
+            .and_then(|a| a.read_raw())
+            .map_err(|_| SchemaError::new(h5, format!("/@{k}"), "missing attribute (not a grid-field file of this version)"))?;
+        v.try_into().map_err(|v: Vec<f64>| SchemaError::new(h5, format!("/@{k}"), format!("expected 3 values, found {}", v.len())))
+    };
+    let (origin, spacing) = (rd("origin")?, rd("spacing")?);
+    let time = f.attr("time").and_then(|a| a.read_scalar::<f64>()).ok();
+    if !crate::h5util::link_exists(&f, &format!("/{name}")) {
+        let have = f.member_names().unwrap_or_default().join(", ");
+        return Err(SchemaError::new(h5, format!("/{name}"), format!("missing dataset (the file has: {have})")));
+    }
+    let ds = f.dataset(name).map_err(|e| SchemaError::new(h5, format!("/{name}"), format!("cannot open ({e})")))?;
+    let shape = ds.shape();
+    if shape.len() != 3 && !(shape.len() == 4 && shape[3] == 3) {
+        return Err(SchemaError::new(h5, format!("/{name}"), format!("expected shape (nz, ny, nx) or (nz, ny, nx, 3), found {shape:?}")));
+    }
+    let (nz, ny, nx) = (shape[0], shape[1], shape[2]);
+    let raw: Vec<f64> = ds.read_raw().map_err(|e| SchemaError::new(h5, format!("/{name}"), format!("cannot read ({e})")))?;
+    if let Some(k) = raw.iter().position(|v| !v.is_finite()) {
+        return Err(SchemaError::new(h5, format!("/{name}"), format!("non-finite value at flat index {k}")));
+    }
+    let geom = GridGeometry { n: [nx, ny, nz], origin, spacing };
+    let src = |ix: usize, iy: usize, iz: usize| (iz * ny + iy) * nx + ix;
+    let total = nx * ny * nz;
+    let data = if shape.len() == 3 {
+        let mut out = vec![0.0; total];
+        for ix in 0..nx {
+            for iy in 0..ny {
+                for iz in 0..nz {
+                    out[(ix * ny + iy) * nz + iz] = raw[src(ix, iy, iz)];
+                }
+            }
+        }
+        GridData::Scalar(out)
+    } else {
+        let mut out = vec![[0.0; 3]; total];
+        for ix in 0..nx {
+            for iy in 0..ny {
+                for iz in 0..nz {
+                    let k = src(ix, iy, iz);
+                    out[(ix * ny + iy) * nz + iz] = [raw[3 * k], raw[3 * k + 1], raw[3 * k + 2]];
+                }
+            }
+        }
+        GridData::Vector(out)
+    };
+    Ok((geom, time, data))
 }
 
 /// Write a particle point set (positions plus per-point attributes).

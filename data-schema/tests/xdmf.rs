@@ -1,6 +1,6 @@
 //! XDMF companions: the HDF5 data is laid out as the XML says (z slowest),
 //! and the XML references the datasets that exist.
-use data_schema::xdmf::{write_grid_fields, write_points, Attribute, GridGeometry, Values};
+use data_schema::xdmf::{read_grid_field, write_grid_fields, write_points, Attribute, GridData, GridGeometry, Values};
 
 fn tmp(name: &str) -> std::path::PathBuf {
     let d = std::env::temp_dir().join(format!("agglo-xdmf-{}", std::process::id()));
@@ -46,6 +46,13 @@ fn grid_fields_are_transposed_to_z_slowest_with_matching_xml() {
     assert!(xml.contains("1.25e-1 2.5e-1 5e-1"), "spacing z y x: {xml}");
     assert!(xml.contains(r#"Dimensions="2 3 4 3""#) && xml.contains("f.h5:/u"));
     assert!(xml.contains(r#"<Time Value="1.5e0"/>"#));
+    // And back: geometry, time and agglo's layout are restored exactly.
+    let (g2, t2, d) = read_grid_field(&h5, "u").unwrap();
+    assert_eq!((g2, t2), (grid, Some(1.5)));
+    assert_eq!(d, GridData::Vector(v));
+    assert_eq!(read_grid_field(&h5, "ix").unwrap().2, GridData::Scalar(s));
+    let e = read_grid_field(&h5, "nope").unwrap_err().to_string();
+    assert!(e.contains("nope") && e.contains("missing dataset") && e.contains("ix"), "{e}");
 }
 
 #[test]

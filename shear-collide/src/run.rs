@@ -192,6 +192,7 @@ impl Simulation {
             t_end: cfg.t_end,
             shear_rate: s_rate,
             grid: cfg.grid as u32,
+            particle_radius: Some(material.radius()),
         };
         let len = g.len();
         Ok(Self {
@@ -315,15 +316,32 @@ impl Simulation {
         Ok(())
     }
 
+    /// Fluid velocity interpolated at the particles' current positions (the
+    /// samples of the last step were taken before the particles moved, and
+    /// at t = 0 there are none).
+    fn fluid_velocity_at_particles(&mut self) -> Vec<Vec3> {
+        let n = self.dem.len();
+        self.spreader.prepare(&self.dem.particles.pos);
+        let mut u = vec![Vec3::zeros(); n];
+        for comp in 0..3 {
+            self.interpolate(0, comp);
+            for i in 0..n {
+                u[i][comp] = self.scalar_out[i];
+            }
+        }
+        u
+    }
+
     fn record_diagnostics(&mut self) {
         let t = self.flow.time;
+        let u_p = self.fluid_velocity_at_particles();
         let edges = self.dem.contact_edges();
         let p = &self.dem.particles;
         let (_, stats) = agglomerates(&p.pos, &edges, &self.dem.domain);
         for s in &stats {
             let coord = s.coordination;
             let mean_v = s.members.iter().map(|&i| p.vel[i].norm()).sum::<f64>() / s.n as f64;
-            let mean_w = s.members.iter().map(|&i| (p.vel[i] - self.samples[i].u).norm()).sum::<f64>() / s.n as f64;
+            let mean_w = s.members.iter().map(|&i| (p.vel[i] - u_p[i]).norm()).sum::<f64>() / s.n as f64;
             self.record.agglomerates.push([t, s.label as f64, s.n as f64, s.centroid.x, s.centroid.y, s.centroid.z, s.rg, coord, mean_v, mean_w]);
         }
         if self.cfg.kind == Kind::Pair {
@@ -338,10 +356,17 @@ impl Simulation {
     }
 
     fn record_snapshot(&mut self) {
+        let u_p = self.fluid_velocity_at_particles();
         let p = &self.dem.particles;
         let edges = self.dem.contact_edges();
         let (labels, _) = agglomerates(&p.pos, &edges, &self.dem.domain);
         let v3 = |v: &[Vec3]| -> Vec<[f64; 3]> { v.iter().map(|x| [x.x, x.y, x.z]).collect() };
+        let mut coordination = vec![0u32; p.len()];
+        for [i, j] in &edges {
+            coordination[*i as usize] += 1;
+            coordination[*j as usize] += 1;
+        }
+        let slip = p.vel.iter().zip(&u_p).map(|(v, u)| [v.x - u.x, v.y - u.y, v.z - u.z]).collect();
         self.record.snapshots.push(ParticleSnapshot {
             time: self.flow.time,
             position: v3(&p.pos),
@@ -349,6 +374,10 @@ impl Simulation {
             origin: p.origin.clone(),
             agglomerate: labels,
             compressive_force: self.dem.compressive_force(),
+            slip,
+            angular_velocity: v3(&p.omega),
+            coordination,
+            radius: p.radius.clone(),
         });
     }
 
