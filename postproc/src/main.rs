@@ -1,18 +1,321 @@
-//! `postproc`: Stage 3: outcome classification, diagnostics, figures and ParaView output (METHODS.md §5).
+//! `postproc`: stage 3 (METHODS.md §5): outcome classification, tables,
+//! diagnostics, figures (PNG) and ParaView field output from run files.
 //!
-//! PLACEHOLDER: this stage is not implemented yet (issue 6). The binary exists so
-//! the workspace layout of ARCHITECTURE.md is in place; it does no work.
-use clap::Parser;
+//! Exit status: 0 success, 2 bad arguments or unreadable/incomplete input
+//! (nothing written), 1 failure while writing.
+use clap::{Parser, Subcommand};
+use postproc::make::{self, ColorBy};
+use postproc::runs::{self, load_all, CaseRow, PostError, Run};
+use std::path::{Path, PathBuf};
 
-/// Stage 3: outcome classification, diagnostics, figures and ParaView output (METHODS.md §5).
-///
-/// NOT IMPLEMENTED YET (issue 6): this binary is a placeholder and exits with status 3.
 #[derive(Parser)]
-#[command(name = "postproc", version, about, long_about = None)]
-struct Cli {}
+#[command(name = "postproc", version, about = "Stage 3: outcomes, tables, diagnostics, figures and ParaView output from agglo run files (METHODS.md §5)")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(clap::Args, Clone)]
+struct Common {
+    /// Process runs that did not reach their end time (their last snapshot is used).
+    #[arg(long)]
+    allow_unfinished: bool,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Classify runs (merger / bounce / fragmentation), final sizes, captured particles; CSV + JSON
+    Classify {
+        /// Run files (run.h5) or folders holding them
+        #[arg(required = true)]
+        runs: Vec<PathBuf>,
+        /// Output folder for classify.csv and classify.json
+        #[arg(long, default_value = "results")]
+        out: PathBuf,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// The study's two tables (single runs, pair runs) from folders of runs: CSV, Markdown, JSON
+    Table {
+        #[arg(required = true)]
+        runs: Vec<PathBuf>,
+        #[arg(long, default_value = "results")]
+        out: PathBuf,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// Diagnostics over time for one run: per-agglomerate CSV, second moments, rotation rate vs S/2
+    Diagnostics {
+        run: PathBuf,
+        #[arg(long, default_value = "results")]
+        out: PathBuf,
+        /// Start of the window for the mean rotation rate (default: a third of the run)
+        #[arg(long)]
+        from: Option<f64>,
+        /// End of the window (default: the last snapshot)
+        #[arg(long)]
+        to: Option<f64>,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// Draw one figure as PNG
+    Figure {
+        #[command(subcommand)]
+        fig: Fig,
+    },
+    /// Fields (u, u_rel, ω, ω_rel, |ω_rel|, c) and particles at a time, as HDF5 + XDMF for ParaView
+    Fields {
+        run: PathBuf,
+        /// Time (the nearest field and particle snapshots are used)
+        #[arg(long)]
+        time: f64,
+        #[arg(long, default_value = "results")]
+        out: PathBuf,
+        #[command(flatten)]
+        common: Common,
+    },
+}
+
+#[derive(Subcommand)]
+enum Fig {
+    /// Fractal fit N vs Rg/r from agglomerate files and/or CSV tables (columns N, Rg_over_r)
+    Fractal {
+        #[arg(required = true)]
+        inputs: Vec<PathBuf>,
+        /// Smallest N included in the fit
+        #[arg(long, default_value_t = 5.0)]
+        min_n: f64,
+        #[arg(long, default_value = "results/fractal.png")]
+        out: PathBuf,
+    },
+    /// Rg(t) with c_agg(t)
+    Rg { run: PathBuf, #[arg(long, default_value = "results/rg.png")] out: PathBuf, #[command(flatten)] common: Common },
+    /// Mean |v| and |w| vs t
+    Velocities { run: PathBuf, #[arg(long, default_value = "results/velocities.png")] out: PathBuf, #[command(flatten)] common: Common },
+    /// Second-moment measures vs t, with the rotation rate against S/2
+    Moments { run: PathBuf, #[arg(long, default_value = "results/moments.png")] out: PathBuf, #[command(flatten)] common: Common },
+    /// Touching cross-origin pairs and compressive force vs t (pair runs)
+    Contacts { run: PathBuf, #[arg(long, default_value = "results/contacts.png")] out: PathBuf, #[command(flatten)] common: Common },
+    /// u_rel contour in the x-y plane and u(y) through the agglomerate against the ambient line
+    Flow {
+        run: PathBuf,
+        #[arg(long)]
+        time: f64,
+        #[arg(long, default_value = "results/flow.png")]
+        out: PathBuf,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// Particle scatter plots (projected views) coloured by origin, |w| or compressive force
+    Scatter {
+        run: PathBuf,
+        #[arg(long)]
+        time: f64,
+        #[arg(long, value_enum, default_value = "origin")]
+        color: ColorBy,
+        #[arg(long, default_value = "results/scatter.png")]
+        out: PathBuf,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// Fragments and fragment size vs Ad with fitted power laws (single runs)
+    Fragments { #[arg(required = true)] runs: Vec<PathBuf>, #[arg(long, default_value = "results/fragments.png")] out: PathBuf, #[command(flatten)] common: Common },
+    /// Regime map: outcome over Ad × D_a/Rg0 (pair runs)
+    Regime { #[arg(required = true)] runs: Vec<PathBuf>, #[arg(long, default_value = "results/regime.png")] out: PathBuf, #[command(flatten)] common: Common },
+    /// Captured particles vs N0 (pair runs)
+    Captured { #[arg(required = true)] runs: Vec<PathBuf>, #[arg(long, default_value = "results/captured.png")] out: PathBuf, #[command(flatten)] common: Common },
+}
+
+fn write(path: &Path, text: &str) -> Result<(), PostError> {
+    if let Some(d) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(d).map_err(|e| PostError::Output(format!("{}: cannot create ({e})", d.display())))?;
+    }
+    data_schema::atomic::write_text_atomic(path, text).map_err(|e| PostError::Output(format!("{}: cannot write ({e})", path.display())))
+}
+
+fn prepare(out: &Path) -> Result<(), PostError> {
+    if let Some(d) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(d).map_err(|e| PostError::Output(format!("{}: cannot create ({e})", d.display())))?;
+    }
+    Ok(())
+}
+
+fn one(run: &Path, c: &Common) -> Result<Run, PostError> {
+    Run::load(run, c.allow_unfinished)
+}
+
+fn json<T: serde::Serialize>(v: &T) -> String {
+    serde_json::to_string_pretty(v).expect("serialisable") + "\n"
+}
+
+fn classify_line(r: &CaseRow) -> String {
+    let c = &r.classification;
+    let what = c.outcome.map(|o| o.as_str().to_string()).unwrap_or_else(|| format!("{} fragment(s)", c.groups.len()));
+    let cap = c.captured.as_ref().map(|v| v.iter().map(|x| format!("{} of origin {}", x.count, x.origin)).collect::<Vec<_>>().join(", ")).unwrap_or_else(|| "n/a".into());
+    format!(
+        "{:<8} {:<6} t = {:<8.3} {:<14} sizes {:?}, lone {}, captured: {cap}{}",
+        r.case,
+        r.kind,
+        r.final_time,
+        what,
+        c.sizes(),
+        c.lone,
+        if r.finished { "" } else { "  [UNFINISHED]" }
+    )
+}
+
+fn run(cli: Cli) -> Result<(), PostError> {
+    match cli.cmd {
+        Cmd::Classify { runs, out, common } => {
+            let rs = load_all(&runs, common.allow_unfinished)?;
+            let rows: Vec<CaseRow> = rs.iter().map(CaseRow::of).collect();
+            for r in &rows {
+                println!("{}", classify_line(r));
+            }
+            let mut csv = String::from("case,kind,Ad,Da_over_Rg0,final_time,outcome,fragments,sizes,lone,captured_from_0,captured_from_1,finished,path\n");
+            for r in &rows {
+                let c = &r.classification;
+                let cap = |o: u32| c.captured.as_ref().and_then(|v| v.iter().find(|x| x.origin == o)).map(|x| x.count.to_string()).unwrap_or_else(|| "n/a".into());
+                let sizes: Vec<String> = c.sizes().iter().map(|s| s.to_string()).collect();
+                csv += &format!(
+                    "{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+                    r.case, r.kind, r.ad, r.da_over_rg0, r.final_time, c.outcome.map(|o| o.as_str()).unwrap_or(""), sizes.len(), sizes.join(" "), c.lone, cap(0), cap(1), r.finished, r.path
+                );
+            }
+            write(&out.join("classify.csv"), &csv)?;
+            write(&out.join("classify.json"), &json(&rows))?;
+            println!("wrote {}/classify.csv and classify.json", out.display());
+        }
+        Cmd::Table { runs, out, common } => {
+            let rs = load_all(&runs, common.allow_unfinished)?;
+            let rows: Vec<CaseRow> = rs.iter().map(CaseRow::of).collect();
+            let (single, pair) = (runs::single_table_csv(&rows), runs::pair_table_csv(&rows));
+            write(&out.join("single_runs.csv"), &single)?;
+            write(&out.join("pair_runs.csv"), &pair)?;
+            let md = format!("## Single agglomerates\n\n{}\n## Colliding pairs\n\n{}", runs::csv_to_markdown(&single), runs::csv_to_markdown(&pair));
+            write(&out.join("tables.md"), &md)?;
+            write(&out.join("tables.json"), &json(&rows))?;
+            print!("{md}");
+            println!("\nwrote {0}/single_runs.csv, {0}/pair_runs.csv, {0}/tables.md, {0}/tables.json", out.display());
+        }
+        Cmd::Diagnostics { run, out, from, to, common } => {
+            let r = one(&run, &common)?;
+            let name = r.name();
+            let mut csv = String::from("time,label,N,home_origin,Rg,Rg_over_d,c_agg,coordination,mean_v,mean_w,mu_coordination,mu_w,mu_rotation,omega_x,omega_y,omega_z,omega_z_err,rigid_rms_residual\n");
+            for s in &r.file.snapshots {
+                for g in runs::snapshot_diagnostics(s, r.d) {
+                    let (o, e, res) = g.rotation.map(|x| (x.omega, x.omega_err[2], x.rms_residual)).unwrap_or(([f64::NAN; 3], f64::NAN, f64::NAN));
+                    csv += &format!(
+                        "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+                        g.time, g.label, g.n, g.home, g.rg, g.rg / r.d, g.c_agg, g.coordination, g.mean_v, g.mean_w, g.mu_coordination, g.mu_w, g.mu_rotation, o[0], o[1], o[2], e, res
+                    );
+                }
+            }
+            let mut ts = String::from("time,label,N,cx,cy,cz,Rg,coordination,mean_v,mean_w,c_agg\n");
+            for row in &r.file.agglomerates {
+                let cells: Vec<String> = row.iter().map(|v| v.to_string()).collect();
+                ts += &format!("{},{}\n", cells.join(","), postproc::diag::c_agg(row[2], r.d, row[6]));
+            }
+            let last = r.last_snapshot().time;
+            let (t0, t1) = (from.unwrap_or(last / 3.0), to.unwrap_or(last));
+            let rot = runs::rotation_summary(&r, t0, t1);
+            write(&out.join(format!("{name}_diagnostics.csv")), &csv)?;
+            write(&out.join(format!("{name}_timeseries.csv")), &ts)?;
+            write(&out.join(format!("{name}_rotation.json")), &json(&rot))?;
+            match &rot {
+                Some(x) => println!(
+                    "{name}: rotation rate of the largest agglomerate over t = {:.2}..{:.2} ({} snapshots): Ω_z = {:.5} ± {:.5}; fluid element −S/2 = {:.4}; ratio {:.3}",
+                    x.from, x.to, x.snapshots, x.omega_z, x.omega_z_err, x.fluid_rate, x.ratio
+                ),
+                None => println!("{name}: no snapshot with an agglomerate of ≥ 3 particles in t = {t0:.2}..{t1:.2}: no rotation rate"),
+            }
+            println!("wrote {0}/{name}_diagnostics.csv, {0}/{name}_timeseries.csv, {0}/{name}_rotation.json", out.display());
+        }
+        Cmd::Fields { run, time, out, common } => {
+            let r = one(&run, &common)?;
+            let e = postproc::fields::export(&r, time, &out)?;
+            if (e.field_time - time).abs() > 1e-9 || (e.particle_time - time).abs() > 1e-9 {
+                println!("asked for t = {time}: nearest fields at t = {:.4}, nearest particles at t = {:.4}", e.field_time, e.particle_time);
+            }
+            for f in &e.files {
+                println!("wrote {}", f.display());
+            }
+            println!("open the .xmf files in ParaView (File > Open, reader \"XDMF Reader\" or \"Xdmf3 Reader S\")");
+        }
+        Cmd::Figure { fig } => figure(fig)?,
+    }
+    Ok(())
+}
+
+fn figure(fig: Fig) -> Result<(), PostError> {
+    let done = |out: &Path| println!("wrote {}", out.display());
+    match fig {
+        Fig::Fractal { inputs, min_n, out } => {
+            prepare(&out)?;
+            match make::fig_fractal(&inputs, min_n, &out)? {
+                Some(f) => println!("fractal fit over {} agglomerates: d_f = {:.4}, k_f = {:.4}", f.points, f.exponent, f.prefactor),
+                None => println!("too few agglomerates (or one size only) for a fit"),
+            }
+            done(&out);
+        }
+        Fig::Rg { run, out, common } => {
+            prepare(&out)?;
+            make::fig_rg(&one(&run, &common)?, &out)?;
+            done(&out);
+        }
+        Fig::Velocities { run, out, common } => {
+            prepare(&out)?;
+            make::fig_velocities(&one(&run, &common)?, &out)?;
+            done(&out);
+        }
+        Fig::Moments { run, out, common } => {
+            prepare(&out)?;
+            make::fig_moments(&one(&run, &common)?, &out)?;
+            done(&out);
+        }
+        Fig::Contacts { run, out, common } => {
+            prepare(&out)?;
+            make::fig_contacts(&one(&run, &common)?, &out)?;
+            done(&out);
+        }
+        Fig::Flow { run, time, out, common } => {
+            prepare(&out)?;
+            make::fig_flow(&one(&run, &common)?, time, &out)?;
+            done(&out);
+        }
+        Fig::Scatter { run, time, color, out, common } => {
+            prepare(&out)?;
+            make::fig_scatter(&one(&run, &common)?, time, color, &out)?;
+            done(&out);
+        }
+        Fig::Fragments { runs, out, common } => {
+            prepare(&out)?;
+            for l in make::fig_fragments(&load_all(&runs, common.allow_unfinished)?, &out)? {
+                println!("{} ∝ Ad^{:.4} (prefactor {:.4}, {} runs)", l.quantity, l.exponent, l.prefactor, l.points);
+            }
+            done(&out);
+        }
+        Fig::Regime { runs, out, common } => {
+            prepare(&out)?;
+            make::fig_regime(&load_all(&runs, common.allow_unfinished)?, &out)?;
+            done(&out);
+        }
+        Fig::Captured { runs, out, common } => {
+            prepare(&out)?;
+            make::fig_captured(&load_all(&runs, common.allow_unfinished)?, &out)?;
+            done(&out);
+        }
+    }
+    Ok(())
+}
 
 fn main() {
-    let _cli = Cli::parse();
-    eprintln!("postproc: not implemented yet (issue 6); see README.md for what works today");
-    std::process::exit(3);
+    let cli = Cli::parse();
+    if let Err(e) = run(cli) {
+        eprintln!("postproc: {e}");
+        std::process::exit(match e {
+            PostError::Input(_) => 2,
+            PostError::Output(_) => 1,
+        });
+    }
 }

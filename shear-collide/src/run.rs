@@ -432,6 +432,16 @@ impl Simulation {
             }
             progress(self);
         }
+        // The last state is always recorded (classification reads it), even
+        // when t_end is not a multiple of the output intervals.
+        let t = self.flow.time;
+        let eps = 1e-9 * self.cfg.flow.dt;
+        if self.record.global.last().is_none_or(|r| r[0] < t - eps) {
+            self.record_diagnostics();
+        }
+        if self.record.snapshots.last().is_none_or(|s| s.time < t - eps) {
+            self.record_snapshot();
+        }
         self.record.finished = true;
         Ok(())
     }

@@ -1,0 +1,356 @@
+//! Loading run files and deriving the per-run quantities of METHODS §5:
+//! initial size and Rg, final classification, snapshot diagnostics and the
+//! rotation rate; the study's two tables.
+use crate::diag::{self, Rotation};
+use crate::outcome::{classify, Classification};
+use data_schema::{ParticleSnapshot, RunFile};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// A problem with the runs asked for (exit status 2 for input, 1 otherwise).
+#[derive(Debug)]
+pub enum PostError {
+    /// Bad arguments or unreadable/incomplete input.
+    Input(String),
+    /// Failure while writing outputs.
+    Output(String),
+}
+
+impl std::fmt::Display for PostError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            PostError::Input(s) | PostError::Output(s) => write!(f, "{s}"),
+        }
+    }
+}
+
+/// A run file with what postproc derives from it.
+pub struct Run {
+    pub path: PathBuf,
+    pub file: RunFile,
+    /// Particle diameter.
+    pub d: f64,
+    /// Particles per origin at the first snapshot (N0 for each copy).
+    pub n0: usize,
+    /// Radius of gyration of one copy at t = 0 (first time-series rows).
+    pub rg0: f64,
+}
+
+impl Run {
+    /// Read a run; an unfinished run is refused unless `allow_unfinished`.
+    pub fn load(path: &Path, allow_unfinished: bool) -> Result<Self, PostError> {
+        let file = RunFile::read(path).map_err(|e| PostError::Input(e.to_string()))?;
+        let last_t = file.snapshots.last().map(|s| s.time).unwrap_or(f64::NAN);
+        if !file.finished && !allow_unfinished {
+            return Err(PostError::Input(format!(
+                "{}: the run did not finish (it reached t = {last_t:.3} of t_end = {}); resume it, or pass --allow-unfinished to process what is there",
+                path.display(),
+                file.info.t_end
+            )));
+        }
+        let Some(first) = file.snapshots.first() else {
+            return Err(PostError::Input(format!("{}: /snapshots: the run holds no particle snapshot", path.display())));
+        };
+        let d = match (file.info.particle_radius, first.radius.first()) {
+            (Some(r), _) => 2.0 * r,
+            (None, Some(r)) => 2.0 * r,
+            (None, None) => {
+                return Err(PostError::Input(format!(
+                    "{}: a version-1 run file without particle radii; postproc needs schema version 2 (rerun with this build)",
+                    path.display()
+                )))
+            }
+        };
+        let n0 = first.origin.iter().filter(|&&o| o == 0).count();
+        let t0 = file.agglomerates.first().map(|r| r[0]).unwrap_or(0.0);
+        let rgs: Vec<f64> = file.agglomerates.iter().take_while(|r| r[0] == t0).map(|r| r[6]).collect();
+        let rg0 = if rgs.is_empty() { f64::NAN } else { rgs.iter().sum::<f64>() / rgs.len() as f64 };
+        Ok(Run { path: path.to_path_buf(), file, d, n0, rg0 })
+    }
+
+    pub fn is_pair(&self) -> bool {
+        self.file.info.kind == "pair"
+    }
+
+    pub fn last_snapshot(&self) -> &ParticleSnapshot {
+        self.file.snapshots.last().expect("checked at load")
+    }
+
+    /// Classification of the last snapshot.
+    pub fn classify(&self) -> Classification {
+        let s = self.last_snapshot();
+        classify(&s.origin, &s.agglomerate, self.is_pair())
+    }
+
+    /// The snapshot nearest to time `t`.
+    pub fn snapshot_near(&self, t: f64) -> &ParticleSnapshot {
+        self.file.snapshots.iter().min_by(|a, b| (a.time - t).abs().total_cmp(&(b.time - t).abs())).expect("checked at load")
+    }
+
+    /// Display name: the case id, or the run's folder name.
+    pub fn name(&self) -> String {
+        if !self.file.info.case.is_empty() {
+            return self.file.info.case.clone();
+        }
+        self.path.parent().and_then(|p| p.file_name()).map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| self.path.display().to_string())
+    }
+}
+
+/// Diagnostics of one agglomerate in one snapshot (METHODS §5).
+#[derive(Clone, Debug, Serialize)]
+pub struct SnapshotDiag {
+    pub time: f64,
+    pub label: i64,
+    pub n: usize,
+    /// Majority origin (−1 on a tie).
+    pub home: i64,
+    pub rg: f64,
+    pub c_agg: f64,
+    pub coordination: f64,
+    pub mean_v: f64,
+    pub mean_w: f64,
+    pub mu_coordination: f64,
+    pub mu_w: f64,
+    pub mu_rotation: f64,
+    pub rotation: Option<Rotation>,
+}
+
+/// Diagnostics of every agglomerate (≥ 2 particles) of a snapshot, largest
+/// first. Quantities that need v2 data (slip, coordination) are NaN in a
+/// version-1 file.
+pub fn snapshot_diagnostics(s: &ParticleSnapshot, d: f64) -> Vec<SnapshotDiag> {
+    let mut groups: BTreeMap<i64, Vec<usize>> = BTreeMap::new();
+    for (i, &l) in s.agglomerate.iter().enumerate() {
+        if l >= 0 {
+            groups.entry(l).or_default().push(i);
+        }
+    }
+    let have_v2 = !s.slip.is_empty() && !s.coordination.is_empty();
+    let mut out: Vec<SnapshotDiag> = groups
+        .into_iter()
+        .filter(|(_, m)| m.len() >= 2)
+        .map(|(label, m)| {
+            let pos = diag::unwrap(&m.iter().map(|&i| s.position[i]).collect::<Vec<_>>());
+            let vel: Vec<[f64; 3]> = m.iter().map(|&i| s.velocity[i]).collect();
+            let norm = |v: &[f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+            let n = m.len();
+            let rg = diag::radius_of_gyration(&pos);
+            let mean_v = vel.iter().map(norm).sum::<f64>() / n as f64;
+            let mut by_origin: BTreeMap<u32, usize> = BTreeMap::new();
+            for &i in &m {
+                *by_origin.entry(s.origin[i]).or_default() += 1;
+            }
+            let max = *by_origin.values().max().unwrap();
+            let top: Vec<u32> = by_origin.iter().filter(|(_, &c)| c == max).map(|(&o, _)| o).collect();
+            let home = if top.len() == 1 { top[0] as i64 } else { -1 };
+            let (coordination, mean_w, mu_c, mu_w, mu_r) = if have_v2 {
+                let coord: Vec<f64> = m.iter().map(|&i| s.coordination[i] as f64).collect();
+                let slip: Vec<[f64; 3]> = m.iter().map(|&i| s.slip[i]).collect();
+                let wmag: Vec<f64> = slip.iter().map(norm).collect();
+                let rot = diag::relative_rotation_rate(&pos, &slip);
+                (
+                    coord.iter().sum::<f64>() / n as f64,
+                    wmag.iter().sum::<f64>() / n as f64,
+                    diag::second_moment(&pos, &coord),
+                    diag::second_moment(&pos, &wmag),
+                    diag::second_moment(&pos, &rot),
+                )
+            } else {
+                (f64::NAN, f64::NAN, f64::NAN, f64::NAN, f64::NAN)
+            };
+            SnapshotDiag {
+                time: s.time,
+                label,
+                n,
+                home,
+                rg,
+                c_agg: diag::c_agg(n as f64, d, rg),
+                coordination,
+                mean_v,
+                mean_w,
+                mu_coordination: mu_c,
+                mu_w,
+                mu_rotation: mu_r,
+                rotation: diag::rigid_rotation(&pos, &vel),
+            }
+        })
+        .collect();
+    out.sort_by(|a, b| b.n.cmp(&a.n).then(a.label.cmp(&b.label)));
+    out
+}
+
+/// Rotation rate of the largest agglomerate over a time window.
+#[derive(Clone, Debug, Serialize)]
+pub struct RotationSummary {
+    pub from: f64,
+    pub to: f64,
+    pub snapshots: usize,
+    /// Mean Ω_z and its standard error over the snapshots in the window.
+    pub omega_z: f64,
+    pub omega_z_err: f64,
+    /// The ambient fluid element's rate, −S/2.
+    pub fluid_rate: f64,
+    /// Ω_z / (−S/2).
+    pub ratio: f64,
+}
+
+/// Ω_z of the largest agglomerate, averaged over snapshots with `from ≤ t ≤ to`.
+pub fn rotation_summary(run: &Run, from: f64, to: f64) -> Option<RotationSummary> {
+    let mut w = Vec::new();
+    for s in run.file.snapshots.iter().filter(|s| s.time >= from - 1e-12 && s.time <= to + 1e-12) {
+        if let Some(r) = snapshot_diagnostics(s, run.d).first().and_then(|g| g.rotation) {
+            w.push(r.omega[2]);
+        }
+    }
+    if w.is_empty() {
+        return None;
+    }
+    let (m, e) = diag::mean_and_error(&w);
+    let fluid = -0.5 * run.file.info.shear_rate;
+    Some(RotationSummary { from, to, snapshots: w.len(), omega_z: m, omega_z_err: e, fluid_rate: fluid, ratio: m / fluid })
+}
+
+/// One row of a results table.
+#[derive(Clone, Debug, Serialize)]
+pub struct CaseRow {
+    pub case: String,
+    pub kind: String,
+    pub ad: f64,
+    pub n0: usize,
+    pub rg0_over_d: f64,
+    pub da_over_rg0: f64,
+    pub finished: bool,
+    pub final_time: f64,
+    #[serde(flatten)]
+    pub classification: Classification,
+    pub path: String,
+}
+
+impl CaseRow {
+    pub fn of(run: &Run) -> Self {
+        CaseRow {
+            case: run.name(),
+            kind: run.file.info.kind.clone(),
+            ad: run.file.info.ad,
+            n0: run.n0,
+            rg0_over_d: run.rg0 / run.d,
+            da_over_rg0: run.file.info.da_over_rg0,
+            finished: run.file.finished,
+            final_time: run.last_snapshot().time,
+            classification: run.classify(),
+            path: run.path.display().to_string(),
+        }
+    }
+}
+
+/// Every `run.h5` below `dir` (sorted).
+pub fn find_runs(dir: &Path) -> Result<Vec<PathBuf>, PostError> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        let rd = std::fs::read_dir(&d).map_err(|e| PostError::Input(format!("{}: cannot list ({e})", d.display())))?;
+        for e in rd.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if p.file_name().is_some_and(|n| n == "run.h5") {
+                out.push(p);
+            }
+        }
+    }
+    out.sort();
+    Ok(out)
+}
+
+/// Case ids such as "A.4", "B.12" in natural order.
+pub fn case_order(a: &str, b: &str) -> std::cmp::Ordering {
+    let key = |s: &str| -> Vec<(String, u64)> {
+        s.split('.').map(|p| {
+            let digits: String = p.chars().filter(|c| c.is_ascii_digit()).collect();
+            (p.chars().filter(|c| !c.is_ascii_digit()).collect(), digits.parse().unwrap_or(0))
+        }).collect()
+    };
+    key(a).cmp(&key(b))
+}
+
+/// Load runs given as files or folders (folders are searched for `run.h5`).
+pub fn load_all(inputs: &[PathBuf], allow_unfinished: bool) -> Result<Vec<Run>, PostError> {
+    let mut paths = Vec::new();
+    for p in inputs {
+        if p.is_dir() {
+            let found = find_runs(p)?;
+            if found.is_empty() {
+                return Err(PostError::Input(format!("{}: no run.h5 below this folder", p.display())));
+            }
+            paths.extend(found);
+        } else {
+            paths.push(p.clone());
+        }
+    }
+    let mut runs = paths.iter().map(|p| Run::load(p, allow_unfinished)).collect::<Result<Vec<_>, _>>()?;
+    runs.sort_by(|a, b| case_order(&a.name(), &b.name()));
+    Ok(runs)
+}
+
+fn fmt_f(x: f64) -> String {
+    if x.is_finite() {
+        format!("{x:.4}")
+    } else {
+        String::new()
+    }
+}
+
+/// CSV of the single-run table (METHODS §5: case, Ad, N0, Rg0/d, fragments, sizes).
+pub fn single_table_csv(rows: &[CaseRow]) -> String {
+    let mut s = String::from("case,Ad,N0,Rg0_over_d,fragments,lone,fragment_sizes,finished\n");
+    for r in rows.iter().filter(|r| r.kind != "pair") {
+        let sizes: Vec<String> = r.classification.sizes().iter().map(|x| x.to_string()).collect();
+        s += &format!("{},{},{},{},{},{},{},{}\n", r.case, r.ad, r.n0, fmt_f(r.rg0_over_d), sizes.len(), r.classification.lone, sizes.join(" "), r.finished);
+    }
+    s
+}
+
+/// CSV of the pair-run table (case, Ad, N0, Rg0/d, D_a/Rg0, outcome, sizes
+/// of up to five agglomerates, captured counts per origin).
+pub fn pair_table_csv(rows: &[CaseRow]) -> String {
+    let mut s = String::from("case,Ad,N0,Rg0_over_d,Da_over_Rg0,outcome,size1,size2,size3,size4,size5,more,lone,captured_from_0,captured_from_1,finished\n");
+    for r in rows.iter().filter(|r| r.kind == "pair") {
+        let c = &r.classification;
+        let sizes = c.sizes();
+        let cell = |k: usize| sizes.get(k).map(|x| x.to_string()).unwrap_or_default();
+        let cap = |o: u32| c.captured.as_ref().and_then(|v| v.iter().find(|x| x.origin == o)).map(|x| x.count.to_string()).unwrap_or_else(|| "n/a".into());
+        s += &format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            r.case,
+            r.ad,
+            r.n0,
+            fmt_f(r.rg0_over_d),
+            r.da_over_rg0,
+            c.outcome.map(|o| o.as_str()).unwrap_or(""),
+            cell(0),
+            cell(1),
+            cell(2),
+            cell(3),
+            cell(4),
+            sizes.len().saturating_sub(5),
+            c.lone,
+            cap(0),
+            cap(1),
+            r.finished
+        );
+    }
+    s
+}
+
+/// A CSV string as a Markdown table.
+pub fn csv_to_markdown(csv: &str) -> String {
+    let mut lines = csv.lines();
+    let Some(head) = lines.next() else { return String::new() };
+    let cols = head.split(',').count();
+    let mut s = format!("| {} |\n|{}\n", head.split(',').collect::<Vec<_>>().join(" | "), "---|".repeat(cols));
+    for l in lines {
+        s += &format!("| {} |\n", l.split(',').collect::<Vec<_>>().join(" | "));
+    }
+    s
+}
