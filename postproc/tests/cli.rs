@@ -148,7 +148,11 @@ fn write_single(dir: &Path, case: &str, ad: f64, pieces: usize, finished: bool) 
 }
 
 fn postproc(args: &[&str]) -> (i32, String, String) {
-    let o = Command::new(env!("CARGO_BIN_EXE_postproc")).args(args).output().unwrap();
+    // The two tests run in parallel threads of one process: a child spawned
+    // by one inherits (HDF5 opens files without close-on-exec) the locked
+    // descriptor of a file the other is writing at that moment, and holds its
+    // lock. The children therefore skip HDF5's advisory locking.
+    let o = Command::new(env!("CARGO_BIN_EXE_postproc")).args(args).env("HDF5_USE_FILE_LOCKING", "FALSE").output().unwrap();
     (o.status.code().unwrap_or(-1), String::from_utf8_lossy(&o.stdout).into_owned(), String::from_utf8_lossy(&o.stderr).into_owned())
 }
 
