@@ -1,18 +1,243 @@
-//! `pipeline`: The study runner: config -> stage runs, locally or as a Slurm array (METHODS.md §0).
+//! `pipeline`: the whole study from one config (METHODS.md §0).
 //!
-//! PLACEHOLDER: this stage is not implemented yet (issue 7). The binary exists so
-//! the workspace layout of ARCHITECTURE.md is in place; it does no work.
-use clap::Parser;
+//! Exit status: 0 success; 2 bad config or arguments (before any work);
+//! 1 a stage failed (the others still ran; rerunning resumes).
+use clap::{Parser, Subcommand};
+use pipeline::config::Study;
+use pipeline::study::{self, CaseResult, Reporter};
+use pipeline::{report, slurm};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
 
-/// The study runner: config -> stage runs, locally or as a Slurm array (METHODS.md §0).
-///
-/// NOT IMPLEMENTED YET (issue 7): this binary is a placeholder and exits with status 3.
 #[derive(Parser)]
-#[command(name = "pipeline", version, about, long_about = None)]
-struct Cli {}
+#[command(name = "pipeline", version, about = "The agglo study runner: stage 1 -> shear-flow cases -> postproc -> report, locally or on Slurm")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
 
-fn main() {
-    let _cli = Cli::parse();
-    eprintln!("pipeline: not implemented yet (issue 7); see README.md for what works today");
-    std::process::exit(3);
+#[derive(clap::Args)]
+struct Target {
+    /// Study config (JSON), e.g. configs/paper.json.
+    #[arg(long)]
+    config: PathBuf,
+    /// Output folder (default: the config's "out").
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// The whole study: stage 1, every case (finished ones skipped, interrupted ones resumed), postproc, report
+    Run {
+        #[command(flatten)]
+        target: Target,
+        /// Cases run side by side.
+        #[arg(short = 'j', long, default_value_t = 1)]
+        jobs: usize,
+        /// Rerun finished cases too (their results are replaced).
+        #[arg(long)]
+        force: bool,
+    },
+    /// The embedded demo (synthetic G1, one pair collision, one single agglomerate at 32³)
+    Demo {
+        #[arg(long, default_value = "demo-out")]
+        out: PathBuf,
+        #[arg(short = 'j', long, default_value_t = 1)]
+        jobs: usize,
+    },
+    /// Stage 1 alone: the agglomerate files
+    Stage1 {
+        #[command(flatten)]
+        target: Target,
+    },
+    /// One case by its index in `pipeline list` (what a Slurm array task runs)
+    Case {
+        #[command(flatten)]
+        target: Target,
+        #[arg(long)]
+        index: usize,
+        #[arg(long)]
+        force: bool,
+    },
+    /// Postprocessing and report from the finished cases
+    Postproc {
+        #[command(flatten)]
+        target: Target,
+    },
+    /// The selected cases with their indices and states
+    List {
+        #[command(flatten)]
+        target: Target,
+    },
+    /// Expected wall time of the study on this machine, from a measured step rate
+    Estimate {
+        #[command(flatten)]
+        target: Target,
+        /// Steps of the probe run.
+        #[arg(long, default_value_t = 6)]
+        steps: u64,
+    },
+    /// Write sbatch scripts: stage 1, a job array over the cases, postproc; and submit.sh
+    Slurm {
+        #[command(flatten)]
+        target: Target,
+        /// Folder for the scripts and the job logs.
+        #[arg(long)]
+        scripts: PathBuf,
+        #[arg(long)]
+        partition: Option<String>,
+        /// Time limit per job.
+        #[arg(long, default_value = "04:00:00")]
+        time: String,
+        #[arg(long, default_value_t = 2)]
+        cpus: u32,
+        #[arg(long, default_value = "8G")]
+        mem: String,
+    },
+}
+
+fn load(t: &Target) -> Result<Study, ExitCode> {
+    Study::load(&t.config, t.out.as_deref()).map_err(|e| {
+        eprintln!("pipeline: {e}");
+        ExitCode::from(2)
+    })
+}
+
+fn fail(msg: impl std::fmt::Display) -> ExitCode {
+    eprintln!("pipeline: {msg}");
+    ExitCode::from(1)
+}
+
+fn whole(study: &Study, jobs: usize, force: bool) -> ExitCode {
+    let rep = Reporter::new();
+    let t0 = Instant::now();
+    rep.say(&format!("study \"{}\": {} case(s), {} steps each at {}³, output {}", study.config.name, study.cases.len(), study.steps_per_case(), study.config.stage2.grid, study.out.display()));
+    if let Err(e) = study::stage1(study, &rep) {
+        return fail(e);
+    }
+    let all: Vec<usize> = (0..study.cases.len()).collect();
+    let results = study::run_cases(study, &all, jobs, force, &rep);
+    let failed: Vec<String> = results.iter().filter_map(|(i, r)| matches!(r, CaseResult::Failed(_)).then(|| study.cases[*i].id.clone())).collect();
+    match report::postprocess(study, &rep, Some(t0.elapsed().as_secs_f64())) {
+        Ok(p) => println!("report: {} (also report.md); results in {}", p.display(), study.results_dir().display()),
+        Err(e) => return fail(e),
+    }
+    if !failed.is_empty() {
+        return fail(format!("{} case(s) failed: {}; rerun to resume them", failed.len(), failed.join(", ")));
+    }
+    println!("study done in {:.1} s", t0.elapsed().as_secs_f64());
+    ExitCode::SUCCESS
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.cmd {
+        Cmd::Run { target, jobs, force } => match load(&target) {
+            Ok(s) => whole(&s, jobs, force),
+            Err(c) => c,
+        },
+        Cmd::Demo { out, jobs } => {
+            // The embedded config and case table are written next to the outputs.
+            if let Err(e) = std::fs::create_dir_all(&out) {
+                return fail(format!("{}: cannot create ({e})", out.display()));
+            }
+            let cfg = out.join("demo.json");
+            let w = data_schema::atomic::write_text_atomic(&cfg, pipeline::DEMO_CONFIG).and_then(|_| data_schema::atomic::write_text_atomic(&out.join("cases.json"), include_str!("../../configs/cases.json")));
+            if let Err(e) = w {
+                return fail(format!("{}: {e}", out.display()));
+            }
+            match Study::load(&cfg, Some(&out)) {
+                Ok(s) => whole(&s, jobs, false),
+                Err(e) => {
+                    eprintln!("pipeline: {e}");
+                    ExitCode::from(2)
+                }
+            }
+        }
+        Cmd::Stage1 { target } => match load(&target) {
+            Ok(s) => match study::stage1(&s, &Reporter::new()) {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(e) => fail(e),
+            },
+            Err(c) => c,
+        },
+        Cmd::Case { target, index, force } => {
+            let s = match load(&target) {
+                Ok(s) => s,
+                Err(c) => return c,
+            };
+            if index >= s.cases.len() {
+                eprintln!("pipeline: --index {index}: the config selects {} case(s) (indices 0 to {})", s.cases.len(), s.cases.len().saturating_sub(1));
+                return ExitCode::from(2);
+            }
+            let missing: Vec<&String> = s.agglomerates.keys().filter(|g| !s.agglomerate_dir().join(format!("{g}.h5")).exists()).collect();
+            if !missing.is_empty() {
+                return fail(format!("agglomerate file(s) {missing:?} missing in {}: run `pipeline stage1` first", s.agglomerate_dir().display()));
+            }
+            match study::run_cases(&s, &[index], 1, force, &Reporter::new()).pop() {
+                Some((_, CaseResult::Failed(e))) => fail(e),
+                _ => ExitCode::SUCCESS,
+            }
+        }
+        Cmd::Postproc { target } => match load(&target) {
+            Ok(s) => match report::postprocess(&s, &Reporter::new(), None) {
+                Ok(p) => {
+                    println!("report: {}", p.display());
+                    ExitCode::SUCCESS
+                }
+                Err(e) => fail(e),
+            },
+            Err(c) => c,
+        },
+        Cmd::List { target } => match load(&target) {
+            Ok(s) => {
+                for (k, c) in s.cases.iter().enumerate() {
+                    println!("{k:3} {:6} {:6} {} Ad = {:<6} D_a/Rg0 = {:<5} {:?}", c.id, c.kind, c.agglomerate, c.ad, c.da_over_rg0, study::case_state(&s, c));
+                }
+                ExitCode::SUCCESS
+            }
+            Err(c) => c,
+        },
+        Cmd::Estimate { target, steps } => match load(&target) {
+            Ok(s) => {
+                if let Err(e) = study::stage1(&s, &Reporter::new()) {
+                    return fail(e);
+                }
+                match study::probe_step_time(&s, steps.max(2)) {
+                    Ok(sps) => {
+                        let total = sps * (s.steps_per_case() * s.cases.len() as u64) as f64;
+                        println!(
+                            "measured {sps:.3} s per step at {}³ (largest case, {} probe steps); {} cases × {} steps ≈ {:.1} h on this machine, one case at a time",
+                            s.config.stage2.grid,
+                            steps,
+                            s.cases.len(),
+                            s.steps_per_case(),
+                            total / 3600.0
+                        );
+                        ExitCode::SUCCESS
+                    }
+                    Err(e) => fail(e),
+                }
+            }
+            Err(c) => c,
+        },
+        Cmd::Slurm { target, scripts, partition, time, cpus, mem } => match load(&target) {
+            Ok(s) => {
+                let exe = std::env::current_exe().unwrap_or_else(|_| Path::new("pipeline").to_path_buf());
+                match slurm::write_scripts(&s, &scripts, &exe, &slurm::SlurmOptions { partition, time, cpus, mem }) {
+                    Ok(files) => {
+                        for f in files {
+                            println!("wrote {}", f.display());
+                        }
+                        println!("submit with: bash {}", scripts.join("submit.sh").display());
+                        ExitCode::SUCCESS
+                    }
+                    Err(e) => fail(e),
+                }
+            }
+            Err(c) => c,
+        },
+    }
 }

@@ -58,13 +58,13 @@ fn synth(a: &SynthArgs) -> Result<(), (u8, String)> {
     let material = Material { surface_energy: a.gamma, young: a.young, ..Material::default() };
     material.validate().map_err(|(f, p)| (2, format!("material {f}: {p}")))?;
     let r = material.radius();
-    let kf = match (a.kf, a.rg_over_d) {
-        (Some(kf), _) => kf,
-        (None, Some(g)) if g > 0.0 => a.n as f64 * (r / (g * material.diameter)).powf(a.df),
+    let spec = match (a.kf, a.rg_over_d) {
+        (Some(kf), _) => SynthSpec::with_kf(a.n, a.df, kf, a.seed, &material),
+        (None, Some(g)) if g > 0.0 => SynthSpec::with_rg_over_d(a.n, a.df, g, a.seed, &material),
         (None, Some(g)) => return Err((2, format!("--rg-over-d must be > 0, found {g}"))),
         (None, None) => unreachable!("clap requires one of --kf, --rg-over-d"),
     };
-    let spec = SynthSpec { n: a.n, df: a.df, kf, radius: r, contact_distance: dem::cluster::contact_distance(&material), seed: a.seed };
+    let kf = spec.kf;
     let t0 = Instant::now();
     let pos = generate(&spec).map_err(|e| {
         let code = if matches!(e, turb_agglom::synth::SynthError::Parameter(_)) { 2 } else { 1 };

@@ -48,6 +48,21 @@ pub struct SynthSpec {
     pub seed: u64,
 }
 
+impl SynthSpec {
+    /// The spec for N particles of `material` with d_f and a target Rg/d
+    /// (k_f follows: N = k_f (Rg/r)^d_f).
+    pub fn with_rg_over_d(n: usize, df: f64, rg_over_d: f64, seed: u64, material: &data_schema::Material) -> Self {
+        let r = material.radius();
+        let kf = n as f64 * (r / (rg_over_d * material.diameter)).powf(df);
+        Self::with_kf(n, df, kf, seed, material)
+    }
+
+    /// The spec for N particles of `material` with d_f and k_f.
+    pub fn with_kf(n: usize, df: f64, kf: f64, seed: u64, material: &data_schema::Material) -> Self {
+        SynthSpec { n, df, kf, radius: material.radius(), contact_distance: dem::cluster::contact_distance(material), seed }
+    }
+}
+
 /// Why a request cannot be built.
 #[derive(Clone, Debug, PartialEq)]
 pub enum SynthError {

@@ -1,0 +1,260 @@
+//! The study configuration (`configs/paper.json` and friends): which
+//! agglomerates, which cases, at what resolution. Validated completely
+//! before any work starts; every error names the file, the field and the
+//! problem.
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// A bad configuration (exit status 2).
+#[derive(Debug)]
+pub struct ConfigError(pub String);
+
+impl std::fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.0)
+    }
+}
+
+/// The whole study.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct StudyConfig {
+    /// Name shown in the report.
+    pub name: String,
+    /// The case table (cases.json of the study), relative to this file.
+    pub cases: PathBuf,
+    /// Case ids to run ("A.4", or a prefix pattern "B.*"); empty or absent: all.
+    #[serde(default)]
+    pub select: Vec<String>,
+    pub stage1: Stage1,
+    pub stage2: Stage2,
+    #[serde(default)]
+    pub postproc: Postproc,
+    /// Output folder (relative to the working directory; `--out` overrides).
+    #[serde(default = "default_out")]
+    pub out: PathBuf,
+}
+
+fn default_out() -> PathBuf {
+    PathBuf::from("study-out")
+}
+
+/// Where the agglomerates come from.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Stage1 {
+    /// "synthetic" (tunable fractal agglomerates with the table's N0 and
+    /// Rg0/d) or "turbulence" (stage 1 proper, not available yet).
+    pub mode: String,
+    /// Fractal dimension of the synthetic agglomerates.
+    pub df: f64,
+    /// Random seed.
+    pub seed: u64,
+    /// Replace the table's N0 and Rg0/d of some agglomerates (reduced runs).
+    #[serde(default)]
+    pub sizes: BTreeMap<String, AgglomerateSpec>,
+}
+
+/// Size of one agglomerate.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct AgglomerateSpec {
+    #[serde(rename = "N0")]
+    pub n0: usize,
+    #[serde(rename = "Rg0_over_d")]
+    pub rg0_over_d: f64,
+}
+
+/// The shear-flow runs.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Stage2 {
+    /// Grid nodes per direction (even, ≥ 12; the study: 128).
+    pub grid: usize,
+    /// End time (the study: 30).
+    pub t_end: f64,
+    #[serde(default = "d_dt")]
+    pub dt: f64,
+    #[serde(default = "d_nu")]
+    pub nu: f64,
+    #[serde(default = "d_diag")]
+    pub diag_every: f64,
+    #[serde(default = "d_snap")]
+    pub snapshot_every: f64,
+    /// Field snapshot times (default: the end time).
+    #[serde(default)]
+    pub field_times: Vec<f64>,
+    #[serde(default = "d_ckpt")]
+    pub checkpoint_every: u64,
+}
+
+fn d_dt() -> f64 {
+    0.005
+}
+fn d_nu() -> f64 {
+    0.0003
+}
+fn d_diag() -> f64 {
+    0.1
+}
+fn d_snap() -> f64 {
+    1.0
+}
+fn d_ckpt() -> u64 {
+    200
+}
+
+/// What the report draws.
+#[derive(Clone, Debug, Deserialize, Serialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct Postproc {
+    /// Cases that get the per-run figures (default: every case).
+    #[serde(default)]
+    pub figures_for: Vec<String>,
+}
+
+/// One case of the study.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Case {
+    pub id: String,
+    /// "single" or "pair".
+    pub kind: String,
+    pub agglomerate: String,
+    pub ad: f64,
+    pub da_over_rg0: f64,
+}
+
+/// A loaded, validated study: the config, its cases in order, the agglomerates.
+#[derive(Clone, Debug)]
+pub struct Study {
+    pub path: PathBuf,
+    pub config: StudyConfig,
+    pub cases_path: PathBuf,
+    /// Selected cases in table order (singles, then pairs); the Slurm array index.
+    pub cases: Vec<Case>,
+    /// Agglomerates the selected cases need, with their sizes.
+    pub agglomerates: BTreeMap<String, AgglomerateSpec>,
+    pub out: PathBuf,
+}
+
+fn err(path: &Path, field: &str, problem: impl std::fmt::Display) -> ConfigError {
+    ConfigError(format!("{}: {field}: {problem}", path.display()))
+}
+
+fn matches(pattern: &str, id: &str) -> bool {
+    match pattern.strip_suffix('*') {
+        Some(prefix) => id.starts_with(prefix),
+        None => pattern == id,
+    }
+}
+
+impl Study {
+    /// Parse and validate a config file.
+    pub fn load(path: &Path, out_override: Option<&Path>) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError(format!("{}: cannot read ({e})", path.display())))?;
+        Self::from_text(path, &text, out_override)
+    }
+
+    /// Parse and validate config text (`path` names it in errors and anchors relative paths).
+    pub fn from_text(path: &Path, text: &str, out_override: Option<&Path>) -> Result<Self, ConfigError> {
+        let config: StudyConfig = serde_json::from_str(text).map_err(|e| ConfigError(format!("{}: {e}", path.display())))?;
+        let s1 = &config.stage1;
+        match s1.mode.as_str() {
+            "synthetic" => {}
+            "turbulence" => {
+                return Err(err(path, "stage1.mode", "\"turbulence\" (agglomerates grown by turb-agglom run) is not available yet (issue 5); use \"synthetic\""))
+            }
+            m => return Err(err(path, "stage1.mode", format!("expected \"synthetic\" or \"turbulence\", found \"{m}\""))),
+        }
+        if !(s1.df > 1.0 && s1.df <= 3.0) {
+            return Err(err(path, "stage1.df", format!("expected 1 < d_f ≤ 3, found {}", s1.df)));
+        }
+        let s2 = &config.stage2;
+        if s2.grid < 12 || s2.grid % 2 != 0 || s2.grid > 512 {
+            return Err(err(path, "stage2.grid", format!("expected an even number from 12 to 512, found {}", s2.grid)));
+        }
+        for (name, v) in [("stage2.t_end", s2.t_end), ("stage2.dt", s2.dt), ("stage2.nu", s2.nu), ("stage2.diag_every", s2.diag_every), ("stage2.snapshot_every", s2.snapshot_every)] {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(err(path, name, format!("expected a positive number, found {v}")));
+            }
+        }
+        if let Some(t) = s2.field_times.iter().find(|t| !(**t >= 0.0 && **t <= s2.t_end)) {
+            return Err(err(path, "stage2.field_times", format!("{t} is outside 0..t_end = {}", s2.t_end)));
+        }
+        let base = path.parent().unwrap_or(Path::new("."));
+        let cases_path = base.join(&config.cases);
+        let (all, table_aggs) = read_cases(&cases_path)?;
+        for p in &config.select {
+            if !all.iter().any(|c| matches(p, &c.id)) {
+                return Err(err(path, "select", format!("\"{p}\" matches no case of {}", cases_path.display())));
+            }
+        }
+        for p in &config.postproc.figures_for {
+            if !all.iter().any(|c| matches(p, &c.id)) {
+                return Err(err(path, "postproc.figures_for", format!("\"{p}\" matches no case")));
+            }
+        }
+        let cases: Vec<Case> = all.into_iter().filter(|c| config.select.is_empty() || config.select.iter().any(|p| matches(p, &c.id))).collect();
+        for (g, spec) in &s1.sizes {
+            if !table_aggs.contains_key(g) {
+                return Err(err(path, &format!("stage1.sizes.{g}"), format!("no agglomerate \"{g}\" in {}", cases_path.display())));
+            }
+            if spec.n0 < 2 || !(spec.rg0_over_d > 0.0) {
+                return Err(err(path, &format!("stage1.sizes.{g}"), "expected N0 ≥ 2 and Rg0_over_d > 0"));
+            }
+        }
+        let mut agglomerates = BTreeMap::new();
+        for c in &cases {
+            let spec = s1.sizes.get(&c.agglomerate).copied().unwrap_or(table_aggs[&c.agglomerate]);
+            agglomerates.insert(c.agglomerate.clone(), spec);
+        }
+        let out = out_override.map(Path::to_path_buf).unwrap_or_else(|| config.out.clone());
+        Ok(Study { path: path.to_path_buf(), config, cases_path, cases, agglomerates, out })
+    }
+
+    pub fn agglomerate_dir(&self) -> PathBuf {
+        self.out.join("agglomerates")
+    }
+
+    pub fn case_dir(&self, c: &Case) -> PathBuf {
+        self.out.join("cases").join(&c.id)
+    }
+
+    pub fn results_dir(&self) -> PathBuf {
+        self.out.join("results")
+    }
+
+    /// Steps of one case.
+    pub fn steps_per_case(&self) -> u64 {
+        (self.config.stage2.t_end / self.config.stage2.dt).round() as u64
+    }
+}
+
+/// Read the study's case table: cases in order (singles, then pairs) and the agglomerates.
+pub fn read_cases(path: &Path) -> Result<(Vec<Case>, BTreeMap<String, AgglomerateSpec>), ConfigError> {
+    let text = std::fs::read_to_string(path).map_err(|e| ConfigError(format!("{}: cannot read the case table ({e})", path.display())))?;
+    let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| ConfigError(format!("{}: {e}", path.display())))?;
+    let aggs_v = v.get("agglomerates").and_then(|a| a.as_object()).ok_or_else(|| err(path, "agglomerates", "missing or not an object"))?;
+    let mut aggs = BTreeMap::new();
+    for (g, spec) in aggs_v {
+        let s: AgglomerateSpec = serde_json::from_value(spec.clone()).map_err(|e| err(path, &format!("agglomerates.{g}"), e))?;
+        aggs.insert(g.clone(), s);
+    }
+    let mut cases = Vec::new();
+    for kind in ["single", "pair"] {
+        let items = v.get(kind).and_then(|x| x.as_array()).ok_or_else(|| err(path, kind, "missing or not a list"))?;
+        for (k, item) in items.iter().enumerate() {
+            let at = |f: &str| format!("{kind}[{k}].{f}");
+            let id = item.get("case").and_then(|c| c.as_str()).ok_or_else(|| err(path, &at("case"), "missing or not a string"))?;
+            let agg = item.get("agglomerate").and_then(|c| c.as_str()).ok_or_else(|| err(path, &at("agglomerate"), "missing or not a string"))?;
+            if !aggs.contains_key(agg) {
+                return Err(err(path, &at("agglomerate"), format!("\"{agg}\" is not among the agglomerates")));
+            }
+            let ad = item.get("Ad").and_then(|c| c.as_f64()).ok_or_else(|| err(path, &at("Ad"), "missing or not a number"))?;
+            let da = if kind == "pair" { item.get("Da_over_Rg0").and_then(|c| c.as_f64()).ok_or_else(|| err(path, &at("Da_over_Rg0"), "missing or not a number"))? } else { 0.0 };
+            cases.push(Case { id: id.into(), kind: kind.into(), agglomerate: agg.into(), ad, da_over_rg0: da });
+        }
+    }
+    Ok((cases, aggs))
+}

@@ -1,0 +1,235 @@
+//! Running the study: stage 1 (agglomerates), the stage-2 cases (skipping
+//! finished ones, resuming interrupted ones, `-j N` side by side), and the
+//! postprocessing and report.
+use crate::config::{Case, Study};
+use data_schema::{AgglomerateFile, Material, Provenance, RunFile};
+use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
+use shear_collide::flow::FlowParams;
+use shear_collide::run::{Kind, RunConfig, Simulation};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
+
+/// Messages to the user: through the progress display on a terminal, as
+/// plain lines otherwise (logs, Slurm output).
+pub struct Reporter {
+    pub multi: MultiProgress,
+    tty: bool,
+}
+
+impl Reporter {
+    pub fn new() -> Self {
+        let tty = std::io::stderr().is_terminal();
+        let multi = MultiProgress::with_draw_target(if tty { ProgressDrawTarget::stderr() } else { ProgressDrawTarget::hidden() });
+        Reporter { multi, tty }
+    }
+
+    pub fn say(&self, msg: &str) {
+        if self.tty {
+            let _ = self.multi.println(msg);
+        } else {
+            eprintln!("{msg}");
+        }
+    }
+}
+
+impl Default for Reporter {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// Stage 1 with synthetic agglomerates: one file per agglomerate the cases
+/// need; an existing file with the right N is kept.
+pub fn stage1(study: &Study, rep: &Reporter) -> Result<(), String> {
+    let dir = study.agglomerate_dir();
+    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: cannot create ({e})", dir.display()))?;
+    let s1 = &study.config.stage1;
+    for (name, spec) in &study.agglomerates {
+        let path = dir.join(format!("{name}.h5"));
+        if let Ok(f) = AgglomerateFile::read(&path) {
+            if f.len() == spec.n0 {
+                rep.say(&format!("stage 1: {} exists (N = {}), kept", path.display(), f.len()));
+                continue;
+            }
+        }
+        let material = Material::default();
+        let t0 = Instant::now();
+        let synth = turb_agglom::synth::SynthSpec::with_rg_over_d(spec.n0, s1.df, spec.rg0_over_d, s1.seed, &material);
+        let pos = turb_agglom::synth::generate(&synth).map_err(|e| format!("stage 1: {name} (N0 = {}, Rg0/d = {}, d_f = {}): {e}", spec.n0, spec.rg0_over_d, s1.df))?;
+        let contacts = turb_agglom::synth::contacts(&pos, material.radius());
+        let config = serde_json::json!({ "pipeline": study.config.name, "agglomerate": name, "N0": spec.n0, "Rg0_over_d": spec.rg0_over_d, "df": s1.df, "seed": s1.seed }).to_string();
+        let prov = Provenance { tool: "pipeline (turb-agglom synth)".into(), version: env!("CARGO_PKG_VERSION").into(), config, sim_time: 0.0 };
+        turb_agglom::export::write_at_rest(&path, &pos, &contacts, &material, prov).map_err(|e| e.to_string())?;
+        rep.say(&format!("stage 1: wrote {} (N = {}, Rg0/d = {}, {:.2} s)", path.display(), pos.len(), spec.rg0_over_d, t0.elapsed().as_secs_f64()));
+    }
+    Ok(())
+}
+
+/// State of a case's folder.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CaseState {
+    Finished,
+    /// A checkpoint to resume from.
+    Interrupted,
+    Fresh,
+}
+
+pub fn case_state(study: &Study, c: &Case) -> CaseState {
+    let dir = study.case_dir(c);
+    if RunFile::read(&dir.join("run.h5")).is_ok_and(|r| r.finished) {
+        CaseState::Finished
+    } else if dir.join("checkpoint.h5").exists() {
+        CaseState::Interrupted
+    } else {
+        CaseState::Fresh
+    }
+}
+
+/// The stage-2 configuration of a case.
+pub fn run_config(study: &Study, c: &Case) -> RunConfig {
+    let s2 = &study.config.stage2;
+    RunConfig {
+        case: c.id.clone(),
+        kind: if c.kind == "pair" { Kind::Pair } else { Kind::Single },
+        agglomerate: study.agglomerate_dir().join(format!("{}.h5", c.agglomerate)),
+        ad: c.ad,
+        da_over_rg0: c.da_over_rg0,
+        x0: None,
+        grid: s2.grid,
+        flow: FlowParams { nu: s2.nu, dt: s2.dt, ..FlowParams::study() },
+        t_end: s2.t_end,
+        diag_every: s2.diag_every,
+        snapshot_every: s2.snapshot_every,
+        field_times: if s2.field_times.is_empty() { vec![s2.t_end] } else { s2.field_times.clone() },
+        out: study.case_dir(c),
+        young: None,
+    }
+}
+
+/// What happened to a case.
+#[derive(Clone, Debug)]
+pub enum CaseResult {
+    Skipped,
+    Done { seconds: f64, steps: u64, resumed: bool },
+    Failed(String),
+}
+
+/// Run one case to its end: skip it when finished (unless `force`), resume
+/// it from its checkpoint when interrupted. `progress(t, t_end)` is called
+/// after each step.
+pub fn run_case(study: &Study, c: &Case, force: bool, mut progress: impl FnMut(f64, f64)) -> CaseResult {
+    let dir = study.case_dir(c);
+    let state = case_state(study, c);
+    if state == CaseState::Finished && !force {
+        return CaseResult::Skipped;
+    }
+    if force && dir.exists() {
+        if let Err(e) = std::fs::remove_dir_all(&dir) {
+            return CaseResult::Failed(format!("{}: cannot clear ({e})", dir.display()));
+        }
+    }
+    if let Err(e) = std::fs::create_dir_all(&dir) {
+        return CaseResult::Failed(format!("{}: cannot create ({e})", dir.display()));
+    }
+    let cfg = run_config(study, c);
+    let resumed = !force && state == CaseState::Interrupted;
+    let t0 = Instant::now();
+    let made = if resumed { Simulation::resume(cfg) } else { Simulation::new(cfg) };
+    let mut sim = match made {
+        Ok(s) => s,
+        Err(e) => return CaseResult::Failed(format!("{}: {e}", c.id)),
+    };
+    let first = sim.flow.step;
+    let t_end = sim.cfg.t_end;
+    let r = sim.run(study.config.stage2.checkpoint_every, |s| progress(s.flow.time, t_end));
+    let written = sim.write_run_file();
+    let seconds = t0.elapsed().as_secs_f64();
+    let steps = sim.flow.step - first;
+    let timing = serde_json::json!({ "case": c.id, "wall_seconds": seconds, "steps": steps, "resumed": resumed, "seconds_per_step": seconds / steps.max(1) as f64 });
+    let _ = data_schema::atomic::write_text_atomic(&dir.join("timing.json"), &(timing.to_string() + "\n"));
+    match (r, written) {
+        (Ok(()), Ok(_)) => CaseResult::Done { seconds, steps, resumed },
+        (Err(e), _) => CaseResult::Failed(format!("{}: {e} (rerun resumes from the last checkpoint)", c.id)),
+        (Ok(()), Err(e)) => CaseResult::Failed(format!("{}: {e}", c.id)),
+    }
+}
+
+/// Run the selected cases (`indices` into `study.cases`) with `jobs` side by side.
+pub fn run_cases(study: &Study, indices: &[usize], jobs: usize, force: bool, rep: &Reporter) -> Vec<(usize, CaseResult)> {
+    let todo: Vec<usize> = indices.to_vec();
+    let overall = rep.multi.add(ProgressBar::new(todo.len() as u64));
+    overall.set_style(ProgressStyle::with_template("study {bar:30} {pos}/{len} cases [{elapsed_precise} < {eta_precise}] {msg}").unwrap());
+    let next = AtomicUsize::new(0);
+    let results = Mutex::new(Vec::new());
+    let start = Instant::now();
+    std::thread::scope(|scope| {
+        for _ in 0..jobs.max(1).min(todo.len().max(1)) {
+            scope.spawn(|| loop {
+                let k = next.fetch_add(1, Ordering::SeqCst);
+                let Some(&i) = todo.get(k) else { break };
+                let c = &study.cases[i];
+                let bar = rep.multi.add(ProgressBar::new(1000));
+                bar.set_style(ProgressStyle::with_template("  {prefix:8} {bar:30} {msg}").unwrap());
+                bar.set_prefix(c.id.clone());
+                let state = case_state(study, c);
+                if !(state == CaseState::Finished && !force) {
+                    rep.say(&format!("case {} ({}, {}, Ad = {}{}): {}", c.id, c.kind, c.agglomerate, c.ad, if c.kind == "pair" { format!(", D_a/Rg0 = {}", c.da_over_rg0) } else { String::new() }, if state == CaseState::Interrupted && !force { "resuming" } else { "starting" }));
+                }
+                let mut last = Instant::now();
+                let r = run_case(study, c, force, |t, t_end| {
+                    if last.elapsed().as_millis() > 200 {
+                        bar.set_position((1000.0 * t / t_end) as u64);
+                        bar.set_message(format!("t = {t:.2}/{t_end}"));
+                        last = Instant::now();
+                    }
+                });
+                bar.finish_and_clear();
+                rep.multi.remove(&bar);
+                match &r {
+                    CaseResult::Skipped => rep.say(&format!("case {}: finished earlier, skipped", c.id)),
+                    CaseResult::Done { seconds, steps, resumed } => rep.say(&format!("case {}: done, {steps} steps in {seconds:.1} s{}", c.id, if *resumed { " (resumed)" } else { "" })),
+                    CaseResult::Failed(e) => rep.say(&format!("case {}: FAILED: {e}", c.id)),
+                }
+                overall.inc(1);
+                overall.set_message(format!("{:.0} s", start.elapsed().as_secs_f64()));
+                results.lock().unwrap().push((i, r));
+            });
+        }
+    });
+    overall.finish_and_clear();
+    let mut r = results.into_inner().unwrap();
+    r.sort_by_key(|x| x.0);
+    r
+}
+
+/// Measure the seconds per step of this machine for the study's grid with
+/// a short run of the largest agglomerate the cases use (pair if any).
+pub fn probe_step_time(study: &Study, steps: u64) -> Result<f64, String> {
+    let c = study.cases.iter().max_by_key(|c| (c.kind == "pair") as usize * 1_000_000 + study.agglomerates[&c.agglomerate].n0).ok_or("no cases selected")?;
+    let tmp = std::env::temp_dir().join(format!("agglo-probe-{}", std::process::id()));
+    let mut cfg = run_config(study, c);
+    cfg.out = tmp.clone();
+    cfg.t_end = steps as f64 * cfg.flow.dt;
+    cfg.field_times = vec![];
+    std::fs::create_dir_all(&tmp).map_err(|e| e.to_string())?;
+    let mut sim = Simulation::new(cfg).map_err(|e| e.to_string())?;
+    sim.step().map_err(|e| e.to_string())?; // warm-up
+    let t0 = Instant::now();
+    for _ in 1..steps {
+        sim.step().map_err(|e| e.to_string())?;
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+    Ok(t0.elapsed().as_secs_f64() / (steps - 1).max(1) as f64)
+}
+
+/// Paths of the finished runs of the selected cases.
+pub fn finished_runs(study: &Study) -> Vec<PathBuf> {
+    study.cases.iter().filter(|c| case_state(study, c) == CaseState::Finished).map(|c| study.case_dir(c).join("run.h5")).collect()
+}
+
+pub fn rel(base: &Path, p: &Path) -> String {
+    p.strip_prefix(base).unwrap_or(p).display().to_string()
+}

@@ -1,0 +1,192 @@
+//! The study runner: config errors stop before any work (status 2, file,
+//! field and problem named); finished cases are skipped and interrupted
+//! ones resume to the same results; the Slurm scripts are valid, size the
+//! array to the case count, and run locally give what `pipeline run` gives.
+use data_schema::RunFile;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("agglo-pipeline-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn cases_json() -> String {
+    std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/cases.json")).unwrap()
+}
+
+/// A tiny study: one single and one pair case on small agglomerates, 16³.
+fn tiny(t_end: f64, ckpt: u64) -> serde_json::Value {
+    serde_json::json!({
+        "name": "tiny",
+        "cases": "cases.json",
+        "select": ["A.1", "B.2"],
+        "stage1": { "mode": "synthetic", "df": 2.27, "seed": 1,
+                    "sizes": { "G1": { "N0": 30, "Rg0_over_d": 2.0 } } },
+        "stage2": { "grid": 16, "t_end": t_end, "diag_every": 0.25, "snapshot_every": 0.5, "checkpoint_every": ckpt }
+    })
+}
+
+fn write_config(dir: &Path, v: &serde_json::Value) -> PathBuf {
+    std::fs::write(dir.join("cases.json"), cases_json()).unwrap();
+    let p = dir.join("study.json");
+    std::fs::write(&p, serde_json::to_string_pretty(v).unwrap()).unwrap();
+    p
+}
+
+fn pipeline(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_pipeline")).args(args).env("HDF5_USE_FILE_LOCKING", "FALSE").output().unwrap()
+}
+
+fn text(o: &Output) -> String {
+    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+}
+
+fn remove(v: &mut serde_json::Value, path: &[&str]) {
+    let mut x = v;
+    for p in &path[..path.len() - 1] {
+        x = x.get_mut(*p).unwrap();
+    }
+    x.as_object_mut().unwrap().remove(path[path.len() - 1]).unwrap();
+}
+
+#[test]
+fn config_errors_exit_2_before_any_work_and_name_the_field() {
+    let d = scratch("config");
+    let out = d.join("out");
+    let o = out.to_str().unwrap();
+    for field in [&["name"][..], &["cases"], &["stage1"], &["stage2"], &["stage1", "mode"], &["stage1", "df"], &["stage1", "seed"], &["stage2", "grid"], &["stage2", "t_end"]] {
+        let mut v = tiny(1.0, 100);
+        remove(&mut v, field);
+        let cfg = write_config(&d, &v);
+        let r = pipeline(&["run", "--config", cfg.to_str().unwrap(), "--out", o]);
+        let t = text(&r);
+        let last = field[field.len() - 1];
+        assert_eq!(r.status.code(), Some(2), "{field:?}: {t}");
+        assert!(t.contains(&format!("missing field `{last}`")) && t.contains("study.json"), "{field:?}: {t}");
+        assert!(!out.exists(), "work started despite a bad config");
+    }
+    let bad: Vec<(&str, serde_json::Value, &str)> = vec![
+        ("wrong type", serde_json::json!({"stage2": {"grid": "32"}}), "invalid type: string \"32\""),
+        ("unknown field", serde_json::json!({"stage2": {"gird": 32}}), "unknown field `gird`"),
+        ("unknown top-level field", serde_json::json!({"stage3": {}}), "unknown field `stage3`"),
+        ("odd grid", serde_json::json!({"stage2": {"grid": 17}}), "stage2.grid: expected an even number"),
+        ("bad select", serde_json::json!({"select": ["Z.9"]}), "select: \"Z.9\" matches no case"),
+        ("mode", serde_json::json!({"stage1": {"mode": "magic"}}), "stage1.mode: expected \"synthetic\" or \"turbulence\""),
+    ];
+    for (what, patch, expect) in bad {
+        let mut v = tiny(1.0, 100);
+        for (k, val) in patch.as_object().unwrap() {
+            match (v.get_mut(k), val.as_object()) {
+                (Some(target), Some(obj)) if target.is_object() => {
+                    for (kk, vv) in obj {
+                        target[kk] = vv.clone();
+                    }
+                }
+                _ => v[k] = val.clone(),
+            }
+        }
+        let cfg = write_config(&d, &v);
+        let r = pipeline(&["run", "--config", cfg.to_str().unwrap(), "--out", o]);
+        let t = text(&r);
+        assert_eq!(r.status.code(), Some(2), "{what}: {t}");
+        assert!(t.contains(expect) && t.contains("study.json"), "{what}: expected \"{expect}\" in: {t}");
+        assert!(!out.exists(), "{what}: work started despite a bad config");
+    }
+}
+
+/// A case's run file; the recorded config names the output folder, so it is blanked for comparisons.
+fn read_run(dir: &Path, case: &str) -> RunFile {
+    let mut r = RunFile::read(&dir.join("cases").join(case).join("run.h5")).unwrap();
+    r.info.config.clear();
+    r
+}
+
+#[test]
+fn finished_cases_are_skipped_and_an_interrupted_run_resumes_to_the_same_result() {
+    let d = scratch("resume");
+    let cfg = write_config(&d, &tiny(2.0, 40));
+    let c = cfg.to_str().unwrap();
+    // Reference: uninterrupted.
+    let a = d.join("a");
+    let r = pipeline(&["run", "--config", c, "--out", a.to_str().unwrap()]);
+    assert_eq!(r.status.code(), Some(0), "{}", text(&r));
+    assert!(a.join("report.html").exists() && a.join("report.md").exists());
+    // Rerun: everything is recognised as done.
+    let r = pipeline(&["run", "--config", c, "--out", a.to_str().unwrap()]);
+    let t = text(&r);
+    assert_eq!(r.status.code(), Some(0), "{t}");
+    assert!(t.contains("case A.1: finished earlier, skipped") && t.contains("case B.2: finished earlier, skipped"), "{t}");
+    // Interrupted: kill the runner once the pair case has written a checkpoint.
+    let b = d.join("b");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_pipeline")).args(["run", "--config", c, "--out", b.to_str().unwrap()]).env("HDF5_USE_FILE_LOCKING", "FALSE").stderr(std::process::Stdio::null()).spawn().unwrap();
+    let ckpt = b.join("cases").join("B.2").join("checkpoint.h5");
+    let t0 = Instant::now();
+    while !ckpt.exists() && t0.elapsed() < Duration::from_secs(120) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(ckpt.exists(), "no checkpoint appeared");
+    assert!(!RunFile::read(&b.join("cases/B.2/run.h5")).is_ok_and(|r| r.finished), "the pair case finished before the interruption: the test needs a later kill");
+    let r = pipeline(&["run", "--config", c, "--out", b.to_str().unwrap()]);
+    let t = text(&r);
+    assert_eq!(r.status.code(), Some(0), "{t}");
+    assert!(t.contains("case B.2 (pair, G1, Ad = 666, D_a/Rg0 = 0.52): resuming"), "{t}");
+    for case in ["A.1", "B.2"] {
+        assert!(read_run(&a, case) == read_run(&b, case), "{case}: resumed run differs from the uninterrupted one");
+    }
+    assert_eq!(std::fs::read_to_string(a.join("results/pair_runs.csv")).unwrap(), std::fs::read_to_string(b.join("results/pair_runs.csv")).unwrap());
+}
+
+#[test]
+fn slurm_scripts_are_valid_and_their_tasks_reproduce_pipeline_run() {
+    let d = scratch("slurm");
+    let cfg = write_config(&d, &tiny(1.0, 100));
+    let c = cfg.to_str().unwrap();
+    let (local, cluster, scripts) = (d.join("local"), d.join("cluster"), d.join("scripts"));
+    let r = pipeline(&["slurm", "--config", c, "--out", cluster.to_str().unwrap(), "--scripts", scripts.to_str().unwrap()]);
+    assert_eq!(r.status.code(), Some(0), "{}", text(&r));
+    for s in ["stage1.sbatch", "cases.sbatch", "postproc.sbatch", "submit.sh"] {
+        let st = Command::new("bash").args(["-n", scripts.join(s).to_str().unwrap()]).status().unwrap();
+        assert!(st.success(), "{s} does not parse");
+    }
+    let cases = std::fs::read_to_string(scripts.join("cases.sbatch")).unwrap();
+    assert!(cases.contains("#SBATCH --array=0-1\n"), "{cases}");
+    assert!(cases.contains("#   0: A.1\n#   1: B.2\n"), "{cases}");
+    assert!(cases.contains("case --config") && cases.contains("--index \"$SLURM_ARRAY_TASK_ID\""), "{cases}");
+    let submit = std::fs::read_to_string(scripts.join("submit.sh")).unwrap();
+    assert!(submit.contains("--dependency=afterok:$s1 cases.sbatch") && submit.contains("--dependency=afterok:$arr postproc.sbatch"), "{submit}");
+    // `pipeline list` numbers the cases as the array does.
+    let l = pipeline(&["list", "--config", c]);
+    let lt = String::from_utf8_lossy(&l.stdout).into_owned();
+    assert!(lt.lines().next().unwrap().trim_start().starts_with("0 A.1") && lt.lines().nth(1).unwrap().trim_start().starts_with("1 B.2"), "{lt}");
+    // Run the generated scripts locally, as Slurm would: stage 1, each array task, postproc.
+    let run = |script: &str, task: Option<usize>| {
+        let mut cmd = Command::new("bash");
+        cmd.arg(scripts.join(script)).env("HDF5_USE_FILE_LOCKING", "FALSE");
+        if let Some(k) = task {
+            cmd.env("SLURM_ARRAY_TASK_ID", k.to_string());
+        }
+        let o = cmd.output().unwrap();
+        assert!(o.status.success(), "{script} {task:?}: {}", text(&o));
+    };
+    run("stage1.sbatch", None);
+    run("cases.sbatch", Some(0));
+    run("cases.sbatch", Some(1));
+    run("postproc.sbatch", None);
+    let r = pipeline(&["run", "--config", c, "--out", local.to_str().unwrap()]);
+    assert_eq!(r.status.code(), Some(0), "{}", text(&r));
+    for f in ["results/single_runs.csv", "results/pair_runs.csv"] {
+        assert_eq!(std::fs::read_to_string(local.join(f)).unwrap(), std::fs::read_to_string(cluster.join(f)).unwrap(), "{f}");
+    }
+    for case in ["A.1", "B.2"] {
+        assert!(read_run(&local, case) == read_run(&cluster, case), "{case}: the Slurm task's run differs from pipeline run's");
+    }
+    // Task k ran case k: the run file of array task 1 is case B.2.
+    assert_eq!(read_run(&cluster, "B.2").info.case, "B.2");
+    assert_eq!(read_run(&cluster, "B.2").info.kind, "pair");
+}
