@@ -1,6 +1,8 @@
 # agglo: one entry point for building, testing, benchmarking and running.
-#   make demo   the main job on its small embedded default
-#   make test   the test suite (what CI runs)
+#   make demo   the main job on its small embedded default (pipeline demo)
+#   make test   the test suite (what CI runs): cargo tests, then make smoke
+#   make smoke  the whole pipeline at reduced size (configs/smoke.json)
+#   make all    the full study (configs/paper.json); prints its expected wall time first
 #   make bench  performance figures
 # Each target first makes sure the system libraries are present (HDF5 via
 # Debian's libhdf5-dev, found through pkg-config), installing them if not.
@@ -8,8 +10,11 @@
 CARGO ?= cargo
 SUDO := $(shell [ "$$(id -u)" = "0" ] || echo sudo)
 DEMO_OUT ?= demo-out
+SMOKE_OUT ?= smoke-out
+STUDY_OUT ?= study-out
+JOBS ?= 1
 
-.PHONY: all demo test bench deps build clean paraview-check
+.PHONY: all demo smoke test bench deps build clean paraview-check
 
 deps:
 	@if ! pkg-config --exists hdf5 2>/dev/null; then \
@@ -24,15 +29,18 @@ build: deps
 
 test: deps
 	$(CARGO) test --workspace
+	$(MAKE) smoke
+
+# The whole pipeline on small agglomerates at 24³ (about a minute), from scratch.
+smoke: deps
+	$(CARGO) build --release -p pipeline
+	rm -rf $(SMOKE_OUT)
+	./target/release/pipeline run --config configs/smoke.json --out $(SMOKE_OUT)
 
 demo: deps
-	$(CARGO) build --release -p dem -p turb-agglom -p shear-collide --bins --examples
-	mkdir -p $(DEMO_OUT)
-	./target/release/turb-agglom synth --n 328 --rg-over-d 4.81 --df 2.27 --seed 1 --out $(DEMO_OUT)/g1.h5
-	./target/release/shear-collide pair --agglomerate $(DEMO_OUT)/g1.h5 --ad 666 --da-over-rg0 0.52 \
-	  --grid 32 --t-end 12 --diag-every 0.5 --snapshot-every 2 --case demo-pair --out $(DEMO_OUT)/pair --force
-	./target/release/examples/summarise_run $(DEMO_OUT)/pair/run.h5
-	@echo "demo: outputs in $(DEMO_OUT)/ (g1.h5: synthetic G1 agglomerate; pair/run.h5: the run file; pair/fields_t0012.000.xmf: open in ParaView)"
+	$(CARGO) build --release -p pipeline
+	./target/release/pipeline demo --out $(DEMO_OUT)
+	@echo "demo: open $(DEMO_OUT)/report.html; ParaView files in $(DEMO_OUT)/results/<case>/*.xmf"
 
 bench: deps
 	$(CARGO) bench -p dem --bench dem_throughput
@@ -44,13 +52,15 @@ paraview-check: demo
 	@if ! python3 -c 'import sys' || ! command -v pvbatch >/dev/null 2>&1 || ! pvbatch --version >/dev/null 2>&1; then \
 	  $(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq --no-install-recommends paraview python3-paraview; \
 	fi
-	./target/release/examples/collide --agglomerate $(DEMO_OUT)/g1.h5 --speed 0.5 --time 0.5 --out $(DEMO_OUT)/vacuum
-	pvbatch scripts/check_xdmf.py $(CURDIR)/$(DEMO_OUT)/vacuum/particles.xmf $(CURDIR)/$(DEMO_OUT)/pair/fields_t0012.000.xmf
+	pvbatch scripts/check_xdmf.py $(CURDIR)/$(DEMO_OUT)/results/B.2/fields_t0012.000.xmf $(CURDIR)/$(DEMO_OUT)/results/B.2/particles_t0012.000.xmf
 
-all:
-	@echo "make all (the full study) needs stage 1 and the pipeline (issues 5, 7), which are not implemented yet." >&2
-	@exit 3
+# The full study at the study's resolution (stage 1: synthetic agglomerates
+# until turb-agglom run exists). Prints the expected wall time first.
+all: deps
+	$(CARGO) build --release -p pipeline
+	./target/release/pipeline estimate --config configs/paper.json --out $(STUDY_OUT)
+	./target/release/pipeline run --config configs/paper.json --out $(STUDY_OUT) -j $(JOBS)
 
 clean:
 	$(CARGO) clean
-	rm -rf $(DEMO_OUT)
+	rm -rf $(DEMO_OUT) $(SMOKE_OUT)

@@ -7,7 +7,7 @@ use crate::study::{finished_runs, rel, Reporter};
 use postproc::make::{self, ColorBy};
 use postproc::runs::{self, CaseRow, Run};
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// One figure of the report.
 struct Figure {
@@ -37,6 +37,7 @@ pub fn postprocess(study: &Study, rep: &Reporter, wall: Option<f64>) -> Result<P
     let paths = finished_runs(study);
     let missing: Vec<&str> = study.cases.iter().filter(|c| !paths.contains(&study.case_dir(c).join("run.h5"))).map(|c| c.id.as_str()).collect();
     let runs: Vec<Run> = paths.iter().map(|p| Run::load(p, false).map_err(|e| e.to_string())).collect::<Result<_, _>>()?;
+    rep.say(&format!("postproc: {} finished run(s) -> tables, figures and field files in {}", runs.len(), res.display()));
     let rows: Vec<CaseRow> = runs.iter().map(CaseRow::of).collect();
     let (single, pair) = (runs::single_table_csv(&rows), runs::pair_table_csv(&rows));
     let w = |name: &str, text: &str| data_schema::atomic::write_text_atomic(&res.join(name), text).map_err(|e| format!("{}: {e}", res.join(name).display()));
@@ -240,9 +241,4 @@ pub fn markdown_to_html(md: &str, title: &str) -> String {
         h += "</ul>\n";
     }
     h + "</body></html>\n"
-}
-
-/// For messages: where the report is.
-pub fn report_path(out: &Path) -> PathBuf {
-    out.join("report.html")
 }
