@@ -14,7 +14,7 @@ SMOKE_OUT ?= smoke-out
 STUDY_OUT ?= study-out
 JOBS ?= 1
 
-.PHONY: all demo smoke test bench deps build clean paraview-check
+.PHONY: all demo smoke test bench deps build clean paraview-check paraview-install
 
 deps:
 	@if ! pkg-config --exists hdf5 2>/dev/null; then \
@@ -36,6 +36,8 @@ smoke: deps
 	$(CARGO) build --release -p pipeline
 	rm -rf $(SMOKE_OUT)
 	./target/release/pipeline run --config configs/smoke.json --out $(SMOKE_OUT)
+	$(MAKE) paraview-install
+	pvbatch scripts/check_xdmf.py $(CURDIR)/$(SMOKE_OUT)/results/B.2/fields_t0006.000.xmf $(CURDIR)/$(SMOKE_OUT)/results/B.2/particles_t0006.000.xmf
 
 demo: deps
 	$(CARGO) build --release -p pipeline
@@ -46,12 +48,16 @@ bench: deps
 	$(CARGO) bench -p dem --bench dem_throughput
 	$(CARGO) bench -p shear-collide --bench flow_step
 
-# Open the demo's XDMF output with ParaView's XDMF 3 reader (headless pvbatch).
-# Installs Debian's paraview + python3-paraview (large) when pvbatch is missing.
-paraview-check: demo
-	@if ! python3 -c 'import sys' || ! command -v pvbatch >/dev/null 2>&1 || ! pvbatch --version >/dev/null 2>&1; then \
+# ParaView (pvbatch) for the headless check that the XDMF files open:
+# Debian's paraview + python3-paraview, installed when missing.
+paraview-install:
+	@if ! command -v pvbatch >/dev/null 2>&1 || ! pvbatch --version >/dev/null 2>&1; then \
+	  echo "make: installing Debian's paraview and python3-paraview for the XDMF check"; \
 	  $(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq --no-install-recommends paraview python3-paraview; \
 	fi
+
+# Open the demo's XDMF output with ParaView's XDMF 3 reader (headless pvbatch).
+paraview-check: demo paraview-install
 	pvbatch scripts/check_xdmf.py $(CURDIR)/$(DEMO_OUT)/results/B.2/fields_t0012.000.xmf $(CURDIR)/$(DEMO_OUT)/results/B.2/particles_t0012.000.xmf
 
 # The full study at the study's resolution (stage 1: synthetic agglomerates

@@ -222,6 +222,13 @@ fn run(cli: Cli) -> Result<(), PostError> {
             write(&out.join(format!("{name}_diagnostics.csv")), &csv)?;
             write(&out.join(format!("{name}_timeseries.csv")), &ts)?;
             write(&out.join(format!("{name}_rotation.json")), &json(&rot))?;
+            if r.is_pair() {
+                let mut pc = String::from("time,cross_origin_pairs,compressive_force\n");
+                for row in &r.file.pair {
+                    pc += &format!("{},{},{}\n", row[0], row[1], row[2]);
+                }
+                write(&out.join(format!("{name}_pair.csv")), &pc)?;
+            }
             match &rot {
                 Some(x) => println!(
                     "{name}: rotation rate of the largest agglomerate over t = {:.2}..{:.2} ({} snapshots): Ω_z = {:.5} ± {:.5}; fluid element −S/2 = {:.4}; ratio {:.3}",
@@ -247,6 +254,14 @@ fn run(cli: Cli) -> Result<(), PostError> {
     Ok(())
 }
 
+/// A figure of one run: load it, draw, say where.
+fn per_run(run: &Path, common: &Common, out: &Path, draw: fn(&Run, &Path) -> Result<(), PostError>) -> Result<(), PostError> {
+    prepare(out)?;
+    draw(&one(run, common)?, out)?;
+    println!("wrote {}", out.display());
+    Ok(())
+}
+
 fn figure(fig: Fig) -> Result<(), PostError> {
     let done = |out: &Path| println!("wrote {}", out.display());
     match fig {
@@ -258,26 +273,10 @@ fn figure(fig: Fig) -> Result<(), PostError> {
             }
             done(&out);
         }
-        Fig::Rg { run, out, common } => {
-            prepare(&out)?;
-            make::fig_rg(&one(&run, &common)?, &out)?;
-            done(&out);
-        }
-        Fig::Velocities { run, out, common } => {
-            prepare(&out)?;
-            make::fig_velocities(&one(&run, &common)?, &out)?;
-            done(&out);
-        }
-        Fig::Moments { run, out, common } => {
-            prepare(&out)?;
-            make::fig_moments(&one(&run, &common)?, &out)?;
-            done(&out);
-        }
-        Fig::Contacts { run, out, common } => {
-            prepare(&out)?;
-            make::fig_contacts(&one(&run, &common)?, &out)?;
-            done(&out);
-        }
+        Fig::Rg { run, out, common } => per_run(&run, &common, &out, make::fig_rg)?,
+        Fig::Velocities { run, out, common } => per_run(&run, &common, &out, make::fig_velocities)?,
+        Fig::Moments { run, out, common } => per_run(&run, &common, &out, make::fig_moments)?,
+        Fig::Contacts { run, out, common } => per_run(&run, &common, &out, make::fig_contacts)?,
         Fig::Flow { run, time, out, common } => {
             prepare(&out)?;
             make::fig_flow(&one(&run, &common)?, time, &out)?;

@@ -96,7 +96,12 @@ fn a_single_run_writes_a_readable_run_file() {
     assert!((r.info.gamma / (mu * 0.5 * sim.rg0) - 500.0).abs() < 1e-9);
     assert_eq!(r.global.len(), 3, "diagnostics at t = 0, 0.25, 0.5");
     assert!(r.agglomerates.iter().all(|a| a[2] == 30.0), "still one agglomerate of 30");
-    assert_eq!(r.snapshots.len(), 1);
+    // The snapshot at t = 0 and, although 0.5 is not a multiple of the
+    // snapshot interval, the final state (classification reads it).
+    assert_eq!(r.snapshots.len(), 2);
+    assert!((r.snapshots[1].time - 0.5).abs() < 1e-12);
+    assert_eq!(r.snapshots[1].slip.len(), 30);
+    assert_eq!(r.info.particle_radius, Some(0.02));
     assert_eq!(r.field_files, vec!["fields_t0000.500.xmf".to_string()]);
     assert!(dir.join("fields_t0000.500.h5").exists());
     // The agglomerate starts in rigid rotation at −S/2 and keeps rotating with the flow.
