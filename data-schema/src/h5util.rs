@@ -136,15 +136,22 @@ fn attr(loc: &Location, path: &Path, at: &str, name: &str) -> Result<hdf5::Attri
 
 /// Check the root `@schema` and `@schema_version` attributes of a file.
 pub fn check_schema(f: &File, path: &Path, schema: &str, version: u32) -> Result<(), SchemaError> {
+    check_schema_versions(f, path, schema, version..=version).map(|_| ())
+}
+
+/// Check `@schema` and accept any `@schema_version` in `versions`; returns
+/// the version found (for readers of several versions).
+pub fn check_schema_versions(f: &File, path: &Path, schema: &str, versions: std::ops::RangeInclusive<u32>) -> Result<u32, SchemaError> {
     let found = read_attr_str(f, path, "/", "schema")?;
     if found != schema {
         return Err(SchemaError::new(path, "/@schema", format!("expected \"{schema}\", found \"{found}\"")));
     }
     let v = read_attr_u32(f, path, "/", "schema_version")?;
-    if v != version {
-        return Err(SchemaError::new(path, "/@schema_version", format!("unknown schema version {v}: this build reads version {version}")));
+    if !versions.contains(&v) {
+        let reads = if versions.start() == versions.end() { format!("version {}", versions.start()) } else { format!("versions {} to {}", versions.start(), versions.end()) };
+        return Err(SchemaError::new(path, "/@schema_version", format!("unknown schema version {v}: this build reads {reads}")));
     }
-    Ok(())
+    Ok(v)
 }
 
 /// Write the root `@schema` and `@schema_version` attributes.

@@ -3,7 +3,7 @@
 //!
 //! # Layout (schema `agglo-run`, version 2; version 1 files are read too)
 //! ```text
-//! /                         @schema = "agglo-run", @schema_version = 1 (u32)
+//! /                         @schema = "agglo-run", @schema_version = 2 (u32)
 //!                           @finished (u8: 1 when the run reached its end time)
 //! /run                      @case @kind ("single" | "pair") @config (JSON) @tool @version (strings)
 //!                           @ad @gamma @da_over_rg0 @x0 @nu @dt @t_end @shear_rate (f64), @grid (u32)
@@ -157,14 +157,7 @@ impl RunFile {
     /// Read and validate a run file.
     pub fn read(path: &Path) -> Result<Self, SchemaError> {
         let f = open(path)?;
-        let found = read_attr_str(&f, path, "/", "schema")?;
-        if found != RUN_SCHEMA {
-            return Err(SchemaError::new(path, "/@schema", format!("expected \"{RUN_SCHEMA}\", found \"{found}\"")));
-        }
-        let version = read_attr_u32(&f, path, "/", "schema_version")?;
-        if !(1..=RUN_SCHEMA_VERSION).contains(&version) {
-            return Err(SchemaError::new(path, "/@schema_version", format!("unknown schema version {version}: this build reads versions 1 to {RUN_SCHEMA_VERSION}")));
-        }
+        let version = check_schema_versions(&f, path, RUN_SCHEMA, 1..=RUN_SCHEMA_VERSION)?;
         let v2 = version >= 2;
         let finished = f.attr("finished").and_then(|a| a.read_scalar::<u8>()).map_err(|_| SchemaError::new(path, "/@finished", "missing attribute"))? != 0;
         let r = f.group("run").map_err(|_| SchemaError::new(path, "/run", "missing group"))?;

@@ -177,30 +177,18 @@ pub fn read_grid_field(h5: &Path, name: &str) -> Result<(GridGeometry, Option<f6
         return Err(SchemaError::new(h5, format!("/{name}"), format!("non-finite value at flat index {k}")));
     }
     let geom = GridGeometry { n: [nx, ny, nz], origin, spacing };
-    let src = |ix: usize, iy: usize, iz: usize| (iz * ny + iy) * nx + ix;
-    let total = nx * ny * nz;
-    let data = if shape.len() == 3 {
-        let mut out = vec![0.0; total];
-        for ix in 0..nx {
-            for iy in 0..ny {
-                for iz in 0..nz {
-                    out[(ix * ny + iy) * nz + iz] = raw[src(ix, iy, iz)];
-                }
+    // Back from z-slowest to agglo's x-slowest layout, `comps` values a node.
+    let comps = if shape.len() == 3 { 1 } else { 3 };
+    let mut flat = vec![0.0; raw.len()];
+    for ix in 0..nx {
+        for iy in 0..ny {
+            for iz in 0..nz {
+                let (dst, src) = ((ix * ny + iy) * nz + iz, (iz * ny + iy) * nx + ix);
+                flat[comps * dst..comps * (dst + 1)].copy_from_slice(&raw[comps * src..comps * (src + 1)]);
             }
         }
-        GridData::Scalar(out)
-    } else {
-        let mut out = vec![[0.0; 3]; total];
-        for ix in 0..nx {
-            for iy in 0..ny {
-                for iz in 0..nz {
-                    let k = src(ix, iy, iz);
-                    out[(ix * ny + iy) * nz + iz] = [raw[3 * k], raw[3 * k + 1], raw[3 * k + 2]];
-                }
-            }
-        }
-        GridData::Vector(out)
-    };
+    }
+    let data = if comps == 1 { GridData::Scalar(flat) } else { GridData::Vector(flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()) };
     Ok((geom, time, data))
 }
 

@@ -142,7 +142,8 @@ fn err(path: &Path, field: &str, problem: impl std::fmt::Display) -> ConfigError
     ConfigError(format!("{}: {field}: {problem}", path.display()))
 }
 
-fn matches(pattern: &str, id: &str) -> bool {
+/// Whether case `id` matches a selection pattern: an id, or a prefix ending in `*`.
+pub fn matches(pattern: &str, id: &str) -> bool {
     match pattern.strip_suffix('*') {
         Some(prefix) => id.starts_with(prefix),
         None => pattern == id,

@@ -76,7 +76,7 @@ pub fn postprocess(study: &Study, rep: &Reporter, wall: Option<f64>) -> Result<P
     // Per-run figures.
     let wanted = |id: &str| {
         let f = &study.config.postproc.figures_for;
-        f.is_empty() || f.iter().any(|p| p.strip_suffix('*').map_or(p == id, |pre| id.starts_with(pre)))
+        f.is_empty() || f.iter().any(|p| crate::config::matches(p, id))
     };
     let mut rotation = Vec::new();
     for r in runs.iter().filter(|r| wanted(&r.name())) {

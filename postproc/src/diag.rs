@@ -55,6 +55,11 @@ pub fn radius_of_gyration(pos: &[[f64; 3]]) -> f64 {
     (pos.iter().map(|p| dist2(p, &c)).sum::<f64>() / pos.len().max(1) as f64).sqrt()
 }
 
+/// Euclidean length of a 3-vector.
+pub fn norm3(v: &[f64; 3]) -> f64 {
+    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
+}
+
 fn dist2(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)
 }

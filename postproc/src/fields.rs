@@ -88,9 +88,8 @@ pub fn export(run: &Run, t: f64, out: &Path) -> Result<Exported, PostError> {
     write_grid_fields(&fh5, &fxmf, &geom, &attrs, Some(fs.time)).map_err(|e| PostError::Output(e.to_string()))?;
 
     let snap = run.snapshot_near(t);
-    let norm = |v: &[f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
     let origin: Vec<i64> = snap.origin.iter().map(|&o| o as i64).collect();
-    let speed: Vec<f64> = snap.velocity.iter().map(norm).collect();
+    let speed: Vec<f64> = snap.velocity.iter().map(crate::diag::norm3).collect();
     let pstem = format!("t{:08.3}", snap.time);
     let (ph5, pxmf) = (out.join(format!("particles_{pstem}.h5")), out.join(format!("particles_{pstem}.xmf")));
     let mut pattrs = vec![
@@ -100,7 +99,7 @@ pub fn export(run: &Run, t: f64, out: &Path) -> Result<Exported, PostError> {
         Attribute { name: "velocity", values: Values::Vector(&snap.velocity) },
         Attribute { name: "speed", values: Values::Scalar(&speed) },
     ];
-    let slip_mag: Vec<f64> = snap.slip.iter().map(norm).collect();
+    let slip_mag: Vec<f64> = snap.slip.iter().map(crate::diag::norm3).collect();
     let coord: Vec<i64> = snap.coordination.iter().map(|&c| c as i64).collect();
     if !snap.slip.is_empty() {
         pattrs.push(Attribute { name: "slip", values: Values::Vector(&snap.slip) });

@@ -175,7 +175,7 @@ fn run(cli: Cli) -> Result<(), PostError> {
             let mut csv = String::from("case,kind,Ad,Da_over_Rg0,final_time,outcome,fragments,sizes,lone,captured_from_0,captured_from_1,finished,path\n");
             for r in &rows {
                 let c = &r.classification;
-                let cap = |o: u32| c.captured.as_ref().and_then(|v| v.iter().find(|x| x.origin == o)).map(|x| x.count.to_string()).unwrap_or_else(|| "n/a".into());
+                let cap = |o: u32| c.captured_from(o).map_or_else(|| "n/a".into(), |x| x.to_string());
                 let sizes: Vec<String> = c.sizes().iter().map(|s| s.to_string()).collect();
                 csv += &format!(
                     "{},{},{},{},{},{},{},{},{},{},{},{},{}\n",

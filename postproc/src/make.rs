@@ -131,8 +131,7 @@ pub enum ColorBy {
 /// Projected particle views at the snapshot nearest `t`.
 pub fn fig_scatter(run: &Run, t: f64, by: ColorBy, out: &Path) -> Result<(), PostError> {
     let s = run.snapshot_near(t);
-    let norm = |v: &[f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    let slip: Vec<f64> = s.slip.iter().map(norm).collect();
+    let slip: Vec<f64> = s.slip.iter().map(diag::norm3).collect();
     let coloring = match by {
         ColorBy::Origin => Coloring::Category(&s.origin),
         ColorBy::Slip => {
@@ -158,13 +157,8 @@ pub fn fig_flow(run: &Run, t: f64, out: &Path) -> Result<(), PostError> {
     let (g, u_rel) = crate::fields::read_vector(&fs.h5, "u_rel")?;
     let (_, u) = crate::fields::read_vector(&fs.h5, "u")?;
     let s = run.snapshot_near(fs.time);
-    let centre = snapshot_diagnostics(s, run.d)
-        .first()
-        .map(|gd| {
-            let m: Vec<[f64; 3]> = s.agglomerate.iter().zip(&s.position).filter(|(l, _)| **l == gd.label).map(|(_, p)| *p).collect();
-            diag::centroid(&diag::unwrap(&m))
-        })
-        .unwrap_or([0.0; 3]);
+    let largest = snapshot_diagnostics(s, run.d).into_iter().next();
+    let centre = largest.as_ref().map_or([0.0; 3], |l| l.centroid);
     let [nx, ny, nz] = g.n;
     let node = |x: f64, k: usize, n: usize| (((x - g.origin[k]) / g.spacing[k]).round().max(0.0) as usize).min(n - 1);
     let (ixc, izc) = (node(centre[0], 0, nx), node(centre[2], 2, nz));
@@ -177,8 +171,7 @@ pub fn fig_flow(run: &Run, t: f64, out: &Path) -> Result<(), PostError> {
     // The profile is drawn over the agglomerate's neighbourhood, where it
     // departs from the ambient line (over the whole gap the departure is
     // too small to see).
-    let rg = snapshot_diagnostics(s, run.d).first().map(|g| g.rg).unwrap_or(0.1);
-    let half = (4.0 * rg).max(0.5);
+    let half = (4.0 * largest.as_ref().map_or(0.1, |l| l.rg)).max(0.5);
     let window: Vec<usize> = (0..ny).filter(|&iy| (yv(iy) - centre[1]).abs() <= half).collect();
     let profile: Vec<(f64, f64)> = window.iter().map(|&iy| (u[idx(ixc, iy, izc)][0], yv(iy))).collect();
     let sr = run.file.info.shear_rate;

@@ -74,32 +74,51 @@ impl Classification {
     pub fn sizes(&self) -> Vec<usize> {
         self.groups.iter().map(|g| g.size).collect()
     }
+
+    /// Particles of `origin` captured by the other agglomerate (None when not applicable).
+    pub fn captured_from(&self, origin: u32) -> Option<usize> {
+        self.captured.as_ref().and_then(|v| v.iter().find(|x| x.origin == origin)).map(|x| x.count)
+    }
 }
 
-/// Classify a state from each particle's origin and agglomerate label
-/// (label < 0: lone; a label held by a single particle also counts as lone).
-pub fn classify(origin: &[u32], labels: &[i64], pair: bool) -> Classification {
-    assert_eq!(origin.len(), labels.len(), "origin and label arrays differ in length");
+/// Particle indices of each agglomerate label (labels < 0, lone particles, left out).
+pub fn members_by_label(labels: &[i64]) -> BTreeMap<i64, Vec<usize>> {
     let mut members: BTreeMap<i64, Vec<usize>> = BTreeMap::new();
     for (i, &l) in labels.iter().enumerate() {
         if l >= 0 {
             members.entry(l).or_default().push(i);
         }
     }
+    members
+}
+
+/// Particles of each origin among `members`, and the majority origin (None on a tie).
+pub fn composition(origin: &[u32], members: &[usize]) -> (BTreeMap<u32, usize>, Option<u32>) {
+    let mut by_origin = BTreeMap::new();
+    for &i in members {
+        *by_origin.entry(origin[i]).or_insert(0usize) += 1;
+    }
+    let max = by_origin.values().copied().max().unwrap_or(0);
+    let mut top = by_origin.iter().filter(|(_, &c)| c == max).map(|(&o, _)| o);
+    let home = match (top.next(), top.next()) {
+        (Some(o), None) => Some(o),
+        _ => None,
+    };
+    (by_origin, home)
+}
+
+/// Classify a state from each particle's origin and agglomerate label
+/// (label < 0: lone; a label held by a single particle also counts as lone).
+pub fn classify(origin: &[u32], labels: &[i64], pair: bool) -> Classification {
+    assert_eq!(origin.len(), labels.len(), "origin and label arrays differ in length");
     let mut lone = labels.iter().filter(|&&l| l < 0).count();
     let mut groups = Vec::new();
-    for m in members.values() {
+    for m in members_by_label(labels).values() {
         if m.len() < 2 {
             lone += m.len();
             continue;
         }
-        let mut by_origin = BTreeMap::new();
-        for &i in m {
-            *by_origin.entry(origin[i]).or_insert(0usize) += 1;
-        }
-        let max = *by_origin.values().max().unwrap();
-        let top: Vec<u32> = by_origin.iter().filter(|(_, &c)| c == max).map(|(&o, _)| o).collect();
-        let home = if top.len() == 1 { Some(top[0]) } else { None };
+        let (by_origin, home) = composition(origin, m);
         groups.push(Group { size: m.len(), by_origin, home });
     }
     // Largest first; ties by composition so the order is deterministic.

@@ -2,10 +2,9 @@
 //! initial size and Rg, final classification, snapshot diagnostics and the
 //! rotation rate; the study's two tables.
 use crate::diag::{self, Rotation};
-use crate::outcome::{classify, Classification};
+use crate::outcome::{classify, composition, members_by_label, Classification};
 use data_schema::{ParticleSnapshot, RunFile};
 use serde::Serialize;
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// A problem with the runs asked for (exit status 2 for input, 1 otherwise).
@@ -105,6 +104,8 @@ pub struct SnapshotDiag {
     pub n: usize,
     /// Majority origin (−1 on a tie).
     pub home: i64,
+    /// Centroid (unwrapped across the periodic sides).
+    pub centroid: [f64; 3],
     pub rg: f64,
     pub c_agg: f64,
     pub coordination: f64,
@@ -120,12 +121,7 @@ pub struct SnapshotDiag {
 /// first. Quantities that need v2 data (slip, coordination) are NaN in a
 /// version-1 file.
 pub fn snapshot_diagnostics(s: &ParticleSnapshot, d: f64) -> Vec<SnapshotDiag> {
-    let mut groups: BTreeMap<i64, Vec<usize>> = BTreeMap::new();
-    for (i, &l) in s.agglomerate.iter().enumerate() {
-        if l >= 0 {
-            groups.entry(l).or_default().push(i);
-        }
-    }
+    let groups = members_by_label(&s.agglomerate);
     let have_v2 = !s.slip.is_empty() && !s.coordination.is_empty();
     let mut out: Vec<SnapshotDiag> = groups
         .into_iter()
@@ -133,21 +129,14 @@ pub fn snapshot_diagnostics(s: &ParticleSnapshot, d: f64) -> Vec<SnapshotDiag> {
         .map(|(label, m)| {
             let pos = diag::unwrap(&m.iter().map(|&i| s.position[i]).collect::<Vec<_>>());
             let vel: Vec<[f64; 3]> = m.iter().map(|&i| s.velocity[i]).collect();
-            let norm = |v: &[f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
             let n = m.len();
             let rg = diag::radius_of_gyration(&pos);
-            let mean_v = vel.iter().map(norm).sum::<f64>() / n as f64;
-            let mut by_origin: BTreeMap<u32, usize> = BTreeMap::new();
-            for &i in &m {
-                *by_origin.entry(s.origin[i]).or_default() += 1;
-            }
-            let max = *by_origin.values().max().unwrap();
-            let top: Vec<u32> = by_origin.iter().filter(|(_, &c)| c == max).map(|(&o, _)| o).collect();
-            let home = if top.len() == 1 { top[0] as i64 } else { -1 };
+            let mean_v = vel.iter().map(diag::norm3).sum::<f64>() / n as f64;
+            let home = composition(&s.origin, &m).1.map_or(-1, |o| o as i64);
             let (coordination, mean_w, mu_c, mu_w, mu_r) = if have_v2 {
                 let coord: Vec<f64> = m.iter().map(|&i| s.coordination[i] as f64).collect();
                 let slip: Vec<[f64; 3]> = m.iter().map(|&i| s.slip[i]).collect();
-                let wmag: Vec<f64> = slip.iter().map(norm).collect();
+                let wmag: Vec<f64> = slip.iter().map(diag::norm3).collect();
                 let rot = diag::relative_rotation_rate(&pos, &slip);
                 (
                     coord.iter().sum::<f64>() / n as f64,
@@ -164,6 +153,7 @@ pub fn snapshot_diagnostics(s: &ParticleSnapshot, d: f64) -> Vec<SnapshotDiag> {
                 label,
                 n,
                 home,
+                centroid: diag::centroid(&pos),
                 rg,
                 c_agg: diag::c_agg(n as f64, d, rg),
                 coordination,
@@ -319,7 +309,7 @@ pub fn pair_table_csv(rows: &[CaseRow]) -> String {
         let c = &r.classification;
         let sizes = c.sizes();
         let cell = |k: usize| sizes.get(k).map(|x| x.to_string()).unwrap_or_default();
-        let cap = |o: u32| c.captured.as_ref().and_then(|v| v.iter().find(|x| x.origin == o)).map(|x| x.count.to_string()).unwrap_or_else(|| "n/a".into());
+        let cap = |o: u32| c.captured_from(o).map_or_else(|| "n/a".into(), |x| x.to_string());
         s += &format!(
             "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             r.case,

@@ -300,12 +300,13 @@ impl Simulation {
     pub fn observe(&mut self) -> Result<(), RunError> {
         let t = self.flow.time;
         let eps = 1e-9 * self.cfg.flow.dt;
-        if t + eps >= self.next_diag {
-            self.record_diagnostics();
+        let diagnostics = t + eps >= self.next_diag;
+        let snapshot = t + eps >= self.next_snapshot;
+        self.record(diagnostics, snapshot);
+        if diagnostics {
             self.next_diag += self.cfg.diag_every;
         }
-        if t + eps >= self.next_snapshot {
-            self.record_snapshot();
+        if snapshot {
             self.next_snapshot += self.cfg.snapshot_every;
         }
         let due: Vec<f64> = self.cfg.field_times.iter().cloned().filter(|ft| (t - ft).abs() < 0.5 * self.cfg.flow.dt).collect();
@@ -332,53 +333,52 @@ impl Simulation {
         u
     }
 
-    fn record_diagnostics(&mut self) {
+    /// Record the diagnostics and/or a particle snapshot of the current
+    /// state; the fluid velocity at the particles and the agglomerate
+    /// labelling are computed once for both.
+    fn record(&mut self, diagnostics: bool, snapshot: bool) {
+        if !diagnostics && !snapshot {
+            return;
+        }
         let t = self.flow.time;
         let u_p = self.fluid_velocity_at_particles();
         let edges = self.dem.contact_edges();
         let p = &self.dem.particles;
-        let (_, stats) = agglomerates(&p.pos, &edges, &self.dem.domain);
-        for s in &stats {
-            let coord = s.coordination;
-            let mean_v = s.members.iter().map(|&i| p.vel[i].norm()).sum::<f64>() / s.n as f64;
-            let mean_w = s.members.iter().map(|&i| (p.vel[i] - u_p[i]).norm()).sum::<f64>() / s.n as f64;
-            self.record.agglomerates.push([t, s.label as f64, s.n as f64, s.centroid.x, s.centroid.y, s.centroid.z, s.rg, coord, mean_v, mean_w]);
+        let (labels, stats) = agglomerates(&p.pos, &edges, &self.dem.domain);
+        if diagnostics {
+            for s in &stats {
+                let mean_v = s.members.iter().map(|&i| p.vel[i].norm()).sum::<f64>() / s.n as f64;
+                let mean_w = s.members.iter().map(|&i| (p.vel[i] - u_p[i]).norm()).sum::<f64>() / s.n as f64;
+                self.record.agglomerates.push([t, s.label as f64, s.n as f64, s.centroid.x, s.centroid.y, s.centroid.z, s.rg, s.coordination, mean_v, mean_w]);
+            }
+            if self.cfg.kind == Kind::Pair {
+                let (cross, force) = cross_pairs(&self.dem);
+                self.record.pair.push([t, cross as f64, force]);
+            }
+            let flow_div = if self.flow.step > 0 { self.flow.max_divergence() } else { 0.0 };
+            self.record.global.push([t, stats.len() as f64, flow_div, p.kinetic_energy()]);
         }
-        if self.cfg.kind == Kind::Pair {
-            let (cross, force) = cross_pairs(&self.dem);
-            self.record.pair.push([t, cross as f64, force]);
+        if snapshot {
+            let v3 = |v: &[Vec3]| -> Vec<[f64; 3]> { v.iter().map(|x| [x.x, x.y, x.z]).collect() };
+            let mut coordination = vec![0u32; p.len()];
+            for [i, j] in &edges {
+                coordination[*i as usize] += 1;
+                coordination[*j as usize] += 1;
+            }
+            let slip = p.vel.iter().zip(&u_p).map(|(v, u)| [v.x - u.x, v.y - u.y, v.z - u.z]).collect();
+            self.record.snapshots.push(ParticleSnapshot {
+                time: t,
+                position: v3(&p.pos),
+                velocity: v3(&p.vel),
+                origin: p.origin.clone(),
+                agglomerate: labels,
+                compressive_force: self.dem.compressive_force(),
+                slip,
+                angular_velocity: v3(&p.omega),
+                coordination,
+                radius: p.radius.clone(),
+            });
         }
-        let mut flow_div = 0.0;
-        if self.flow.step > 0 {
-            flow_div = self.flow.max_divergence();
-        }
-        self.record.global.push([t, stats.len() as f64, flow_div, self.dem.particles.kinetic_energy()]);
-    }
-
-    fn record_snapshot(&mut self) {
-        let u_p = self.fluid_velocity_at_particles();
-        let p = &self.dem.particles;
-        let edges = self.dem.contact_edges();
-        let (labels, _) = agglomerates(&p.pos, &edges, &self.dem.domain);
-        let v3 = |v: &[Vec3]| -> Vec<[f64; 3]> { v.iter().map(|x| [x.x, x.y, x.z]).collect() };
-        let mut coordination = vec![0u32; p.len()];
-        for [i, j] in &edges {
-            coordination[*i as usize] += 1;
-            coordination[*j as usize] += 1;
-        }
-        let slip = p.vel.iter().zip(&u_p).map(|(v, u)| [v.x - u.x, v.y - u.y, v.z - u.z]).collect();
-        self.record.snapshots.push(ParticleSnapshot {
-            time: self.flow.time,
-            position: v3(&p.pos),
-            velocity: v3(&p.vel),
-            origin: p.origin.clone(),
-            agglomerate: labels,
-            compressive_force: self.dem.compressive_force(),
-            slip,
-            angular_velocity: v3(&p.omega),
-            coordination,
-            radius: p.radius.clone(),
-        });
     }
 
     /// Write u, u_rel, ω_rel and c at the current time; returns the XDMF name.
@@ -436,12 +436,9 @@ impl Simulation {
         // when t_end is not a multiple of the output intervals.
         let t = self.flow.time;
         let eps = 1e-9 * self.cfg.flow.dt;
-        if self.record.global.last().is_none_or(|r| r[0] < t - eps) {
-            self.record_diagnostics();
-        }
-        if self.record.snapshots.last().is_none_or(|s| s.time < t - eps) {
-            self.record_snapshot();
-        }
+        let diagnostics = self.record.global.last().is_none_or(|r| r[0] < t - eps);
+        let snapshot = self.record.snapshots.last().is_none_or(|s| s.time < t - eps);
+        self.record(diagnostics, snapshot);
         self.record.finished = true;
         Ok(())
     }
