@@ -4,4 +4,6 @@
 //! - [`synth`]: fractal agglomerates with prescribed N, d_f, k_f (working).
 //! - The turbulence solver is not implemented yet (issue 5).
 pub mod export;
+pub mod spectral;
 pub mod synth;
+pub mod turbulence;

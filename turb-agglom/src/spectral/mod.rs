@@ -1,0 +1,7 @@
+//! The pseudo-spectral turbulence solver of stage 1 (METHODS.md §2).
+pub mod fft3;
+pub mod ns;
+pub mod stats;
+
+pub use fft3::{Fft3, C64};
+pub use ns::{Coupling, Dealias, NsParams, SpectralNs, Viscous, BOX};

@@ -1,0 +1,615 @@
+//! Pseudo-spectral Navier–Stokes in the periodic box [0, 2π)³
+//! (METHODS.md §2).
+//!
+//! Rotational form `∂u/∂t = P[u × ω + f] − ν k² u` for the Fourier
+//! coefficients `û(k)` (`P` the projection onto divergence-free fields,
+//! `f` the forcing plus the particles' body force); the pressure never
+//! appears. Time stepping: classical RK4 with the exact integrating factor
+//! `e^{−ν k² t}` for viscosity (or explicit viscosity, for the spectralDNS
+//! regression), Δt from a CFL condition or fixed.
+//!
+//! **Dealiasing.** Either the 2/3 rule (keep `|k_i| ≤ ⌊(N−1)/3⌋`, exact
+//! for the quadratic term) or phase shifting with spherical truncation at
+//! `|k| ≤ √2 N/3`: the nonlinear term of RK stages 1 and 3 is evaluated on
+//! the grid shifted by a random `s` (new every step), that of stages 2 and 4
+//! on the grid shifted by `s + Δ/2 (1, 1, 1)`. RK4's weights give both
+//! shifts the same total weight 1/2 in the update (1/6 + 1/3 each), and
+//! the aliases that wrap an odd number of directions change sign between
+//! the two shifts, so they cancel to the order of the stage differences
+//! (Rogallo 1981's scheme, for RK4); the aliases that wrap two directions
+//! cannot reach the sphere `|k| ≤ √2 N/3` (Patterson & Orszag 1971).
+//!
+//! **Forcing.** Constant energy injection in the band `0 < |k| ≤ k_f`:
+//! `f̂ = P/(2 E_f) û` for the band's modes, `E_f` the band's energy, so
+//! the injected power `Σ f̂·û*` is exactly `P` at every stage; the force
+//! is parallel to the band's velocity, hence divergence-free and, for
+//! isotropic turbulence, statistically isotropic.
+//!
+//! Normalisation: `û` are Fourier coefficients, `u(x) = Σ_k û(k) e^{ik·x}`,
+//! so `E = ½⟨u·u⟩ = ½ Σ_k |û(k)|²` (Parseval). The spectrum holds the
+//! Hermitian half `kz ≥ 0`; the kz = 0 plane counts once, the others twice.
+use super::fft3::{wavenumber, Fft3, C64};
+use rayon::prelude::*;
+
+/// How aliasing errors of the quadratic term are removed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Dealias {
+    /// Keep `|k_i| ≤ ⌊(N−1)/3⌋`.
+    TwoThirds,
+    /// Random phase shifts (two per step) and spherical truncation at √2 N/3.
+    PhaseShift,
+}
+
+/// How viscosity is integrated.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Viscous {
+    /// Exact integrating factor `e^{−ν k² t}`.
+    IntegratingFactor,
+    /// `−ν k² û` in the RK right-hand side.
+    Explicit,
+}
+
+/// Solver parameters.
+#[derive(Clone, Copy, Debug)]
+pub struct NsParams {
+    pub n: usize,
+    pub nu: f64,
+    pub dealias: Dealias,
+    pub viscous: Viscous,
+    /// Energy injection rate P (0: unforced).
+    pub power: f64,
+    /// Forcing band radius k_f.
+    pub k_force: f64,
+    /// CFL number for `Δt = cfl / Σ_i (max|u_i| / Δx)`.
+    pub cfl: f64,
+    /// Largest Δt.
+    pub dt_max: f64,
+    /// Fixed Δt instead of the CFL condition.
+    pub dt_fixed: Option<f64>,
+    /// Seed of the phase shifts.
+    pub seed: u64,
+}
+
+/// The box side.
+pub const BOX: f64 = 2.0 * std::f64::consts::PI;
+
+/// What the particles do to the fluid: called once per step, at the first
+/// RK stage, with u and ω on the grid shifted by `shift` (node j at
+/// `j Δx + shift`).
+pub trait Coupling {
+    /// Sample u and ω at the particles and advance them over `dt`.
+    fn sample_and_advance(&mut self, shift: [f64; 3], u: [&[f64]; 3], w: [&[f64]; 3], dt: f64) -> Result<(), String>;
+    /// Write the body force per unit mass on the shifted grid into `out`;
+    /// false: no force (one-way coupling).
+    fn spread(&mut self, out: [&mut [f64]; 3]) -> bool;
+}
+
+#[derive(Clone, Copy)]
+struct Ptr(*mut C64);
+unsafe impl Send for Ptr {}
+unsafe impl Sync for Ptr {}
+impl Ptr {
+    #[inline]
+    unsafe fn get(self, i: usize) -> C64 {
+        *self.0.add(i)
+    }
+    #[inline]
+    unsafe fn set(self, i: usize, v: C64) {
+        *self.0.add(i) = v
+    }
+}
+fn ptrs<const K: usize>(a: &mut [Vec<C64>; K]) -> [Ptr; K] {
+    std::array::from_fn(|c| Ptr(a[c].as_mut_ptr()))
+}
+
+pub struct SpectralNs {
+    pub p: NsParams,
+    pub fft: Fft3,
+    /// Fourier coefficients of the velocity (the state).
+    pub u_hat: [Vec<C64>; 3],
+    /// Particle body force per unit mass, Fourier coefficients (held over a step).
+    pub fp_hat: [Vec<C64>; 3],
+    /// Physical work fields: after a step's first stage, u × ω + nothing; use
+    /// [`SpectralNs::velocity`] for the physical velocity.
+    pub phys: [Vec<f64>; 6],
+    acc: [Vec<C64>; 3],
+    stage: [Vec<C64>; 3],
+    wk: [Vec<C64>; 6],
+    /// e^{−ν k² Δt/2} of the current step.
+    eh: Vec<f64>,
+    /// Per-axis phase factors e^{i k s} of the current shift.
+    phase: [Vec<C64>; 3],
+    /// Forcing band: spectral index and Hermitian weight.
+    band: Vec<(usize, f64)>,
+    pub time: f64,
+    pub step: u64,
+    /// Δt of the last step.
+    pub dt: f64,
+    /// Whether the particle force of the current step is non-zero.
+    fp_on: bool,
+    /// Largest |u_i| on the grid at the last step's first stage.
+    pub max_speed: [f64; 3],
+}
+
+impl SpectralNs {
+    pub fn new(p: NsParams) -> Self {
+        let fft = Fft3::new(p.n);
+        let (ls, lp) = (fft.spectral_len(), fft.physical_len());
+        let z = || vec![C64::default(); ls];
+        let mut s = Self {
+            p,
+            u_hat: [z(), z(), z()],
+            fp_hat: [z(), z(), z()],
+            phys: std::array::from_fn(|_| vec![0.0; lp]),
+            acc: [z(), z(), z()],
+            stage: [z(), z(), z()],
+            wk: std::array::from_fn(|_| z()),
+            eh: vec![1.0; ls],
+            phase: std::array::from_fn(|_| vec![C64::new(1.0, 0.0); p.n]),
+            band: Vec::new(),
+            time: 0.0,
+            step: 0,
+            dt: 0.0,
+            fp_on: false,
+            max_speed: [0.0; 3],
+            fft,
+        };
+        let n = p.n;
+        for kz in 0..s.fft.nzc {
+            for ky in 0..n {
+                for kx in 0..n {
+                    let k2 = s.k2(kx, ky, kz);
+                    if k2 > 0.0 && k2 <= p.k_force * p.k_force && s.kept(kx, ky, kz) {
+                        s.band.push(((kz * n + ky) * n + kx, s.weight(kz)));
+                    }
+                }
+            }
+        }
+        s
+    }
+
+    /// Grid spacing.
+    pub fn dx(&self) -> f64 {
+        BOX / self.p.n as f64
+    }
+
+    #[inline]
+    fn k2(&self, kx: usize, ky: usize, kz: usize) -> f64 {
+        let n = self.p.n;
+        let (a, b, c) = (wavenumber(kx, n), wavenumber(ky, n), kz as f64);
+        a * a + b * b + c * c
+    }
+
+    /// Hermitian weight of a kz plane (kz = 0 and kz = N/2 once, others twice).
+    #[inline]
+    pub fn weight(&self, kz: usize) -> f64 {
+        if kz == 0 || 2 * kz == self.p.n {
+            1.0
+        } else {
+            2.0
+        }
+    }
+
+    /// Largest kept wavenumber magnitude along an axis (2/3 rule) or the
+    /// truncation radius (phase shift): the k_max of k_max η.
+    pub fn k_max(&self) -> f64 {
+        let n = self.p.n;
+        match self.p.dealias {
+            Dealias::TwoThirds => ((n - 1) / 3) as f64,
+            Dealias::PhaseShift => 2f64.sqrt() * n as f64 / 3.0,
+        }
+    }
+
+    /// Whether a mode survives dealiasing.
+    #[inline]
+    pub fn kept(&self, kx: usize, ky: usize, kz: usize) -> bool {
+        let n = self.p.n;
+        let (a, b, c) = (wavenumber(kx, n).abs(), wavenumber(ky, n).abs(), kz as f64);
+        if 2 * kx == n || 2 * ky == n || 2 * kz == n {
+            return false;
+        }
+        match self.p.dealias {
+            Dealias::TwoThirds => {
+                let m = ((n - 1) / 3) as f64;
+                a <= m && b <= m && c <= m
+            }
+            Dealias::PhaseShift => {
+                let r = self.k_max();
+                a * a + b * b + c * c <= r * r
+            }
+        }
+    }
+
+    /// Set the velocity from physical fields (projected and truncated).
+    pub fn set_velocity(&mut self, u: [&[f64]; 3]) {
+        let inv = 1.0 / self.fft.physical_len() as f64;
+        for c in 0..3 {
+            self.fft.forward(u[c], &mut self.u_hat[c]);
+            self.u_hat[c].iter_mut().for_each(|v| *v *= inv);
+        }
+        self.project_and_truncate();
+    }
+
+    /// Remove the divergent part and the modes dealiasing drops.
+    pub fn project_and_truncate(&mut self) {
+        let n = self.p.n;
+        let pl = n * n;
+        let u = ptrs(&mut self.u_hat);
+        let this = &*self;
+        (0..self.fft.nzc).into_par_iter().for_each(|kz| {
+            for ky in 0..n {
+                for kx in 0..n {
+                    let m = kz * pl + ky * n + kx;
+                    // SAFETY: each task writes only its own kz plane.
+                    unsafe {
+                        if !this.kept(kx, ky, kz) {
+                            for c in 0..3 {
+                                u[c].set(m, C64::default());
+                            }
+                            continue;
+                        }
+                        let k = [wavenumber(kx, n), wavenumber(ky, n), kz as f64];
+                        let k2 = k[0] * k[0] + k[1] * k[1] + k[2] * k[2];
+                        if k2 == 0.0 {
+                            continue;
+                        }
+                        let v = [u[0].get(m), u[1].get(m), u[2].get(m)];
+                        let kv = (v[0] * k[0] + v[1] * k[1] + v[2] * k[2]) / k2;
+                        for c in 0..3 {
+                            u[c].set(m, v[c] - kv * k[c]);
+                        }
+                    }
+                }
+            }
+        });
+    }
+
+    /// The physical velocity into `out` (uses the spectral work arrays).
+    pub fn velocity(&mut self, out: &mut [Vec<f64>; 3]) {
+        for c in 0..3 {
+            self.wk[c].copy_from_slice(&self.u_hat[c]);
+            self.fft.inverse(&mut self.wk[c], &mut out[c]);
+        }
+    }
+
+    /// Fill `wk[0..3]` with `i k_c û_c` (no sum) and transform: the
+    /// diagonal velocity gradients ∂u_c/∂x_c in `phys[0..3]`.
+    pub fn diagonal_gradients(&mut self) -> [&[f64]; 3] {
+        let n = self.p.n;
+        for c in 0..3 {
+            let (src, dst) = (&self.u_hat[c], &mut self.wk[c]);
+            dst.par_chunks_mut(n * n).zip(src.par_chunks(n * n)).enumerate().for_each(|(kz, (d, s))| {
+                for ky in 0..n {
+                    for kx in 0..n {
+                        let k = [wavenumber(kx, n), wavenumber(ky, n), kz as f64][c];
+                        d[ky * n + kx] = s[ky * n + kx] * C64::new(0.0, k);
+                    }
+                }
+            });
+            self.fft.inverse(&mut self.wk[c], &mut self.phys[c]);
+        }
+        [&self.phys[0], &self.phys[1], &self.phys[2]]
+    }
+
+    /// Kinetic energy ½⟨u·u⟩ and ½⟨ω·ω⟩ from the spectrum.
+    pub fn energy_and_enstrophy(&self) -> (f64, f64) {
+        let n = self.p.n;
+        let (mut e, mut z) = (0.0, 0.0);
+        for kz in 0..self.fft.nzc {
+            let w = self.weight(kz);
+            for ky in 0..n {
+                for kx in 0..n {
+                    let m = (kz * n + ky) * n + kx;
+                    let a = self.u_hat[0][m].norm_sqr() + self.u_hat[1][m].norm_sqr() + self.u_hat[2][m].norm_sqr();
+                    e += 0.5 * w * a;
+                    z += 0.5 * w * a * self.k2(kx, ky, kz);
+                }
+            }
+        }
+        (e, z)
+    }
+
+    /// Shell-summed energy spectrum E(k), shells `k − ½ ≤ |k| < k + ½`.
+    pub fn spectrum(&self) -> Vec<f64> {
+        let n = self.p.n;
+        let mut s = vec![0.0; n];
+        for kz in 0..self.fft.nzc {
+            let w = self.weight(kz);
+            for ky in 0..n {
+                for kx in 0..n {
+                    let m = (kz * n + ky) * n + kx;
+                    let a = self.u_hat[0][m].norm_sqr() + self.u_hat[1][m].norm_sqr() + self.u_hat[2][m].norm_sqr();
+                    let b = self.k2(kx, ky, kz).sqrt().round() as usize;
+                    if b < n {
+                        s[b] += 0.5 * w * a;
+                    }
+                }
+            }
+        }
+        let last = s.iter().rposition(|v| *v > 0.0).unwrap_or(0);
+        s.truncate(last + 1);
+        s
+    }
+
+    /// Mean velocity (the k = 0 coefficients).
+    pub fn mean_velocity(&self) -> [f64; 3] {
+        [self.u_hat[0][0].re, self.u_hat[1][0].re, self.u_hat[2][0].re]
+    }
+
+    /// Energy of the forcing band of `src`.
+    fn band_energy(&self, src: &[Vec<C64>; 3]) -> f64 {
+        self.band.iter().map(|&(m, w)| 0.5 * w * (src[0][m].norm_sqr() + src[1][m].norm_sqr() + src[2][m].norm_sqr())).sum()
+    }
+
+    fn set_phase(&mut self, s: [f64; 3]) {
+        let n = self.p.n;
+        for a in 0..3 {
+            for i in 0..n {
+                let (sn, cs) = (wavenumber(i, n) * s[a]).sin_cos();
+                self.phase[a][i] = C64::new(cs, sn);
+            }
+        }
+    }
+
+    /// The two grid shifts of a step.
+    fn shifts(&self) -> [[f64; 3]; 2] {
+        match self.p.dealias {
+            Dealias::TwoThirds => [[0.0; 3]; 2],
+            Dealias::PhaseShift => {
+                let mut r = dem::rng::Rng::new(self.p.seed ^ self.step.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(0x632B_E59B_D9B4_E019));
+                let dx = self.dx();
+                let s = [r.uniform() * dx, r.uniform() * dx, r.uniform() * dx];
+                [s, [s[0] + 0.5 * dx, s[1] + 0.5 * dx, s[2] + 0.5 * dx]]
+            }
+        }
+    }
+
+    /// One RK4 step. `coupling` (if any) is called at the first stage.
+    pub fn advance(&mut self, mut coupling: Option<&mut dyn Coupling>) -> Result<(), String> {
+        let shifts = self.shifts();
+        for s in 0..4 {
+            let c = if s == 0 { coupling.take() } else { None };
+            self.stage(s, shifts[s % 2], c)?;
+        }
+        self.time += self.dt;
+        self.step += 1;
+        Ok(())
+    }
+
+    /// Stage `s` of RK4: evaluate the right-hand side at the stage input
+    /// (û for s = 0, the stage array otherwise) and combine.
+    fn stage(&mut self, s: usize, shift: [f64; 3], coupling: Option<&mut dyn Coupling>) -> Result<(), String> {
+        let n = self.p.n;
+        let pl = n * n;
+        let nzc = self.fft.nzc;
+        self.set_phase(shift);
+        // 1. Shifted û and ω̂ = i k × û into wk.
+        {
+            let src = if s == 0 { ptrs(&mut self.u_hat) } else { ptrs(&mut self.stage) };
+            let wk = ptrs(&mut self.wk);
+            let this = &*self;
+            (0..nzc).into_par_iter().for_each(|kz| {
+                for ky in 0..n {
+                    let pyz = this.phase[1][ky] * this.phase[2][kz];
+                    for kx in 0..n {
+                        let m = kz * pl + ky * n + kx;
+                        let k = [wavenumber(kx, n), wavenumber(ky, n), kz as f64];
+                        let ph = this.phase[0][kx] * pyz;
+                        // SAFETY: each task writes only its own kz plane of wk.
+                        unsafe {
+                            let u = [src[0].get(m) * ph, src[1].get(m) * ph, src[2].get(m) * ph];
+                            let i = C64::new(0.0, 1.0);
+                            wk[0].set(m, u[0]);
+                            wk[1].set(m, u[1]);
+                            wk[2].set(m, u[2]);
+                            wk[3].set(m, i * (u[2] * k[1] - u[1] * k[2]));
+                            wk[4].set(m, i * (u[0] * k[2] - u[2] * k[0]));
+                            wk[5].set(m, i * (u[1] * k[0] - u[0] * k[1]));
+                        }
+                    }
+                }
+            });
+        }
+        for c in 0..6 {
+            self.fft.inverse(&mut self.wk[c], &mut self.phys[c]);
+        }
+        // 2. First stage: Δt, the particles.
+        if s == 0 {
+            for c in 0..3 {
+                self.max_speed[c] = self.phys[c].par_iter().map(|v| v.abs()).reduce(|| 0.0, f64::max);
+            }
+            if let Some(c) = (0..3).find(|&c| !self.max_speed[c].is_finite()) {
+                return Err(format!("velocity component {c} is not finite at step {}, t = {:.5}", self.step, self.time));
+            }
+            self.dt = match self.p.dt_fixed {
+                Some(dt) => dt,
+                None => {
+                    let rate: f64 = self.max_speed.iter().sum::<f64>() / self.dx();
+                    if rate > 0.0 {
+                        (self.p.cfl / rate).min(self.p.dt_max)
+                    } else {
+                        self.p.dt_max
+                    }
+                }
+            };
+            self.fp_on = false;
+            if let Some(cp) = coupling {
+                let [u0, u1, u2, w0, w1, w2] = &self.phys;
+                cp.sample_and_advance(shift, [u0, u1, u2], [w0, w1, w2], self.dt)?;
+                cross_in_place(&mut self.phys);
+                let [_, _, _, f0, f1, f2] = &mut self.phys;
+                if cp.spread([f0, f1, f2]) {
+                    self.fp_on = true;
+                    for c in 0..3 {
+                        self.fft.forward(&self.phys[3 + c], &mut self.fp_hat[c]);
+                    }
+                    self.unshift_fp();
+                }
+            } else {
+                cross_in_place(&mut self.phys);
+            }
+        } else {
+            cross_in_place(&mut self.phys);
+        }
+        for c in 0..3 {
+            self.fft.forward(&self.phys[c], &mut self.wk[c]);
+        }
+        // 3. Right-hand side and the RK combination.
+        let src_is_state = s == 0;
+        let coef = if self.p.power > 0.0 {
+            let e = if src_is_state { self.band_energy(&self.u_hat) } else { self.band_energy(&self.stage) };
+            if e > 0.0 {
+                self.p.power / (2.0 * e)
+            } else {
+                0.0
+            }
+        } else {
+            0.0
+        };
+        let kf2 = self.p.k_force * self.p.k_force;
+        let h = self.dt;
+        let nu = self.p.nu;
+        let inv_n3 = 1.0 / self.fft.physical_len() as f64;
+        let explicit = self.p.viscous == Viscous::Explicit;
+        let fp_on = self.fp_on;
+        let u0 = ptrs(&mut self.u_hat);
+        let st = ptrs(&mut self.stage);
+        let acc = ptrs(&mut self.acc);
+        let fp = ptrs(&mut self.fp_hat);
+        let wk = ptrs(&mut self.wk);
+        let eh = self.eh.as_mut_ptr() as usize;
+        let this = &*self;
+        (0..nzc).into_par_iter().for_each(|kz| {
+            for ky in 0..n {
+                let pyz = (this.phase[1][ky] * this.phase[2][kz]).conj();
+                for kx in 0..n {
+                    let m = kz * pl + ky * n + kx;
+                    // SAFETY: each task reads and writes only its own kz plane.
+                    unsafe {
+                        let e_ptr = (eh as *mut f64).add(m);
+                        if !this.kept(kx, ky, kz) {
+                            for c in 0..3 {
+                                st[c].set(m, C64::default());
+                                if s == 0 {
+                                    acc[c].set(m, C64::default());
+                                }
+                            }
+                            continue;
+                        }
+                        let k = [wavenumber(kx, n), wavenumber(ky, n), kz as f64];
+                        let k2 = k[0] * k[0] + k[1] * k[1] + k[2] * k[2];
+                        let ph = this.phase[0][kx].conj() * pyz * inv_n3;
+                        let inp = if src_is_state { [u0[0].get(m), u0[1].get(m), u0[2].get(m)] } else { [st[0].get(m), st[1].get(m), st[2].get(m)] };
+                        let mut r = [wk[0].get(m) * ph, wk[1].get(m) * ph, wk[2].get(m) * ph];
+                        if fp_on {
+                            for c in 0..3 {
+                                r[c] += fp[c].get(m);
+                            }
+                        }
+                        if k2 > 0.0 {
+                            let kr = (r[0] * k[0] + r[1] * k[1] + r[2] * k[2]) / k2;
+                            for c in 0..3 {
+                                r[c] -= kr * k[c];
+                            }
+                            if k2 <= kf2 {
+                                for c in 0..3 {
+                                    r[c] += inp[c] * coef;
+                                }
+                            }
+                        }
+                        if explicit {
+                            for c in 0..3 {
+                                r[c] -= inp[c] * (nu * k2);
+                            }
+                        }
+                        if s == 0 {
+                            *e_ptr = if explicit { 1.0 } else { (-0.5 * nu * k2 * h).exp() };
+                        }
+                        let e = *e_ptr;
+                        for c in 0..3 {
+                            let un = u0[c].get(m);
+                            match s {
+                                0 => {
+                                    acc[c].set(m, (un + r[c] * (h / 6.0)) * (e * e));
+                                    st[c].set(m, (un + r[c] * (0.5 * h)) * e);
+                                }
+                                1 => {
+                                    acc[c].set(m, acc[c].get(m) + r[c] * (e * h / 3.0));
+                                    st[c].set(m, un * e + r[c] * (0.5 * h));
+                                }
+                                2 => {
+                                    acc[c].set(m, acc[c].get(m) + r[c] * (e * h / 3.0));
+                                    st[c].set(m, un * (e * e) + r[c] * (e * h));
+                                }
+                                _ => u0[c].set(m, acc[c].get(m) + r[c] * (h / 6.0)),
+                            }
+                        }
+                    }
+                }
+            }
+        });
+        Ok(())
+    }
+
+    /// Normalise the particle force's transform and undo the grid shift of
+    /// the current phase; truncate.
+    fn unshift_fp(&mut self) {
+        let n = self.p.n;
+        let pl = n * n;
+        let inv_n3 = 1.0 / self.fft.physical_len() as f64;
+        let fp = ptrs(&mut self.fp_hat);
+        let this = &*self;
+        (0..self.fft.nzc).into_par_iter().for_each(|kz| {
+            for ky in 0..n {
+                for kx in 0..n {
+                    let m = kz * pl + ky * n + kx;
+                    let ph = (this.phase[0][kx] * this.phase[1][ky] * this.phase[2][kz]).conj() * inv_n3;
+                    let keep = this.kept(kx, ky, kz);
+                    // SAFETY: each task writes only its own kz plane.
+                    unsafe {
+                        for c in 0..3 {
+                            fp[c].set(m, if keep { fp[c].get(m) * ph } else { C64::default() });
+                        }
+                    }
+                }
+            }
+        });
+    }
+
+    /// Largest |k·û| / |k| |û| over the modes: the divergence left (round-off).
+    pub fn max_divergence(&self) -> f64 {
+        let n = self.p.n;
+        let mut worst: f64 = 0.0;
+        let scale = self.energy_and_enstrophy().0.sqrt().max(1e-300);
+        for kz in 0..self.fft.nzc {
+            for ky in 0..n {
+                for kx in 0..n {
+                    let m = (kz * n + ky) * n + kx;
+                    let k = [wavenumber(kx, n), wavenumber(ky, n), kz as f64];
+                    let d = self.u_hat[0][m] * k[0] + self.u_hat[1][m] * k[1] + self.u_hat[2][m] * k[2];
+                    worst = worst.max(d.norm());
+                }
+            }
+        }
+        worst / scale
+    }
+}
+
+/// `phys[0..3] ← phys[0..3] × phys[3..6]` pointwise (u × ω).
+fn cross_in_place(phys: &mut [Vec<f64>; 6]) {
+    let [a0, a1, a2, b0, b1, b2] = phys;
+    let (b0, b1, b2) = (&*b0, &*b1, &*b2);
+    const CH: usize = 4096;
+    a0.par_chunks_mut(CH).zip(a1.par_chunks_mut(CH)).zip(a2.par_chunks_mut(CH)).enumerate().for_each(|(c, ((x, y), z))| {
+        let o = c * CH;
+        for q in 0..x.len() {
+            let (u, v, w) = (x[q], y[q], z[q]);
+            let (p, r, s) = (b0[o + q], b1[o + q], b2[o + q]);
+            x[q] = v * s - w * r;
+            y[q] = w * p - u * s;
+            z[q] = u * r - v * p;
+        }
+    });
+}

@@ -1,0 +1,99 @@
+//! Turbulence statistics of the spectral solver (METHODS.md §2).
+//!
+//! From the spectrum, with `E = Σ E(k)` and `ε = 2ν Σ k² E(k)` (= ν⟨ω·ω⟩):
+//! `u' = (2E/3)^½`, `λ = (15 ν u'²/ε)^½`, `Re_λ = u' λ/ν`,
+//! `η = (ν³/ε)^¼`, `L = π/(2u'²) Σ E(k)/k`, `T_L = L/u'`,
+//! `τ_η = (ν/ε)^½`, `u_η = (νε)^¼`. The velocity-derivative skewness
+//! `⟨(∂u_i/∂x_i)³⟩ / ⟨(∂u_i/∂x_i)²⟩^{3/2}` (no sum; averaged over the three
+//! components) comes from the diagonal gradients on the grid.
+use super::ns::SpectralNs;
+
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct TurbStats {
+    pub time: f64,
+    pub energy: f64,
+    pub dissipation: f64,
+    pub u_rms: f64,
+    pub taylor_microscale: f64,
+    pub re_lambda: f64,
+    pub kolmogorov_length: f64,
+    pub kolmogorov_time: f64,
+    pub kolmogorov_velocity: f64,
+    pub kmax_eta: f64,
+    pub integral_length: f64,
+    pub large_eddy_time: f64,
+    pub skewness: f64,
+    pub dt: f64,
+}
+
+/// The header of [`TurbStats::csv_row`].
+pub const CSV_HEADER: &str = "t,E,epsilon,u_rms,lambda,Re_lambda,eta,tau_eta,u_eta,kmax_eta,L,T_L,skewness,dt";
+
+impl TurbStats {
+    pub fn csv_row(&self) -> String {
+        format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            self.time,
+            self.energy,
+            self.dissipation,
+            self.u_rms,
+            self.taylor_microscale,
+            self.re_lambda,
+            self.kolmogorov_length,
+            self.kolmogorov_time,
+            self.kolmogorov_velocity,
+            self.kmax_eta,
+            self.integral_length,
+            self.large_eddy_time,
+            self.skewness,
+            self.dt
+        )
+    }
+}
+
+/// Statistics from the spectrum (energy, ε and the scales).
+pub fn from_spectrum(spec: &[f64], nu: f64, k_max: f64) -> TurbStats {
+    let energy: f64 = spec.iter().sum();
+    let dissipation = 2.0 * nu * spec.iter().enumerate().map(|(k, e)| (k * k) as f64 * e).sum::<f64>();
+    let u_rms = (2.0 * energy / 3.0).sqrt();
+    let lam = (15.0 * nu * u_rms * u_rms / dissipation).sqrt();
+    let eta = (nu * nu * nu / dissipation).powf(0.25);
+    let l = std::f64::consts::PI / (2.0 * u_rms * u_rms) * spec.iter().enumerate().skip(1).map(|(k, e)| e / k as f64).sum::<f64>();
+    TurbStats {
+        energy,
+        dissipation,
+        u_rms,
+        taylor_microscale: lam,
+        re_lambda: u_rms * lam / nu,
+        kolmogorov_length: eta,
+        kolmogorov_time: (nu / dissipation).sqrt(),
+        kolmogorov_velocity: (nu * dissipation).powf(0.25),
+        kmax_eta: k_max * eta,
+        integral_length: l,
+        large_eddy_time: l / u_rms,
+        ..TurbStats::default()
+    }
+}
+
+/// All statistics of the solver's current state (uses its work arrays).
+pub fn measure(ns: &mut SpectralNs) -> TurbStats {
+    let spec = ns.spectrum();
+    let mut s = from_spectrum(&spec, ns.p.nu, ns.k_max());
+    s.time = ns.time;
+    s.dt = ns.dt;
+    s.skewness = skewness(ns);
+    s
+}
+
+/// Mean of the three velocity-derivative skewnesses.
+pub fn skewness(ns: &mut SpectralNs) -> f64 {
+    let g = ns.diagonal_gradients();
+    let mut total = 0.0;
+    for comp in g {
+        // Fixed chunks summed in order: the same result on any thread count.
+        let (m2, m3) = comp.chunks(1 << 16).map(|ch| ch.iter().fold((0.0, 0.0), |(a, b), v| (a + v * v, b + v * v * v))).fold((0.0, 0.0), |(a, b), (c, d)| (a + c, b + d));
+        let n = comp.len() as f64;
+        total += (m3 / n) / (m2 / n).powf(1.5);
+    }
+    total / 3.0
+}
