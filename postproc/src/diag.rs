@@ -143,25 +143,8 @@ pub fn rigid_rotation(pos: &[[f64; 3]], vel: &[[f64; 3]]) -> Option<Rotation> {
     })
 }
 
-/// Least-squares power law `y = k x^p` fitted in log–log space over the
-/// points with x, y > 0. Returns (p, k, number of points used) or None
-/// with fewer than 2 distinct x.
-pub fn power_law_fit(x: &[f64], y: &[f64]) -> Option<(f64, f64, usize)> {
-    let pts: Vec<(f64, f64)> = x.iter().zip(y).filter(|(a, b)| **a > 0.0 && **b > 0.0).map(|(a, b)| (a.ln(), b.ln())).collect();
-    let n = pts.len() as f64;
-    if pts.len() < 2 {
-        return None;
-    }
-    let mx = pts.iter().map(|p| p.0).sum::<f64>() / n;
-    let my = pts.iter().map(|p| p.1).sum::<f64>() / n;
-    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
-    if sxx <= 1e-300 {
-        return None;
-    }
-    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
-    let p = sxy / sxx;
-    Some((p, (my - p * mx).exp(), pts.len()))
-}
+/// The least-squares power law (shared with stage 1's fractal fit).
+pub use dem::agglomerate::power_law_fit;
 
 /// Mean and standard error of the mean.
 pub fn mean_and_error(v: &[f64]) -> (f64, f64) {

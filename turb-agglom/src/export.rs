@@ -20,3 +20,76 @@ pub fn write_at_rest(path: &Path, pos: &[Vec3], contacts: &[[u32; 2]], material:
     };
     file.write(path)
 }
+
+/// One agglomerate of a grown population.
+#[derive(Clone, Debug)]
+pub struct Grown {
+    pub n: usize,
+    /// Radius of gyration (after periodic unwrapping).
+    pub rg: f64,
+    pub members: Vec<usize>,
+    /// Unwrapped positions of the members.
+    pub positions: Vec<Vec3>,
+}
+
+/// The agglomerates (≥ 2 touching particles, METHODS.md §1.6) of a DEM
+/// state, largest first.
+pub fn grown(sys: &dem::DemSystem) -> Vec<Grown> {
+    let (_, stats) = dem::agglomerate::agglomerates(&sys.particles.pos, &sys.contact_edges(), &sys.domain);
+    let mut out: Vec<Grown> = stats.into_iter().map(|s| Grown { n: s.n, rg: s.rg, members: s.members, positions: s.unwrapped }).collect();
+    out.sort_by(|a, b| b.n.cmp(&a.n).then(a.members[0].cmp(&b.members[0])));
+    out
+}
+
+/// The fractal fit `N = k_f (Rg/r)^d_f` (METHODS.md §2) over the
+/// agglomerates with at least `min_size` particles: (d_f, k_f, count), or
+/// None with fewer than two distinct sizes.
+pub fn fractal_fit(aggs: &[Grown], r: f64, min_size: usize) -> Option<(f64, f64, usize)> {
+    let (x, y): (Vec<f64>, Vec<f64>) = aggs.iter().filter(|a| a.n >= min_size).map(|a| (a.rg / r, a.n as f64)).unzip();
+    dem::agglomerate::power_law_fit(&x, &y)
+}
+
+/// Pick, for each target size in order, the not yet chosen agglomerate
+/// closest in N (ties: the larger). Returns indices into `aggs`.
+pub fn pick_by_size(aggs: &[Grown], targets: &[usize]) -> Vec<Option<usize>> {
+    let mut used = vec![false; aggs.len()];
+    targets
+        .iter()
+        .map(|&t| {
+            let best = (0..aggs.len()).filter(|&k| !used[k]).min_by_key(|&k| (aggs[k].n.abs_diff(t), usize::MAX - aggs[k].n));
+            if let Some(k) = best {
+                used[k] = true;
+            }
+            best
+        })
+        .collect()
+}
+
+/// Write one grown agglomerate: members recentred on their centroid
+/// (unwrapped), at rest, with their live contacts and spring histories
+/// (indices renumbered).
+pub fn write_grown(path: &Path, sys: &dem::DemSystem, a: &Grown, provenance: Provenance) -> Result<(), SchemaError> {
+    let c = dem::agglomerate::centroid(&a.positions);
+    let index: std::collections::HashMap<usize, u32> = a.members.iter().enumerate().map(|(k, &i)| (i, k as u32)).collect();
+    let contacts = sys
+        .live_contacts()
+        .into_iter()
+        .filter_map(|([i, j], s)| {
+            let (a, b) = (index.get(&(i as usize))?, index.get(&(j as usize))?);
+            let (a, b, sign) = if a < b { (*a, *b, 1.0) } else { (*b, *a, -1.0) };
+            Some(ContactRecord { i: a, j: b, tangential: (s.xi_s * sign).into(), rolling: (s.xi_r * sign).into(), alive: true })
+        })
+        .collect();
+    let n = a.n;
+    let file = AgglomerateFile {
+        position: a.positions.iter().map(|x| (x - c).into()).collect(),
+        velocity: vec![[0.0; 3]; n],
+        angular_velocity: vec![[0.0; 3]; n],
+        radius: a.members.iter().map(|&i| sys.particles.radius[i]).collect(),
+        origin: vec![0; n],
+        contacts,
+        material: sys.model.material,
+        provenance,
+    };
+    file.write(path)
+}

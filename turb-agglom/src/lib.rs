@@ -1,9 +1,19 @@
-//! Stage 1 of agglo (METHODS.md §2), and the synthetic-agglomerate
-//! generator that stands in for it.
+//! Stage 1 of agglo (METHODS.md §2): forced isotropic turbulence that grows
+//! fractal agglomerates, and the synthetic-agglomerate generator.
 //!
-//! - [`synth`]: fractal agglomerates with prescribed N, d_f, k_f (working).
-//! - The turbulence solver is not implemented yet (issue 5).
+//! - [`spectral`]: the pseudo-spectral Navier–Stokes solver (FFTs,
+//!   RK4 with integrating factor, dealiasing, forcing, statistics);
+//! - [`particles`]: the particles, two-way coupled through the blob method;
+//! - [`sim`]: spin-up, growth, checkpoints, tables; [`stage1`]: the phases
+//!   as library calls; [`config`]: the configuration;
+//! - [`export`]: agglomerate files from grown or generated agglomerates,
+//!   the fractal fit;
+//! - [`synth`]: fractal agglomerates with prescribed N, d_f, k_f.
+pub mod config;
 pub mod export;
+pub mod particles;
+pub mod sim;
 pub mod spectral;
+pub mod stage1;
 pub mod synth;
 pub mod turbulence;

@@ -1,17 +1,22 @@
 //! `turb-agglom`: stage 1 of agglo (METHODS.md §2) and the synthetic
 //! fractal-agglomerate generator.
 //!
-//! Exit status: 0 success, 1 failure (the request cannot be built, or I/O),
-//! 2 bad arguments, 3 not implemented yet.
+//! Exit status: 0 success, 1 failure (a run that blew up, a request that
+//! cannot be built, I/O), 2 bad arguments, configs or input files.
 use clap::{Args, Parser, Subcommand};
 use data_schema::{Material, Provenance};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::IsTerminal;
 use std::path::PathBuf;
+use turb_agglom::config::{ExportTarget, TurbConfig};
+use turb_agglom::sim::{Phase, TurbSim};
+use turb_agglom::stage1::{self, Monitor};
 use std::process::ExitCode;
 use std::time::Instant;
 use turb_agglom::synth::{contacts, generate, prescribed_rg, SynthSpec};
 
 #[derive(Parser)]
-#[command(name = "turb-agglom", version, about = "Stage 1: fractal agglomerates — synthetic (synth) or grown in forced isotropic turbulence (run, not implemented yet)")]
+#[command(name = "turb-agglom", version, about = "Stage 1: fractal agglomerates grown in forced isotropic turbulence (spinup, grow, run, export), or synthetic ones (synth)")]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
@@ -22,8 +27,196 @@ enum Cmd {
     /// Generate a fractal agglomerate with prescribed N, d_f and k_f (or Rg/d)
     /// by tunable particle–cluster + cluster–cluster aggregation.
     Synth(SynthArgs),
-    /// Forced-turbulence agglomeration (NOT IMPLEMENTED YET: issue 5; exits with status 3).
-    Run,
+    /// Spin up forced isotropic turbulence (no particles) → OUT/turbulence.h5.
+    Spinup(TurbArgs),
+    /// Seed the particles into a spun-up field and grow agglomerates; fit and export.
+    Grow(GrowArgs),
+    /// Spin-up (kept if OUT/turbulence.h5 matches the config) then growth.
+    Run(TurbArgs),
+    /// Export agglomerates (and the fractal table) again from a saved growth state.
+    Export(ExportArgs),
+    /// Print the default configuration (JSON).
+    DefaultConfig,
+}
+
+#[derive(Args)]
+struct TurbArgs {
+    /// Configuration (JSON, every field optional; see `default-config`).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Output folder.
+    #[arg(long, default_value = "turb-out")]
+    out: PathBuf,
+    /// Override the grid (N³ modes).
+    #[arg(long)]
+    grid: Option<usize>,
+    /// Override the number of particles.
+    #[arg(long)]
+    particles: Option<usize>,
+    /// Override the spin-up time.
+    #[arg(long)]
+    spinup_time: Option<f64>,
+    /// Override the growth time.
+    #[arg(long)]
+    grow_time: Option<f64>,
+    /// Continue from OUT/checkpoint.h5.
+    #[arg(long)]
+    resume: bool,
+}
+
+#[derive(Args)]
+struct GrowArgs {
+    #[command(flatten)]
+    common: TurbArgs,
+    /// Spun-up field (default OUT/turbulence.h5).
+    #[arg(long)]
+    field: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct ExportArgs {
+    /// The configuration the state was grown with.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Growth state (final_state.h5 or checkpoint.h5 of a growth).
+    #[arg(long)]
+    state: PathBuf,
+    /// Targets NAME=SIZE (replaces the config's export list), e.g. G1=328,G3=577.
+    #[arg(long, value_delimiter = ',')]
+    targets: Vec<String>,
+    /// Output folder for the table, the fit and agglomerates/.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+fn load_config(path: Option<&PathBuf>) -> Result<TurbConfig, (u8, String)> {
+    match path {
+        Some(p) => TurbConfig::load(p).map_err(|e| (2, e)),
+        None => Ok(TurbConfig::default()),
+    }
+}
+
+fn config_for(a: &TurbArgs) -> Result<TurbConfig, (u8, String)> {
+    let mut c = load_config(a.config.as_ref())?;
+    if let Some(g) = a.grid {
+        c.grid = g;
+    }
+    if let Some(p) = a.particles {
+        c.particles = p;
+    }
+    if let Some(t) = a.spinup_time {
+        c.spinup_time = t;
+        c.stats_window = c.stats_window.min(t);
+    }
+    if let Some(t) = a.grow_time {
+        c.grow_time = t;
+    }
+    c.validate().map_err(|(f, p)| (2, format!("{f}: {p}")))?;
+    Ok(c)
+}
+
+/// Progress bar on a terminal, log lines every 10 s otherwise.
+struct Console {
+    bar: Option<ProgressBar>,
+    start: Instant,
+    last: Instant,
+    t0: f64,
+    step0: u64,
+}
+
+impl Console {
+    fn new() -> Self {
+        Self { bar: None, start: Instant::now(), last: Instant::now(), t0: 0.0, step0: 0 }
+    }
+}
+
+impl Monitor for Console {
+    fn log(&mut self, line: &str) {
+        match &self.bar {
+            Some(b) => b.println(line),
+            None => eprintln!("{line}"),
+        }
+    }
+    fn phase_start(&mut self, sim: &TurbSim, _what: &str) {
+        self.start = Instant::now();
+        self.t0 = sim.ns.time;
+        self.step0 = sim.ns.step;
+        if std::io::stderr().is_terminal() {
+            let b = ProgressBar::new(1000);
+            b.set_style(ProgressStyle::with_template("{bar:40} {msg} [{elapsed_precise} < {eta_precise}]").unwrap());
+            self.bar = Some(b);
+        }
+    }
+    fn progress(&mut self, s: &TurbSim) {
+        let (t, t_end) = (s.ns.time, s.t_end());
+        let frac = ((t - self.t0) / (t_end - self.t0).max(1e-12)).clamp(0.0, 1.0);
+        let secs = self.start.elapsed().as_secs_f64();
+        let extra = match s.phase {
+            Phase::Grow => format!(", largest agglomerate {}", s.largest()),
+            Phase::Spinup => s.spin_rows.last().map(|r| format!(", Re_λ {:.1}", r[5])).unwrap_or_default(),
+        };
+        let msg = format!("t = {t:.3}/{t_end}  Δt {:.2e}  {:.2} steps/s{extra}", s.ns.dt, (s.ns.step - self.step0) as f64 / secs.max(1e-9));
+        if let Some(b) = &self.bar {
+            b.set_position((frac * 1000.0) as u64);
+            b.set_message(msg);
+        } else if self.last.elapsed().as_secs_f64() > 10.0 {
+            let eta = secs / frac.max(1e-9) * (1.0 - frac);
+            eprintln!("  {msg}  ETA {eta:.0} s");
+            self.last = Instant::now();
+        }
+    }
+    fn phase_end(&mut self) {
+        if let Some(b) = self.bar.take() {
+            b.finish_and_clear();
+        }
+    }
+}
+
+fn stage1_cmd(cmd: &Cmd) -> Result<(), (u8, String)> {
+    let mut con = Console::new();
+    let code = |e: turb_agglom::stage1::Stage1Error| (e.exit_code(), e.to_string());
+    let t0 = Instant::now();
+    match cmd {
+        Cmd::Spinup(a) => {
+            let c = config_for(a)?;
+            stage1::spinup(&c, &a.out, a.resume, &mut con).map_err(code)?;
+        }
+        Cmd::Grow(g) => {
+            let c = config_for(&g.common)?;
+            let field = g.field.clone().unwrap_or_else(|| stage1::field_path(&g.common.out));
+            if !field.exists() {
+                return Err((2, format!("{}: no spun-up field; run `turb-agglom spinup` first or pass --field", field.display())));
+            }
+            stage1::grow(&c, &g.common.out, &field, g.common.resume, &mut con).map_err(code)?;
+        }
+        Cmd::Run(a) => {
+            let c = config_for(a)?;
+            let field = stage1::spinup(&c, &a.out, a.resume, &mut con).map_err(code)?;
+            stage1::grow(&c, &a.out, &field, a.resume, &mut con).map_err(code)?;
+        }
+        Cmd::Export(e) => {
+            let mut c = load_config(e.config.as_ref())?;
+            if !e.targets.is_empty() {
+                c.export = e
+                    .targets
+                    .iter()
+                    .map(|t| {
+                        let (name, size) = t.split_once('=').ok_or((2, format!("--targets: expected NAME=SIZE, found {t:?}")))?;
+                        let size = size.parse().map_err(|_| (2, format!("--targets: {t:?}: size is not a whole number")))?;
+                        Ok(ExportTarget { name: name.into(), size })
+                    })
+                    .collect::<Result<_, (u8, String)>>()?;
+                c.validate().map_err(|(f, p)| (2, format!("{f}: {p}")))?;
+            }
+            let s = stage1::export_from_state(&c, &e.out, &e.state).map_err(code)?;
+            for (name, n, rgd, path) in &s.exported {
+                eprintln!("exported {name}: N = {n}, Rg/d = {rgd:.3} → {}", path.display());
+            }
+        }
+        _ => unreachable!(),
+    }
+    eprintln!("turb-agglom: done in {:.1} s", t0.elapsed().as_secs_f64());
+    Ok(())
 }
 
 #[derive(Args, serde::Serialize)]
@@ -102,9 +295,16 @@ fn main() -> ExitCode {
                 ExitCode::from(code)
             }
         },
-        Cmd::Run => {
-            eprintln!("turb-agglom run: not implemented yet (issue 5); use `turb-agglom synth` for agglomerates");
-            ExitCode::from(3)
+        Cmd::DefaultConfig => {
+            println!("{}", serde_json::to_string_pretty(&TurbConfig::default()).unwrap());
+            ExitCode::SUCCESS
         }
+        other => match stage1_cmd(&other) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err((code, msg)) => {
+                eprintln!("turb-agglom: {msg}");
+                ExitCode::from(code)
+            }
+        },
     }
 }

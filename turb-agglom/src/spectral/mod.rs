@@ -4,4 +4,4 @@ pub mod ns;
 pub mod stats;
 
 pub use fft3::{Fft3, C64};
-pub use ns::{Coupling, Dealias, NsParams, SpectralNs, Viscous, BOX};
+pub use ns::{Coupling, Dealias, NsParams, SpectralNs, StageProfile, Viscous, BOX};

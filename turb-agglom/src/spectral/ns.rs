@@ -131,6 +131,25 @@ pub struct SpectralNs {
     fp_on: bool,
     /// Largest |u_i| on the grid at the last step's first stage.
     pub max_speed: [f64; 3],
+    /// Wall time spent per part of the stages (for `make bench`).
+    pub profile: StageProfile,
+}
+
+/// Accumulated wall time (seconds) of the parts of the RK stages.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct StageProfile {
+    /// û, ω̂ with the phase shift.
+    pub prepare: f64,
+    /// The six inverse transforms.
+    pub inverse: f64,
+    /// u × ω and the CFL maximum.
+    pub cross: f64,
+    /// The particles (sampling, DEM, spreading, the force's transforms).
+    pub particles: f64,
+    /// The three forward transforms.
+    pub forward: f64,
+    /// Projection, forcing, the RK combination.
+    pub combine: f64,
 }
 
 impl SpectralNs {
@@ -154,6 +173,7 @@ impl SpectralNs {
             dt: 0.0,
             fp_on: false,
             max_speed: [0.0; 3],
+            profile: StageProfile::default(),
             fft,
         };
         let n = p.n;
@@ -384,6 +404,7 @@ impl SpectralNs {
         let n = self.p.n;
         let pl = n * n;
         let nzc = self.fft.nzc;
+        let t0 = std::time::Instant::now();
         self.set_phase(shift);
         // 1. Shifted û and ω̂ = i k × û into wk.
         {
@@ -412,9 +433,14 @@ impl SpectralNs {
                 }
             });
         }
+        let t1 = std::time::Instant::now();
+        self.profile.prepare += (t1 - t0).as_secs_f64();
         for c in 0..6 {
             self.fft.inverse(&mut self.wk[c], &mut self.phys[c]);
         }
+        let t2 = std::time::Instant::now();
+        self.profile.inverse += (t2 - t1).as_secs_f64();
+        let mut t_particles = 0.0;
         // 2. First stage: Δt, the particles.
         if s == 0 {
             for c in 0..3 {
@@ -436,9 +462,12 @@ impl SpectralNs {
             };
             self.fp_on = false;
             if let Some(cp) = coupling {
+                let tp = std::time::Instant::now();
                 let [u0, u1, u2, w0, w1, w2] = &self.phys;
                 cp.sample_and_advance(shift, [u0, u1, u2], [w0, w1, w2], self.dt)?;
+                t_particles += tp.elapsed().as_secs_f64();
                 cross_in_place(&mut self.phys);
+                let tp = std::time::Instant::now();
                 let [_, _, _, f0, f1, f2] = &mut self.phys;
                 if cp.spread([f0, f1, f2]) {
                     self.fp_on = true;
@@ -447,15 +476,21 @@ impl SpectralNs {
                     }
                     self.unshift_fp();
                 }
+                t_particles += tp.elapsed().as_secs_f64();
             } else {
                 cross_in_place(&mut self.phys);
             }
         } else {
             cross_in_place(&mut self.phys);
         }
+        let t3 = std::time::Instant::now();
+        self.profile.particles += t_particles;
+        self.profile.cross += (t3 - t2).as_secs_f64() - t_particles;
         for c in 0..3 {
             self.fft.forward(&self.phys[c], &mut self.wk[c]);
         }
+        let t4 = std::time::Instant::now();
+        self.profile.forward += (t4 - t3).as_secs_f64();
         // 3. Right-hand side and the RK combination.
         let src_is_state = s == 0;
         let coef = if self.p.power > 0.0 {
@@ -550,6 +585,7 @@ impl SpectralNs {
                 }
             }
         });
+        self.profile.combine += t4.elapsed().as_secs_f64();
         Ok(())
     }
 

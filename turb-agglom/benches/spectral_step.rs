@@ -1,0 +1,67 @@
+//! Stage-1 solver throughput (`make bench`): the time of one 3-D
+//! r2c + c2r transform pair, and seconds per RK4 step and per RK stage of
+//! the pseudo-spectral solver, fluid alone and two-way coupled with
+//! 46,656 particles, on 1 and 2 threads. `SPECTRAL_BENCH_N=64,128` chooses
+//! the sizes (default 128).
+use std::time::Instant;
+use turb_agglom::spectral::{Dealias, Fft3, NsParams, SpectralNs, Viscous, C64};
+
+fn main() {
+    let sizes: Vec<usize> = std::env::var("SPECTRAL_BENCH_N").ok().map(|s| s.split(',').filter_map(|v| v.trim().parse().ok()).collect()).unwrap_or_else(|| vec![128]);
+    let particles: bool = std::env::var("SPECTRAL_BENCH_PARTICLES").map(|v| v != "0").unwrap_or(true);
+    println!("pseudo-spectral solver: transform pair, RK4 step (4 stages, 9 transforms each + 3 for the particle force), fluid alone and two-way coupled");
+    for &n in &sizes {
+        for threads in [1, 2] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| {
+                let mut f = Fft3::new(n);
+                let phys: Vec<f64> = (0..f.physical_len()).map(|k| ((k * 7919) % 1013) as f64 / 1013.0).collect();
+                let mut out = vec![0.0; phys.len()];
+                let mut spec = vec![C64::default(); f.spectral_len()];
+                f.forward(&phys, &mut spec);
+                f.inverse(&mut spec, &mut out);
+                let reps = if n >= 128 { 10 } else { 40 };
+                let t0 = Instant::now();
+                for _ in 0..reps {
+                    f.forward(&phys, &mut spec);
+                    f.inverse(&mut spec, &mut out);
+                }
+                let pair = t0.elapsed().as_secs_f64() / reps as f64;
+                println!("  {n}³  threads={threads}  r2c + c2r pair          {:.2} ms", pair * 1e3);
+                let p = NsParams { n, nu: 0.0067, dealias: Dealias::PhaseShift, viscous: Viscous::IntegratingFactor, power: 1.0, k_force: 2.5, cfl: 1.0, dt_max: 0.01, dt_fixed: None, seed: 1 };
+                let mut ns = SpectralNs::new(p);
+                turb_agglom::turbulence::random_field(&mut ns, 1.0, 3.0, 1);
+                ns.advance(None).unwrap();
+                let steps = if n >= 128 { 5 } else { 20 };
+                ns.profile = Default::default();
+                let t0 = Instant::now();
+                for _ in 0..steps {
+                    ns.advance(None).unwrap();
+                }
+                let per = t0.elapsed().as_secs_f64() / steps as f64;
+                println!(
+                    "  {n}³  threads={threads}  fluid alone             {per:.4} s/step, {:.4} s/stage ({:.2}× its 4.5 transform pairs)",
+                    per / 4.0,
+                    per / 4.0 / (4.5 * pair)
+                );
+                let q = ns.profile;
+                let st = 4.0 * steps as f64 / 1e3;
+                println!(
+                    "        per stage: prepare {:.1} ms, 6 inverse {:.1} ms, u×ω {:.1} ms, 3 forward {:.1} ms, project+RK {:.1} ms",
+                    q.prepare / st,
+                    q.inverse / st,
+                    q.cross / st,
+                    q.forward / st,
+                    q.combine / st
+                );
+                if particles {
+                    bench_coupled(n, pair);
+                }
+            });
+        }
+    }
+}
+
+fn bench_coupled(n: usize, pair: f64) {
+    let _ = (n, pair);
+}

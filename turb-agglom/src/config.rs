@@ -1,0 +1,206 @@
+//! Stage-1 configuration (METHODS.md §2): a plain serde struct, defaults
+//! beside the fields, unknown fields rejected.
+//!
+//! **Default adhesion.** `surface_energy` = 0.0577, the strongest adhesion
+//! of the study (Ad ≈ 1000 for G1 in the shear flow): with it nearly every
+//! collision in the turbulence sticks (the damping makes binary collisions
+//! perfectly inelastic, `dem::contact::damping`) and the turbulent stresses
+//! at the agglomerates' scale stay below the bonds' pull-off force, so
+//! agglomerates of several hundred particles form within t ≈ 20–40.
+use crate::spectral::Dealias;
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TurbConfig {
+    /// Fourier modes per axis (N³ grid).
+    #[serde(default = "d::grid")]
+    pub grid: usize,
+    /// Kinematic viscosity ν.
+    #[serde(default = "d::nu")]
+    pub nu: f64,
+    /// Energy injection rate P of the band forcing.
+    #[serde(default = "d::power")]
+    pub power: f64,
+    /// Forcing band radius k_f.
+    #[serde(default = "d::k_force")]
+    pub k_force: f64,
+    /// "phase_shift" (default) or "two_thirds".
+    #[serde(default = "d::dealias")]
+    pub dealias: Dealias,
+    /// CFL number (Δt = cfl / Σ_i max|u_i|/Δx).
+    #[serde(default = "d::cfl")]
+    pub cfl: f64,
+    /// Largest Δt.
+    #[serde(default = "d::dt_max")]
+    pub dt_max: f64,
+    /// Seed of the initial field, the phase shifts and the particle positions.
+    #[serde(default = "d::seed")]
+    pub seed: u64,
+    /// r.m.s. velocity and peak wavenumber of the random initial field.
+    #[serde(default = "d::u0")]
+    pub initial_u_rms: f64,
+    #[serde(default = "d::k_peak")]
+    pub initial_k_peak: f64,
+    /// Spin-up duration (no particles).
+    #[serde(default = "d::spinup_time")]
+    pub spinup_time: f64,
+    /// The spin-up's last `stats_window` time units are averaged.
+    #[serde(default = "d::stats_window")]
+    pub stats_window: f64,
+    /// Time between statistics records (spin-up and growth).
+    #[serde(default = "d::stats_every")]
+    pub stats_every: f64,
+    /// Number of particles.
+    #[serde(default = "d::particles")]
+    pub particles: usize,
+    /// Surface energy γ of the particles (the rest of the material is
+    /// `data_schema::Material`'s default: d = 0.04, ρp/ρf = 10, ...).
+    #[serde(default = "d::surface_energy")]
+    pub surface_energy: f64,
+    /// Two-way coupling (false: one-way).
+    #[serde(default = "d::two_way")]
+    pub two_way: bool,
+    /// Growth duration after seeding.
+    #[serde(default = "d::grow_time")]
+    pub grow_time: f64,
+    /// Stop the growth early once the largest agglomerate has this many particles.
+    #[serde(default)]
+    pub stop_at_size: Option<usize>,
+    /// Smallest agglomerate in the fractal fit.
+    #[serde(default = "d::fit_min_size")]
+    pub fit_min_size: usize,
+    /// Agglomerates to export: name and target size (the agglomerate closest
+    /// in N, each used once).
+    #[serde(default = "d::export")]
+    pub export: Vec<ExportTarget>,
+    /// Steps between checkpoints.
+    #[serde(default = "d::checkpoint_every")]
+    pub checkpoint_every: u64,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ExportTarget {
+    pub name: String,
+    pub size: usize,
+}
+
+mod d {
+    use super::*;
+    pub fn grid() -> usize {
+        128
+    }
+    pub fn nu() -> f64 {
+        0.0067
+    }
+    pub fn power() -> f64 {
+        1.0
+    }
+    pub fn k_force() -> f64 {
+        2.5
+    }
+    pub fn dealias() -> Dealias {
+        Dealias::PhaseShift
+    }
+    pub fn cfl() -> f64 {
+        1.0
+    }
+    pub fn dt_max() -> f64 {
+        0.02
+    }
+    pub fn seed() -> u64 {
+        1
+    }
+    pub fn u0() -> f64 {
+        1.0
+    }
+    pub fn k_peak() -> f64 {
+        3.0
+    }
+    pub fn spinup_time() -> f64 {
+        20.0
+    }
+    pub fn stats_window() -> f64 {
+        10.0
+    }
+    pub fn stats_every() -> f64 {
+        0.1
+    }
+    pub fn particles() -> usize {
+        46656
+    }
+    pub fn surface_energy() -> f64 {
+        0.0577
+    }
+    pub fn two_way() -> bool {
+        true
+    }
+    pub fn grow_time() -> f64 {
+        30.0
+    }
+    pub fn fit_min_size() -> usize {
+        5
+    }
+    pub fn export() -> Vec<ExportTarget> {
+        [("G1", 328), ("G2", 269), ("G3", 577)].iter().map(|(n, s)| ExportTarget { name: n.to_string(), size: *s }).collect()
+    }
+    pub fn checkpoint_every() -> u64 {
+        200
+    }
+}
+
+impl Default for TurbConfig {
+    fn default() -> Self {
+        serde_json::from_str("{}").expect("all fields have defaults")
+    }
+}
+
+impl TurbConfig {
+    /// Read a JSON config; errors name the file and the field.
+    pub fn load(path: &std::path::Path) -> Result<Self, String> {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read ({e})", path.display()))?;
+        let c: Self = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+        c.validate().map_err(|(f, p)| format!("{}: {f}: {p}", path.display()))?;
+        Ok(c)
+    }
+
+    /// Semantic checks: (field, problem).
+    pub fn validate(&self) -> Result<(), (String, String)> {
+        let bad = |f: &str, p: String| Err((f.to_string(), p));
+        if self.grid < 8 || self.grid > 512 || self.grid % 2 != 0 {
+            return bad("grid", format!("expected an even number in 8..=512, found {}", self.grid));
+        }
+        for (f, v) in [("nu", self.nu), ("cfl", self.cfl), ("dt_max", self.dt_max), ("stats_every", self.stats_every), ("initial_u_rms", self.initial_u_rms), ("initial_k_peak", self.initial_k_peak), ("surface_energy", self.surface_energy)] {
+            if !(v > 0.0 && v.is_finite()) {
+                return bad(f, format!("expected a positive number, found {v}"));
+            }
+        }
+        for (f, v) in [("power", self.power), ("spinup_time", self.spinup_time), ("stats_window", self.stats_window), ("grow_time", self.grow_time)] {
+            if !(v >= 0.0 && v.is_finite()) {
+                return bad(f, format!("expected a number ≥ 0, found {v}"));
+            }
+        }
+        if self.k_force < 1.0 || self.k_force >= self.grid as f64 / 3.0 {
+            return bad("k_force", format!("expected 1 ≤ k_f < N/3 = {:.1}, found {}", self.grid as f64 / 3.0, self.k_force));
+        }
+        if self.cfl > 2.0 {
+            return bad("cfl", format!("RK4 is unstable for advection beyond CFL ≈ 2.8 (and inaccurate well before); expected ≤ 2, found {}", self.cfl));
+        }
+        if self.stats_window > self.spinup_time {
+            return bad("stats_window", format!("longer than the spin-up ({} > {})", self.stats_window, self.spinup_time));
+        }
+        if self.fit_min_size < 2 {
+            return bad("fit_min_size", format!("expected ≥ 2, found {}", self.fit_min_size));
+        }
+        for (k, e) in self.export.iter().enumerate() {
+            if e.size < 2 || e.name.is_empty() || e.name.contains(['/', '\\']) {
+                return bad(&format!("export[{k}]"), format!("expected a plain name and size ≥ 2, found {:?} / {}", e.name, e.size));
+            }
+        }
+        if self.checkpoint_every == 0 {
+            return bad("checkpoint_every", "expected ≥ 1".into());
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,462 @@
+//! The stage-1 run (METHODS.md §2): spin-up of forced turbulence without
+//! particles, then growth of agglomerates from seeded particles, with
+//! statistics, checkpoints, the fractal fit and the export.
+//!
+//! Output folder:
+//! ```text
+//! spinup_stats.csv       t, E, ε, u', λ, Re_λ, η, τ_η, u_η, k_max η, L, T_L, skewness, Δt
+//! spectrum.csv           k, E(k) averaged over the statistics window, E(k) at the end
+//! turbulence.json        window means and standard deviations of the statistics
+//! turbulence.h5          the spun-up field (Fourier coefficients; checkpoint format)
+//! turbulence_u.h5/.xmf   its physical velocity (ParaView)
+//! grow_stats.csv         fluid statistics and agglomerate counts over the growth
+//! sizes.csv              t, N, number of agglomerates of N particles
+//! fractal.csv            N, Rg_over_r of every agglomerate with N ≥ fit_min_size at the end
+//! fractal_fit.json       N = k_f (Rg/r)^d_f, least squares in log–log
+//! agglomerates/NAME.h5   exported agglomerates (agglomerate files)
+//! checkpoint.h5          the latest state (spin-up or growth); --resume continues
+//! ```
+use crate::config::TurbConfig;
+use crate::particles::{seed_particles, ParticleCoupling};
+use crate::spectral::{stats, NsParams, SpectralNs, Viscous, BOX, C64};
+use data_schema::{Checkpoint, Material};
+use dem::agglomerate::agglomerates;
+use dem::Vec3;
+use std::path::{Path, PathBuf};
+
+/// A fluid or particle speed above this stops the run as a blow-up.
+pub const BLOW_UP_SPEED: f64 = 100.0;
+
+/// Which part of the run the state belongs to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phase {
+    Spinup,
+    Grow,
+}
+
+/// Columns of grow_stats.csv.
+pub const GROW_HEADER: &str = "t,E,epsilon,Re_lambda,kmax_eta,dt,n_sub,agglomerates,lone,in_agglomerates,mean_size,largest1,largest2,largest3,largest4,largest5,mean_slip,fluid_momentum_x,particle_momentum_x";
+const GROW_COLS: usize = 19;
+
+pub struct TurbSim {
+    pub cfg: TurbConfig,
+    pub out: PathBuf,
+    pub ns: SpectralNs,
+    pub parts: Option<ParticleCoupling>,
+    pub phase: Phase,
+    /// Spin-up statistics rows (TurbStats in CSV order).
+    pub spin_rows: Vec<[f64; 14]>,
+    pub grow_rows: Vec<[f64; GROW_COLS]>,
+    /// (t, N, count).
+    pub size_rows: Vec<[f64; 3]>,
+    /// Time-summed spectrum over the statistics window, and the number of samples.
+    pub spectrum_sum: Vec<f64>,
+    pub spectrum_samples: u64,
+    /// Time the growth started.
+    pub grow_t0: f64,
+    next_stats: f64,
+}
+
+fn err<E: std::fmt::Display>(e: E) -> String {
+    e.to_string()
+}
+
+impl TurbSim {
+    fn params(cfg: &TurbConfig) -> NsParams {
+        NsParams {
+            n: cfg.grid,
+            nu: cfg.nu,
+            dealias: cfg.dealias,
+            viscous: Viscous::IntegratingFactor,
+            power: cfg.power,
+            k_force: cfg.k_force,
+            cfl: cfg.cfl,
+            dt_max: cfg.dt_max,
+            dt_fixed: None,
+            seed: cfg.seed,
+        }
+    }
+
+    /// The particle material.
+    pub fn material(cfg: &TurbConfig) -> Material {
+        Material { surface_energy: cfg.surface_energy, ..Material::default() }
+    }
+
+    /// A fresh spin-up from the random initial field.
+    pub fn new_spinup(cfg: TurbConfig, out: &Path) -> Self {
+        let mut ns = SpectralNs::new(Self::params(&cfg));
+        crate::turbulence::random_field(&mut ns, cfg.initial_u_rms, cfg.initial_k_peak, cfg.seed);
+        Self { cfg, out: out.to_path_buf(), ns, parts: None, phase: Phase::Spinup, spin_rows: vec![], grow_rows: vec![], size_rows: vec![], spectrum_sum: vec![], spectrum_samples: 0, grow_t0: 0.0, next_stats: 0.0 }
+    }
+
+    /// Start the growth from a spun-up field: seed the particles, moving with
+    /// the fluid at their centres (Ω = 0: the viscous torque relaxes it in
+    /// 0.3 τ_p).
+    pub fn new_grow(cfg: TurbConfig, out: &Path, field: &Path) -> Result<Self, String> {
+        let mut ns = SpectralNs::new(Self::params(&cfg));
+        let c = Checkpoint::read(field).map_err(err)?;
+        load_field(&mut ns, &c, field, &cfg)?;
+        let t0 = ns.time;
+        let material = Self::material(&cfg);
+        material.validate().map_err(|(f, p)| format!("material {f}: {p}"))?;
+        let p = seed_particles(cfg.particles, &material, cfg.seed.wrapping_add(17))?;
+        let mut parts = ParticleCoupling::new(p, material, cfg.grid, cfg.nu, cfg.two_way);
+        let mut u: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; ns.fft.physical_len()]);
+        ns.velocity(&mut u);
+        let up = parts.velocity_at([&u[0], &u[1], &u[2]]);
+        parts.dem.particles.vel.copy_from_slice(&up);
+        Ok(Self {
+            cfg,
+            out: out.to_path_buf(),
+            ns,
+            parts: Some(parts),
+            phase: Phase::Grow,
+            spin_rows: vec![],
+            grow_rows: vec![],
+            size_rows: vec![],
+            spectrum_sum: vec![],
+            spectrum_samples: 0,
+            grow_t0: t0,
+            next_stats: t0,
+        })
+    }
+
+    /// End time of the current phase.
+    pub fn t_end(&self) -> f64 {
+        match self.phase {
+            Phase::Spinup => self.cfg.spinup_time,
+            Phase::Grow => self.grow_t0 + self.cfg.grow_time,
+        }
+    }
+
+    /// One time step (with the particles in the growth phase).
+    pub fn step(&mut self) -> Result<(), String> {
+        let r = match self.parts.as_mut() {
+            Some(p) => self.ns.advance(Some(p)),
+            None => self.ns.advance(None),
+        };
+        r.map_err(|e| format!("the run blew up at step {}, t = {:.5}: {e}", self.ns.step, self.ns.time))?;
+        let m = self.ns.max_speed.iter().cloned().fold(0.0, f64::max);
+        if !(m <= BLOW_UP_SPEED) {
+            return Err(format!("the run blew up at step {}, t = {:.5}: max |u_i| = {m} on the grid", self.ns.step, self.ns.time));
+        }
+        Ok(())
+    }
+
+    /// Record statistics when due.
+    pub fn observe(&mut self) {
+        let t = self.ns.time;
+        if t + 1e-9 < self.next_stats {
+            return;
+        }
+        self.next_stats += self.cfg.stats_every;
+        while self.next_stats <= t {
+            self.next_stats += self.cfg.stats_every;
+        }
+        match self.phase {
+            Phase::Spinup => {
+                let s = stats::measure(&mut self.ns);
+                let row: Vec<f64> = s.csv_row().split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect();
+                self.spin_rows.push(row.try_into().expect("14 columns"));
+                if t >= self.cfg.spinup_time - self.cfg.stats_window - 1e-9 {
+                    let spec = self.ns.spectrum();
+                    if self.spectrum_sum.len() < spec.len() {
+                        self.spectrum_sum.resize(spec.len(), 0.0);
+                    }
+                    for (a, b) in self.spectrum_sum.iter_mut().zip(&spec) {
+                        *a += b;
+                    }
+                    self.spectrum_samples += 1;
+                }
+            }
+            Phase::Grow => self.observe_growth(),
+        }
+    }
+
+    fn observe_growth(&mut self) {
+        let t = self.ns.time;
+        let spec = self.ns.spectrum();
+        let s = stats::from_spectrum(&spec, self.ns.p.nu, self.ns.k_max());
+        let fluid_px = self.ns.mean_velocity()[0] * BOX.powi(3) * Material::default().density_fluid;
+        let parts = self.parts.as_mut().expect("growth has particles");
+        let p = &parts.dem.particles;
+        let edges = parts.dem.contact_edges();
+        let (_, aggs) = agglomerates(&p.pos, &edges, &parts.dem.domain);
+        let mut sizes: Vec<usize> = aggs.iter().map(|a| a.n).collect();
+        sizes.sort_unstable_by(|a, b| b.cmp(a));
+        let in_agg: usize = sizes.iter().sum();
+        let mean = if sizes.is_empty() { 0.0 } else { in_agg as f64 / sizes.len() as f64 };
+        let largest = |k: usize| sizes.get(k).copied().unwrap_or(0) as f64;
+        let slip = parts.mean_slip;
+        let particle_px = p.momentum().x;
+        self.grow_rows.push([
+            t,
+            s.energy,
+            s.dissipation,
+            s.re_lambda,
+            s.kmax_eta,
+            self.ns.dt,
+            parts.n_sub as f64,
+            sizes.len() as f64,
+            (p.len() - in_agg) as f64,
+            in_agg as f64,
+            mean,
+            largest(0),
+            largest(1),
+            largest(2),
+            largest(3),
+            largest(4),
+            slip,
+            fluid_px,
+            particle_px,
+        ]);
+        let mut count = std::collections::BTreeMap::new();
+        for s in &sizes {
+            *count.entry(*s).or_insert(0usize) += 1;
+        }
+        for (nn, c) in count {
+            self.size_rows.push([t, nn as f64, c as f64]);
+        }
+    }
+
+    /// Largest agglomerate now (growth phase).
+    pub fn largest(&self) -> usize {
+        self.grow_rows.last().map(|r| r[11] as usize).unwrap_or(0)
+    }
+
+    /// Run the current phase to its end (or the stop size), checkpointing.
+    pub fn run(&mut self, mut progress: impl FnMut(&TurbSim)) -> Result<(), String> {
+        if self.ns.step == 0 || (self.phase == Phase::Grow && self.grow_rows.is_empty()) {
+            self.observe();
+        }
+        let t_end = self.t_end();
+        while self.ns.time < t_end - 1e-9 {
+            if self.phase == Phase::Grow && self.cfg.stop_at_size.is_some_and(|s| self.largest() >= s) {
+                break;
+            }
+            // Do not overshoot the end much: the CFL Δt is capped by what is left.
+            let left = t_end - self.ns.time;
+            let cap = self.cfg.dt_max;
+            self.ns.p.dt_max = cap.min(left.max(1e-6));
+            let r = self.step();
+            self.ns.p.dt_max = cap;
+            if let Err(e) = r {
+                return Err(format!("{e}\nThe last good checkpoint is {}; resume with --resume once the cause is fixed (e.g. a smaller cfl).", self.checkpoint_path().display()));
+            }
+            self.observe();
+            if self.ns.step % self.cfg.checkpoint_every == 0 {
+                self.write_checkpoint()?;
+            }
+            progress(self);
+        }
+        Ok(())
+    }
+
+    pub fn checkpoint_path(&self) -> PathBuf {
+        self.out.join("checkpoint.h5")
+    }
+
+    /// The complete state as a checkpoint.
+    pub fn checkpoint(&self) -> Checkpoint {
+        let mut c = Checkpoint::new("turb-agglom");
+        field_into(&self.ns, &mut c, &self.cfg);
+        c.scalars.insert("phase".into(), if self.phase == Phase::Grow { 1.0 } else { 0.0 });
+        c.scalars.insert("grow_t0".into(), self.grow_t0);
+        c.scalars.insert("next_stats".into(), self.next_stats);
+        c.scalars.insert("spectrum_samples".into(), self.spectrum_samples as f64);
+        c.f64s.insert("spectrum_sum".into(), self.spectrum_sum.clone());
+        c.f64s.insert("spin_rows".into(), self.spin_rows.iter().flatten().copied().collect());
+        c.f64s.insert("grow_rows".into(), self.grow_rows.iter().flatten().copied().collect());
+        c.f64s.insert("size_rows".into(), self.size_rows.iter().flatten().copied().collect());
+        if let Some(p) = &self.parts {
+            let d = &p.dem;
+            let flat = |v: &[Vec3]| -> Vec<f64> { v.iter().flat_map(|x| [x.x, x.y, x.z]).collect() };
+            c.f64s.insert("pos".into(), flat(&d.particles.pos));
+            c.f64s.insert("vel".into(), flat(&d.particles.vel));
+            c.f64s.insert("omega".into(), flat(&d.particles.omega));
+            c.f64s.insert("contact_force".into(), flat(&d.contact_force));
+            c.f64s.insert("contact_torque".into(), flat(&d.contact_torque));
+            c.f64s.insert("impulse".into(), flat(&p.impulse));
+            let live = d.live_contacts();
+            c.u32s.insert("pairs".into(), live.iter().flat_map(|(q, _)| *q).collect());
+            c.f64s.insert("xi_s".into(), live.iter().flat_map(|(_, s)| [s.xi_s.x, s.xi_s.y, s.xi_s.z]).collect());
+            c.f64s.insert("xi_r".into(), live.iter().flat_map(|(_, s)| [s.xi_r.x, s.xi_r.y, s.xi_r.z]).collect());
+            c.f64s.insert("jkr_cache".into(), live.iter().map(|(_, s)| s.jkr_cache).collect());
+            c.scalars.insert("dem_time".into(), d.time);
+            c.scalars.insert("forces_current".into(), d.forces_current as u8 as f64);
+            c.scalars.insert("n_sub".into(), p.n_sub as f64);
+        }
+        c
+    }
+
+    /// Write the checkpoint (atomically) and the tables so far.
+    pub fn write_checkpoint(&self) -> Result<(), String> {
+        std::fs::create_dir_all(&self.out).map_err(|e| format!("cannot create {}: {e}", self.out.display()))?;
+        self.checkpoint().write(&self.checkpoint_path()).map_err(err)?;
+        self.write_tables()
+    }
+
+    /// Continue from a checkpoint (the configuration must be the one that wrote it).
+    pub fn resume(cfg: TurbConfig, out: &Path) -> Result<Self, String> {
+        let path = out.join("checkpoint.h5");
+        if !path.exists() {
+            return Err(format!("{}: no checkpoint to resume from", path.display()));
+        }
+        let c = Checkpoint::read(&path).map_err(err)?;
+        if c.tool != "turb-agglom" {
+            return Err(format!("{}: written by {:?}, not turb-agglom", path.display(), c.tool));
+        }
+        let bad = |e: data_schema::SchemaError| e.to_string();
+        let phase = if c.scalar(&path, "phase").map_err(bad)? == 1.0 { Phase::Grow } else { Phase::Spinup };
+        let mut sim = Self::new_spinup(cfg, out);
+        load_field(&mut sim.ns, &c, &path, &sim.cfg)?;
+        sim.phase = phase;
+        sim.grow_t0 = c.scalar(&path, "grow_t0").map_err(bad)?;
+        sim.next_stats = c.scalar(&path, "next_stats").map_err(bad)?;
+        sim.spectrum_samples = c.scalar(&path, "spectrum_samples").map_err(bad)? as u64;
+        sim.spectrum_sum = c.f64s(&path, "spectrum_sum", None).map_err(bad)?.to_vec();
+        fn rows<const K: usize>(v: &[f64]) -> Vec<[f64; K]> {
+            v.chunks_exact(K).map(|r| r.try_into().unwrap()).collect()
+        }
+        sim.spin_rows = rows(c.f64s(&path, "spin_rows", None).map_err(bad)?);
+        sim.grow_rows = rows(c.f64s(&path, "grow_rows", None).map_err(bad)?);
+        sim.size_rows = rows(c.f64s(&path, "size_rows", None).map_err(bad)?);
+        if phase == Phase::Grow {
+            let unflat = |v: &[f64]| -> Vec<Vec3> { v.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect() };
+            let pos = unflat(c.f64s(&path, "pos", None).map_err(bad)?);
+            let n = pos.len();
+            let material = Self::material(&sim.cfg);
+            let mut p = dem::Particles::default();
+            for x in &pos {
+                p.push(*x, material.radius(), &material, 0);
+            }
+            p.vel = unflat(c.f64s(&path, "vel", Some(3 * n)).map_err(bad)?);
+            p.omega = unflat(c.f64s(&path, "omega", Some(3 * n)).map_err(bad)?);
+            let mut parts = ParticleCoupling::new(p, material, sim.cfg.grid, sim.cfg.nu, sim.cfg.two_way);
+            let d = &mut parts.dem;
+            d.contact_force = unflat(c.f64s(&path, "contact_force", Some(3 * n)).map_err(bad)?);
+            d.contact_torque = unflat(c.f64s(&path, "contact_torque", Some(3 * n)).map_err(bad)?);
+            parts.impulse = unflat(c.f64s(&path, "impulse", Some(3 * n)).map_err(bad)?);
+            let pairs = c.u32s(&path, "pairs", None).map_err(bad)?;
+            let m = pairs.len() / 2;
+            let xs = unflat(c.f64s(&path, "xi_s", Some(3 * m)).map_err(bad)?);
+            let xr = unflat(c.f64s(&path, "xi_r", Some(3 * m)).map_err(bad)?);
+            let jc = c.f64s(&path, "jkr_cache", Some(m)).map_err(bad)?;
+            let hist: Vec<([u32; 2], dem::history::PairState)> =
+                (0..m).map(|k| ([pairs[2 * k], pairs[2 * k + 1]], dem::history::PairState { xi_s: xs[k], xi_r: xr[k], alive: true, jkr_cache: jc[k] })).collect();
+            d.pairs.rebuild(&d.particles, &d.domain, &d.model);
+            d.pairs.import_history(&hist).map_err(|pr| format!("{}: stored contact {pr:?} is not a neighbour pair", path.display()))?;
+            d.time = c.scalar(&path, "dem_time").map_err(bad)?;
+            d.forces_current = c.scalar(&path, "forces_current").map_err(bad)? != 0.0;
+            parts.n_sub = c.scalar(&path, "n_sub").map_err(bad)? as usize;
+            sim.parts = Some(parts);
+        }
+        Ok(sim)
+    }
+
+    /// Write the CSV tables of the current phase (atomically).
+    pub fn write_tables(&self) -> Result<(), String> {
+        let w = |name: &str, text: String| write_text(&self.out.join(name), &text);
+        if !self.spin_rows.is_empty() {
+            let mut s = format!("{}\n", stats::CSV_HEADER);
+            for r in &self.spin_rows {
+                s += &join(r);
+            }
+            w("spinup_stats.csv", s)?;
+        }
+        if !self.grow_rows.is_empty() {
+            let mut s = format!("{GROW_HEADER}\n");
+            for r in &self.grow_rows {
+                s += &join(r);
+            }
+            w("grow_stats.csv", s)?;
+            let mut s = "t,N,count\n".to_string();
+            for r in &self.size_rows {
+                s += &join(r);
+            }
+            w("sizes.csv", s)?;
+        }
+        Ok(())
+    }
+
+    /// After the spin-up: the field file, its physical velocity for
+    /// ParaView, the spectrum and the window statistics. Returns the summary.
+    pub fn finish_spinup(&mut self) -> Result<serde_json::Value, String> {
+        self.write_tables()?;
+        let mut c = Checkpoint::new("turb-agglom turbulence");
+        field_into(&self.ns, &mut c, &self.cfg);
+        c.write(&self.out.join("turbulence.h5")).map_err(err)?;
+        let n = self.cfg.grid;
+        let mut u: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; n * n * n]);
+        self.ns.velocity(&mut u);
+        let uv: Vec<[f64; 3]> = (0..n * n * n).map(|k| [u[0][k], u[1][k], u[2][k]]).collect();
+        let h = BOX / n as f64;
+        let geom = data_schema::xdmf::GridGeometry { n: [n; 3], origin: [0.0; 3], spacing: [h; 3] };
+        data_schema::xdmf::write_grid_fields(&self.out.join("turbulence_u.h5"), &self.out.join("turbulence_u.xmf"), &geom, &[data_schema::xdmf::Attribute { name: "u", values: data_schema::xdmf::Values::Vector(&uv) }], Some(self.ns.time)).map_err(err)?;
+        // Spectrum: window average and final.
+        let fin = self.ns.spectrum();
+        let ns_ = self.spectrum_samples.max(1) as f64;
+        let mut s = "k,E_mean,E_final\n".to_string();
+        for k in 0..fin.len().max(self.spectrum_sum.len()) {
+            s += &format!("{k},{},{}\n", self.spectrum_sum.get(k).copied().unwrap_or(0.0) / ns_, fin.get(k).copied().unwrap_or(0.0));
+        }
+        write_text(&self.out.join("spectrum.csv"), &s)?;
+        let from = self.cfg.spinup_time - self.cfg.stats_window - 1e-9;
+        let window: Vec<&[f64; 14]> = self.spin_rows.iter().filter(|r| r[0] >= from).collect();
+        let names = stats::CSV_HEADER.split(',').collect::<Vec<_>>();
+        let mut summary = serde_json::Map::new();
+        summary.insert("window".into(), serde_json::json!([from.max(0.0), self.cfg.spinup_time]));
+        summary.insert("samples".into(), serde_json::json!(window.len()));
+        for (k, name) in names.iter().enumerate().skip(1) {
+            let v: Vec<f64> = window.iter().map(|r| r[k]).collect();
+            let m = v.iter().sum::<f64>() / v.len().max(1) as f64;
+            let sd = (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len().max(2) - 1) as f64).sqrt();
+            summary.insert(name.to_string(), serde_json::json!({ "mean": m, "std": sd }));
+        }
+        let summary = serde_json::Value::Object(summary);
+        write_text(&self.out.join("turbulence.json"), &serde_json::to_string_pretty(&summary).unwrap())?;
+        Ok(summary)
+    }
+}
+
+/// Write a text file atomically; the error names the file.
+pub fn write_text(path: &Path, text: &str) -> Result<(), String> {
+    data_schema::atomic::write_text_atomic(path, text).map_err(|e| format!("{}: cannot write ({e})", path.display()))
+}
+
+fn join(r: &[f64]) -> String {
+    let mut s = r.iter().map(|v| format!("{v}")).collect::<Vec<_>>().join(",");
+    s.push('\n');
+    s
+}
+
+/// The spectral state and the parameters that must match on reading.
+fn field_into(ns: &SpectralNs, c: &mut Checkpoint, cfg: &TurbConfig) {
+    for k in 0..3 {
+        c.f64s.insert(format!("u_hat{k}"), ns.u_hat[k].iter().flat_map(|v| [v.re, v.im]).collect());
+    }
+    for (k, v) in [("time", ns.time), ("step", ns.step as f64), ("dt", ns.dt), ("grid", cfg.grid as f64), ("nu", cfg.nu), ("power", cfg.power), ("k_force", cfg.k_force), ("dealias", cfg.dealias as u8 as f64), ("seed", cfg.seed as f64)] {
+        c.scalars.insert(k.into(), v);
+    }
+}
+
+fn load_field(ns: &mut SpectralNs, c: &Checkpoint, path: &Path, cfg: &TurbConfig) -> Result<(), String> {
+    let bad = |e: data_schema::SchemaError| e.to_string();
+    for (k, want) in [("grid", cfg.grid as f64), ("nu", cfg.nu), ("power", cfg.power), ("k_force", cfg.k_force), ("dealias", cfg.dealias as u8 as f64)] {
+        let found = c.scalar(path, k).map_err(bad)?;
+        if found != want {
+            return Err(format!("{}: /scalars@{k}: the field was made with {k} = {found}, this configuration has {want}", path.display()));
+        }
+    }
+    let len = ns.fft.spectral_len();
+    for k in 0..3 {
+        let v = c.f64s(path, &format!("u_hat{k}"), Some(2 * len)).map_err(bad)?;
+        for (m, z) in ns.u_hat[k].iter_mut().enumerate() {
+            *z = C64::new(v[2 * m], v[2 * m + 1]);
+        }
+    }
+    ns.time = c.scalar(path, "time").map_err(bad)?;
+    ns.step = c.scalar(path, "step").map_err(bad)? as u64;
+    ns.dt = c.scalar(path, "dt").map_err(bad)?;
+    Ok(())
+}

@@ -1,0 +1,249 @@
+//! The stage-1 phases as library calls (the CLI and the pipeline use these):
+//! spin-up → turbulence.h5; growth from it → tables, fractal fit, exported
+//! agglomerate files. Each phase resumes from `checkpoint.h5` and is
+//! skipped when its result exists for the same configuration.
+use crate::config::TurbConfig;
+use crate::export::{fractal_fit, grown, pick_by_size, write_grown};
+use crate::sim::{write_text, Phase, TurbSim};
+use data_schema::{Checkpoint, Provenance};
+use std::path::{Path, PathBuf};
+
+/// How a phase failed: bad input (exit 2) or a failed run / I/O (exit 1).
+#[derive(Debug)]
+pub enum Stage1Error {
+    Input(String),
+    Run(String),
+}
+
+impl std::fmt::Display for Stage1Error {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Stage1Error::Input(s) | Stage1Error::Run(s) => write!(f, "{s}"),
+        }
+    }
+}
+
+impl Stage1Error {
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            Stage1Error::Input(_) => 2,
+            Stage1Error::Run(_) => 1,
+        }
+    }
+}
+
+fn checkpoint_phase(out: &Path) -> Option<Phase> {
+    let c = Checkpoint::read(&out.join("checkpoint.h5")).ok()?;
+    (c.tool == "turb-agglom").then(|| if c.scalars.get("phase") == Some(&1.0) { Phase::Grow } else { Phase::Spinup })
+}
+
+/// Progress callback and log sink.
+pub trait Monitor {
+    fn log(&mut self, line: &str);
+    fn progress(&mut self, sim: &TurbSim);
+    fn phase_start(&mut self, _sim: &TurbSim, _what: &str) {}
+    fn phase_end(&mut self) {}
+}
+
+/// The spun-up field of `out` if it matches the configuration.
+pub fn field_path(out: &Path) -> PathBuf {
+    out.join("turbulence.h5")
+}
+
+fn field_matches(path: &Path, cfg: &TurbConfig) -> bool {
+    let Ok(c) = Checkpoint::read(path) else { return false };
+    let same = |k: &str, v: f64| c.scalars.get(k) == Some(&v);
+    same("grid", cfg.grid as f64) && same("nu", cfg.nu) && same("power", cfg.power) && same("k_force", cfg.k_force) && same("dealias", cfg.dealias as u8 as f64) && same("seed", cfg.seed as f64) && c.scalars.get("time").is_some_and(|t| (t - cfg.spinup_time).abs() < 1e-6 * cfg.spinup_time.max(1.0) + 0.05)
+}
+
+/// Spin up the turbulence (or keep an existing matching field).
+pub fn spinup(cfg: &TurbConfig, out: &Path, resume: bool, mon: &mut dyn Monitor) -> Result<PathBuf, Stage1Error> {
+    std::fs::create_dir_all(out).map_err(|e| Stage1Error::Run(format!("cannot create {}: {e}", out.display())))?;
+    let field = field_path(out);
+    if field_matches(&field, cfg) {
+        mon.log(&format!("spin-up: {} exists for this configuration, kept", field.display()));
+        return Ok(field);
+    }
+    let mut sim = if resume && checkpoint_phase(out) == Some(Phase::Spinup) {
+        let s = TurbSim::resume(cfg.clone(), out).map_err(Stage1Error::Input)?;
+        mon.log(&format!("spin-up: resuming from {} at t = {:.4}", s.checkpoint_path().display(), s.ns.time));
+        s
+    } else {
+        TurbSim::new_spinup(cfg.clone(), out)
+    };
+    mon.log(&format!(
+        "spin-up: {}³ modes, ν = {}, P = {}, forcing |k| ≤ {}, {:?} dealiasing (k_max = {:.2}), CFL {}, to t = {}",
+        cfg.grid,
+        cfg.nu,
+        cfg.power,
+        cfg.k_force,
+        cfg.dealias,
+        sim.ns.k_max(),
+        cfg.cfl,
+        cfg.spinup_time
+    ));
+    mon.phase_start(&sim, "spin-up");
+    let r = sim.run(|s| mon.progress(s));
+    mon.phase_end();
+    r.map_err(Stage1Error::Run)?;
+    sim.write_checkpoint().map_err(Stage1Error::Run)?;
+    let summary = sim.finish_spinup().map_err(Stage1Error::Run)?;
+    let g = |k: &str| summary[k]["mean"].as_f64().unwrap_or(f64::NAN);
+    let sd = |k: &str| summary[k]["std"].as_f64().unwrap_or(f64::NAN);
+    mon.log(&format!(
+        "spin-up done at t = {:.3} ({} steps): over the last {} time units Re_λ = {:.1} ± {:.1}, ε = {:.3}, u' = {:.3}, η = {:.4}, k_max η = {:.3}, T_L = {:.3}, skewness = {:.3}; wrote {}",
+        sim.ns.time,
+        sim.ns.step,
+        cfg.stats_window,
+        g("Re_lambda"),
+        sd("Re_lambda"),
+        g("epsilon"),
+        g("u_rms"),
+        g("eta"),
+        g("kmax_eta"),
+        g("T_L"),
+        g("skewness"),
+        field.display()
+    ));
+    Ok(field)
+}
+
+/// What the growth produced.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct GrowSummary {
+    pub time: f64,
+    pub steps: u64,
+    pub agglomerates: usize,
+    pub largest: Vec<usize>,
+    pub d_f: Option<f64>,
+    pub k_f: Option<f64>,
+    pub fit_count: usize,
+    pub exported: Vec<(String, usize, f64, PathBuf)>,
+}
+
+/// Grow agglomerates from the spun-up field, then fit and export.
+pub fn grow(cfg: &TurbConfig, out: &Path, field: &Path, resume: bool, mon: &mut dyn Monitor) -> Result<GrowSummary, Stage1Error> {
+    let mut sim = if resume && checkpoint_phase(out) == Some(Phase::Grow) {
+        let s = TurbSim::resume(cfg.clone(), out).map_err(Stage1Error::Input)?;
+        mon.log(&format!("growth: resuming from {} at t = {:.4}", s.checkpoint_path().display(), s.ns.time));
+        s
+    } else {
+        TurbSim::new_grow(cfg.clone(), out, field).map_err(Stage1Error::Input)?
+    };
+    let m = TurbSim::material(cfg);
+    let spec = sim.ns.spectrum();
+    let st = crate::spectral::stats::from_spectrum(&spec, cfg.nu, sim.ns.k_max());
+    let mu = cfg.nu * m.density_fluid;
+    let tau_p = m.density_particle * m.diameter * m.diameter / (18.0 * mu);
+    let parts = sim.parts.as_ref().expect("growth has particles");
+    mon.log(&format!(
+        "growth: {} particles, d = {}, ρp/ρf = {}, γ = {}, E = {:.3e}; τ_p = {:.4}, St_K = τ_p/τ_η = {:.3}, d/η = {:.3}, Ad = γ/(ρp u_η² r) = {:.3}; {}-way coupling; collision sub-step {:.3e}; from t = {:.3} for {}{}",
+        parts.dem.len(),
+        m.diameter,
+        m.density_particle / m.density_fluid,
+        m.surface_energy,
+        m.young,
+        tau_p,
+        tau_p / st.kolmogorov_time,
+        m.diameter / st.kolmogorov_length,
+        m.surface_energy / (m.density_particle * st.kolmogorov_velocity.powi(2) * m.radius()),
+        if cfg.two_way { "two" } else { "one" },
+        parts.collision_dt(),
+        sim.grow_t0,
+        cfg.grow_time,
+        cfg.stop_at_size.map(|s| format!(" or until an agglomerate of {s}")).unwrap_or_default()
+    ));
+    mon.phase_start(&sim, "growth");
+    let r = sim.run(|s| mon.progress(s));
+    mon.phase_end();
+    if let Err(e) = r {
+        let _ = sim.write_tables();
+        return Err(Stage1Error::Run(e));
+    }
+    sim.write_checkpoint().map_err(Stage1Error::Run)?;
+    std::fs::copy(sim.checkpoint_path(), out.join("final_state.h5")).map_err(|e| Stage1Error::Run(format!("cannot copy the final state: {e}")))?;
+    let summary = finish(cfg, &sim, out).map_err(Stage1Error::Run)?;
+    mon.log(&format!(
+        "growth done at t = {:.3} ({} steps): {} agglomerates, largest {:?}; fractal fit over N ≥ {} ({} agglomerates): d_f = {}, k_f = {}",
+        summary.time,
+        summary.steps,
+        summary.agglomerates,
+        summary.largest,
+        cfg.fit_min_size,
+        summary.fit_count,
+        summary.d_f.map(|v| format!("{v:.3}")).unwrap_or("n/a".into()),
+        summary.k_f.map(|v| format!("{v:.3}")).unwrap_or("n/a".into())
+    ));
+    for (name, n, rgd, path) in &summary.exported {
+        mon.log(&format!("  exported {name}: N = {n}, Rg/d = {rgd:.3} → {}", path.display()));
+    }
+    Ok(summary)
+}
+
+/// The fractal table and fit, and the export, from the final state.
+fn finish(cfg: &TurbConfig, sim: &TurbSim, out: &Path) -> Result<GrowSummary, String> {
+    let parts = sim.parts.as_ref().expect("growth has particles");
+    let sys = &parts.dem;
+    let r = sys.model.material.radius();
+    let aggs = grown(sys);
+    let mut table = "N,Rg_over_r\n".to_string();
+    for a in aggs.iter().filter(|a| a.n >= cfg.fit_min_size) {
+        table += &format!("{},{}\n", a.n, a.rg / r);
+    }
+    write_text(&out.join("fractal.csv"), &table)?;
+    let fit = fractal_fit(&aggs, r, cfg.fit_min_size);
+    let count = aggs.iter().filter(|a| a.n >= cfg.fit_min_size).count();
+    write_text(
+        &out.join("fractal_fit.json"),
+        &serde_json::to_string_pretty(&serde_json::json!({
+            "law": "N = k_f (Rg/r)^d_f, least squares in log-log",
+            "time": sim.ns.time, "min_size": cfg.fit_min_size, "agglomerates": count,
+            "d_f": fit.map(|f| f.0), "k_f": fit.map(|f| f.1)
+        }))
+        .unwrap(),
+    )?;
+    let dir = out.join("agglomerates");
+    std::fs::create_dir_all(&dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    let targets: Vec<usize> = cfg.export.iter().map(|e| e.size).collect();
+    let mut exported = Vec::new();
+    for (e, pick) in cfg.export.iter().zip(pick_by_size(&aggs, &targets)) {
+        let Some(k) = pick else { continue };
+        let a = &aggs[k];
+        let path = dir.join(format!("{}.h5", e.name));
+        let config = serde_json::json!({ "stage1": cfg, "target_size": e.size, "Rg_over_d": a.rg / sys.model.material.diameter, "time": sim.ns.time }).to_string();
+        let prov = Provenance { tool: "turb-agglom".into(), version: env!("CARGO_PKG_VERSION").into(), config, sim_time: sim.ns.time };
+        write_grown(&path, sys, a, prov).map_err(|e| e.to_string())?;
+        exported.push((e.name.clone(), a.n, a.rg / sys.model.material.diameter, path));
+    }
+    let summary = GrowSummary {
+        time: sim.ns.time,
+        steps: sim.ns.step,
+        agglomerates: aggs.len(),
+        largest: aggs.iter().take(5).map(|a| a.n).collect(),
+        d_f: fit.map(|f| f.0),
+        k_f: fit.map(|f| f.1),
+        fit_count: count,
+        exported,
+    };
+    write_text(&out.join("grow.json"), &serde_json::to_string_pretty(&summary).unwrap())?;
+    Ok(summary)
+}
+
+/// Export again (other targets) from a saved growth state (`final_state.h5`
+/// or `checkpoint.h5` of the growth).
+pub fn export_from_state(cfg: &TurbConfig, out: &Path, state: &Path) -> Result<GrowSummary, Stage1Error> {
+    let dir = state.parent().unwrap_or(Path::new("."));
+    let tmp = std::env::temp_dir().join(format!("turb-agglom-export-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).map_err(|e| Stage1Error::Run(e.to_string()))?;
+    // resume() reads <dir>/checkpoint.h5: point it at the state file.
+    let link = tmp.join("checkpoint.h5");
+    std::fs::copy(state, &link).map_err(|e| Stage1Error::Input(format!("{}: cannot read ({e})", state.display())))?;
+    let sim = TurbSim::resume(cfg.clone(), &tmp).map_err(|e| Stage1Error::Input(e.replace(&link.display().to_string(), &state.display().to_string())))?;
+    let _ = std::fs::remove_dir_all(&tmp);
+    let _ = dir;
+    if sim.phase != Phase::Grow {
+        return Err(Stage1Error::Input(format!("{}: a spin-up state has no particles to export", state.display())));
+    }
+    std::fs::create_dir_all(out).map_err(|e| Stage1Error::Run(format!("cannot create {}: {e}", out.display())))?;
+    finish(cfg, &sim, out).map_err(Stage1Error::Run)
+}
