@@ -356,6 +356,7 @@ impl TurbSim {
 
     /// Write the CSV tables of the current phase (atomically).
     pub fn write_tables(&self) -> Result<(), String> {
+        std::fs::create_dir_all(&self.out).map_err(|e| format!("cannot create {}: {e}", self.out.display()))?;
         let w = |name: &str, text: String| write_text(&self.out.join(name), &text);
         if !self.spin_rows.is_empty() {
             let mut s = format!("{}\n", stats::CSV_HEADER);

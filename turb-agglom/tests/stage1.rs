@@ -1,0 +1,192 @@
+//! Stage 1 end to end on reduced grids: two-way momentum exchange, a 32³
+//! run that forms and exports agglomerates, bitwise resume, config errors.
+use data_schema::AgglomerateFile;
+use dem::Vec3;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use turb_agglom::config::{ExportTarget, TurbConfig};
+use turb_agglom::particles::{seed_particles, ParticleCoupling};
+use turb_agglom::sim::TurbSim;
+use turb_agglom::spectral::{Dealias, NsParams, SpectralNs, Viscous, BOX};
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("turb-agglom-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn bin() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_turb-agglom"))
+}
+
+#[test]
+fn two_way_coupling_conserves_total_momentum() {
+    // Unforced (P = 0) turbulence with moving particles: the fluid's mean
+    // momentum changes only by the particles' reaction, so fluid + particle
+    // momentum stays constant.
+    for dealias in [Dealias::TwoThirds, Dealias::PhaseShift] {
+        let p = NsParams { n: 16, nu: 0.05, dealias, viscous: Viscous::IntegratingFactor, power: 0.0, k_force: 2.5, cfl: 0.5, dt_max: 0.02, dt_fixed: None, seed: 3 };
+        let mut ns = SpectralNs::new(p);
+        turb_agglom::turbulence::random_field(&mut ns, 0.5, 2.0, 9);
+        let material = data_schema::Material::default();
+        let mut parts_p = seed_particles(800, &material, 4).unwrap();
+        let mut rng = dem::rng::Rng::new(8);
+        for v in parts_p.vel.iter_mut() {
+            *v = Vec3::new(1.0, 0.0, 0.0) + rng.vec(0.5);
+        }
+        let mut parts = ParticleCoupling::new(parts_p, material, 16, 0.05, true);
+        let rho_f = material.density_fluid;
+        let total = |ns: &SpectralNs, parts: &ParticleCoupling| -> Vec3 { Vec3::from(ns.mean_velocity()) * (rho_f * BOX.powi(3)) + parts.dem.particles.momentum() };
+        let scale: f64 = parts.dem.particles.vel.iter().zip(&parts.dem.particles.mass).map(|(v, m)| m * v.norm()).sum();
+        let m0 = total(&ns, &parts);
+        let p0 = parts.dem.particles.momentum();
+        for _ in 0..20 {
+            ns.advance(Some(&mut parts)).unwrap();
+        }
+        let m1 = total(&ns, &parts);
+        let exchanged = (parts.dem.particles.momentum() - p0).norm();
+        let drift = (m1 - m0).norm() / scale;
+        println!("{dealias:?}: momentum exchanged {exchanged:.4e}, drift of the total {drift:.3e} (relative to Σ m|v| = {scale:.3e})");
+        assert!(exchanged > 1e-3 * scale, "the particles must actually exchange momentum");
+        assert!(drift < 1e-10, "{dealias:?}: total momentum drifted by {drift:e}");
+    }
+}
+
+fn small_config() -> TurbConfig {
+    TurbConfig {
+        grid: 32,
+        nu: 0.03,
+        spinup_time: 1.5,
+        stats_window: 1.0,
+        stats_every: 0.25,
+        particles: 4000,
+        grow_time: 3.0,
+        checkpoint_every: 40,
+        fit_min_size: 2,
+        export: vec![ExportTarget { name: "big".into(), size: 50 }, ExportTarget { name: "pair".into(), size: 2 }],
+        ..TurbConfig::default()
+    }
+}
+
+fn write_config(dir: &Path, c: &TurbConfig) -> PathBuf {
+    let p = dir.join("config.json");
+    std::fs::write(&p, serde_json::to_string_pretty(c).unwrap()).unwrap();
+    p
+}
+
+#[test]
+fn a_32_cubed_run_forms_and_exports_agglomerates() {
+    let dir = tmp("run32");
+    let cfg = write_config(&dir, &small_config());
+    let out = dir.join("out");
+    let o = Command::new(bin()).args(["run", "--config"]).arg(&cfg).arg("--out").arg(&out).output().unwrap();
+    let log = String::from_utf8_lossy(&o.stderr);
+    println!("{log}");
+    assert!(o.status.success(), "{log}");
+    for f in ["spinup_stats.csv", "spectrum.csv", "turbulence.json", "turbulence.h5", "turbulence_u.xmf", "grow_stats.csv", "sizes.csv", "fractal.csv", "fractal_fit.json", "grow.json", "final_state.h5"] {
+        assert!(out.join(f).exists(), "{f} missing");
+    }
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("grow.json")).unwrap()).unwrap();
+    let largest = summary["largest"][0].as_u64().unwrap();
+    assert!(summary["agglomerates"].as_u64().unwrap() > 10 && largest >= 3, "{summary}");
+    // The exported agglomerates are valid agglomerate files: connected, recentred.
+    for (name, target) in [("big", largest), ("pair", 2)] {
+        let f = AgglomerateFile::read(&out.join("agglomerates").join(format!("{name}.h5"))).unwrap();
+        assert_eq!(f.len() as u64, target, "{name}");
+        assert!(f.contacts.len() + 1 >= f.len(), "{name}: a connected agglomerate has ≥ N − 1 contacts");
+        let c: Vec3 = f.position.iter().map(|x| Vec3::from(*x)).sum::<Vec3>() / f.len() as f64;
+        assert!(c.norm() < 1e-12, "{name}: recentred");
+        let cfg: serde_json::Value = serde_json::from_str(&f.provenance.config).unwrap();
+        assert!(cfg["Rg_over_d"].as_f64().unwrap() > 0.0);
+        let (_, contacts) = dem::io::particles_from_file(&f);
+        assert!(contacts.iter().all(|(_, s)| s.alive));
+    }
+    // The fractal table has the columns postproc reads.
+    let table = std::fs::read_to_string(out.join("fractal.csv")).unwrap();
+    assert!(table.starts_with("N,Rg_over_r\n") && table.lines().count() > 2, "{table}");
+    // A second run keeps the spun-up field.
+    let o = Command::new(bin()).args(["spinup", "--config"]).arg(&cfg).arg("--out").arg(&out).output().unwrap();
+    assert!(o.status.success() && String::from_utf8_lossy(&o.stderr).contains("kept"));
+    // Export again from the saved state, with other targets.
+    let o = Command::new(bin()).args(["export", "--config"]).arg(&cfg).arg("--state").arg(out.join("final_state.h5")).args(["--targets", "x=3"]).arg("--out").arg(dir.join("again")).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(AgglomerateFile::read(&dir.join("again/agglomerates/x.h5")).unwrap().len(), 3);
+}
+
+#[test]
+fn resume_continues_bitwise() {
+    let dir = tmp("resume");
+    let mut c = small_config();
+    c.grid = 16;
+    c.particles = 1500;
+    c.spinup_time = 0.5;
+    c.stats_window = 0.5;
+    let spin = dir.join("spin");
+    let mut s = TurbSim::new_spinup(c.clone(), &spin);
+    s.run(|_| {}).unwrap();
+    s.finish_spinup().unwrap();
+    let field = spin.join("turbulence.h5");
+    let (a_dir, b_dir) = (dir.join("a"), dir.join("b"));
+    let mut a = TurbSim::new_grow(c.clone(), &a_dir, &field).unwrap();
+    a.observe();
+    for _ in 0..30 {
+        a.step().unwrap();
+        a.observe();
+    }
+    let mut b = TurbSim::new_grow(c.clone(), &b_dir, &field).unwrap();
+    b.observe();
+    for _ in 0..13 {
+        b.step().unwrap();
+        b.observe();
+    }
+    b.write_checkpoint().unwrap();
+    drop(b);
+    let mut b = TurbSim::resume(c.clone(), &b_dir).unwrap();
+    for _ in 13..30 {
+        b.step().unwrap();
+        b.observe();
+    }
+    assert_eq!(a.ns.time.to_bits(), b.ns.time.to_bits());
+    for k in 0..3 {
+        assert!(a.ns.u_hat[k].iter().zip(&b.ns.u_hat[k]).all(|(x, y)| x.re.to_bits() == y.re.to_bits() && x.im.to_bits() == y.im.to_bits()), "û_{k}");
+    }
+    let (pa, pb) = (&a.parts.as_ref().unwrap().dem, &b.parts.as_ref().unwrap().dem);
+    assert_eq!(pa.particles.pos, pb.particles.pos);
+    assert_eq!(pa.particles.vel, pb.particles.vel);
+    assert_eq!(pa.particles.omega, pb.particles.omega);
+    let (la, lb) = (pa.live_contacts(), pb.live_contacts());
+    assert!(!la.is_empty(), "the test should cover contacts");
+    assert_eq!(la.len(), lb.len());
+    for ((ka, sa), (kb, sb)) in la.iter().zip(&lb) {
+        assert_eq!(ka, kb);
+        assert_eq!((sa.xi_s, sa.xi_r, sa.jkr_cache.to_bits()), (sb.xi_s, sb.xi_r, sb.jkr_cache.to_bits()));
+    }
+    assert_eq!(a.grow_rows.len(), b.grow_rows.len());
+    for (ra, rb) in a.grow_rows.iter().zip(&b.grow_rows) {
+        assert_eq!(ra[..16], rb[..16]);
+    }
+}
+
+#[test]
+fn bad_configs_are_refused_with_the_field_named() {
+    let dir = tmp("bad");
+    for (text, field) in [
+        (r#"{"grid": 33}"#, "grid"),
+        (r#"{"nu": -1}"#, "nu"),
+        (r#"{"viscosity": 0.01}"#, "unknown field `viscosity`"),
+        (r#"{"export": [{"name": "a/b", "size": 3}]}"#, "export[0]"),
+        (r#"{"dealias": "none"}"#, "unknown variant `none`, expected `two_thirds` or `phase_shift`"),
+    ] {
+        let p = dir.join("c.json");
+        std::fs::write(&p, text).unwrap();
+        let o = Command::new(bin()).args(["spinup", "--config"]).arg(&p).arg("--out").arg(dir.join("o")).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{text}: {err}");
+        assert!(err.contains(field) && err.contains("c.json"), "{text}: {err}");
+        assert!(!dir.join("o").exists(), "nothing written for a bad config");
+    }
+    let o = Command::new(bin()).args(["grow", "--out"]).arg(dir.join("none")).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no spun-up field"));
+}
