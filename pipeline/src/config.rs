@@ -45,7 +45,8 @@ fn default_out() -> PathBuf {
 #[serde(deny_unknown_fields)]
 pub struct Stage1 {
     /// "synthetic" (tunable fractal agglomerates with the table's N0 and
-    /// Rg0/d) or "turbulence" (stage 1 proper, not available yet).
+    /// Rg0/d) or "turbulence" (grown in forced turbulence by turb-agglom;
+    /// each study agglomerate is the grown one closest to its N0).
     pub mode: String,
     /// Fractal dimension of the synthetic agglomerates.
     pub df: f64,
@@ -54,6 +55,11 @@ pub struct Stage1 {
     /// Replace the table's N0 and Rg0/d of some agglomerates (reduced runs).
     #[serde(default)]
     pub sizes: BTreeMap<String, AgglomerateSpec>,
+    /// The turbulence run (mode "turbulence"; every field optional, see
+    /// `turb-agglom default-config`). Its export list is replaced by the
+    /// study's agglomerates and their N0.
+    #[serde(default)]
+    pub turbulence: turb_agglom::config::TurbConfig,
 }
 
 /// Size of one agglomerate.
@@ -163,9 +169,7 @@ impl Study {
         let s1 = &config.stage1;
         match s1.mode.as_str() {
             "synthetic" => {}
-            "turbulence" => {
-                return Err(err(path, "stage1.mode", "\"turbulence\" (agglomerates grown by turb-agglom run) is not available yet (issue 5); use \"synthetic\""))
-            }
+            "turbulence" => s1.turbulence.validate().map_err(|(f, p)| err(path, &format!("stage1.turbulence.{f}"), p))?,
             m => return Err(err(path, "stage1.mode", format!("expected \"synthetic\" or \"turbulence\", found \"{m}\""))),
         }
         if !(s1.df > 1.0 && s1.df <= 3.0) {
@@ -216,6 +220,11 @@ impl Study {
 
     pub fn agglomerate_dir(&self) -> PathBuf {
         self.out.join("agglomerates")
+    }
+
+    /// Stage 1's own output (mode "turbulence").
+    pub fn stage1_dir(&self) -> PathBuf {
+        self.out.join("stage1")
     }
 
     pub fn case_dir(&self, c: &Case) -> PathBuf {

@@ -49,10 +49,13 @@ pub fn postprocess(study: &Study, rep: &Reporter, wall: Option<f64>) -> Result<P
     let agg_files: Vec<PathBuf> = study.agglomerates.keys().map(|g| study.agglomerate_dir().join(format!("{g}.h5"))).collect();
     let fractal = res.join("fractal.png");
     let mut laws = Vec::new();
-    match make::fig_fractal(&agg_files, 2.0, &fractal) {
+    // Stage 1 in turbulence: every grown agglomerate of the fit, not only the three used.
+    let grown = study.stage1_dir().join("fractal.csv");
+    let fractal_inputs = if grown.exists() { vec![grown] } else { agg_files };
+    match make::fig_fractal(&fractal_inputs, 2.0, &fractal) {
         Ok(f) => {
             if let Some(f) = f {
-                laws.push(format!("fractal fit over the {} agglomerates: d_f = {:.3}, k_f = {:.3}", f.points, f.exponent, f.prefactor));
+                laws.push(format!("fractal fit over the {} agglomerates{}: d_f = {:.3}, k_f = {:.3}", f.points, if fractal_inputs[0].extension().is_some_and(|e| e == "csv") { " grown in stage 1" } else { "" }, f.exponent, f.prefactor));
             }
             o.figs.push(Figure { title: "Fractal fit of the agglomerates used".into(), path: fractal });
         }

@@ -47,6 +47,9 @@ pub fn stage1(study: &Study, rep: &Reporter) -> Result<(), String> {
     let dir = study.agglomerate_dir();
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: cannot create ({e})", dir.display()))?;
     let s1 = &study.config.stage1;
+    if s1.mode == "turbulence" {
+        return stage1_turbulence(study, rep);
+    }
     for (name, spec) in &study.agglomerates {
         let path = dir.join(format!("{name}.h5"));
         if let Ok(f) = AgglomerateFile::read(&path) {
@@ -66,6 +69,51 @@ pub fn stage1(study: &Study, rep: &Reporter) -> Result<(), String> {
         rep.say(&format!("stage 1: wrote {} (N = {}, Rg0/d = {}, {:.2} s)", path.display(), pos.len(), spec.rg0_over_d, t0.elapsed().as_secs_f64()));
     }
     Ok(())
+}
+
+/// Stage 1 proper: spin-up and growth in `OUT/stage1/` (each skipped when
+/// done for the same configuration, resumed from its checkpoint when
+/// interrupted), then the grown agglomerates closest to the study's N0
+/// copied to `OUT/agglomerates/NAME.h5`.
+fn stage1_turbulence(study: &Study, rep: &Reporter) -> Result<(), String> {
+    let mut cfg = study.config.stage1.turbulence.clone();
+    cfg.export = study.agglomerates.iter().map(|(name, spec)| turb_agglom::config::ExportTarget { name: name.clone(), size: spec.n0 }).collect();
+    let out = study.stage1_dir();
+    let mut mon = PipelineMonitor { rep, last: Instant::now() };
+    let done = std::fs::read_to_string(out.join("grow.json")).ok().and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok()).is_some_and(|v| v["config"] == serde_json::to_value(&cfg).unwrap());
+    if done {
+        rep.say(&format!("stage 1: the growth in {} is done for this configuration, kept", out.display()));
+    } else {
+        let field = turb_agglom::stage1::spinup(&cfg, &out, true, &mut mon).map_err(|e| format!("stage 1: {e}"))?;
+        turb_agglom::stage1::grow(&cfg, &out, &field, true, &mut mon).map_err(|e| format!("stage 1: {e}"))?;
+    }
+    for name in study.agglomerates.keys() {
+        let from = out.join("agglomerates").join(format!("{name}.h5"));
+        let to = study.agglomerate_dir().join(format!("{name}.h5"));
+        let f = AgglomerateFile::read(&from).map_err(|e| format!("stage 1: {e} (the growth found no agglomerate for {name})"))?;
+        f.write(&to).map_err(|e| e.to_string())?;
+        rep.say(&format!("stage 1: {name} = grown agglomerate of N = {} → {}", f.len(), to.display()));
+    }
+    Ok(())
+}
+
+/// Stage-1 progress as log lines every 30 s.
+struct PipelineMonitor<'a> {
+    rep: &'a Reporter,
+    last: Instant,
+}
+
+impl turb_agglom::stage1::Monitor for PipelineMonitor<'_> {
+    fn log(&mut self, line: &str) {
+        self.rep.say(&format!("stage 1: {line}"));
+    }
+    fn progress(&mut self, s: &turb_agglom::sim::TurbSim) {
+        if self.last.elapsed().as_secs_f64() > 30.0 {
+            let extra = if s.phase == turb_agglom::sim::Phase::Grow { format!(", largest agglomerate {}", s.largest()) } else { String::new() };
+            self.rep.say(&format!("stage 1: t = {:.3}/{}{extra}", s.ns.time, s.t_end()));
+            self.last = Instant::now();
+        }
+    }
 }
 
 /// State of a case's folder.

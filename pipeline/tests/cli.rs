@@ -190,3 +190,38 @@ fn slurm_scripts_are_valid_and_their_tasks_reproduce_pipeline_run() {
     assert_eq!(read_run(&cluster, "B.2").info.case, "B.2");
     assert_eq!(read_run(&cluster, "B.2").info.kind, "pair");
 }
+
+#[test]
+fn turbulence_mode_grows_the_agglomerates_then_runs_the_cases() {
+    // Stage 1 proper at 16³ with a few particles: the grown agglomerate
+    // closest to N0 becomes G1, and the single case runs on it.
+    let d = scratch("turbulence");
+    let mut v = tiny(0.5, 100);
+    v["select"] = serde_json::json!(["A.1"]);
+    v["stage1"] = serde_json::json!({ "mode": "turbulence", "df": 2.27, "seed": 1,
+        "sizes": { "G1": { "N0": 3, "Rg0_over_d": 1.0 } },
+        "turbulence": { "grid": 16, "nu": 0.05, "spinup_time": 0.5, "stats_window": 0.5, "stats_every": 0.25,
+                        "particles": 2000, "grow_time": 1.5, "checkpoint_every": 50, "fit_min_size": 2 } });
+    let cfg = write_config(&d, &v);
+    let out = d.join("out");
+    let r = pipeline(&["run", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let t = text(&r);
+    assert!(r.status.success(), "{t}");
+    assert!(t.contains("stage 1: spin-up done") && t.contains("stage 1: G1 = grown agglomerate"), "{t}");
+    let g1 = data_schema::AgglomerateFile::read(&out.join("agglomerates/G1.h5")).unwrap();
+    assert_eq!(g1.provenance.tool, "turb-agglom");
+    assert!(g1.len() >= 2);
+    assert!(RunFile::read(&out.join("cases/A.1/run.h5")).unwrap().finished);
+    for f in ["stage1/turbulence.json", "stage1/fractal.csv", "stage1/grow_stats.csv", "results/fractal.png"] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+    // Again: stage 1 is kept.
+    let r = pipeline(&["run", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(r.status.success() && text(&r).contains("is done for this configuration, kept"), "{}", text(&r));
+    // A bad turbulence field is refused before any work.
+    v["stage1"]["turbulence"]["grid"] = serde_json::json!(15);
+    let cfg = write_config(&d, &v);
+    let r = pipeline(&["run", "--config", cfg.to_str().unwrap(), "--out", d.join("bad").to_str().unwrap()]);
+    assert_eq!(r.status.code(), Some(2));
+    assert!(text(&r).contains("stage1.turbulence.grid"), "{}", text(&r));
+}

@@ -111,6 +111,8 @@ pub fn spinup(cfg: &TurbConfig, out: &Path, resume: bool, mon: &mut dyn Monitor)
 /// What the growth produced.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct GrowSummary {
+    /// The configuration that grew them.
+    pub config: TurbConfig,
     pub time: f64,
     pub steps: u64,
     pub agglomerates: usize,
@@ -216,6 +218,7 @@ fn finish(cfg: &TurbConfig, sim: &TurbSim, out: &Path) -> Result<GrowSummary, St
         exported.push((e.name.clone(), a.n, a.rg / sys.model.material.diameter, path));
     }
     let summary = GrowSummary {
+        config: cfg.clone(),
         time: sim.ns.time,
         steps: sim.ns.step,
         agglomerates: aggs.len(),
