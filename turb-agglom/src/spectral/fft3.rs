@@ -29,8 +29,14 @@ use std::sync::Arc;
 
 pub type C64 = Complex<f64>;
 
+/// Lines per run in the slab (re)ordering: runs of G complex values
+/// (G·16 bytes, two cache lines) instead of single values.
+const G: usize = 8;
+
 /// Per-task scratch.
 struct Scratch {
+    /// G real lines and G complex lines (z transforms G lines at a time,
+    /// so that the slab is written and read in runs of G).
     line_r: Vec<f64>,
     line_c: Vec<C64>,
     fft: Vec<C64>,
@@ -48,8 +54,10 @@ pub struct Fft3 {
     inv: Arc<dyn Fft<f64>>,
     /// Work array `(ix, kz, iy)` of the forward transform.
     work: Vec<C64>,
-    /// x slabs per task.
+    /// x slabs per task (phase A).
     block: usize,
+    /// kz planes per task (phase B).
+    planes: usize,
     pool: Vec<Scratch>,
 }
 
@@ -63,13 +71,14 @@ impl Fft3 {
         let c2r = rp.plan_fft_inverse(n);
         let fwd = cp.plan_fft_forward(n);
         let inv = cp.plan_fft_inverse(n);
-        let block = (n / 32).max(1);
-        let tasks = n.div_ceil(block).max(nzc.div_ceil(block));
+        let block = (n / 16).max(1);
+        let planes = (n / 32).max(1);
+        let tasks = n.div_ceil(block).max(nzc.div_ceil(planes));
         let fft_len = [r2c.get_scratch_len(), c2r.get_scratch_len(), fwd.get_inplace_scratch_len(), inv.get_inplace_scratch_len()].into_iter().max().unwrap();
         let pool = (0..tasks)
-            .map(|_| Scratch { line_r: vec![0.0; n], line_c: vec![C64::default(); nzc], fft: vec![C64::default(); fft_len], block: vec![C64::default(); block * nzc * n] })
+            .map(|_| Scratch { line_r: vec![0.0; G * n], line_c: vec![C64::default(); G * nzc], fft: vec![C64::default(); fft_len], block: vec![C64::default(); block * nzc * n] })
             .collect();
-        Self { n, nzc, r2c, c2r, fwd, inv, work: vec![C64::default(); n * nzc * n], block, pool }
+        Self { n, nzc, r2c, c2r, fwd, inv, work: vec![C64::default(); n * nzc * n], block, planes, pool }
     }
 
     /// Number of real values of a physical field (N³).
@@ -88,28 +97,36 @@ impl Fft3 {
         assert_eq!(phys.len(), self.physical_len());
         assert_eq!(spec.len(), self.spectral_len());
         let (r2c, fwd) = (&self.r2c, &self.fwd);
-        // Slabs: z r2c into (kz, iy), then y transforms.
+        // Slabs: z r2c into (kz, iy), G lines at a time, then y transforms.
+        let g = run_len(n);
         self.work.par_chunks_mut(b * nzc * n).zip(phys.par_chunks(b * n * n)).zip(self.pool.par_iter_mut()).for_each(|((w, ph), s)| {
             for (slab, p) in w.chunks_mut(nzc * n).zip(ph.chunks(n * n)) {
-                for iy in 0..n {
-                    s.line_r.copy_from_slice(&p[iy * n..(iy + 1) * n]);
-                    r2c.process_with_scratch(&mut s.line_r, &mut s.line_c, &mut s.fft).expect("r2c lengths are planned");
-                    for (kz, v) in s.line_c.iter().enumerate() {
-                        slab[kz * n + iy] = *v;
+                for iy0 in (0..n).step_by(g) {
+                    s.line_r[..g * n].copy_from_slice(&p[iy0 * n..(iy0 + g) * n]);
+                    for q in 0..g {
+                        r2c.process_with_scratch(&mut s.line_r[q * n..(q + 1) * n], &mut s.line_c[q * nzc..(q + 1) * nzc], &mut s.fft).expect("r2c lengths are planned");
+                    }
+                    for kz in 0..nzc {
+                        let run = &mut slab[kz * n + iy0..kz * n + iy0 + g];
+                        for (q, v) in run.iter_mut().enumerate() {
+                            *v = s.line_c[q * nzc + kz];
+                        }
                     }
                 }
                 fwd.process_with_scratch(slab, &mut s.fft);
             }
         });
-        // Planes: gather (ky, ix) rows, then x transforms.
-        let work = &self.work;
-        spec.par_chunks_mut(b * n * n).zip(self.pool.par_iter_mut()).enumerate().for_each(|(c, (planes, s))| {
+        // Planes: transpose (ix, ky) → (ky, ix) in tiles of G rows, then x transforms.
+        let (work, pb) = (&self.work, self.planes);
+        spec.par_chunks_mut(pb * n * n).zip(self.pool.par_iter_mut()).enumerate().for_each(|(c, (planes, s))| {
             for (q, plane) in planes.chunks_mut(n * n).enumerate() {
-                let kz = c * b + q;
-                for ix in 0..n {
-                    let row = &work[(ix * nzc + kz) * n..(ix * nzc + kz + 1) * n];
-                    for (ky, v) in row.iter().enumerate() {
-                        plane[ky * n + ix] = *v;
+                let kz = c * pb + q;
+                for ix0 in (0..n).step_by(g) {
+                    for ky in 0..n {
+                        let run = &mut plane[ky * n + ix0..ky * n + ix0 + g];
+                        for (t, v) in run.iter_mut().enumerate() {
+                            *v = work[((ix0 + t) * nzc + kz) * n + ky];
+                        }
                     }
                 }
                 fwd.process_with_scratch(plane, &mut s.fft);
@@ -125,7 +142,8 @@ impl Fft3 {
         assert_eq!(phys.len(), self.physical_len());
         assert_eq!(spec.len(), self.spectral_len());
         let (c2r, inv) = (&self.c2r, &self.inv);
-        spec.par_chunks_mut(b * n * n).zip(self.pool.par_iter_mut()).for_each(|(planes, s)| {
+        let g = run_len(n);
+        spec.par_chunks_mut(self.planes * n * n).zip(self.pool.par_iter_mut()).for_each(|(planes, s)| {
             inv.process_with_scratch(planes, &mut s.fft);
         });
         let spec = &*spec;
@@ -145,17 +163,27 @@ impl Fft3 {
                 let slab = &mut s.block[q * nzc * n..(q + 1) * nzc * n];
                 inv.process_with_scratch(slab, &mut s.fft);
                 let p = &mut ph[q * n * n..(q + 1) * n * n];
-                for iy in 0..n {
+                for iy0 in (0..n).step_by(g) {
                     for kz in 0..nzc {
-                        s.line_c[kz] = slab[kz * n + iy];
+                        for (t, v) in slab[kz * n + iy0..kz * n + iy0 + g].iter().enumerate() {
+                            s.line_c[t * nzc + kz] = *v;
+                        }
                     }
-                    s.line_c[0].im = 0.0;
-                    s.line_c[nzc - 1].im = 0.0;
-                    c2r.process_with_scratch(&mut s.line_c, &mut p[iy * n..(iy + 1) * n], &mut s.fft).expect("c2r lengths are planned");
+                    for t in 0..g {
+                        let line = &mut s.line_c[t * nzc..(t + 1) * nzc];
+                        line[0].im = 0.0;
+                        line[nzc - 1].im = 0.0;
+                        c2r.process_with_scratch(line, &mut p[(iy0 + t) * n..(iy0 + t + 1) * n], &mut s.fft).expect("c2r lengths are planned");
+                    }
                 }
             }
         });
     }
+}
+
+/// The run length: the largest divisor of n not above G.
+fn run_len(n: usize) -> usize {
+    (1..=G.min(n)).rev().find(|d| n % d == 0).unwrap_or(1)
 }
 
 /// Signed wavenumber of FFT index `i` on an N-point axis.
