@@ -47,6 +47,7 @@ demo: deps
 bench: deps
 	$(CARGO) bench -p dem --bench dem_throughput
 	$(CARGO) bench -p shear-collide --bench flow_step
+	$(CARGO) bench -p turb-agglom --bench spectral_step
 
 # ParaView (pvbatch) for the headless check that the XDMF files open:
 # Debian's paraview + python3-paraview, installed when missing.

@@ -67,6 +67,7 @@ impl BlobSpreader {
     pub fn new(grid: UniformGrid, radius: f64, cutoff: f64) -> Self {
         assert!(radius > 0.0 && cutoff > 0.0, "blob radius and cutoff must be positive");
         let half = [0, 1, 2].map(|a| ((cutoff * radius / grid.spacing[a]).ceil() as i64).max(1));
+        assert!(half.iter().all(|h| (2 * h + 1) as usize <= MAX_WIDTH), "blob support wider than {MAX_WIDTH} nodes");
         for a in 0..3 {
             if grid.periodic[a] {
                 assert!(2 * half[a] < grid.n[a] as i64, "blob support ({} nodes) wider than the periodic axis {a} ({} nodes)", 2 * half[a] + 1, grid.n[a]);
@@ -182,14 +183,14 @@ impl BlobSpreader {
                     let (wx, wy, wz) = self.rows(p);
                     let amp = values[p] * (wx[(d + hx) as usize] * self.inv_norm[p] * inv_cell);
                     let base = self.base[p];
+                    let (zi, nzw) = self.z_nodes(base[2]);
                     for (ky, dy) in (-hy..=hy).enumerate() {
                         let Some(iy) = g.resolve(1, base[1] + dy) else { continue };
                         let ay = amp * wy[ky];
                         let row = &mut slab[iy * g.n[2]..(iy + 1) * g.n[2]];
-                        for (kz, dz) in (-hz..=hz).enumerate() {
-                            if let Some(iz) = g.resolve(2, base[2] + dz) {
-                                row[iz] += ay * wz[kz];
-                            }
+                        for kz in 0..nzw {
+                            let (k, iz) = zi[kz];
+                            row[iz] += ay * wz[k];
                         }
                     }
                 }
@@ -208,23 +209,97 @@ impl BlobSpreader {
             let mut acc = T::zero();
             let (wx, wy, wz) = self.rows(p);
             let base = self.base[p];
+            let (zi, nzw) = self.z_nodes(base[2]);
             for (kx, dx) in (-hx..=hx).enumerate() {
                 let Some(ix) = g.resolve(0, base[0] + dx) else { continue };
                 for (ky, dy) in (-hy..=hy).enumerate() {
                     let Some(iy) = g.resolve(1, base[1] + dy) else { continue };
                     let wxy = wx[kx] * wy[ky];
                     let row = g.index(ix, iy, 0);
-                    for (kz, dz) in (-hz..=hz).enumerate() {
-                        if let Some(iz) = g.resolve(2, base[2] + dz) {
-                            acc += field[row + iz] * (wxy * wz[kz]);
-                        }
+                    for &(k, iz) in &zi[..nzw] {
+                        acc += field[row + iz] * (wxy * wz[k]);
                     }
                 }
             }
             *o = acc * self.inv_norm[p];
         });
     }
+
+    /// Interpolate K scalar fields at once (one pass over the stencils):
+    /// the same result as K calls of [`BlobSpreader::interpolate`].
+    pub fn interpolate_many<const K: usize>(&self, fields: [&[f64]; K], out: [&mut [f64]; K]) {
+        let g = self.grid;
+        let n = self.base.len();
+        for k in 0..K {
+            assert_eq!(fields[k].len(), g.len(), "field size");
+            assert_eq!(out[k].len(), n, "one output per prepared particle");
+        }
+        let (hx, hy) = (self.half[0], self.half[1]);
+        const CH: usize = 256;
+        let ptrs: [SendPtr; K] = std::array::from_fn(|k| SendPtr(out[k].as_ptr() as *mut f64));
+        // Particles in the x-binned order of `prepare` (neighbouring
+        // stencils share grid planes in cache); unbinned ones (outside a
+        // bounded axis) have zero weights and interpolate to zero.
+        let binned = self.bin_items.len();
+        for k in 0..K {
+            if binned < n {
+                out[k].iter_mut().for_each(|v| *v = 0.0);
+            }
+        }
+        let order = &self.bin_items;
+        (0..binned.div_ceil(CH)).into_par_iter().for_each(|c| {
+            for &p in &order[c * CH..((c + 1) * CH).min(binned)] {
+                let p = p as usize;
+                let mut acc = [0.0; K];
+                let (wx, wy, wz) = self.rows(p);
+                let base = self.base[p];
+                let (zi, nzw) = self.z_nodes(base[2]);
+                for (kx, dx) in (-hx..=hx).enumerate() {
+                    let Some(ix) = g.resolve(0, base[0] + dx) else { continue };
+                    for (ky, dy) in (-hy..=hy).enumerate() {
+                        let Some(iy) = g.resolve(1, base[1] + dy) else { continue };
+                        let wxy = wx[kx] * wy[ky];
+                        let row = g.index(ix, iy, 0);
+                        for &(kz, iz) in &zi[..nzw] {
+                            let w = wxy * wz[kz];
+                            for k in 0..K {
+                                acc[k] += fields[k][row + iz] * w;
+                            }
+                        }
+                    }
+                }
+                for k in 0..K {
+                    // SAFETY: each particle is in exactly one bin, so each p is written by one task.
+                    unsafe { *ptrs[k].0.add(p) = acc[k] * self.inv_norm[p] };
+                }
+            }
+        });
+    }
+
+    /// The z nodes of a stencil with base node `b`: (weight index, node)
+    /// pairs, resolved once per particle (wrapped, or clipped at bounds).
+    #[inline]
+    fn z_nodes(&self, b: i64) -> ([(usize, usize); MAX_WIDTH], usize) {
+        let hz = self.half[2];
+        let mut out = [(0usize, 0usize); MAX_WIDTH];
+        let mut m = 0;
+        for (k, dz) in (-hz..=hz).enumerate() {
+            if let Some(iz) = self.grid.resolve(2, b + dz) {
+                out[m] = (k, iz);
+                m += 1;
+            }
+        }
+        (out, m)
+    }
 }
+
+/// Widest stencil along an axis (2·half + 1).
+const MAX_WIDTH: usize = 32;
+
+#[derive(Clone, Copy)]
+struct SendPtr(*mut f64);
+unsafe impl Send for SendPtr {}
+unsafe impl Sync for SendPtr {}
 
 #[cfg(test)]
 mod tests {
@@ -302,5 +377,23 @@ mod tests {
             f
         };
         assert_eq!(run(1), run(4));
+    }
+
+    #[test]
+    fn interpolating_many_fields_at_once_matches_one_at_a_time() {
+        for grid in [UniformGrid::periodic_cube(12, 1.0), UniformGrid { n: [10, 9, 12], origin: [0.0, -0.5, 0.0], spacing: [0.1; 3], periodic: [true, false, true] }] {
+            let mut rng = Rng::new(5);
+            let pos: Vec<Vec3> = (0..50).map(|_| Vec3::new(rng.uniform(), rng.uniform() * 0.8 - 0.45, rng.uniform() * 0.8)).collect();
+            let mut sp = BlobSpreader::new(grid, grid.spacing[0], 3.0);
+            sp.prepare(&pos);
+            let f: Vec<Vec<f64>> = (0..3).map(|_| (0..grid.len()).map(|_| rng.uniform()).collect()).collect();
+            let mut one = vec![vec![0.0; pos.len()]; 3];
+            for k in 0..3 {
+                sp.interpolate(&f[k], &mut one[k]);
+            }
+            let (mut a, mut b, mut c) = (vec![0.0; pos.len()], vec![0.0; pos.len()], vec![0.0; pos.len()]);
+            sp.interpolate_many([&f[0], &f[1], &f[2]], [&mut a, &mut b, &mut c]);
+            assert_eq!([a, b, c].to_vec(), one, "bitwise the same");
+        }
     }
 }

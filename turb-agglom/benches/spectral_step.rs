@@ -62,6 +62,41 @@ fn main() {
     }
 }
 
+/// The same solver two-way coupled with 46,656 particles (36³) seeded at
+/// random in the developed field, after one step so the neighbour lists exist.
 fn bench_coupled(n: usize, pair: f64) {
-    let _ = (n, pair);
+    let p = NsParams { n, nu: 0.0067, dealias: Dealias::PhaseShift, viscous: Viscous::IntegratingFactor, power: 1.0, k_force: 2.5, cfl: 1.0, dt_max: 0.01, dt_fixed: None, seed: 1 };
+    let mut ns = SpectralNs::new(p);
+    turb_agglom::turbulence::random_field(&mut ns, 1.3, 3.0, 1);
+    let material = data_schema::Material { surface_energy: 0.0577, ..data_schema::Material::default() };
+    let parts = turb_agglom::particles::seed_particles(46656, &material, 2).expect("seed");
+    let mut c = turb_agglom::particles::ParticleCoupling::new(parts, material, n, 0.0067, true);
+    ns.advance(Some(&mut c)).unwrap();
+    let steps = if n >= 128 { 4 } else { 10 };
+    ns.profile = Default::default();
+    c.timing = [0.0; 3];
+    let t0 = Instant::now();
+    for _ in 0..steps {
+        ns.advance(Some(&mut c)).unwrap();
+    }
+    let per = t0.elapsed().as_secs_f64() / steps as f64;
+    let q = ns.profile;
+    println!(
+        "  {n}³  threads={}  with 46,656 particles   {per:.4} s/step (particles {:.4} s/step: {} collision sub-steps of Δt = {:.2e}; fluid {:.4} s/step = {:.2}× its 18 transform pairs + 1.5 for the force)",
+        rayon::current_num_threads(),
+        q.particles / steps as f64,
+        c.n_sub,
+        ns.dt,
+        per - q.particles / steps as f64,
+        (per - q.particles / steps as f64) / (19.5 * pair)
+    );
+    let k = steps as f64;
+    let subs = (c.n_sub * c.dem.len()) as f64;
+    println!(
+        "        particles per step: blob sampling (u, ω, c) {:.4} s, DEM {:.4} s ({:.0} ns per particle sub-step), force spreading {:.4} s",
+        c.timing[0] / k,
+        c.timing[1] / k,
+        c.timing[1] / k / subs * 1e9,
+        c.timing[2] / k
+    );
 }

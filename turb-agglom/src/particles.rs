@@ -31,10 +31,14 @@ pub struct ParticleCoupling {
     shifted: Vec<Vec3>,
     v_in: Vec<f64>,
     v_out: Vec<f64>,
+    /// u and ω at the particles (scratch).
+    at6: [Vec<f64>; 6],
     conc: Vec<f64>,
     dt: f64,
     /// Mean |v − u| over the particles at the start of the last step.
     pub mean_slip: f64,
+    /// Accumulated wall time: blob sampling, DEM, spreading (for `make bench`).
+    pub timing: [f64; 3],
 }
 
 impl ParticleCoupling {
@@ -56,9 +60,11 @@ impl ParticleCoupling {
             shifted: vec![Vec3::zeros(); n],
             v_in: vec![0.0; n],
             v_out: vec![0.0; n],
+            at6: std::array::from_fn(|_| vec![0.0; n]),
             conc: vec![0.0; g.len()],
             dt: 0.0,
             mean_slip: 0.0,
+            timing: [0.0; 3],
             dem,
         }
     }
@@ -92,20 +98,19 @@ impl ParticleCoupling {
 impl Coupling for ParticleCoupling {
     fn sample_and_advance(&mut self, shift: [f64; 3], u: [&[f64]; 3], w: [&[f64]; 3], dt: f64) -> Result<(), String> {
         let n = self.dem.len();
+        let t0 = std::time::Instant::now();
         let s = Vec3::from(shift);
         for (y, x) in self.shifted.iter_mut().zip(&self.dem.particles.pos) {
             *y = x - s;
         }
         self.spreader.prepare(&self.shifted);
-        for c in 0..3 {
-            self.spreader.interpolate(u[c], &mut self.v_out);
-            for i in 0..n {
-                self.samples[i].u[c] = self.v_out[i];
-            }
-            self.spreader.interpolate(w[c], &mut self.v_out);
-            for i in 0..n {
-                self.samples[i].vorticity[c] = self.v_out[i];
-            }
+        {
+            let [a, b, c, d, e, f] = &mut self.at6;
+            self.spreader.interpolate_many([u[0], u[1], u[2], w[0], w[1], w[2]], [a, b, c, d, e, f]);
+        }
+        for (i, smp) in self.samples.iter_mut().enumerate() {
+            smp.u = Vec3::new(self.at6[0][i], self.at6[1][i], self.at6[2][i]);
+            smp.vorticity = Vec3::new(self.at6[3][i], self.at6[4][i], self.at6[5][i]);
         }
         for (v, r) in self.v_in.iter_mut().zip(&self.dem.particles.radius) {
             *v = 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
@@ -115,10 +120,13 @@ impl Coupling for ParticleCoupling {
         for i in 0..n {
             self.samples[i].void_fraction = (1.0 - self.v_out[i]).max(0.05);
         }
+        let t1 = std::time::Instant::now();
+        self.timing[0] += (t1 - t0).as_secs_f64();
         self.mean_slip = self.dem.particles.vel.iter().zip(&self.samples).map(|(v, s)| (v - s.u).norm()).sum::<f64>() / n.max(1) as f64;
         self.n_sub = (dt / self.dt_c).ceil().max(1.0) as usize;
         self.dt = dt;
         self.dem.advance(dt, self.n_sub, Some((&self.fluid, &self.samples)), Some(&mut self.impulse));
+        self.timing[1] += t1.elapsed().as_secs_f64();
         if let Some(i) = self.dem.particles.vel.iter().position(|v| !(v.norm() <= crate::sim::BLOW_UP_SPEED)) {
             let x = self.dem.particles.pos[i];
             return Err(format!("particle {i} velocity {:?} at ({:.4}, {:.4}, {:.4})", self.dem.particles.vel[i], x.x, x.y, x.z));
@@ -130,6 +138,7 @@ impl Coupling for ParticleCoupling {
         if !self.two_way {
             return false;
         }
+        let t0 = std::time::Instant::now();
         let scale = -1.0 / (self.dt * self.fluid.density);
         let n = self.dem.len();
         for (c, o) in out.into_iter().enumerate() {
@@ -138,6 +147,7 @@ impl Coupling for ParticleCoupling {
             }
             self.spreader.spread(&self.v_in, o);
         }
+        self.timing[2] += t0.elapsed().as_secs_f64();
         true
     }
 }
