@@ -164,7 +164,7 @@ impl BlobSpreader {
         assert_eq!(out.len(), g.len(), "output field size");
         let plane = g.n[1] * g.n[2];
         let inv_cell = 1.0 / g.cell_volume();
-        let (hx, hy, hz) = (self.half[0], self.half[1], self.half[2]);
+        let (hx, hy) = (self.half[0], self.half[1]);
         let nx = g.n[0] as i64;
         out.par_chunks_mut(plane).enumerate().for_each(|(ix, slab)| {
             slab.iter_mut().for_each(|v| *v = T::zero());
@@ -204,7 +204,7 @@ impl BlobSpreader {
         let g = self.grid;
         assert_eq!(field.len(), g.len(), "field size");
         assert_eq!(out.len(), self.base.len(), "one output per prepared particle");
-        let (hx, hy, hz) = (self.half[0], self.half[1], self.half[2]);
+        let (hx, hy) = (self.half[0], self.half[1]);
         out.par_iter_mut().enumerate().for_each(|(p, o)| {
             let mut acc = T::zero();
             let (wx, wy, wz) = self.rows(p);
