@@ -41,3 +41,59 @@ pub fn system_to_file(sys: &DemSystem, provenance: Provenance) -> AgglomerateFil
         provenance,
     }
 }
+
+/// Store the DEM state needed for a bitwise resume in a checkpoint:
+/// positions, velocities, angular velocities, the current contact forces
+/// and torques, the live contacts with their springs and JKR warm starts,
+/// the DEM clock.
+pub fn save_state(sys: &DemSystem, c: &mut data_schema::Checkpoint) {
+    let flat = |v: &[Vec3]| -> Vec<f64> { v.iter().flat_map(|x| [x.x, x.y, x.z]).collect() };
+    c.f64s.insert("pos".into(), flat(&sys.particles.pos));
+    c.f64s.insert("vel".into(), flat(&sys.particles.vel));
+    c.f64s.insert("omega".into(), flat(&sys.particles.omega));
+    c.f64s.insert("contact_force".into(), flat(&sys.contact_force));
+    c.f64s.insert("contact_torque".into(), flat(&sys.contact_torque));
+    let live = sys.live_contacts();
+    c.u32s.insert("pairs".into(), live.iter().flat_map(|(p, _)| *p).collect());
+    c.f64s.insert("xi_s".into(), live.iter().flat_map(|(_, s)| [s.xi_s.x, s.xi_s.y, s.xi_s.z]).collect());
+    c.f64s.insert("xi_r".into(), live.iter().flat_map(|(_, s)| [s.xi_r.x, s.xi_r.y, s.xi_r.z]).collect());
+    c.f64s.insert("jkr_cache".into(), live.iter().map(|(_, s)| s.jkr_cache).collect());
+    c.scalars.insert("dem_time".into(), sys.time);
+    c.scalars.insert("forces_current".into(), sys.forces_current as u8 as f64);
+}
+
+/// Unflatten xyz triples.
+pub fn unflat(v: &[f64]) -> Vec<Vec3> {
+    v.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect()
+}
+
+/// Restore what [`save_state`] stored into a system with the same
+/// particles (count, radii, masses); the neighbour list is rebuilt with
+/// only the stored contacts alive. Errors name the checkpoint and array.
+pub fn restore_state(sys: &mut DemSystem, c: &data_schema::Checkpoint, path: &std::path::Path) -> Result<(), String> {
+    let bad = |e: data_schema::SchemaError| e.to_string();
+    let n = sys.len();
+    sys.particles.pos = unflat(c.f64s(path, "pos", Some(3 * n)).map_err(bad)?);
+    sys.particles.vel = unflat(c.f64s(path, "vel", Some(3 * n)).map_err(bad)?);
+    sys.particles.omega = unflat(c.f64s(path, "omega", Some(3 * n)).map_err(bad)?);
+    sys.contact_force = unflat(c.f64s(path, "contact_force", Some(3 * n)).map_err(bad)?);
+    sys.contact_torque = unflat(c.f64s(path, "contact_torque", Some(3 * n)).map_err(bad)?);
+    let pairs = c.u32s(path, "pairs", None).map_err(bad)?;
+    let m = pairs.len() / 2;
+    let xs = unflat(c.f64s(path, "xi_s", Some(3 * m)).map_err(bad)?);
+    let xr = unflat(c.f64s(path, "xi_r", Some(3 * m)).map_err(bad)?);
+    let jc = c.f64s(path, "jkr_cache", Some(m)).map_err(bad)?;
+    let hist: Vec<([u32; 2], PairState)> = (0..m).map(|k| ([pairs[2 * k], pairs[2 * k + 1]], PairState { xi_s: xs[k], xi_r: xr[k], alive: true, jkr_cache: jc[k] })).collect();
+    // A fresh list with every stored pair alive; pairs not stored start unloaded.
+    for st in sys.pairs.state.iter_mut() {
+        *st = PairState::default();
+    }
+    sys.pairs.rebuild(&sys.particles, &sys.domain, &sys.model);
+    for st in sys.pairs.state.iter_mut() {
+        *st = PairState::default();
+    }
+    sys.pairs.import_history(&hist).map_err(|pr| format!("{}: stored contact {pr:?} is not a neighbour pair", path.display()))?;
+    sys.time = c.scalar(path, "dem_time").map_err(bad)?;
+    sys.forces_current = c.scalar(path, "forces_current").map_err(bad)? != 0.0;
+    Ok(())
+}

@@ -456,23 +456,10 @@ impl Simulation {
             c.f64s.insert(format!("u{k}"), self.flow.u[k].clone());
         }
         c.f64s.insert("p".into(), self.flow.p.clone());
-        let flat = |v: &[Vec3]| -> Vec<f64> { v.iter().flat_map(|x| [x.x, x.y, x.z]).collect() };
-        let d = &self.dem;
-        c.f64s.insert("pos".into(), flat(&d.particles.pos));
-        c.f64s.insert("vel".into(), flat(&d.particles.vel));
-        c.f64s.insert("omega".into(), flat(&d.particles.omega));
-        c.f64s.insert("contact_force".into(), flat(&d.contact_force));
-        c.f64s.insert("contact_torque".into(), flat(&d.contact_torque));
-        let live: Vec<([u32; 2], dem::history::PairState)> = d.live_contacts();
-        c.u32s.insert("pairs".into(), live.iter().flat_map(|(p, _)| *p).collect());
-        c.f64s.insert("xi_s".into(), live.iter().flat_map(|(_, s)| [s.xi_s.x, s.xi_s.y, s.xi_s.z]).collect());
-        c.f64s.insert("xi_r".into(), live.iter().flat_map(|(_, s)| [s.xi_r.x, s.xi_r.y, s.xi_r.z]).collect());
-        c.f64s.insert("jkr_cache".into(), live.iter().map(|(_, s)| s.jkr_cache).collect());
+        dem::io::save_state(&self.dem, &mut c);
         for (k, v) in [
             ("time", self.flow.time),
             ("step", self.flow.step as f64),
-            ("dem_time", d.time),
-            ("forces_current", d.forces_current as u8 as f64),
             ("next_diag", self.next_diag),
             ("next_snapshot", self.next_snapshot),
         ] {
@@ -506,34 +493,10 @@ impl Simulation {
             sim.flow.u[k].copy_from_slice(c.f64s(&path, &format!("u{k}"), Some(ng)).map_err(bad)?);
         }
         sim.flow.p.copy_from_slice(c.f64s(&path, "p", Some(ng)).map_err(bad)?);
-        let n = sim.dem.len();
-        let unflat = |v: &[f64]| -> Vec<Vec3> { v.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect() };
-        sim.dem.particles.pos = unflat(c.f64s(&path, "pos", Some(3 * n)).map_err(bad)?);
-        sim.dem.particles.vel = unflat(c.f64s(&path, "vel", Some(3 * n)).map_err(bad)?);
-        sim.dem.particles.omega = unflat(c.f64s(&path, "omega", Some(3 * n)).map_err(bad)?);
-        sim.dem.contact_force = unflat(c.f64s(&path, "contact_force", Some(3 * n)).map_err(bad)?);
-        sim.dem.contact_torque = unflat(c.f64s(&path, "contact_torque", Some(3 * n)).map_err(bad)?);
-        let pairs = c.u32s(&path, "pairs", None).map_err(bad)?;
-        let m = pairs.len() / 2;
-        let xs = unflat(c.f64s(&path, "xi_s", Some(3 * m)).map_err(bad)?);
-        let xr = unflat(c.f64s(&path, "xi_r", Some(3 * m)).map_err(bad)?);
-        let jc = c.f64s(&path, "jkr_cache", Some(m)).map_err(bad)?;
-        let hist: Vec<([u32; 2], dem::history::PairState)> =
-            (0..m).map(|k| ([pairs[2 * k], pairs[2 * k + 1]], dem::history::PairState { xi_s: xs[k], xi_r: xr[k], alive: true, jkr_cache: jc[k] })).collect();
-        // A fresh list with every stored pair alive; pairs not stored start unloaded.
-        for st in sim.dem.pairs.state.iter_mut() {
-            *st = dem::history::PairState::default();
-        }
-        sim.dem.pairs.rebuild(&sim.dem.particles, &sim.dem.domain, &sim.dem.model);
-        for st in sim.dem.pairs.state.iter_mut() {
-            *st = dem::history::PairState::default();
-        }
-        sim.dem.pairs.import_history(&hist).map_err(|pr| RunError::Input(format!("{}: stored contact {pr:?} is not a neighbour pair", path.display())))?;
+        dem::io::restore_state(&mut sim.dem, &c, &path).map_err(RunError::Input)?;
         let sc = |k: &str| c.scalar(&path, k).map_err(bad);
         sim.flow.time = sc("time")?;
         sim.flow.step = sc("step")? as u64;
-        sim.dem.time = sc("dem_time")?;
-        sim.dem.forces_current = sc("forces_current")? != 0.0;
         sim.next_diag = sc("next_diag")?;
         sim.next_snapshot = sc("next_snapshot")?;
         sim.record = RunFile { finished: false, ..run };

@@ -21,7 +21,6 @@ use crate::particles::{seed_particles, ParticleCoupling};
 use crate::spectral::{stats, NsParams, SpectralNs, Viscous, BOX, C64};
 use data_schema::{Checkpoint, Material};
 use dem::agglomerate::agglomerates;
-use dem::Vec3;
 use std::path::{Path, PathBuf};
 
 /// A fluid or particle speed above this stops the run as a blow-up.
@@ -269,21 +268,8 @@ impl TurbSim {
         c.f64s.insert("grow_rows".into(), self.grow_rows.iter().flatten().copied().collect());
         c.f64s.insert("size_rows".into(), self.size_rows.iter().flatten().copied().collect());
         if let Some(p) = &self.parts {
-            let d = &p.dem;
-            let flat = |v: &[Vec3]| -> Vec<f64> { v.iter().flat_map(|x| [x.x, x.y, x.z]).collect() };
-            c.f64s.insert("pos".into(), flat(&d.particles.pos));
-            c.f64s.insert("vel".into(), flat(&d.particles.vel));
-            c.f64s.insert("omega".into(), flat(&d.particles.omega));
-            c.f64s.insert("contact_force".into(), flat(&d.contact_force));
-            c.f64s.insert("contact_torque".into(), flat(&d.contact_torque));
-            c.f64s.insert("impulse".into(), flat(&p.impulse));
-            let live = d.live_contacts();
-            c.u32s.insert("pairs".into(), live.iter().flat_map(|(q, _)| *q).collect());
-            c.f64s.insert("xi_s".into(), live.iter().flat_map(|(_, s)| [s.xi_s.x, s.xi_s.y, s.xi_s.z]).collect());
-            c.f64s.insert("xi_r".into(), live.iter().flat_map(|(_, s)| [s.xi_r.x, s.xi_r.y, s.xi_r.z]).collect());
-            c.f64s.insert("jkr_cache".into(), live.iter().map(|(_, s)| s.jkr_cache).collect());
-            c.scalars.insert("dem_time".into(), d.time);
-            c.scalars.insert("forces_current".into(), d.forces_current as u8 as f64);
+            dem::io::save_state(&p.dem, &mut c);
+            c.f64s.insert("impulse".into(), p.impulse.iter().flat_map(|x| [x.x, x.y, x.z]).collect());
             c.scalars.insert("n_sub".into(), p.n_sub as f64);
         }
         c
@@ -322,32 +308,16 @@ impl TurbSim {
         sim.grow_rows = rows(c.f64s(&path, "grow_rows", None).map_err(bad)?);
         sim.size_rows = rows(c.f64s(&path, "size_rows", None).map_err(bad)?);
         if phase == Phase::Grow {
-            let unflat = |v: &[f64]| -> Vec<Vec3> { v.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect() };
-            let pos = unflat(c.f64s(&path, "pos", None).map_err(bad)?);
+            let pos = dem::io::unflat(c.f64s(&path, "pos", None).map_err(bad)?);
             let n = pos.len();
             let material = Self::material(&sim.cfg);
             let mut p = dem::Particles::default();
             for x in &pos {
                 p.push(*x, material.radius(), &material, 0);
             }
-            p.vel = unflat(c.f64s(&path, "vel", Some(3 * n)).map_err(bad)?);
-            p.omega = unflat(c.f64s(&path, "omega", Some(3 * n)).map_err(bad)?);
             let mut parts = ParticleCoupling::new(p, material, sim.cfg.grid, sim.cfg.nu, sim.cfg.two_way);
-            let d = &mut parts.dem;
-            d.contact_force = unflat(c.f64s(&path, "contact_force", Some(3 * n)).map_err(bad)?);
-            d.contact_torque = unflat(c.f64s(&path, "contact_torque", Some(3 * n)).map_err(bad)?);
-            parts.impulse = unflat(c.f64s(&path, "impulse", Some(3 * n)).map_err(bad)?);
-            let pairs = c.u32s(&path, "pairs", None).map_err(bad)?;
-            let m = pairs.len() / 2;
-            let xs = unflat(c.f64s(&path, "xi_s", Some(3 * m)).map_err(bad)?);
-            let xr = unflat(c.f64s(&path, "xi_r", Some(3 * m)).map_err(bad)?);
-            let jc = c.f64s(&path, "jkr_cache", Some(m)).map_err(bad)?;
-            let hist: Vec<([u32; 2], dem::history::PairState)> =
-                (0..m).map(|k| ([pairs[2 * k], pairs[2 * k + 1]], dem::history::PairState { xi_s: xs[k], xi_r: xr[k], alive: true, jkr_cache: jc[k] })).collect();
-            d.pairs.rebuild(&d.particles, &d.domain, &d.model);
-            d.pairs.import_history(&hist).map_err(|pr| format!("{}: stored contact {pr:?} is not a neighbour pair", path.display()))?;
-            d.time = c.scalar(&path, "dem_time").map_err(bad)?;
-            d.forces_current = c.scalar(&path, "forces_current").map_err(bad)? != 0.0;
+            dem::io::restore_state(&mut parts.dem, &c, &path)?;
+            parts.impulse = dem::io::unflat(c.f64s(&path, "impulse", Some(3 * n)).map_err(bad)?);
             parts.n_sub = c.scalar(&path, "n_sub").map_err(bad)? as usize;
             sim.parts = Some(parts);
         }
