@@ -9,7 +9,7 @@ fn run(args: &[&str]) -> (i32, String) {
 
 #[test]
 fn help_and_exit_codes() {
-    for sub in [vec!["--help"], vec!["synth", "--help"], vec!["run", "--help"]] {
+    for sub in [vec!["--help"], vec!["synth", "--help"], vec!["run", "--help"], vec!["spinup", "--help"], vec!["grow", "--help"], vec!["export", "--help"], vec!["default-config"]] {
         assert_eq!(run(&sub).0, 0, "{sub:?}");
     }
     let out = std::env::temp_dir().join(format!("agglo-synth-cli-{}.h5", std::process::id()));
@@ -22,5 +22,11 @@ fn help_and_exit_codes() {
     let (code, text) = run(&["synth", "--n", "40", "--df", "2", "--kf", "1.3", "--out", o]);
     assert_eq!(code, 0, "{text}");
     assert!(data_schema::AgglomerateFile::read(&out).is_ok());
-    assert_eq!(run(&["run"]).0, 3, "not implemented yet");
+    // Stage 1: bad overrides are refused before any work (status 2).
+    let dir = std::env::temp_dir().join(format!("agglo-turb-cli-{}", std::process::id()));
+    let d = dir.to_str().unwrap();
+    let (code, text) = run(&["run", "--grid", "15", "--out", d]);
+    assert_eq!(code, 2, "{text}");
+    assert!(text.contains("grid: expected an even number"), "{text}");
+    assert!(!dir.exists(), "nothing written");
 }
