@@ -198,6 +198,58 @@ impl BlobSpreader {
         });
     }
 
+    /// Spread K scalar values per particle onto K grids in one pass over
+    /// the stencils: the same result as K calls of [`BlobSpreader::spread`].
+    pub fn spread_many<const K: usize>(&self, values: [&[f64]; K], out: [&mut [f64]; K]) {
+        let g = self.grid;
+        for k in 0..K {
+            assert_eq!(values[k].len(), self.base.len(), "one value per prepared particle");
+            assert_eq!(out[k].len(), g.len(), "output field size");
+        }
+        let plane = g.n[1] * g.n[2];
+        let inv_cell = 1.0 / g.cell_volume();
+        let (hx, hy) = (self.half[0], self.half[1]);
+        let nx = g.n[0] as i64;
+        let ptrs: [SendPtr; K] = std::array::from_fn(|k| SendPtr(out[k].as_ptr() as *mut f64));
+        (0..g.n[0]).into_par_iter().for_each(|ix| {
+            // SAFETY: each task writes only its own x plane of every output.
+            let slabs: [&mut [f64]; K] = std::array::from_fn(|k| unsafe { std::slice::from_raw_parts_mut(ptrs[k].0.add(ix * plane), plane) });
+            let mut slabs = slabs;
+            for sl in slabs.iter_mut() {
+                sl.iter_mut().for_each(|v| *v = 0.0);
+            }
+            for d in -hx..=hx {
+                let b = ix as i64 - d;
+                let bin = if g.periodic[0] {
+                    b.rem_euclid(nx) as usize
+                } else if (-hx..nx + hx).contains(&b) {
+                    (b + hx) as usize
+                } else {
+                    continue;
+                };
+                for &p in &self.bin_items[self.bin_start[bin]..self.bin_start[bin + 1]] {
+                    let p = p as usize;
+                    let (wx, wy, wz) = self.rows(p);
+                    let scale = wx[(d + hx) as usize] * self.inv_norm[p] * inv_cell;
+                    let amp: [f64; K] = std::array::from_fn(|k| values[k][p] * scale);
+                    let base = self.base[p];
+                    let (zi, nzw) = self.z_nodes(base[2]);
+                    for (ky, dy) in (-hy..=hy).enumerate() {
+                        let Some(iy) = g.resolve(1, base[1] + dy) else { continue };
+                        let row0 = iy * g.n[2];
+                        // The operation order of `spread`, so the results are bitwise equal.
+                        let ay: [f64; K] = std::array::from_fn(|k| amp[k] * wy[ky]);
+                        for &(kz, iz) in &zi[..nzw] {
+                            for k in 0..K {
+                                slabs[k][row0 + iz] += ay[k] * wz[kz];
+                            }
+                        }
+                    }
+                }
+            }
+        });
+    }
+
     /// Interpolate a grid field to the prepared particles with the
     /// normalised blob weights.
     pub fn interpolate<T: GridValue>(&self, field: &[T], out: &mut [T]) {
@@ -395,5 +447,22 @@ mod tests {
             sp.interpolate_many([&f[0], &f[1], &f[2]], [&mut a, &mut b, &mut c]);
             assert_eq!([a, b, c].to_vec(), one, "bitwise the same");
         }
+    }
+
+    #[test]
+    fn spreading_many_values_at_once_matches_one_at_a_time() {
+        let grid = UniformGrid { n: [10, 9, 12], origin: [0.0, -0.5, 0.0], spacing: [0.1; 3], periodic: [true, false, true] };
+        let mut rng = Rng::new(6);
+        let pos: Vec<Vec3> = (0..60).map(|_| Vec3::new(rng.uniform(), rng.uniform() * 0.8 - 0.45, rng.uniform() * 1.2)).collect();
+        let mut sp = BlobSpreader::new(grid, grid.spacing[0], 3.0);
+        sp.prepare(&pos);
+        let v: Vec<Vec<f64>> = (0..2).map(|_| pos.iter().map(|_| rng.uniform() - 0.5).collect()).collect();
+        let mut one = vec![vec![0.0; grid.len()]; 2];
+        for k in 0..2 {
+            sp.spread(&v[k], &mut one[k]);
+        }
+        let (mut a, mut b) = (vec![1.0; grid.len()], vec![1.0; grid.len()]);
+        sp.spread_many([&v[0], &v[1]], [&mut a, &mut b]);
+        assert_eq!([a, b].to_vec(), one, "bitwise the same");
     }
 }

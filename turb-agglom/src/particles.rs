@@ -31,8 +31,8 @@ pub struct ParticleCoupling {
     shifted: Vec<Vec3>,
     v_in: Vec<f64>,
     v_out: Vec<f64>,
-    /// u and ω at the particles (scratch).
-    at6: [Vec<f64>; 6],
+    /// u, ω and c at the particles (scratch); the impulse components.
+    at7: [Vec<f64>; 7],
     conc: Vec<f64>,
     dt: f64,
     /// Mean |v − u| over the particles at the start of the last step.
@@ -60,7 +60,7 @@ impl ParticleCoupling {
             shifted: vec![Vec3::zeros(); n],
             v_in: vec![0.0; n],
             v_out: vec![0.0; n],
-            at6: std::array::from_fn(|_| vec![0.0; n]),
+            at7: std::array::from_fn(|_| vec![0.0; n]),
             conc: vec![0.0; g.len()],
             dt: 0.0,
             mean_slip: 0.0,
@@ -104,21 +104,20 @@ impl Coupling for ParticleCoupling {
             *y = x - s;
         }
         self.spreader.prepare(&self.shifted);
-        {
-            let [a, b, c, d, e, f] = &mut self.at6;
-            self.spreader.interpolate_many([u[0], u[1], u[2], w[0], w[1], w[2]], [a, b, c, d, e, f]);
-        }
-        for (i, smp) in self.samples.iter_mut().enumerate() {
-            smp.u = Vec3::new(self.at6[0][i], self.at6[1][i], self.at6[2][i]);
-            smp.vorticity = Vec3::new(self.at6[3][i], self.at6[4][i], self.at6[5][i]);
-        }
+        // Concentration from the particle volumes, then u, ω and c at the
+        // particles in one pass.
         for (v, r) in self.v_in.iter_mut().zip(&self.dem.particles.radius) {
             *v = 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
         }
         self.spreader.spread(&self.v_in, &mut self.conc);
-        self.spreader.interpolate(&self.conc, &mut self.v_out);
-        for i in 0..n {
-            self.samples[i].void_fraction = (1.0 - self.v_out[i]).max(0.05);
+        {
+            let [a, b, c, d, e, f, g] = &mut self.at7;
+            self.spreader.interpolate_many([u[0], u[1], u[2], w[0], w[1], w[2], &self.conc], [a, b, c, d, e, f, g]);
+        }
+        for (i, smp) in self.samples.iter_mut().enumerate() {
+            smp.u = Vec3::new(self.at7[0][i], self.at7[1][i], self.at7[2][i]);
+            smp.vorticity = Vec3::new(self.at7[3][i], self.at7[4][i], self.at7[5][i]);
+            smp.void_fraction = (1.0 - self.at7[6][i]).max(0.05);
         }
         let t1 = std::time::Instant::now();
         self.timing[0] += (t1 - t0).as_secs_f64();
@@ -140,13 +139,14 @@ impl Coupling for ParticleCoupling {
         }
         let t0 = std::time::Instant::now();
         let scale = -1.0 / (self.dt * self.fluid.density);
-        let n = self.dem.len();
-        for (c, o) in out.into_iter().enumerate() {
-            for i in 0..n {
-                self.v_in[i] = self.impulse[i][c] * scale;
+        for (i, j) in self.impulse.iter().enumerate() {
+            for c in 0..3 {
+                self.at7[c][i] = j[c] * scale;
             }
-            self.spreader.spread(&self.v_in, o);
         }
+        let [o0, o1, o2] = out;
+        let [a, b, c, ..] = &self.at7;
+        self.spreader.spread_many([a, b, c], [o0, o1, o2]);
         self.timing[2] += t0.elapsed().as_secs_f64();
         true
     }
