@@ -77,7 +77,7 @@ pub fn stage1(study: &Study, rep: &Reporter) -> Result<(), String> {
 /// copied to `OUT/agglomerates/NAME.h5`.
 fn stage1_turbulence(study: &Study, rep: &Reporter) -> Result<(), String> {
     let mut cfg = study.config.stage1.turbulence.clone();
-    cfg.export = study.agglomerates.iter().map(|(name, spec)| turb_agglom::config::ExportTarget { name: name.clone(), size: spec.n0 }).collect();
+    cfg.export = study.agglomerates.iter().map(|(name, spec)| turb_agglom::config::ExportTarget::by_size(name, spec.n0)).collect();
     let out = study.stage1_dir();
     let mut mon = PipelineMonitor { rep, last: Instant::now() };
     let done = std::fs::read_to_string(out.join("grow.json")).ok().and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok()).is_some_and(|v| v["config"] == serde_json::to_value(&cfg).unwrap());

@@ -70,8 +70,9 @@ pub struct TurbConfig {
     /// Smallest agglomerate in the fractal fit.
     #[serde(default = "d::fit_min_size")]
     pub fit_min_size: usize,
-    /// Agglomerates to export: name and target size (the agglomerate closest
-    /// in N, each used once).
+    /// Agglomerates to export: a name and either a target size (the
+    /// agglomerate closest in N) or a rank (1 = the largest); each
+    /// agglomerate is exported once (ranks are taken first).
     #[serde(default = "d::export")]
     pub export: Vec<ExportTarget>,
     /// Steps between checkpoints.
@@ -83,7 +84,21 @@ pub struct TurbConfig {
 #[serde(deny_unknown_fields)]
 pub struct ExportTarget {
     pub name: String,
-    pub size: usize,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub size: Option<usize>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rank: Option<usize>,
+}
+
+impl ExportTarget {
+    /// The agglomerate closest to `n` particles.
+    pub fn by_size(name: &str, n: usize) -> Self {
+        Self { name: name.into(), size: Some(n), rank: None }
+    }
+    /// The `k`-th largest agglomerate (1 = the largest).
+    pub fn by_rank(name: &str, k: usize) -> Self {
+        Self { name: name.into(), size: None, rank: Some(k) }
+    }
 }
 
 mod d {
@@ -143,7 +158,7 @@ mod d {
         5
     }
     pub fn export() -> Vec<ExportTarget> {
-        [("G1", 328), ("G2", 269), ("G3", 577)].iter().map(|(n, s)| ExportTarget { name: n.to_string(), size: *s }).collect()
+        [("G1", 328), ("G2", 269), ("G3", 577)].iter().map(|(n, s)| ExportTarget::by_size(n, *s)).collect()
     }
     pub fn checkpoint_every() -> u64 {
         200
@@ -194,8 +209,13 @@ impl TurbConfig {
             return bad("fit_min_size", format!("expected ≥ 2, found {}", self.fit_min_size));
         }
         for (k, e) in self.export.iter().enumerate() {
-            if e.size < 2 || e.name.is_empty() || e.name.contains(['/', '\\']) {
-                return bad(&format!("export[{k}]"), format!("expected a plain name and size ≥ 2, found {:?} / {}", e.name, e.size));
+            if e.name.is_empty() || e.name.contains(['/', '\\']) {
+                return bad(&format!("export[{k}].name"), format!("expected a plain file name, found {:?}", e.name));
+            }
+            match (e.size, e.rank) {
+                (Some(n), None) if n >= 2 => {}
+                (None, Some(r)) if r >= 1 => {}
+                _ => return bad(&format!("export[{k}]"), format!("expected either \"size\" ≥ 2 or \"rank\" ≥ 1, found size {:?}, rank {:?}", e.size, e.rank)),
             }
         }
         if self.checkpoint_every == 0 {

@@ -49,20 +49,25 @@ pub fn fractal_fit(aggs: &[Grown], r: f64, min_size: usize) -> Option<(f64, f64,
     dem::agglomerate::power_law_fit(&x, &y)
 }
 
-/// Pick, for each target size in order, the not yet chosen agglomerate
-/// closest in N (ties: the larger). Returns indices into `aggs`.
-pub fn pick_by_size(aggs: &[Grown], targets: &[usize]) -> Vec<Option<usize>> {
+/// Pick the agglomerate of each target (`aggs` largest first): ranks
+/// first (rank k is `aggs[k − 1]`), then, for each target size in order,
+/// the not yet chosen agglomerate closest in N (ties: the larger).
+/// Returns indices into `aggs`.
+pub fn pick(aggs: &[Grown], targets: &[crate::config::ExportTarget]) -> Vec<Option<usize>> {
     let mut used = vec![false; aggs.len()];
-    targets
-        .iter()
-        .map(|&t| {
-            let best = (0..aggs.len()).filter(|&k| !used[k]).min_by_key(|&k| (aggs[k].n.abs_diff(t), usize::MAX - aggs[k].n));
-            if let Some(k) = best {
+    let mut out: Vec<Option<usize>> = targets.iter().map(|t| t.rank.map(|r| r - 1).filter(|&k| k < aggs.len())).collect();
+    for k in out.iter().flatten() {
+        used[*k] = true;
+    }
+    for (t, o) in targets.iter().zip(out.iter_mut()) {
+        if let Some(size) = t.size {
+            *o = (0..aggs.len()).filter(|&k| !used[k]).min_by_key(|&k| (aggs[k].n.abs_diff(size), usize::MAX - aggs[k].n));
+            if let Some(k) = *o {
                 used[k] = true;
             }
-            best
-        })
-        .collect()
+        }
+    }
+    out
 }
 
 /// Write one grown agglomerate: members recentred on their centroid

@@ -81,7 +81,8 @@ struct ExportArgs {
     /// Growth state (final_state.h5 or checkpoint.h5 of a growth).
     #[arg(long)]
     state: PathBuf,
-    /// Targets NAME=SIZE (replaces the config's export list), e.g. G1=328,G3=577.
+    /// Targets NAME=SIZE or NAME=#RANK (replaces the config's export list),
+    /// e.g. G1=328,G3=577 or largest=#1.
     #[arg(long, value_delimiter = ',')]
     targets: Vec<String>,
     /// Output folder for the table, the fit and agglomerates/.
@@ -202,8 +203,11 @@ fn stage1_cmd(cmd: &Cmd) -> Result<(), (u8, String)> {
                     .iter()
                     .map(|t| {
                         let (name, size) = t.split_once('=').ok_or((2, format!("--targets: expected NAME=SIZE, found {t:?}")))?;
-                        let size = size.parse().map_err(|_| (2, format!("--targets: {t:?}: size is not a whole number")))?;
-                        Ok(ExportTarget { name: name.into(), size })
+                        let num = |v: &str| v.parse::<usize>().map_err(|_| (2, format!("--targets: {t:?}: expected a whole number")));
+                        Ok(match size.strip_prefix('#') {
+                            Some(r) => ExportTarget::by_rank(name, num(r)?),
+                            None => ExportTarget::by_size(name, num(size)?),
+                        })
                     })
                     .collect::<Result<_, (u8, String)>>()?;
                 c.validate().map_err(|(f, p)| (2, format!("{f}: {p}")))?;

@@ -3,7 +3,7 @@
 //! agglomerate files. Each phase resumes from `checkpoint.h5` and is
 //! skipped when its result exists for the same configuration.
 use crate::config::TurbConfig;
-use crate::export::{fractal_fit, grown, pick_by_size, write_grown};
+use crate::export::{fractal_fit, grown, pick, write_grown};
 use crate::sim::{write_text, Phase, TurbSim};
 use data_schema::{Checkpoint, Provenance};
 use std::path::{Path, PathBuf};
@@ -206,13 +206,12 @@ fn finish(cfg: &TurbConfig, sim: &TurbSim, out: &Path) -> Result<GrowSummary, St
     )?;
     let dir = out.join("agglomerates");
     std::fs::create_dir_all(&dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
-    let targets: Vec<usize> = cfg.export.iter().map(|e| e.size).collect();
     let mut exported = Vec::new();
-    for (e, pick) in cfg.export.iter().zip(pick_by_size(&aggs, &targets)) {
-        let Some(k) = pick else { continue };
+    for (e, chosen) in cfg.export.iter().zip(pick(&aggs, &cfg.export)) {
+        let Some(k) = chosen else { continue };
         let a = &aggs[k];
         let path = dir.join(format!("{}.h5", e.name));
-        let config = serde_json::json!({ "stage1": cfg, "target_size": e.size, "Rg_over_d": a.rg / sys.model.material.diameter, "time": sim.ns.time }).to_string();
+        let config = serde_json::json!({ "stage1": cfg, "target_size": e.size, "target_rank": e.rank, "Rg_over_d": a.rg / sys.model.material.diameter, "time": sim.ns.time }).to_string();
         let prov = Provenance { tool: "turb-agglom".into(), version: env!("CARGO_PKG_VERSION").into(), config, sim_time: sim.ns.time };
         write_grown(&path, sys, a, prov).map_err(|e| e.to_string())?;
         exported.push((e.name.clone(), a.n, a.rg / sys.model.material.diameter, path));

@@ -64,7 +64,7 @@ fn small_config() -> TurbConfig {
         grow_time: 3.0,
         checkpoint_every: 40,
         fit_min_size: 2,
-        export: vec![ExportTarget { name: "big".into(), size: 50 }, ExportTarget { name: "pair".into(), size: 2 }],
+        export: vec![ExportTarget::by_size("big", 50), ExportTarget::by_size("pair", 2), ExportTarget::by_rank("second", 2)],
         ..TurbConfig::default()
     }
 }
@@ -91,7 +91,8 @@ fn a_32_cubed_run_forms_and_exports_agglomerates() {
     let largest = summary["largest"][0].as_u64().unwrap();
     assert!(summary["agglomerates"].as_u64().unwrap() > 10 && largest >= 3, "{summary}");
     // The exported agglomerates are valid agglomerate files: connected, recentred.
-    for (name, target) in [("big", largest), ("pair", 2)] {
+    let second = summary["largest"][1].as_u64().unwrap();
+    for (name, target) in [("big", largest), ("pair", 2), ("second", second)] {
         let f = AgglomerateFile::read(&out.join("agglomerates").join(format!("{name}.h5"))).unwrap();
         assert_eq!(f.len() as u64, target, "{name}");
         assert!(f.contacts.len() + 1 >= f.len(), "{name}: a connected agglomerate has ≥ N − 1 contacts");
@@ -175,7 +176,8 @@ fn bad_configs_are_refused_with_the_field_named() {
         (r#"{"grid": 33}"#, "grid"),
         (r#"{"nu": -1}"#, "nu"),
         (r#"{"viscosity": 0.01}"#, "unknown field `viscosity`"),
-        (r#"{"export": [{"name": "a/b", "size": 3}]}"#, "export[0]"),
+        (r#"{"export": [{"name": "a/b", "size": 3}]}"#, "export[0].name"),
+        (r#"{"export": [{"name": "a", "size": 3, "rank": 1}]}"#, "export[0]: expected either"),
         (r#"{"dealias": "none"}"#, "unknown variant `none`, expected `two_thirds` or `phase_shift`"),
     ] {
         let p = dir.join("c.json");
