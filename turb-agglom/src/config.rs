@@ -16,7 +16,10 @@ pub struct TurbConfig {
     /// Fourier modes per axis (N³ grid).
     #[serde(default = "d::grid")]
     pub grid: usize,
-    /// Kinematic viscosity ν.
+    /// Kinematic viscosity ν. Default 0.0048: the 128³ spin-up with
+    /// ν = 0.0067 (P = 1, phase shift) measured Re_λ = 83.4 ± 3.0 and
+    /// k_max η = 1.42 over t = 10–20; with Re_λ ∝ ν^(−1/2) and k_max η ∝ ν^(3/4)
+    /// the default aims at Re_λ ≈ 99 with k_max η ≈ 1.10 (not yet run).
     #[serde(default = "d::nu")]
     pub nu: f64,
     /// Energy injection rate P of the band forcing.
@@ -107,7 +110,7 @@ mod d {
         128
     }
     pub fn nu() -> f64 {
-        0.0067
+        0.0048
     }
     pub fn power() -> f64 {
         1.0
