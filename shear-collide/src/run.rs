@@ -96,7 +96,8 @@ pub struct Simulation {
     vort: [Vec<f64>; 3],
     conc: Vec<f64>,
     scalar_in: Vec<f64>,
-    scalar_out: Vec<f64>,
+    /// u, ω and c at the particles; the force components (scratch).
+    at: [Vec<f64>; 7],
     pub record: RunFile,
     next_diag: f64,
     next_snapshot: f64,
@@ -207,7 +208,7 @@ impl Simulation {
             vort: [vec![0.0; len], vec![0.0; len], vec![0.0; len]],
             conc: vec![0.0; len],
             scalar_in: vec![0.0; n],
-            scalar_out: vec![0.0; n],
+            at: std::array::from_fn(|_| vec![0.0; n]),
             record: RunFile { info, ..RunFile::default() },
             next_diag: 0.0,
             next_snapshot: 0.0,
@@ -217,18 +218,8 @@ impl Simulation {
         })
     }
 
-    fn interpolate(&mut self, field: usize, comp: usize) {
-        let f = match field {
-            0 => &self.flow.u[comp],
-            1 => &self.vort[comp],
-            _ => &self.conc,
-        };
-        self.spreader.interpolate(f, &mut self.scalar_out);
-    }
-
     /// One coupled fluid step.
     pub fn step(&mut self) -> Result<(), RunError> {
-        let n = self.dem.len();
         let empty = self.spreader.prepare(&self.dem.particles.pos);
         if empty > 0 {
             return Err(RunError::BlowUp(format!("{empty} particle(s) left the domain at t = {:.4}", self.flow.time)));
@@ -239,28 +230,27 @@ impl Simulation {
         }
         self.spreader.spread(&self.scalar_in, &mut self.conc);
         vorticity(&self.flow.g, &self.flow.u, &mut self.vort);
-        for field in 0..3 {
-            for comp in 0..if field == 2 { 1 } else { 3 } {
-                self.interpolate(field, comp);
-                for i in 0..n {
-                    let v = self.scalar_out[i];
-                    match field {
-                        0 => self.samples[i].u[comp] = v,
-                        1 => self.samples[i].vorticity[comp] = v,
-                        _ => self.samples[i].void_fraction = (1.0 - v).max(0.05),
-                    }
-                }
-            }
+        {
+            let ([u0, u1, u2], [w0, w1, w2]) = (&self.flow.u, &self.vort);
+            let [a, b, c, d, e, f, g] = &mut self.at;
+            self.spreader.interpolate_many([u0, u1, u2, w0, w1, w2, &self.conc], [a, b, c, d, e, f, g]);
+        }
+        for (i, smp) in self.samples.iter_mut().enumerate() {
+            smp.u = Vec3::new(self.at[0][i], self.at[1][i], self.at[2][i]);
+            smp.vorticity = Vec3::new(self.at[3][i], self.at[4][i], self.at[5][i]);
+            smp.void_fraction = (1.0 - self.at[6][i]).max(0.05);
         }
         self.dem.advance(self.cfg.flow.dt, self.n_sub, Some((&self.fluid_model, &self.samples)), Some(&mut self.impulse));
         // Reaction on the fluid: −J/Δt per particle, spread as force per unit mass.
         let scale = -1.0 / (self.cfg.flow.dt * self.fluid_model.density);
-        for comp in 0..3 {
-            for i in 0..n {
-                self.scalar_in[i] = self.impulse[i][comp] * scale;
+        for (i, j) in self.impulse.iter().enumerate() {
+            for c in 0..3 {
+                self.at[c][i] = j[c] * scale;
             }
-            self.spreader.spread(&self.scalar_in, &mut self.flow.body_force[comp]);
         }
+        let [a, b, c, ..] = &self.at;
+        let [f0, f1, f2] = &mut self.flow.body_force;
+        self.spreader.spread_many([a, b, c], [f0, f1, f2]);
         self.flow.advance();
         self.check()
     }
@@ -321,16 +311,11 @@ impl Simulation {
     /// samples of the last step were taken before the particles moved, and
     /// at t = 0 there are none).
     fn fluid_velocity_at_particles(&mut self) -> Vec<Vec3> {
-        let n = self.dem.len();
         self.spreader.prepare(&self.dem.particles.pos);
-        let mut u = vec![Vec3::zeros(); n];
-        for comp in 0..3 {
-            self.interpolate(0, comp);
-            for i in 0..n {
-                u[i][comp] = self.scalar_out[i];
-            }
-        }
-        u
+        let [u0, u1, u2] = &self.flow.u;
+        let [a, b, c, ..] = &mut self.at;
+        self.spreader.interpolate_many([u0, u1, u2], [a, b, c]);
+        (0..self.dem.len()).map(|i| Vec3::new(self.at[0][i], self.at[1][i], self.at[2][i])).collect()
     }
 
     /// Record the diagnostics and/or a particle snapshot of the current

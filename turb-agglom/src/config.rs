@@ -2,11 +2,13 @@
 //! beside the fields, unknown fields rejected.
 //!
 //! **Default adhesion.** `surface_energy` = 0.0577, the strongest adhesion
-//! of the study (Ad ≈ 1000 for G1 in the shear flow): with it nearly every
-//! collision in the turbulence sticks (the damping makes binary collisions
-//! perfectly inelastic, `dem::contact::damping`) and the turbulent stresses
-//! at the agglomerates' scale stay below the bonds' pull-off force, so
-//! agglomerates of several hundred particles form within t ≈ 20–40.
+//! of the study (Ad ≈ 1000 for G1 in the shear flow). Measured at 128³
+//! (ν = 0.0067, 46,656 particles): collisions stick and nearly every
+//! particle is in an agglomerate within ten time units, but the largest
+//! agglomerate levels off at about 100 particles (90–194 from t ≈ 5 after
+//! seeding) because the turbulence breaks larger ones up. So this default
+//! does **not** yet give the several hundred particles METHODS §2 asks
+//! for; a stronger adhesion is the next thing to measure.
 use crate::spectral::Dealias;
 use serde::{Deserialize, Serialize};
 

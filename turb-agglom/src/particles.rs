@@ -30,7 +30,6 @@ pub struct ParticleCoupling {
     pub impulse: Vec<Vec3>,
     shifted: Vec<Vec3>,
     v_in: Vec<f64>,
-    v_out: Vec<f64>,
     /// u, ω and c at the particles (scratch); the impulse components.
     at7: [Vec<f64>; 7],
     conc: Vec<f64>,
@@ -59,7 +58,6 @@ impl ParticleCoupling {
             impulse: vec![Vec3::zeros(); n],
             shifted: vec![Vec3::zeros(); n],
             v_in: vec![0.0; n],
-            v_out: vec![0.0; n],
             at7: std::array::from_fn(|_| vec![0.0; n]),
             conc: vec![0.0; g.len()],
             dt: 0.0,
@@ -74,24 +72,12 @@ impl ParticleCoupling {
         self.dt_c
     }
 
-    /// Interpolate a grid field at the particles (after `prepare`).
-    fn sample(&mut self, f: &[f64]) -> &[f64] {
-        self.spreader.interpolate(f, &mut self.v_out);
-        &self.v_out
-    }
-
     /// Fluid velocity at the particles from an unshifted physical field.
     pub fn velocity_at(&mut self, u: [&[f64]; 3]) -> Vec<Vec3> {
         self.spreader.prepare(&self.dem.particles.pos);
-        let n = self.dem.len();
-        let mut out = vec![Vec3::zeros(); n];
-        for c in 0..3 {
-            let v = self.sample(u[c]).to_vec();
-            for i in 0..n {
-                out[i][c] = v[i];
-            }
-        }
-        out
+        let [a, b, c, ..] = &mut self.at7;
+        self.spreader.interpolate_many(u, [a, b, c]);
+        (0..self.dem.len()).map(|i| Vec3::new(self.at7[0][i], self.at7[1][i], self.at7[2][i])).collect()
     }
 }
 

@@ -154,9 +154,7 @@ impl TurbSim {
         }
         match self.phase {
             Phase::Spinup => {
-                let s = stats::measure(&mut self.ns);
-                let row: Vec<f64> = s.csv_row().split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect();
-                self.spin_rows.push(row.try_into().expect("14 columns"));
+                self.spin_rows.push(stats::measure(&mut self.ns).row());
                 if t >= self.cfg.spinup_time - self.cfg.stats_window - 1e-9 {
                     let spec = self.ns.spectrum();
                     if self.spectrum_sum.len() < spec.len() {

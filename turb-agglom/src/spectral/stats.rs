@@ -26,13 +26,13 @@ pub struct TurbStats {
     pub dt: f64,
 }
 
-/// The header of [`TurbStats::csv_row`].
+/// The header of [`TurbStats::row`].
 pub const CSV_HEADER: &str = "t,E,epsilon,u_rms,lambda,Re_lambda,eta,tau_eta,u_eta,kmax_eta,L,T_L,skewness,dt";
 
 impl TurbStats {
-    pub fn csv_row(&self) -> String {
-        format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+    /// The values in the order of [`CSV_HEADER`].
+    pub fn row(&self) -> [f64; 14] {
+        [
             self.time,
             self.energy,
             self.dissipation,
@@ -46,8 +46,8 @@ impl TurbStats {
             self.integral_length,
             self.large_eddy_time,
             self.skewness,
-            self.dt
-        )
+            self.dt,
+        ]
     }
 }
 
