@@ -1,14 +1,16 @@
 //! Stage-1 configuration (METHODS.md §2): a plain serde struct, defaults
 //! beside the fields, unknown fields rejected.
 //!
-//! **Default adhesion.** `surface_energy` = 0.0577, the strongest adhesion
-//! of the study (Ad ≈ 1000 for G1 in the shear flow). Measured at 128³
-//! (ν = 0.0067, 46,656 particles): collisions stick and nearly every
+//! **Default adhesion.** `surface_energy` = 0.3. With the study's strongest
+//! shear-flow adhesion, γ = 0.0577 (Ad ≈ 1000 for G1), measured at 128³
+//! (ν = 0.0067, 46,656 particles), collisions stick and nearly every
 //! particle is in an agglomerate within ten time units, but the largest
 //! agglomerate levels off at about 100 particles (90–194 from t ≈ 5 after
-//! seeding) because the turbulence breaks larger ones up. So this default
-//! does **not** yet give the several hundred particles METHODS §2 asks
-//! for; a stronger adhesion is the next thing to measure.
+//! seeding) because the turbulence breaks larger ones up. The pull-off
+//! force, the rolling and the sliding resistance all scale with γ, so the
+//! default is raised 5.2× to the strongest adhesion METHODS §1.3 allows at
+//! E = 2e5: a0/r = 0.0998 (≲ 0.1). The 128³ result with this default is in
+//! the README (stage 1).
 use crate::spectral::Dealias;
 use serde::{Deserialize, Serialize};
 
@@ -151,7 +153,7 @@ mod d {
         46656
     }
     pub fn surface_energy() -> f64 {
-        0.0577
+        0.3
     }
     pub fn two_way() -> bool {
         true
