@@ -61,6 +61,7 @@ pub struct BlobSpreader {
     inv_norm: Vec<f64>,
     bin_start: Vec<usize>,
     bin_items: Vec<u32>,
+    bin_fill: Vec<usize>,
 }
 
 impl BlobSpreader {
@@ -74,7 +75,7 @@ impl BlobSpreader {
             }
         }
         let stride = (0..3).map(|a| 2 * half[a] as usize + 1).sum();
-        Self { grid, radius, cutoff, half, stride, base: Vec::new(), weights: Vec::new(), inv_norm: Vec::new(), bin_start: Vec::new(), bin_items: Vec::new() }
+        Self { grid, radius, cutoff, half, stride, base: Vec::new(), weights: Vec::new(), inv_norm: Vec::new(), bin_start: Vec::new(), bin_items: Vec::new(), bin_fill: Vec::new() }
     }
 
     /// Compute the stencils of the given positions. Returns how many
@@ -138,12 +139,20 @@ impl BlobSpreader {
             self.bin_start[k + 1] += self.bin_start[k];
         }
         self.bin_items.resize(self.bin_start[nbins], 0);
-        let mut fill = self.bin_start.clone();
+        self.bin_fill.clear();
+        self.bin_fill.extend_from_slice(&self.bin_start);
         for (i, b) in self.base.iter().enumerate() {
             if let Some(k) = bin_of(b[0]) {
-                self.bin_items[fill[k]] = i as u32;
-                fill[k] += 1;
+                self.bin_items[self.bin_fill[k]] = i as u32;
+                self.bin_fill[k] += 1;
             }
+        }
+        // Within a bin, order by the (y, z) base node: consecutive stencils
+        // then share grid rows in cache (interpolation runs in this order,
+        // spreading visits each bin in it).
+        let base = &self.base;
+        for k in 0..nbins {
+            self.bin_items[self.bin_start[k]..self.bin_start[k + 1]].sort_unstable_by_key(|&p| (base[p as usize][1], base[p as usize][2], p));
         }
         self.inv_norm.iter().filter(|&&v| v == 0.0).count()
     }

@@ -47,12 +47,10 @@ fn main() {
                 let q = ns.profile;
                 let st = 4.0 * steps as f64 / 1e3;
                 println!(
-                    "        per stage: prepare {:.1} ms, 6 inverse {:.1} ms, u×ω {:.1} ms, 3 forward {:.1} ms, project+RK {:.1} ms",
-                    q.prepare / st,
+                    "        per stage: 6 inverse (with û, ω̂) {:.1} ms, CFL max {:.1} ms, 3 forward (with u×ω, projection, RK) {:.1} ms",
                     q.inverse / st,
-                    q.cross / st,
-                    q.forward / st,
-                    q.combine / st
+                    q.cfl / st,
+                    q.forward / st
                 );
                 if particles {
                     bench_coupled(n, pair);

@@ -15,6 +15,14 @@
 //!   block's width), the y transforms and c2r of every z line straight into
 //!   the physical array.
 //!
+//! The solver uses the two passes separately: [`Fft3::inverse_x_with`]
+//! forms each x line of several spectra just before its transform (no
+//! separate pass to build the shifted û and ω̂), and [`Fft3::forward_with`]
+//! builds its z lines from other fields (u × ω) and hands each finished kz
+//! plane to the caller (projection and RK update while the plane is in
+//! cache). Lines a dealiased solver never uses are not transformed: zero
+//! lines of the inverse, unwanted lines of the forward.
+//!
 //! Plans are made once; every buffer (work array, per-task scratch) is
 //! allocated at construction, so a transform allocates nothing. The forward
 //! transform is unnormalised; the inverse is the exact inverse times N³
@@ -35,13 +43,36 @@ const G: usize = 8;
 
 /// Per-task scratch.
 struct Scratch {
-    /// G real lines and G complex lines (z transforms G lines at a time,
-    /// so that the slab is written and read in runs of G).
+    /// G real lines per field and G complex lines (z transforms G lines at
+    /// a time, so that the slab is written and read in runs of G).
     line_r: Vec<f64>,
     line_c: Vec<C64>,
     fft: Vec<C64>,
     /// A block of x slabs in the `(b, kz, ky)` layout (inverse gather).
     block: Vec<C64>,
+    /// One `(ky, kx)` plane per field (forward x pass).
+    plane: Vec<C64>,
+}
+
+/// A pointer shared by parallel tasks that touch disjoint ranges.
+#[derive(Clone, Copy)]
+struct Shared(*mut C64);
+// SAFETY: only used to hand disjoint ranges (or read-only views while no
+// task writes) to the tasks of one parallel loop.
+unsafe impl Send for Shared {}
+unsafe impl Sync for Shared {}
+impl Shared {
+    /// SAFETY: ranges in use at the same time must not overlap unless all
+    /// of them are only read.
+    #[allow(clippy::mut_from_ref)]
+    unsafe fn slice<'a>(self, off: usize, len: usize) -> &'a mut [C64] {
+        std::slice::from_raw_parts_mut(self.0.add(off), len)
+    }
+}
+
+#[inline]
+fn is_zero(line: &[C64]) -> bool {
+    line.iter().all(|v| v.re == 0.0 && v.im == 0.0)
 }
 
 pub struct Fft3 {
@@ -52,8 +83,12 @@ pub struct Fft3 {
     c2r: Arc<dyn ComplexToReal<f64>>,
     fwd: Arc<dyn Fft<f64>>,
     inv: Arc<dyn Fft<f64>>,
-    /// Work array `(ix, kz, iy)` of the forward transform.
-    work: Vec<C64>,
+    /// Fields one [`Fft3::forward_with`] call may transform together.
+    fields: usize,
+    /// Work arrays `(ix, kz, iy)` of the forward transform, one per field.
+    work: Vec<Vec<C64>>,
+    /// Whether a kz plane needs its y transforms (forward).
+    need_plane: Vec<bool>,
     /// x slabs per task (phase A).
     block: usize,
     /// kz planes per task (phase B).
@@ -62,8 +97,16 @@ pub struct Fft3 {
 }
 
 impl Fft3 {
+    /// Transforms of one field at a time.
     pub fn new(n: usize) -> Self {
+        Self::with_fields(n, 1)
+    }
+
+    /// Transforms that can also run `fields` fields together
+    /// ([`Fft3::forward_with`]); the buffers are sized for them here.
+    pub fn with_fields(n: usize, fields: usize) -> Self {
         assert!(n >= 4 && n % 2 == 0, "FFT size must be even and ≥ 4, found {n}");
+        let fields = fields.max(1);
         let mut rp = RealFftPlanner::<f64>::new();
         let mut cp = FftPlanner::<f64>::new();
         let nzc = n / 2 + 1;
@@ -76,9 +119,16 @@ impl Fft3 {
         let tasks = n.div_ceil(block).max(nzc.div_ceil(planes));
         let fft_len = [r2c.get_scratch_len(), c2r.get_scratch_len(), fwd.get_inplace_scratch_len(), inv.get_inplace_scratch_len()].into_iter().max().unwrap();
         let pool = (0..tasks)
-            .map(|_| Scratch { line_r: vec![0.0; G * n], line_c: vec![C64::default(); G * nzc], fft: vec![C64::default(); fft_len], block: vec![C64::default(); block * nzc * n] })
+            .map(|_| Scratch {
+                line_r: vec![0.0; fields * G * n],
+                line_c: vec![C64::default(); G * nzc],
+                fft: vec![C64::default(); fft_len],
+                block: vec![C64::default(); block * nzc * n],
+                plane: vec![C64::default(); fields * n * n],
+            })
             .collect();
-        Self { n, nzc, r2c, c2r, fwd, inv, work: vec![C64::default(); n * nzc * n], block, planes, pool }
+        let work = (0..fields).map(|_| vec![C64::default(); n * nzc * n]).collect();
+        Self { n, nzc, r2c, c2r, fwd, inv, fields, work, need_plane: vec![true; nzc], block, planes, pool }
     }
 
     /// Number of real values of a physical field (N³).
@@ -93,43 +143,109 @@ impl Fft3 {
 
     /// Physical → spectral (unnormalised). `phys` is left unchanged.
     pub fn forward(&mut self, phys: &[f64], spec: &mut [C64]) {
-        let (n, nzc, b) = (self.n, self.nzc, self.block);
+        let n = self.n;
         assert_eq!(phys.len(), self.physical_len());
         assert_eq!(spec.len(), self.spectral_len());
-        let (r2c, fwd) = (&self.r2c, &self.fwd);
-        // Slabs: z r2c into (kz, iy), G lines at a time, then y transforms.
+        let out = Shared(spec.as_mut_ptr());
+        self.forward_with::<1>(
+            None,
+            |ix, iy0, [line]| {
+                let o = (ix * n + iy0) * n;
+                line.copy_from_slice(&phys[o..o + line.len()]);
+            },
+            // SAFETY: each call writes only its own kz plane.
+            |kz, [plane]| unsafe { out.slice(kz * n * n, n * n) }.copy_from_slice(plane),
+        );
+    }
+
+    /// Forward transforms of K fields together, fused with the passes
+    /// before and after them:
+    ///
+    /// - `src(ix, iy0, lines)` writes, for each field, the z lines
+    ///   `iy0 .. iy0 + g` of x slab `ix` (`g·N` values, `g` = `lines[k].len() / N`);
+    /// - `finish(kz, planes)` receives each field's finished kz plane in
+    ///   the `(ky, kx)` layout (unnormalised), once per plane, in parallel
+    ///   over planes;
+    /// - `need[kz·N + ky]` (if given) says which x lines `(kz, ky)` are
+    ///   wanted: the others are neither transformed nor gathered and hand
+    ///   `finish` zeros, and kz planes without any wanted line skip their
+    ///   y transforms (a dealiased solver needs about two thirds of them).
+    pub fn forward_with<const K: usize>(
+        &mut self,
+        need: Option<&[bool]>,
+        src: impl Fn(usize, usize, [&mut [f64]; K]) + Sync,
+        finish: impl Fn(usize, [&[C64]; K]) + Sync,
+    ) {
+        let (n, nzc, b, pb) = (self.n, self.nzc, self.block, self.planes);
+        assert!(K <= self.fields, "Fft3 was built for {} fields, {K} asked", self.fields);
+        if let Some(nd) = need {
+            assert_eq!(nd.len(), nzc * n, "need: one flag per (kz, ky) line");
+        }
+        let wanted = |kz: usize, ky: usize| need.map_or(true, |nd| nd[kz * n + ky]);
+        for kz in 0..nzc {
+            self.need_plane[kz] = (0..n).any(|ky| wanted(kz, ky));
+        }
         let g = run_len(n);
-        self.work.par_chunks_mut(b * nzc * n).zip(phys.par_chunks(b * n * n)).zip(self.pool.par_iter_mut()).for_each(|((w, ph), s)| {
-            for (slab, p) in w.chunks_mut(nzc * n).zip(ph.chunks(n * n)) {
+        let sl = nzc * n;
+        let works: [Shared; K] = std::array::from_fn(|k| Shared(self.work[k].as_mut_ptr()));
+        let (r2c, fwd, need_plane) = (&self.r2c, &self.fwd, &self.need_plane);
+        // Slabs: z r2c into (kz, iy), G lines at a time, then y transforms.
+        self.pool[..n.div_ceil(b)].par_iter_mut().enumerate().for_each(|(c, s)| {
+            let Scratch { line_r, line_c, fft, .. } = s;
+            for ix in c * b..((c + 1) * b).min(n) {
                 for iy0 in (0..n).step_by(g) {
-                    s.line_r[..g * n].copy_from_slice(&p[iy0 * n..(iy0 + g) * n]);
-                    for q in 0..g {
-                        r2c.process_with_scratch(&mut s.line_r[q * n..(q + 1) * n], &mut s.line_c[q * nzc..(q + 1) * nzc], &mut s.fft).expect("r2c lengths are planned");
+                    {
+                        let mut parts = line_r[..K * g * n].chunks_mut(g * n);
+                        src(ix, iy0, std::array::from_fn(|_| parts.next().unwrap()));
                     }
-                    for kz in 0..nzc {
-                        let run = &mut slab[kz * n + iy0..kz * n + iy0 + g];
-                        for (q, v) in run.iter_mut().enumerate() {
-                            *v = s.line_c[q * nzc + kz];
+                    for (k, w) in works.iter().enumerate() {
+                        // SAFETY: this task alone writes slab ix of each work array.
+                        let slab = unsafe { w.slice(ix * sl, sl) };
+                        for q in 0..g {
+                            let o = (k * g + q) * n;
+                            r2c.process_with_scratch(&mut line_r[o..o + n], &mut line_c[q * nzc..(q + 1) * nzc], fft).expect("r2c lengths are planned");
+                        }
+                        for kz in 0..nzc {
+                            for (q, v) in slab[kz * n + iy0..kz * n + iy0 + g].iter_mut().enumerate() {
+                                *v = line_c[q * nzc + kz];
+                            }
                         }
                     }
                 }
-                fwd.process_with_scratch(slab, &mut s.fft);
+                for w in &works {
+                    // SAFETY: as above.
+                    let slab = unsafe { w.slice(ix * sl, sl) };
+                    for kz in (0..nzc).filter(|&kz| need_plane[kz]) {
+                        fwd.process_with_scratch(&mut slab[kz * n..(kz + 1) * n], fft);
+                    }
+                }
             }
         });
         // Planes: transpose (ix, ky) → (ky, ix) in tiles of G rows, then x transforms.
-        let (work, pb) = (&self.work, self.planes);
-        spec.par_chunks_mut(pb * n * n).zip(self.pool.par_iter_mut()).enumerate().for_each(|(c, (planes, s))| {
-            for (q, plane) in planes.chunks_mut(n * n).enumerate() {
-                let kz = c * pb + q;
-                for ix0 in (0..n).step_by(g) {
-                    for ky in 0..n {
-                        let run = &mut plane[ky * n + ix0..ky * n + ix0 + g];
-                        for (t, v) in run.iter_mut().enumerate() {
-                            *v = work[((ix0 + t) * nzc + kz) * n + ky];
+        self.pool[..nzc.div_ceil(pb)].par_iter_mut().enumerate().for_each(|(c, s)| {
+            let Scratch { plane, fft, .. } = s;
+            for kz in c * pb..((c + 1) * pb).min(nzc) {
+                for (k, w) in works.iter().enumerate() {
+                    // SAFETY: phase A is over; every task only reads the work arrays.
+                    let work = &*unsafe { w.slice(0, n * sl) };
+                    let pk = &mut plane[k * n * n..(k + 1) * n * n];
+                    for ix0 in (0..n).step_by(g) {
+                        for ky in (0..n).filter(|&ky| wanted(kz, ky)) {
+                            for (t, v) in pk[ky * n + ix0..ky * n + ix0 + g].iter_mut().enumerate() {
+                                *v = work[((ix0 + t) * nzc + kz) * n + ky];
+                            }
+                        }
+                    }
+                    for (ky, line) in pk.chunks_mut(n).enumerate() {
+                        if wanted(kz, ky) {
+                            fwd.process_with_scratch(line, fft);
+                        } else {
+                            line.fill(C64::default());
                         }
                     }
                 }
-                fwd.process_with_scratch(plane, &mut s.fft);
+                let mut parts = plane[..K * n * n].chunks(n * n);
+                finish(kz, std::array::from_fn(|_| parts.next().unwrap()));
             }
         });
     }
@@ -138,15 +254,48 @@ impl Fft3 {
     /// times N³). `spec` is overwritten. The imaginary parts of the kz = 0
     /// and kz = N/2 planes' real lines are ignored.
     pub fn inverse(&mut self, spec: &mut [C64], phys: &mut [f64]) {
+        self.inverse_x_with::<1>([&mut *spec], |_, _, [line]| !is_zero(line));
+        self.inverse_yz(spec, phys);
+    }
+
+    /// The first pass of the inverse of K spectra, fused with the pass that
+    /// fills them: per x line `(kz, ky)`, in parallel over kz planes,
+    /// `fill(kz, ky, lines)` writes each field's line (kx fastest) and
+    /// returns whether any of them is non-zero; the x transforms run in
+    /// place (skipped for zero lines). Finish each field with
+    /// [`Fft3::inverse_yz`].
+    pub fn inverse_x_with<const K: usize>(&mut self, specs: [&mut [C64]; K], fill: impl Fn(usize, usize, &mut [&mut [C64]; K]) -> bool + Sync) {
+        let (n, nzc, pb) = (self.n, self.nzc, self.planes);
+        for s in &specs {
+            assert_eq!(s.len(), self.spectral_len());
+        }
+        let mut specs = specs;
+        let ptr: [Shared; K] = std::array::from_fn(|k| Shared(specs[k].as_mut_ptr()));
+        let inv = &self.inv;
+        self.pool[..nzc.div_ceil(pb)].par_iter_mut().enumerate().for_each(|(c, s)| {
+            for kz in c * pb..((c + 1) * pb).min(nzc) {
+                for ky in 0..n {
+                    // SAFETY: this task alone touches the planes kz of its chunk; `specs` is borrowed mutably for the call.
+                    let mut lines: [&mut [C64]; K] = std::array::from_fn(|k| unsafe { ptr[k].slice((kz * n + ky) * n, n) });
+                    if fill(kz, ky, &mut lines) {
+                        for line in lines.iter_mut() {
+                            inv.process_with_scratch(line, &mut s.fft);
+                        }
+                    }
+                }
+            }
+        });
+    }
+
+    /// The rest of the inverse after [`Fft3::inverse_x_with`]: y transforms
+    /// and c2r of every z line into `phys` (times N³ overall). Zero y lines
+    /// are not transformed.
+    pub fn inverse_yz(&mut self, spec: &[C64], phys: &mut [f64]) {
         let (n, nzc, b) = (self.n, self.nzc, self.block);
         assert_eq!(phys.len(), self.physical_len());
         assert_eq!(spec.len(), self.spectral_len());
         let (c2r, inv) = (&self.c2r, &self.inv);
         let g = run_len(n);
-        spec.par_chunks_mut(self.planes * n * n).zip(self.pool.par_iter_mut()).for_each(|(planes, s)| {
-            inv.process_with_scratch(planes, &mut s.fft);
-        });
-        let spec = &*spec;
         phys.par_chunks_mut(b * n * n).zip(self.pool.par_iter_mut()).enumerate().for_each(|(c, (ph, s))| {
             let ix0 = c * b;
             let nb = ph.len() / (n * n);
@@ -161,7 +310,11 @@ impl Fft3 {
             }
             for q in 0..nb {
                 let slab = &mut s.block[q * nzc * n..(q + 1) * nzc * n];
-                inv.process_with_scratch(slab, &mut s.fft);
+                for line in slab.chunks_mut(n) {
+                    if !is_zero(line) {
+                        inv.process_with_scratch(line, &mut s.fft);
+                    }
+                }
                 let p = &mut ph[q * n * n..(q + 1) * n * n];
                 for iy0 in (0..n).step_by(g) {
                     for kz in 0..nzc {
@@ -243,6 +396,92 @@ mod tests {
             let err = u.iter().zip(&back).map(|(a, b)| (a - b / n3).abs()).fold(0.0, f64::max);
             assert!(err < 1e-13, "n = {n}: {err}");
         }
+    }
+
+    #[test]
+    fn fused_forward_of_two_fields_equals_two_forwards_on_the_wanted_lines() {
+        let n = 12;
+        let mut t = Fft3::with_fields(n, 2);
+        let a = field(n, |x, y, z| (x + 0.3).sin() * (2.0 * y).cos() + (3.0 * z - x).sin());
+        let b = field(n, |x, y, z| (y * z).sin().exp() - (x - 2.0 * y).cos());
+        // Built from a and b inside the z pass: a + b and a·b.
+        let (sum, prod): (Vec<f64>, Vec<f64>) = a.iter().zip(&b).map(|(p, q)| (p + q, p * q)).unzip();
+        let mut want = [vec![C64::default(); t.spectral_len()], vec![C64::default(); t.spectral_len()]];
+        t.forward(&sum, &mut want[0]);
+        t.forward(&prod, &mut want[1]);
+        // Wanted x lines: |ky| + kz ≤ 5, so some kz planes need no y transforms at all.
+        let need: Vec<bool> = (0..t.nzc * n).map(|l| wavenumber(l % n, n).abs() + (l / n) as f64 <= 5.0).collect();
+        let got: Vec<std::sync::Mutex<Vec<C64>>> = (0..2).map(|_| std::sync::Mutex::new(vec![C64::default(); t.spectral_len()])).collect();
+        t.forward_with::<2>(
+            Some(&need),
+            |ix, iy0, [x, y]| {
+                let o = (ix * n + iy0) * n;
+                for q in 0..x.len() {
+                    x[q] = a[o + q] + b[o + q];
+                    y[q] = a[o + q] * b[o + q];
+                }
+            },
+            |kz, planes| {
+                for (k, p) in planes.iter().enumerate() {
+                    got[k].lock().unwrap()[kz * n * n..(kz + 1) * n * n].copy_from_slice(p);
+                }
+            },
+        );
+        for k in 0..2 {
+            let g = got[k].lock().unwrap();
+            for (l, (gl, wl)) in g.chunks(n).zip(want[k].chunks(n)).enumerate() {
+                if need[l] {
+                    assert_eq!(gl, wl, "field {k}, line {l}: same arithmetic as the plain forward");
+                } else {
+                    assert!(is_zero(gl), "field {k}, line {l} not wanted: zeros");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn fused_inverse_equals_plain_inverses_and_skips_zero_lines() {
+        let n = 8;
+        let mut t = Fft3::new(n);
+        let u = field(n, |x, y, z| (x + 2.0 * y).sin() * (3.0 * z).cos() + (y - z).cos());
+        let mut s = vec![C64::default(); t.spectral_len()];
+        t.forward(&u, &mut s);
+        // Keep the lines with |ky| ≤ 2: the rest are zero, as a truncated spectrum's.
+        for (l, line) in s.chunks_mut(n).enumerate() {
+            if wavenumber(l % n, n).abs() > 2.0 {
+                line.fill(C64::default());
+            }
+        }
+        let (mut s1, mut s2) = (s.clone(), vec![C64::default(); s.len()]);
+        let mut want = vec![0.0; u.len()];
+        t.inverse(&mut s1, &mut want);
+        // Fill the second array from s, and i·ky times it into a third.
+        let mut s3 = vec![C64::default(); s.len()];
+        t.inverse_x_with::<2>([&mut s2, &mut s3], |kz, ky, [x, y]| {
+            let o = (kz * n + ky) * n;
+            x.copy_from_slice(&s[o..o + n]);
+            for (v, w) in y.iter_mut().zip(&s[o..o + n]) {
+                *v = w * C64::new(0.0, wavenumber(ky, n));
+            }
+            !is_zero(x)
+        });
+        let (mut got, mut dy) = (vec![0.0; u.len()], vec![0.0; u.len()]);
+        t.inverse_yz(&s2, &mut got);
+        t.inverse_yz(&s3, &mut dy);
+        assert_eq!(got, want, "bitwise the plain inverse");
+        let n3 = (n * n * n) as f64;
+        let h = 2.0 * std::f64::consts::PI / n as f64;
+        let mut err: f64 = 0.0;
+        for ix in 0..n {
+            for iy in 0..n {
+                for iz in 0..n {
+                    let (x, y, z) = (ix as f64 * h, iy as f64 * h, iz as f64 * h);
+                    let exact = 2.0 * (x + 2.0 * y).cos() * (3.0 * z).cos() - (y - z).sin();
+                    err = err.max((dy[(ix * n + iy) * n + iz] / n3 - exact).abs());
+                }
+            }
+        }
+        assert!(err < 1e-13, "∂u/∂y from the fused pass: {err}");
     }
 
     #[test]

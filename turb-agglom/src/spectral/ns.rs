@@ -104,6 +104,31 @@ fn ptrs<const K: usize>(a: &mut [Vec<C64>; K]) -> [Ptr; K] {
     std::array::from_fn(|c| Ptr(a[c].as_mut_ptr()))
 }
 
+/// Number of spectral x lines `(kz, ky)`.
+fn s_len(n: usize) -> usize {
+    (n / 2 + 1) * n
+}
+
+/// Whether mode (kx, ky, kz) survives dealiasing on an N³ grid (no Nyquist
+/// modes; the 2/3 rule's cube or the sphere of radius √2 N/3).
+#[inline]
+fn kept(n: usize, dealias: Dealias, kx: usize, ky: usize, kz: usize) -> bool {
+    let (a, b, c) = (wavenumber(kx, n).abs(), wavenumber(ky, n).abs(), kz as f64);
+    if 2 * kx == n || 2 * ky == n || 2 * kz == n {
+        return false;
+    }
+    match dealias {
+        Dealias::TwoThirds => {
+            let m = ((n - 1) / 3) as f64;
+            a <= m && b <= m && c <= m
+        }
+        Dealias::PhaseShift => {
+            let r = 2f64.sqrt() * n as f64 / 3.0;
+            a * a + b * b + c * c <= r * r
+        }
+    }
+}
+
 pub struct SpectralNs {
     pub p: NsParams,
     pub fft: Fft3,
@@ -111,14 +136,19 @@ pub struct SpectralNs {
     pub u_hat: [Vec<C64>; 3],
     /// Particle body force per unit mass, Fourier coefficients (held over a step).
     pub fp_hat: [Vec<C64>; 3],
-    /// Physical work fields: after a step's first stage, u × ω + nothing; use
-    /// [`SpectralNs::velocity`] for the physical velocity.
+    /// Physical work fields: after a step's stage, u and ω on that stage's
+    /// shifted grid; use [`SpectralNs::velocity`] for the physical velocity.
     pub phys: [Vec<f64>; 6],
+    /// The particles' body force on the shifted grid (first stage).
+    fphys: [Vec<f64>; 3],
+    /// Whether the x line `(kz, ky)` holds any kept mode.
+    line_kept: Vec<bool>,
     acc: [Vec<C64>; 3],
     stage: [Vec<C64>; 3],
     wk: [Vec<C64>; 6],
-    /// e^{−ν k² Δt/2} of the current step.
-    eh: Vec<f64>,
+    /// Per axis, e^{−ν k_i² Δt/2} of the current step: their product is the
+    /// half-step integrating factor e^{−ν k² Δt/2}.
+    eh: [Vec<f64>; 3],
     /// Per-axis phase factors e^{i k s} of the current shift.
     phase: [Vec<C64>; 3],
     /// Forcing band: spectral index and Hermitian weight.
@@ -138,23 +168,21 @@ pub struct SpectralNs {
 /// Accumulated wall time (seconds) of the parts of the RK stages.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct StageProfile {
-    /// û, ω̂ with the phase shift.
-    pub prepare: f64,
-    /// The six inverse transforms.
+    /// The six inverse transforms, fused with forming the shifted û and
+    /// ω̂ = i k × û.
     pub inverse: f64,
-    /// u × ω and the CFL maximum.
-    pub cross: f64,
+    /// The CFL maximum (first stage).
+    pub cfl: f64,
     /// The particles (sampling, DEM, spreading, the force's transforms).
     pub particles: f64,
-    /// The three forward transforms.
+    /// The three forward transforms, fused with u × ω before and the
+    /// projection, forcing and RK combination after.
     pub forward: f64,
-    /// Projection, forcing, the RK combination.
-    pub combine: f64,
 }
 
 impl SpectralNs {
     pub fn new(p: NsParams) -> Self {
-        let fft = Fft3::new(p.n);
+        let fft = Fft3::with_fields(p.n, 3);
         let (ls, lp) = (fft.spectral_len(), fft.physical_len());
         let z = || vec![C64::default(); ls];
         let mut s = Self {
@@ -162,10 +190,12 @@ impl SpectralNs {
             u_hat: [z(), z(), z()],
             fp_hat: [z(), z(), z()],
             phys: std::array::from_fn(|_| vec![0.0; lp]),
+            fphys: std::array::from_fn(|_| vec![0.0; lp]),
+            line_kept: vec![false; s_len(p.n)],
             acc: [z(), z(), z()],
             stage: [z(), z(), z()],
             wk: std::array::from_fn(|_| z()),
-            eh: vec![1.0; ls],
+            eh: std::array::from_fn(|_| vec![1.0; p.n]),
             phase: std::array::from_fn(|_| vec![C64::new(1.0, 0.0); p.n]),
             band: Vec::new(),
             time: 0.0,
@@ -179,6 +209,7 @@ impl SpectralNs {
         let n = p.n;
         for kz in 0..s.fft.nzc {
             for ky in 0..n {
+                s.line_kept[kz * n + ky] = (0..n).any(|kx| s.kept(kx, ky, kz));
                 for kx in 0..n {
                     let k2 = s.k2(kx, ky, kz);
                     if k2 > 0.0 && k2 <= p.k_force * p.k_force && s.kept(kx, ky, kz) {
@@ -225,21 +256,7 @@ impl SpectralNs {
     /// Whether a mode survives dealiasing.
     #[inline]
     pub fn kept(&self, kx: usize, ky: usize, kz: usize) -> bool {
-        let n = self.p.n;
-        let (a, b, c) = (wavenumber(kx, n).abs(), wavenumber(ky, n).abs(), kz as f64);
-        if 2 * kx == n || 2 * ky == n || 2 * kz == n {
-            return false;
-        }
-        match self.p.dealias {
-            Dealias::TwoThirds => {
-                let m = ((n - 1) / 3) as f64;
-                a <= m && b <= m && c <= m
-            }
-            Dealias::PhaseShift => {
-                let r = self.k_max();
-                a * a + b * b + c * c <= r * r
-            }
-        }
+        kept(self.p.n, self.p.dealias, kx, ky, kz)
     }
 
     /// Set the velocity from physical fields (projected and truncated).
@@ -399,48 +416,55 @@ impl SpectralNs {
     }
 
     /// Stage `s` of RK4: evaluate the right-hand side at the stage input
-    /// (û for s = 0, the stage array otherwise) and combine.
+    /// (û for s = 0, the stage array otherwise) and combine. Two fused
+    /// passes over the spectra: (1) the shifted û and ω̂ = i k × û formed
+    /// line by line inside the six inverse transforms' x pass; (2) u × ω
+    /// formed inside the forward transforms' z pass, and projection,
+    /// forcing and the RK combination done plane by plane as the x
+    /// transforms finish; only lines holding kept modes are transformed.
     fn stage(&mut self, s: usize, shift: [f64; 3], coupling: Option<&mut dyn Coupling>) -> Result<(), String> {
         let n = self.p.n;
         let pl = n * n;
-        let nzc = self.fft.nzc;
         let t0 = std::time::Instant::now();
         self.set_phase(shift);
-        // 1. Shifted û and ω̂ = i k × û into wk.
+        // 1. Shifted û and ω̂ = i k × û, inverse transformed.
         {
             let src = if s == 0 { ptrs(&mut self.u_hat) } else { ptrs(&mut self.stage) };
-            let wk = ptrs(&mut self.wk);
-            let this = &*self;
-            (0..nzc).into_par_iter().for_each(|kz| {
-                for ky in 0..n {
-                    let pyz = this.phase[1][ky] * this.phase[2][kz];
-                    for kx in 0..n {
-                        let m = kz * pl + ky * n + kx;
-                        let k = [wavenumber(kx, n), wavenumber(ky, n), kz as f64];
-                        let ph = this.phase[0][kx] * pyz;
-                        // SAFETY: each task writes only its own kz plane of wk.
-                        unsafe {
-                            let u = [src[0].get(m) * ph, src[1].get(m) * ph, src[2].get(m) * ph];
-                            let i = C64::new(0.0, 1.0);
-                            wk[0].set(m, u[0]);
-                            wk[1].set(m, u[1]);
-                            wk[2].set(m, u[2]);
-                            wk[3].set(m, i * (u[2] * k[1] - u[1] * k[2]));
-                            wk[4].set(m, i * (u[0] * k[2] - u[2] * k[0]));
-                            wk[5].set(m, i * (u[1] * k[0] - u[0] * k[1]));
-                        }
+            let (phase, line_kept) = (&self.phase, &self.line_kept);
+            let [w0, w1, w2, w3, w4, w5] = &mut self.wk;
+            self.fft.inverse_x_with::<6>([w0, w1, w2, w3, w4, w5], |kz, ky, lines| {
+                if !line_kept[kz * n + ky] {
+                    for l in lines.iter_mut() {
+                        l.fill(C64::default());
                     }
+                    return false;
                 }
+                let pyz = phase[1][ky] * phase[2][kz];
+                let (ky_f, kz_f) = (wavenumber(ky, n), kz as f64);
+                let i = C64::new(0.0, 1.0);
+                let base = (kz * n + ky) * n;
+                for kx in 0..n {
+                    let (m, kx_f) = (base + kx, wavenumber(kx, n));
+                    let ph = phase[0][kx] * pyz;
+                    // SAFETY: the source arrays are only read during the pass.
+                    let u = unsafe { [src[0].get(m) * ph, src[1].get(m) * ph, src[2].get(m) * ph] };
+                    lines[0][kx] = u[0];
+                    lines[1][kx] = u[1];
+                    lines[2][kx] = u[2];
+                    lines[3][kx] = i * (u[2] * ky_f - u[1] * kz_f);
+                    lines[4][kx] = i * (u[0] * kz_f - u[2] * kx_f);
+                    lines[5][kx] = i * (u[1] * kx_f - u[0] * ky_f);
+                }
+                true
             });
         }
-        let t1 = std::time::Instant::now();
-        self.profile.prepare += (t1 - t0).as_secs_f64();
         for c in 0..6 {
-            self.fft.inverse(&mut self.wk[c], &mut self.phys[c]);
+            self.fft.inverse_yz(&self.wk[c], &mut self.phys[c]);
         }
-        let t2 = std::time::Instant::now();
-        self.profile.inverse += (t2 - t1).as_secs_f64();
-        let mut t_particles = 0.0;
+        let t1 = std::time::Instant::now();
+        self.profile.inverse += (t1 - t0).as_secs_f64();
+        let inv_n3 = 1.0 / self.fft.physical_len() as f64;
+        let (dealias, line_kept) = (self.p.dealias, &self.line_kept);
         // 2. First stage: Δt, the particles.
         if s == 0 {
             for c in 0..3 {
@@ -461,37 +485,46 @@ impl SpectralNs {
                 }
             };
             self.fp_on = false;
+            let tp = std::time::Instant::now();
+            self.profile.cfl += (tp - t1).as_secs_f64();
             if let Some(cp) = coupling {
-                let tp = std::time::Instant::now();
                 let [u0, u1, u2, w0, w1, w2] = &self.phys;
                 cp.sample_and_advance(shift, [u0, u1, u2], [w0, w1, w2], self.dt)?;
-                t_particles += tp.elapsed().as_secs_f64();
-                cross_in_place(&mut self.phys);
-                let tp = std::time::Instant::now();
-                let [_, _, _, f0, f1, f2] = &mut self.phys;
+                let [f0, f1, f2] = &mut self.fphys;
                 if cp.spread([f0, f1, f2]) {
                     self.fp_on = true;
-                    for c in 0..3 {
-                        self.fft.forward(&self.phys[3 + c], &mut self.fp_hat[c]);
-                    }
-                    self.unshift_fp();
+                    // The force's coefficients, normalised, unshifted, truncated.
+                    let (fph, phase) = (&self.fphys, &self.phase);
+                    let fp = ptrs(&mut self.fp_hat);
+                    self.fft.forward_with::<3>(
+                        Some(line_kept),
+                        |ix, iy0, lines| {
+                            let o = (ix * n + iy0) * n;
+                            for (c, l) in lines.into_iter().enumerate() {
+                                l.copy_from_slice(&fph[c][o..o + l.len()]);
+                            }
+                        },
+                        |kz, planes| {
+                            for ky in 0..n {
+                                let pyz = (phase[1][ky] * phase[2][kz]).conj() * inv_n3;
+                                for kx in 0..n {
+                                    let (m, q) = (kz * pl + ky * n + kx, ky * n + kx);
+                                    let keep = kept(n, dealias, kx, ky, kz);
+                                    let ph = phase[0][kx].conj() * pyz;
+                                    for c in 0..3 {
+                                        // SAFETY: each call writes only its own kz plane.
+                                        unsafe { fp[c].set(m, if keep { planes[c][q] * ph } else { C64::default() }) };
+                                    }
+                                }
+                            }
+                        },
+                    );
                 }
-                t_particles += tp.elapsed().as_secs_f64();
-            } else {
-                cross_in_place(&mut self.phys);
+                self.profile.particles += tp.elapsed().as_secs_f64();
             }
-        } else {
-            cross_in_place(&mut self.phys);
         }
         let t3 = std::time::Instant::now();
-        self.profile.particles += t_particles;
-        self.profile.cross += (t3 - t2).as_secs_f64() - t_particles;
-        for c in 0..3 {
-            self.fft.forward(&self.phys[c], &mut self.wk[c]);
-        }
-        let t4 = std::time::Instant::now();
-        self.profile.forward += (t4 - t3).as_secs_f64();
-        // 3. Right-hand side and the RK combination.
+        // 3. u × ω, forward transformed; the right-hand side and the RK combination.
         let src_is_state = s == 0;
         let coef = if self.p.power > 0.0 {
             let e = if src_is_state { self.band_energy(&self.u_hat) } else { self.band_energy(&self.stage) };
@@ -506,112 +539,104 @@ impl SpectralNs {
         let kf2 = self.p.k_force * self.p.k_force;
         let h = self.dt;
         let nu = self.p.nu;
-        let inv_n3 = 1.0 / self.fft.physical_len() as f64;
         let explicit = self.p.viscous == Viscous::Explicit;
         let fp_on = self.fp_on;
         let u0 = ptrs(&mut self.u_hat);
         let st = ptrs(&mut self.stage);
         let acc = ptrs(&mut self.acc);
         let fp = ptrs(&mut self.fp_hat);
-        let wk = ptrs(&mut self.wk);
-        let eh = self.eh.as_mut_ptr() as usize;
-        let this = &*self;
-        (0..nzc).into_par_iter().for_each(|kz| {
-            for ky in 0..n {
-                let pyz = (this.phase[1][ky] * this.phase[2][kz]).conj();
-                for kx in 0..n {
-                    let m = kz * pl + ky * n + kx;
-                    // SAFETY: each task reads and writes only its own kz plane.
-                    unsafe {
-                        let e_ptr = (eh as *mut f64).add(m);
-                        if !this.kept(kx, ky, kz) {
-                            for c in 0..3 {
-                                st[c].set(m, C64::default());
-                                if s == 0 {
-                                    acc[c].set(m, C64::default());
-                                }
-                            }
-                            continue;
-                        }
-                        let k = [wavenumber(kx, n), wavenumber(ky, n), kz as f64];
-                        let k2 = k[0] * k[0] + k[1] * k[1] + k[2] * k[2];
-                        let ph = this.phase[0][kx].conj() * pyz * inv_n3;
-                        let inp = if src_is_state { [u0[0].get(m), u0[1].get(m), u0[2].get(m)] } else { [st[0].get(m), st[1].get(m), st[2].get(m)] };
-                        let mut r = [wk[0].get(m) * ph, wk[1].get(m) * ph, wk[2].get(m) * ph];
-                        if fp_on {
-                            for c in 0..3 {
-                                r[c] += fp[c].get(m);
-                            }
-                        }
-                        if k2 > 0.0 {
-                            let kr = (r[0] * k[0] + r[1] * k[1] + r[2] * k[2]) / k2;
-                            for c in 0..3 {
-                                r[c] -= kr * k[c];
-                            }
-                            if k2 <= kf2 {
+        if s == 0 {
+            for a in 0..3 {
+                for i in 0..n {
+                    let k = wavenumber(i, n);
+                    self.eh[a][i] = if explicit { 1.0 } else { (-0.5 * nu * k * k * h).exp() };
+                }
+            }
+        }
+        let eh = &self.eh;
+        let (ph6, phase) = (&self.phys, &self.phase);
+        self.fft.forward_with::<3>(
+            Some(line_kept),
+            |ix, iy0, [x, y, z]| {
+                let o = (ix * n + iy0) * n;
+                let [a0, a1, a2, b0, b1, b2] = ph6;
+                for q in 0..x.len() {
+                    let (u, v, w) = (a0[o + q], a1[o + q], a2[o + q]);
+                    let (p, r, t) = (b0[o + q], b1[o + q], b2[o + q]);
+                    x[q] = v * t - w * r;
+                    y[q] = w * p - u * t;
+                    z[q] = u * r - v * p;
+                }
+            },
+            |kz, wk| {
+                for ky in 0..n {
+                    let pyz = (phase[1][ky] * phase[2][kz]).conj();
+                    for kx in 0..n {
+                        let m = kz * pl + ky * n + kx;
+                        let q = ky * n + kx;
+                        // SAFETY: each call reads and writes only its own kz plane.
+                        unsafe {
+                            if !kept(n, dealias, kx, ky, kz) {
                                 for c in 0..3 {
-                                    r[c] += inp[c] * coef;
+                                    st[c].set(m, C64::default());
+                                    if s == 0 {
+                                        acc[c].set(m, C64::default());
+                                    }
+                                }
+                                continue;
+                            }
+                            let k = [wavenumber(kx, n), wavenumber(ky, n), kz as f64];
+                            let k2 = k[0] * k[0] + k[1] * k[1] + k[2] * k[2];
+                            let ph = phase[0][kx].conj() * pyz * inv_n3;
+                            let inp = if src_is_state { [u0[0].get(m), u0[1].get(m), u0[2].get(m)] } else { [st[0].get(m), st[1].get(m), st[2].get(m)] };
+                            let mut r = [wk[0][q] * ph, wk[1][q] * ph, wk[2][q] * ph];
+                            if fp_on {
+                                for c in 0..3 {
+                                    r[c] += fp[c].get(m);
                                 }
                             }
-                        }
-                        if explicit {
+                            if k2 > 0.0 {
+                                let kr = (r[0] * k[0] + r[1] * k[1] + r[2] * k[2]) / k2;
+                                for c in 0..3 {
+                                    r[c] -= kr * k[c];
+                                }
+                                if k2 <= kf2 {
+                                    for c in 0..3 {
+                                        r[c] += inp[c] * coef;
+                                    }
+                                }
+                            }
+                            if explicit {
+                                for c in 0..3 {
+                                    r[c] -= inp[c] * (nu * k2);
+                                }
+                            }
+                            let e = eh[0][kx] * eh[1][ky] * eh[2][kz];
                             for c in 0..3 {
-                                r[c] -= inp[c] * (nu * k2);
-                            }
-                        }
-                        if s == 0 {
-                            *e_ptr = if explicit { 1.0 } else { (-0.5 * nu * k2 * h).exp() };
-                        }
-                        let e = *e_ptr;
-                        for c in 0..3 {
-                            let un = u0[c].get(m);
-                            match s {
-                                0 => {
-                                    acc[c].set(m, (un + r[c] * (h / 6.0)) * (e * e));
-                                    st[c].set(m, (un + r[c] * (0.5 * h)) * e);
+                                let un = u0[c].get(m);
+                                match s {
+                                    0 => {
+                                        acc[c].set(m, (un + r[c] * (h / 6.0)) * (e * e));
+                                        st[c].set(m, (un + r[c] * (0.5 * h)) * e);
+                                    }
+                                    1 => {
+                                        acc[c].set(m, acc[c].get(m) + r[c] * (e * h / 3.0));
+                                        st[c].set(m, un * e + r[c] * (0.5 * h));
+                                    }
+                                    2 => {
+                                        acc[c].set(m, acc[c].get(m) + r[c] * (e * h / 3.0));
+                                        st[c].set(m, un * (e * e) + r[c] * (e * h));
+                                    }
+                                    _ => u0[c].set(m, acc[c].get(m) + r[c] * (h / 6.0)),
                                 }
-                                1 => {
-                                    acc[c].set(m, acc[c].get(m) + r[c] * (e * h / 3.0));
-                                    st[c].set(m, un * e + r[c] * (0.5 * h));
-                                }
-                                2 => {
-                                    acc[c].set(m, acc[c].get(m) + r[c] * (e * h / 3.0));
-                                    st[c].set(m, un * (e * e) + r[c] * (e * h));
-                                }
-                                _ => u0[c].set(m, acc[c].get(m) + r[c] * (h / 6.0)),
                             }
                         }
                     }
                 }
-            }
-        });
-        self.profile.combine += t4.elapsed().as_secs_f64();
+            },
+        );
+        self.profile.forward += t3.elapsed().as_secs_f64();
         Ok(())
-    }
-
-    /// Normalise the particle force's transform and undo the grid shift of
-    /// the current phase; truncate.
-    fn unshift_fp(&mut self) {
-        let n = self.p.n;
-        let pl = n * n;
-        let inv_n3 = 1.0 / self.fft.physical_len() as f64;
-        let fp = ptrs(&mut self.fp_hat);
-        let this = &*self;
-        (0..self.fft.nzc).into_par_iter().for_each(|kz| {
-            for ky in 0..n {
-                for kx in 0..n {
-                    let m = kz * pl + ky * n + kx;
-                    let ph = (this.phase[0][kx] * this.phase[1][ky] * this.phase[2][kz]).conj() * inv_n3;
-                    let keep = this.kept(kx, ky, kz);
-                    // SAFETY: each task writes only its own kz plane.
-                    unsafe {
-                        for c in 0..3 {
-                            fp[c].set(m, if keep { fp[c].get(m) * ph } else { C64::default() });
-                        }
-                    }
-                }
-            }
-        });
     }
 
     /// Largest |k·û| / |k| |û| over the modes: the divergence left (round-off).
@@ -631,21 +656,4 @@ impl SpectralNs {
         }
         worst / scale
     }
-}
-
-/// `phys[0..3] ← phys[0..3] × phys[3..6]` pointwise (u × ω).
-fn cross_in_place(phys: &mut [Vec<f64>; 6]) {
-    let [a0, a1, a2, b0, b1, b2] = phys;
-    let (b0, b1, b2) = (&*b0, &*b1, &*b2);
-    const CH: usize = 4096;
-    a0.par_chunks_mut(CH).zip(a1.par_chunks_mut(CH)).zip(a2.par_chunks_mut(CH)).enumerate().for_each(|(c, ((x, y), z))| {
-        let o = c * CH;
-        for q in 0..x.len() {
-            let (u, v, w) = (x[q], y[q], z[q]);
-            let (p, r, s) = (b0[o + q], b1[o + q], b2[o + q]);
-            x[q] = v * s - w * r;
-            y[q] = w * p - u * s;
-            z[q] = u * r - v * p;
-        }
-    });
 }
