@@ -147,3 +147,18 @@ fn statistics_follow_their_definitions() {
     // Isotropy: ε = 15 ν ⟨(∂u/∂x)²⟩ ⇔ λ² = 15 ν u'²/ε.
     assert!((s.taylor_microscale.powi(2) * eps - 15.0 * nu * up * up).abs() < 1e-14);
 }
+
+#[test]
+fn a_field_with_a_nan_stops_the_step_with_an_error() {
+    // One NaN on the grid spreads over every node in the transforms; the
+    // CFL maximum must not drop it (f64::max would) and let the step pass.
+    let mut p = params(16, 0.01, Dealias::PhaseShift, Viscous::IntegratingFactor, 0.01);
+    p.dt_fixed = None;
+    let mut ns = SpectralNs::new(p);
+    set(&mut ns, |x, y, z| {
+        let v = if x == 0.0 && y == 0.0 && z == 0.0 { f64::NAN } else { (x + 2.0 * y).sin() };
+        [-2.0 * v, v, 0.0]
+    });
+    let err = ns.advance(None).expect_err("a NaN field must not advance");
+    assert!(err.contains("not finite"), "{err}");
+}

@@ -468,7 +468,7 @@ impl SpectralNs {
         // 2. First stage: Δt, the particles.
         if s == 0 {
             for c in 0..3 {
-                self.max_speed[c] = self.phys[c].par_iter().map(|v| v.abs()).reduce(|| 0.0, f64::max);
+                self.max_speed[c] = self.phys[c].par_chunks(4096).map(max_abs).reduce(|| 0.0, nan_max);
             }
             if let Some(c) = (0..3).find(|&c| !self.max_speed[c].is_finite()) {
                 return Err(format!("velocity component {c} is not finite at step {}, t = {:.5}", self.step, self.time));
@@ -656,4 +656,21 @@ impl SpectralNs {
         }
         worst / scale
     }
+}
+
+/// The larger of two values, NaN if either is NaN (`f64::max` drops NaN,
+/// and a blown-up field must not pass the CFL check as a slow one).
+#[inline]
+fn nan_max(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.max(b)
+    }
+}
+
+/// max |v| over a run, NaN if any value is NaN.
+#[inline]
+fn max_abs(v: &[f64]) -> f64 {
+    v.iter().fold(0.0, |m, w| nan_max(m, w.abs()))
 }
