@@ -106,13 +106,9 @@ fn y_stencil(slab: &[f64], ny: usize, nz: usize, iy: usize, coef: &[f64], sym: b
     let sgn = if sym { 1.0 } else { -1.0 };
     let reach = coef.len();
     if iy >= reach && iy + reach < ny {
-        for (m, c) in coef.iter().enumerate() {
-            let p = &slab[(iy + m + 1) * nz..(iy + m + 2) * nz];
-            let q = &slab[(iy - m - 1) * nz..(iy - m) * nz];
-            for ((o, a), b) in out.iter_mut().zip(p).zip(q) {
-                *o += c * (a + sgn * b);
-            }
-        }
+        let p: [&[f64]; 5] = std::array::from_fn(|m| &slab[(iy + m + 1) * nz..(iy + m + 2) * nz]);
+        let q: [&[f64]; 5] = std::array::from_fn(|m| &slab[(iy - m - 1) * nz..(iy - m) * nz]);
+        stencil5(p, q, coef, sgn, out);
     } else {
         // Near a wall: the ghost rows are linear extrapolations of the wall
         // row and the first interior row, built a whole row at a time.
@@ -143,31 +139,51 @@ fn y_stencil(slab: &[f64], ny: usize, nz: usize, iy: usize, coef: &[f64], sym: b
 #[inline]
 fn x_stencil(f: &[f64], xp: &[usize], xm: &[usize], line: usize, nz: usize, coef: &[f64], sym: bool, out: &mut [f64]) {
     let sgn = if sym { 1.0 } else { -1.0 };
-    for (m, c) in coef.iter().enumerate() {
-        let p = &f[xp[m] + line..xp[m] + line + nz];
-        let q = &f[xm[m] + line..xm[m] + line + nz];
-        for ((o, a), b) in out.iter_mut().zip(p).zip(q) {
-            *o += c * (a + sgn * b);
-        }
-    }
+    let p: [&[f64]; 5] = std::array::from_fn(|m| &f[xp[m] + line..xp[m] + line + nz]);
+    let q: [&[f64]; 5] = std::array::from_fn(|m| &f[xm[m] + line..xm[m] + line + nz]);
+    stencil5(p, q, coef, sgn, out);
 }
 
 /// The same along z on a line copied into `pad` with five periodic ghosts each side.
 #[inline]
 fn z_stencil(line: &[f64], pad: &mut [f64], coef: &[f64], sym: bool, out: &mut [f64]) {
-    let nz = line.len();
     let r = 5;
+    pad_periodic(line, pad, r);
+    let nz = line.len();
+    let sgn = if sym { 1.0 } else { -1.0 };
+    let p: [&[f64]; 5] = std::array::from_fn(|m| &pad[r + m + 1..r + m + 1 + nz]);
+    let q: [&[f64]; 5] = std::array::from_fn(|m| &pad[r - m - 1..r - m - 1 + nz]);
+    stencil5(p, q, coef, sgn, out);
+}
+
+/// Copy a line into `pad[r..r + n]` with `r` periodic ghosts on each side.
+#[inline]
+fn pad_periodic(line: &[f64], pad: &mut [f64], r: usize) {
+    let nz = line.len();
     pad[r..r + nz].copy_from_slice(line);
     for k in 0..r {
         pad[k] = line[nz - r + k];
         pad[r + nz + k] = line[k];
     }
-    let sgn = if sym { 1.0 } else { -1.0 };
-    for (m, c) in coef.iter().enumerate() {
-        let (p, q) = (&pad[r + m + 1..r + m + 1 + nz], &pad[r - m - 1..r - m - 1 + nz]);
-        for ((o, a), b) in out.iter_mut().zip(p).zip(q) {
-            *o += c * (a + sgn * b);
-        }
+}
+
+/// `out += Σ_m c_m (p_m + sgn q_m)` over a line, the five terms summed in
+/// registers in the order m = 0..4 (one load and store of `out` per node
+/// instead of five; the same sums as adding one term at a time).
+#[inline(always)]
+fn stencil5(p: [&[f64]; 5], q: [&[f64]; 5], coef: &[f64], sgn: f64, out: &mut [f64]) {
+    let n = out.len();
+    let c: [f64; 5] = coef.try_into().expect("five stencil coefficients");
+    let p = p.map(|s| &s[..n]);
+    let q = q.map(|s| &s[..n]);
+    for i in 0..n {
+        let mut o = out[i];
+        o += c[0] * (p[0][i] + sgn * q[0][i]);
+        o += c[1] * (p[1][i] + sgn * q[1][i]);
+        o += c[2] * (p[2][i] + sgn * q[2][i]);
+        o += c[3] * (p[3][i] + sgn * q[3][i]);
+        o += c[4] * (p[4][i] + sgn * q[4][i]);
+        out[i] = o;
     }
 }
 
@@ -210,15 +226,42 @@ pub fn convective(g: &ShearGrid, u: &[Vec<f64>; 3], force: &[Vec<f64>; 3], h: &m
                 let (uu, vv, ww) = (&u[0][base + line..base + line + nz], &u[1][base + line..base + line + nz], &u[2][base + line..base + line + nz]);
                 for comp in 0..3 {
                     let f = &u[comp];
+                    let o = &mut out[comp][line..line + nz];
+                    let fl = &force[comp][base + line..base + line + nz];
+                    let (ihx, ihy, ihz) = (1.0 / g.hx, 1.0 / g.hy, 1.0 / g.hz);
+                    if iy >= D10.len() && iy + D10.len() < ny {
+                        // Away from the walls: the three derivatives and the
+                        // sum in one pass (the same arithmetic as below).
+                        let xs = |m: usize, off: &[usize; 5]| &f[off[m] + line..off[m] + line + nz];
+                        let ys = |j: usize| &f[base + j * nz..base + (j + 1) * nz];
+                        let l = &f[base + line..base + line + nz];
+                        pad_periodic(l, pad, D10.len());
+                        let r = D10.len();
+                        let px: [&[f64]; 5] = std::array::from_fn(|m| xs(m, &xp));
+                        let qx: [&[f64]; 5] = std::array::from_fn(|m| xs(m, &xm));
+                        let py: [&[f64]; 5] = std::array::from_fn(|m| ys(iy + m + 1));
+                        let qy: [&[f64]; 5] = std::array::from_fn(|m| ys(iy - m - 1));
+                        let pz: [&[f64]; 5] = std::array::from_fn(|m| &pad[r + m + 1..r + m + 1 + nz]);
+                        let qz: [&[f64]; 5] = std::array::from_fn(|m| &pad[r - m - 1..r - m - 1 + nz]);
+                        for i in 0..nz {
+                            let d = |p: &[&[f64]; 5], q: &[&[f64]; 5]| {
+                                let mut o = 0.0;
+                                for m in 0..5 {
+                                    o += D10[m] * (p[m][i] + -1.0 * q[m][i]);
+                                }
+                                o
+                            };
+                            let (x, y, z) = (d(&px, &qx), d(&py, &qy), d(&pz, &qz));
+                            o[i] = uu[i] * x * ihx + vv[i] * y * ihy + ww[i] * z * ihz - fl[i];
+                        }
+                        continue;
+                    }
                     dx.iter_mut().for_each(|v| *v = 0.0);
                     dy.iter_mut().for_each(|v| *v = 0.0);
                     dz.iter_mut().for_each(|v| *v = 0.0);
                     x_stencil(f, &xp, &xm, line, nz, &D10, false, dx);
                     y_stencil(&f[base..base + slab], ny, nz, iy, &D10, false, dy);
                     z_stencil(&f[base + line..base + line + nz], pad, &D10, false, dz);
-                    let o = &mut out[comp][line..line + nz];
-                    let fl = &force[comp][base + line..base + line + nz];
-                    let (ihx, ihy, ihz) = (1.0 / g.hx, 1.0 / g.hy, 1.0 / g.hz);
                     let terms = uu.iter().zip(vv.iter()).zip(ww.iter()).zip(dx.iter()).zip(dy.iter()).zip(dz.iter()).zip(fl.iter());
                     for (o, ((((((a, b), c), x), y), z), f)) in o.iter_mut().zip(terms) {
                         *o = a * x * ihx + b * y * ihy + c * z * ihz - f;
@@ -582,6 +625,41 @@ mod tests {
             let th = k * g.hx;
             let err = (k - kp) / k;
             assert!(err > 0.0 && err <= th.powi(10) / 2772.0, "m = {m}: relative error {err}, bound {}", th.powi(10) / 2772.0);
+        }
+    }
+
+    #[test]
+    fn convective_fused_pass_equals_the_three_stencils_bitwise() {
+        // Random u and F: every line, wall-adjacent (stencil path) and
+        // interior (fused path), against the derivatives taken one stencil
+        // at a time.
+        let g = ShearGrid::cube(24).unwrap();
+        let mut rng = dem::rng::Rng::new(11);
+        let mut rnd = || (0..g.len()).map(|_| rng.uniform() - 0.5).collect::<Vec<f64>>();
+        let u = [rnd(), rnd(), rnd()];
+        let f = [rnd(), rnd(), rnd()];
+        let mut h = [vec![0.0; g.len()], vec![0.0; g.len()], vec![0.0; g.len()]];
+        convective(&g, &u, &f, &mut h);
+        let (ny, nz) = (g.ny, g.nz);
+        let slab = ny * nz;
+        let mut pad = vec![0.0; nz + 10];
+        for ix in 0..g.nx {
+            let (xp, xm) = x_offsets(&g, ix);
+            let base = ix * slab;
+            for iy in 1..ny - 1 {
+                let line = iy * nz;
+                for comp in 0..3 {
+                    let (mut dx, mut dy, mut dz) = (vec![0.0; nz], vec![0.0; nz], vec![0.0; nz]);
+                    x_stencil(&u[comp], &xp, &xm, line, nz, &D10, false, &mut dx);
+                    y_stencil(&u[comp][base..base + slab], ny, nz, iy, &D10, false, &mut dy);
+                    z_stencil(&u[comp][base + line..base + line + nz], &mut pad, &D10, false, &mut dz);
+                    for iz in 0..nz {
+                        let k = base + line + iz;
+                        let want = u[0][k] * dx[iz] * (1.0 / g.hx) + u[1][k] * dy[iz] * (1.0 / g.hy) + u[2][k] * dz[iz] * (1.0 / g.hz) - f[comp][k];
+                        assert_eq!(h[comp][k].to_bits(), want.to_bits(), "comp {comp} at ({ix}, {iy}, {iz})");
+                    }
+                }
+            }
         }
     }
 
