@@ -13,6 +13,10 @@ use std::sync::Arc;
 
 pub type C64 = Complex<f64>;
 
+/// Consecutive lines moved together in the transposes: RUN complex values
+/// are one 64-byte cache line.
+const RUN: usize = 4;
+
 pub struct Transform2D {
     pub nx: usize,
     pub ny: usize,
@@ -74,11 +78,16 @@ impl Transform2D {
                 fx.process_with_scratch(plane, xs);
             },
         );
+        // Transpose in runs of RUN consecutive kx (one cache line of t2 per read).
         let t2 = &self.t2;
-        spec.par_chunks_mut(nzc * ny).enumerate().for_each(|(kx, block)| {
-            for kz in 0..nzc {
-                for iy in 0..ny {
-                    block[kz * ny + iy] = t2[(iy * nzc + kz) * nx + kx];
+        spec.par_chunks_mut(RUN * nzc * ny).enumerate().for_each(|(c, blocks)| {
+            let (kx0, nk) = (c * RUN, blocks.len() / (nzc * ny));
+            for iy in 0..ny {
+                for kz in 0..nzc {
+                    let run = &t2[(iy * nzc + kz) * nx + kx0..(iy * nzc + kz) * nx + kx0 + nk];
+                    for (t, v) in run.iter().enumerate() {
+                        blocks[(t * nzc + kz) * ny + iy] = *v;
+                    }
                 }
             }
         });
@@ -90,36 +99,48 @@ impl Transform2D {
         assert_eq!(phys.len(), nx * ny * nz);
         assert_eq!(spec.len(), nx * ny * nzc);
         let ifx = &self.ix;
-        self.t2.par_chunks_mut(nzc * nx).enumerate().for_each_init(
+        // Per RUN y planes: gather (runs of RUN consecutive iy), x transforms.
+        self.t2.par_chunks_mut(RUN * nzc * nx).enumerate().for_each_init(
             || vec![C64::default(); ifx.get_inplace_scratch_len()],
-            |scratch, (iy, plane)| {
-                for kz in 0..nzc {
-                    for kx in 0..nx {
-                        plane[kz * nx + kx] = spec[(kx * nzc + kz) * ny + iy];
+            |scratch, (c, planes)| {
+                let (iy0, np) = (c * RUN, planes.len() / (nzc * nx));
+                for kx in 0..nx {
+                    for kz in 0..nzc {
+                        let run = &spec[(kx * nzc + kz) * ny + iy0..(kx * nzc + kz) * ny + iy0 + np];
+                        for (t, v) in run.iter().enumerate() {
+                            planes[(t * nzc + kz) * nx + kx] = *v;
+                        }
                     }
                 }
-                ifx.process_with_scratch(plane, scratch);
+                ifx.process_with_scratch(planes, scratch);
             },
         );
-        // c2r per (ix, iy) line, in parallel over ix slabs of the output.
+        // c2r per (ix, iy) line, in parallel over runs of RUN x slabs of the output.
         let t2 = &self.t2;
         let c2r = &self.c2r;
         let norm = 1.0 / (nx * nz) as f64;
-        phys.par_chunks_mut(ny * nz).enumerate().for_each_init(
-            || (vec![C64::default(); nzc], c2r.make_scratch_vec()),
-            |(line, scratch), (i, out)| {
+        phys.par_chunks_mut(RUN * ny * nz).enumerate().for_each_init(
+            || (vec![C64::default(); RUN * nzc], c2r.make_scratch_vec()),
+            |(lines, scratch), (c, out)| {
+                let (i0, ns) = (c * RUN, out.len() / (ny * nz));
                 for iy in 0..ny {
-                    for (kz, v) in line.iter_mut().enumerate() {
-                        *v = t2[(iy * nzc + kz) * nx + i];
+                    for kz in 0..nzc {
+                        let run = &t2[(iy * nzc + kz) * nx + i0..(iy * nzc + kz) * nx + i0 + ns];
+                        for (t, v) in run.iter().enumerate() {
+                            lines[t * nzc + kz] = *v;
+                        }
                     }
-                    // Real fields: the DC and Nyquist imaginary parts are round-off.
-                    line[0].im = 0.0;
-                    if nz % 2 == 0 {
-                        line[nzc - 1].im = 0.0;
+                    for t in 0..ns {
+                        let line = &mut lines[t * nzc..(t + 1) * nzc];
+                        // Real fields: the DC and Nyquist imaginary parts are round-off.
+                        line[0].im = 0.0;
+                        if nz % 2 == 0 {
+                            line[nzc - 1].im = 0.0;
+                        }
+                        let o = &mut out[(t * ny + iy) * nz..(t * ny + iy + 1) * nz];
+                        c2r.process_with_scratch(line, o, scratch).expect("c2r lengths");
+                        o.iter_mut().for_each(|v| *v *= norm);
                     }
-                    let o = &mut out[iy * nz..(iy + 1) * nz];
-                    c2r.process_with_scratch(line, o, scratch).expect("c2r lengths");
-                    o.iter_mut().for_each(|v| *v *= norm);
                 }
             },
         );
