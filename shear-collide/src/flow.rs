@@ -147,9 +147,9 @@ impl FlowSolver {
         if self.params.filter_q > 0.0 {
             let g = self.g;
             let q = self.params.filter_q;
-            let [t1, t2, _] = &mut self.work;
+            let [t1, _, _] = &mut self.work;
             for c in 0..3 {
-                filter_blend(&g, &mut self.u[c], q, t1, t2);
+                filter_blend(&g, &mut self.u[c], q, t1);
             }
         }
         self.time += self.params.dt;

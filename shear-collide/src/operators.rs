@@ -560,16 +560,55 @@ pub fn filter_axis(g: &ShearGrid, f: &[f64], out: &mut [f64], axis: usize) {
 }
 
 /// Filter and blend one field: `u ← (1 − q) u + q F_x F_y F_z u` at
-/// interior nodes (wall values are kept). `t1`, `t2` are work arrays.
-pub fn filter_blend(g: &ShearGrid, u: &mut [f64], q: f64, t1: &mut [f64], t2: &mut [f64]) {
-    filter_axis(g, u, t1, 2);
-    filter_axis(g, t1, t2, 1);
-    filter_axis(g, t2, t1, 0);
-    u.par_chunks_mut(g.ny * g.nz).zip(t1.par_chunks(g.ny * g.nz)).for_each(|(s, f)| {
-        for k in g.nz..(g.ny - 1) * g.nz {
-            s[k] = (1.0 - q) * s[k] + q * f[k];
-        }
-    });
+/// interior nodes (wall values are kept). `work` is a field-sized work
+/// array. Two passes over memory: the z and y passes per x slab (the
+/// z-filtered slab stays in cache), then the x pass with the blend.
+pub fn filter_blend(g: &ShearGrid, u: &mut [f64], q: f64, work: &mut [f64]) {
+    let (ny, nz) = (g.ny, g.nz);
+    let slab = ny * nz;
+    let w = &FILTER[1..];
+    let src = &*u;
+    work.par_chunks_mut(slab).enumerate().for_each_init(
+        || (vec![0.0; nz + 10], vec![0.0; slab]),
+        |(pad, zs), (ix, s)| {
+            let base = ix * slab;
+            for iy in 0..ny {
+                let line = iy * nz;
+                let c = &src[base + line..base + line + nz];
+                let o = &mut zs[line..line + nz];
+                for iz in 0..nz {
+                    o[iz] = FILTER[0] * c[iz];
+                }
+                z_stencil(c, pad, w, true, o);
+            }
+            for iy in 0..ny {
+                let line = iy * nz;
+                let o = &mut s[line..line + nz];
+                for iz in 0..nz {
+                    o[iz] = FILTER[0] * zs[line + iz];
+                }
+                y_stencil(zs, ny, nz, iy, w, true, o);
+            }
+        },
+    );
+    let f = &*work;
+    u.par_chunks_mut(slab).enumerate().for_each_init(
+        || vec![0.0; nz],
+        |o, (ix, s)| {
+            let (xp, xm) = x_offsets(g, ix);
+            let base = ix * slab;
+            for iy in 1..ny - 1 {
+                let line = iy * nz;
+                for iz in 0..nz {
+                    o[iz] = FILTER[0] * f[base + line + iz];
+                }
+                x_stencil(f, &xp, &xm, line, nz, w, true, o);
+                for (v, fv) in s[line..line + nz].iter_mut().zip(o.iter()) {
+                    *v = (1.0 - q) * *v + q * fv;
+                }
+            }
+        },
+    );
 }
 
 /// Modified wavenumber of the 10th-order derivative: `(2/h) Σ a_m sin(m θ)`, θ = kh.
@@ -664,6 +703,22 @@ mod tests {
     }
 
     #[test]
+    fn filter_blend_equals_its_three_passes_and_the_blend_bitwise() {
+        let g = ShearGrid::cube(20).unwrap();
+        let mut rng = dem::rng::Rng::new(5);
+        let u: Vec<f64> = (0..g.len()).map(|_| rng.uniform() - 0.5).collect();
+        let (mut t1, mut t2) = (vec![0.0; g.len()], vec![0.0; g.len()]);
+        filter_axis(&g, &u, &mut t1, 2);
+        filter_axis(&g, &t1, &mut t2, 1);
+        filter_axis(&g, &t2, &mut t1, 0);
+        let q = 0.05;
+        let want: Vec<f64> = (0..g.len()).map(|k| if k % (g.ny * g.nz) < g.nz || k % (g.ny * g.nz) >= (g.ny - 1) * g.nz { u[k] } else { (1.0 - q) * u[k] + q * t1[k] }).collect();
+        let mut got = u.clone();
+        filter_blend(&g, &mut got, q, &mut t2);
+        assert!(got.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits()));
+    }
+
+    #[test]
     fn filter_matches_its_transfer_function_in_x_and_z() {
         let g = ShearGrid::cube(32).unwrap();
         let mut out = vec![0.0; g.len()];
@@ -694,8 +749,8 @@ mod tests {
         laplacian(&g, &u0, &mut lap);
         assert!(lap.iter().all(|v| v.abs() < 1e-12));
         let mut f = u0.clone();
-        let (mut t1, mut t2) = (zeros.clone(), zeros.clone());
-        filter_blend(&g, &mut f, 0.05, &mut t1, &mut t2);
+        let mut t1 = zeros.clone();
+        filter_blend(&g, &mut f, 0.05, &mut t1);
         assert!(f.iter().zip(&u0).all(|(a, b)| (a - b).abs() < 1e-15));
         // The y ghosts extrapolate linearly: the y derivative of y/2 is exact at the walls' neighbours too.
         let v = [zeros.clone(), zeros.clone(), zeros.clone()];
