@@ -11,9 +11,8 @@
 //! velocity component with `q = 0.05`. Walls at y = ∓2 move with
 //! `u = ∓U_w`; x and z are periodic.
 use crate::fft::{Transform2D, C64};
-use crate::operators::{convective, divergence, filter_blend, gradient, helmholtz_jacobi_sweep, jacobi_contraction, laplacian, rk_rhs, ShearGrid};
+use crate::operators::{add_pressure_correction, convective, divergence, divergence_scaled, filter_blend, helmholtz_jacobi_sweep, jacobi_contraction, rk_rhs, subtract_gradient, ShearGrid};
 use crate::solvers::{helmholtz, Projection};
-use rayon::prelude::*;
 
 /// RK3 coefficients γ_k.
 pub const GAMMA: [f64; 3] = [8.0 / 15.0, 5.0 / 12.0, 3.0 / 4.0];
@@ -174,9 +173,7 @@ impl FlowSolver {
         // Projection.
         self.project(2.0 * a * dt);
         // p ← p + φ − α ν Δt ∇²φ (interior); walls p ← p + φ.
-        laplacian(&g, &self.phi, &mut self.lap);
-        let (p, phi, lap) = (&mut self.p, &self.phi, &self.lap);
-        p.par_iter_mut().zip(phi.par_iter()).zip(lap.par_iter()).for_each(|((p, f), l)| *p += f - a * nu * dt * l);
+        add_pressure_correction(&g, &self.phi, a * nu * dt, &mut self.p);
         std::mem::swap(&mut self.h, &mut self.h_old);
     }
 
@@ -219,16 +216,11 @@ impl FlowSolver {
     /// `D G φ = D u / c`. Leaves φ in `self.phi`.
     pub fn project(&mut self, c: f64) {
         let g = self.g;
-        divergence(&g, &self.u, &mut self.phi);
-        let inv = 1.0 / c;
-        self.phi.par_iter_mut().for_each(|v| *v *= inv);
+        divergence_scaled(&g, &self.u, 1.0 / c, &mut self.phi);
         self.fft.forward(&self.phi, &mut self.spec);
         self.proj.solve(&mut self.spec);
         self.fft.inverse(&self.spec, &mut self.phi);
-        gradient(&g, &self.phi, &mut self.work);
-        for comp in 0..3 {
-            self.u[comp].par_iter_mut().zip(self.work[comp].par_iter()).for_each(|(u, gp)| *u -= c * gp);
-        }
+        subtract_gradient(&g, &self.phi, c, &mut self.u);
     }
 
     /// Maximum |D u| over interior nodes.

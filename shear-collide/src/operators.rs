@@ -452,6 +452,12 @@ pub fn jacobi_contraction(g: &ShearGrid, beta: f64) -> f64 {
 
 /// 2nd-order centred divergence at interior nodes (0 on the walls).
 pub fn divergence(g: &ShearGrid, u: &[Vec<f64>; 3], out: &mut [f64]) {
+    divergence_scaled(g, u, 1.0, out);
+}
+
+/// [`divergence`] times `scale` (the product taken last, so the values are
+/// those of scaling the divergence afterwards).
+pub fn divergence_scaled(g: &ShearGrid, u: &[Vec<f64>; 3], scale: f64, out: &mut [f64]) {
     let (ny, nz) = (g.ny, g.nz);
     let slab = ny * nz;
     let (ax, ay, az) = (0.5 / g.hx, 0.5 / g.hy, 0.5 / g.hz);
@@ -462,7 +468,7 @@ pub fn divergence(g: &ShearGrid, u: &[Vec<f64>; 3], out: &mut [f64]) {
         let (pu, mu) = (&u[0][xp..xp + nz], &u[0][xm..xm + nz]);
         let (pv, mv) = (&u[1][l + nz..l + 2 * nz], &u[1][l - nz..l]);
         for iz in 0..nz {
-            o[iz] = (pu[iz] - mu[iz]) * ax + (pv[iz] - mv[iz]) * ay + (pad[iz + 6] - pad[iz + 4]) * az;
+            o[iz] = ((pu[iz] - mu[iz]) * ax + (pv[iz] - mv[iz]) * ay + (pad[iz + 6] - pad[iz + 4]) * az) * scale;
         }
     });
 }
@@ -493,6 +499,69 @@ pub fn gradient(g: &ShearGrid, f: &[f64], out: &mut [Vec<f64>; 3]) {
             o[iz] = (pad[iz + 6] - pad[iz + 4]) * az;
         }
     });
+}
+
+/// `u ← u − c ∇f` at interior nodes (walls untouched): the same values as
+/// [`gradient`] followed by `u_i −= c (∇f)_i`, in one pass without the
+/// gradient's work arrays.
+pub fn subtract_gradient(g: &ShearGrid, f: &[f64], c: f64, u: &mut [Vec<f64>; 3]) {
+    let (ny, nz) = (g.ny, g.nz);
+    let slab = ny * nz;
+    let (ax, ay, az) = (0.5 / g.hx, 0.5 / g.hy, 0.5 / g.hz);
+    let [u0, u1, u2] = u;
+    u0.par_chunks_mut(slab).zip(u1.par_chunks_mut(slab)).zip(u2.par_chunks_mut(slab)).enumerate().for_each_init(
+        || vec![0.0; nz + 10],
+        |pad, (ix, ((s0, s1), s2))| {
+            for iy in 1..ny - 1 {
+                let (xp, xm) = (wrap(ix as i64 + 1, g.nx) * slab + iy * nz, wrap(ix as i64 - 1, g.nx) * slab + iy * nz);
+                let l = ix * slab + iy * nz;
+                let line = iy * nz..(iy + 1) * nz;
+                pad_line(&f[l..l + nz], pad);
+                for (iz, v) in s0[line.clone()].iter_mut().enumerate() {
+                    *v -= c * ((f[xp + iz] - f[xm + iz]) * ax);
+                }
+                for (iz, v) in s1[line.clone()].iter_mut().enumerate() {
+                    *v -= c * ((f[l + nz + iz] - f[l - nz + iz]) * ay);
+                }
+                for (iz, v) in s2[line].iter_mut().enumerate() {
+                    *v -= c * ((pad[iz + 6] - pad[iz + 4]) * az);
+                }
+            }
+        },
+    );
+}
+
+/// `p ← p + φ − β ∇²φ` (∇²φ = 0 on the walls, as [`laplacian`] gives it):
+/// the same values as `laplacian` into a work array and the update, in one
+/// pass.
+pub fn add_pressure_correction(g: &ShearGrid, phi: &[f64], beta: f64, p: &mut [f64]) {
+    let (ny, nz) = (g.ny, g.nz);
+    let slab = ny * nz;
+    let (ihx2, ihy2, ihz2) = (1.0 / (g.hx * g.hx), 1.0 / (g.hy * g.hy), 1.0 / (g.hz * g.hz));
+    p.par_chunks_mut(slab).enumerate().for_each_init(
+        || vec![0.0; nz + 10],
+        |pad, (ix, s)| {
+            let base = ix * slab;
+            for iy in [0, ny - 1] {
+                for (v, f) in s[iy * nz..(iy + 1) * nz].iter_mut().zip(&phi[base + iy * nz..base + (iy + 1) * nz]) {
+                    *v += f - beta * 0.0;
+                }
+            }
+            for iy in 1..ny - 1 {
+                let (xp, xm) = (wrap(ix as i64 + 1, g.nx) * slab, wrap(ix as i64 - 1, g.nx) * slab);
+                let l = base + iy * nz;
+                let c = &phi[l..l + nz];
+                pad_line(c, pad);
+                let (px, mx) = (&phi[xp + iy * nz..xp + iy * nz + nz], &phi[xm + iy * nz..xm + iy * nz + nz]);
+                let (py, my) = (&phi[l + nz..l + 2 * nz], &phi[l - nz..l]);
+                for (iz, v) in s[iy * nz..(iy + 1) * nz].iter_mut().enumerate() {
+                    let c2 = 2.0 * c[iz];
+                    let lap = (px[iz] + mx[iz] - c2) * ihx2 + (py[iz] + my[iz] - c2) * ihy2 + (pad[iz + 6] + pad[iz + 4] - c2) * ihz2;
+                    *v += c[iz] - beta * lap;
+                }
+            }
+        },
+    );
 }
 
 /// Vorticity ω = ∇ × u with 2nd-order centred differences at interior
@@ -716,6 +785,38 @@ mod tests {
         let mut got = u.clone();
         filter_blend(&g, &mut got, q, &mut t2);
         assert!(got.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits()));
+    }
+
+    #[test]
+    fn fused_projection_updates_equal_their_parts_bitwise() {
+        let g = ShearGrid::cube(16).unwrap();
+        let mut rng = dem::rng::Rng::new(9);
+        let mut rnd = || (0..g.len()).map(|_| rng.uniform() - 0.5).collect::<Vec<f64>>();
+        let (phi, p0) = (rnd(), rnd());
+        let u = [rnd(), rnd(), rnd()];
+        let (c, beta) = (0.013, 2.7e-6);
+        // u − c ∇φ.
+        let mut gp = [vec![0.0; g.len()], vec![0.0; g.len()], vec![0.0; g.len()]];
+        gradient(&g, &phi, &mut gp);
+        let mut got = u.clone();
+        subtract_gradient(&g, &phi, c, &mut got);
+        for k in 0..3 {
+            let want: Vec<f64> = u[k].iter().zip(&gp[k]).map(|(a, b)| a - c * b).collect();
+            assert!(got[k].iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits()), "component {k}");
+        }
+        // p + φ − β ∇²φ.
+        let mut lap = vec![0.0; g.len()];
+        laplacian(&g, &phi, &mut lap);
+        let want: Vec<f64> = (0..g.len()).map(|k| p0[k] + (phi[k] - beta * lap[k])).collect();
+        let mut p = p0.clone();
+        add_pressure_correction(&g, &phi, beta, &mut p);
+        assert!(p.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits()));
+        // D u / c.
+        let mut d = vec![0.0; g.len()];
+        divergence(&g, &u, &mut d);
+        let mut ds = vec![0.0; g.len()];
+        divergence_scaled(&g, &u, 1.0 / c, &mut ds);
+        assert!(d.iter().zip(&ds).all(|(a, b)| (a * (1.0 / c)).to_bits() == b.to_bits()));
     }
 
     #[test]
