@@ -165,7 +165,7 @@ impl FlowSolver {
         for c in 0..3 {
             // r = u + Δt[α ν ∇²u − 2α ∇p − γ H − ζ H_old] (interior); walls keep their values.
             let coef = [dt * a * nu, dt * 2.0 * a, dt * gam, dt * zet];
-            let scale = rk_rhs(&g, c, &self.u[c], &self.p, &self.h[c], &self.h_old[c], coef, &mut self.lap);
+            let scale = rk_rhs(&g, c, &self.u[c], &self.p, &self.h[c], &self.h_old[c], coef, &mut self.lap, Some(&mut self.phi));
             // (1 − α ν Δt ∇²) u* = r.
             self.solve_helmholtz(c, a * nu * dt, scale);
         }
@@ -177,22 +177,24 @@ impl FlowSolver {
         std::mem::swap(&mut self.h, &mut self.h_old);
     }
 
-    /// Solve `(1 − β∇²) u_c = r` in place (`u_c` holds r at interior nodes
-    /// and the wall values). Jacobi sweeps from `r` when they contract fast
-    /// (the study: factor 2.4e-3 per sweep, 4–5 sweeps to round-off), else
-    /// the exact FFT + tridiagonal solve. Both reach round-off.
+    /// Solve `(1 − β∇²) u_c = r` (`self.lap` holds r at interior nodes and
+    /// the wall values, `self.phi` the first iterate `r + β∇²u_c`). Jacobi
+    /// sweeps from that iterate when they contract fast (the study: factor
+    /// 2.4e-3 per sweep), else the exact FFT + tridiagonal solve. Both reach
+    /// round-off.
     fn solve_helmholtz(&mut self, c: usize, beta: f64, scale: f64) {
         let jacobi = jacobi_contraction(&self.g, beta) < JACOBI_MAX_CONTRACTION;
         self.solve_helmholtz_by(c, beta, scale, jacobi);
     }
 
-    /// `self.lap` holds r (interior) and the wall values; the solution goes to `u[c]`.
+    /// `self.lap` holds r (interior) and the wall values, `self.phi` the
+    /// Jacobi start (same walls); the solution goes to `u[c]`.
     fn solve_helmholtz_by(&mut self, c: usize, beta: f64, scale: f64, jacobi: bool) {
         let g = self.g;
         let rho = jacobi_contraction(&g, beta);
         if jacobi {
-            // First sweep from the guess u = r, then iterate.
-            let mut d = helmholtz_jacobi_sweep(&g, beta, &self.lap, &self.lap, &mut self.u[c]);
+            // First sweep from the guess in φ, then iterate.
+            let mut d = helmholtz_jacobi_sweep(&g, beta, &self.lap, &self.phi, &mut self.u[c]);
             self.jacobi_sweeps += 1;
             let scale = scale.max(1e-300);
             for _ in 1..MAX_JACOBI_SWEEPS {
@@ -261,6 +263,7 @@ mod tests {
         let beta = alpha(0) * 0.0003 * 0.005;
         assert!(jacobi_contraction(&g, beta) < JACOBI_MAX_CONTRACTION);
         s.lap.copy_from_slice(&r);
+        s.phi.copy_from_slice(&r);
         s.solve_helmholtz_by(0, beta, 0.5, true);
         let jac = s.u[0].clone();
         s.lap.copy_from_slice(&r);

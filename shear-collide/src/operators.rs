@@ -411,9 +411,23 @@ pub fn helmholtz_jacobi_sweep(g: &ShearGrid, beta: f64, r: &[f64], u: &[f64], ou
 /// pressure gradient (METHODS.md §4, steps 1–2 right-hand side):
 /// `r = u + c_lap ∇²u − c_gp ∂p − c_h H − c_ho H_old` at interior nodes,
 /// wall rows copied from `u`. Returns max |r|.
+///
+/// With `guess`, also writes `r + c_lap ∇²u` there (walls from `u`): for
+/// `c_lap = β` the first-order solution of `(1 − β∇²) u* = r`, an initial
+/// iterate whose error is `β∇²(u* − u)` instead of `β∇²u*` (one Jacobi
+/// sweep fewer to round-off).
 #[allow(clippy::too_many_arguments)]
-pub fn rk_rhs(g: &ShearGrid, comp: usize, u: &[f64], p: &[f64], h: &[f64], ho: &[f64], coef: [f64; 4], r: &mut [f64]) -> f64 {
+pub fn rk_rhs(g: &ShearGrid, comp: usize, u: &[f64], p: &[f64], h: &[f64], ho: &[f64], coef: [f64; 4], r: &mut [f64], guess: Option<&mut [f64]>) -> f64 {
     let nz = g.nz;
+    let slab = g.ny * nz;
+    let guess = guess.map(|gs| {
+        assert_eq!(gs.len(), u.len(), "rk_rhs: guess size");
+        gs.par_chunks_mut(slab).zip(u.par_chunks(slab)).for_each(|(s, us)| {
+            s[..nz].copy_from_slice(&us[..nz]);
+            s[slab - nz..].copy_from_slice(&us[slab - nz..]);
+        });
+        LinePtr(gs.as_mut_ptr())
+    });
     let (ihx2, ihy2, ihz2) = (1.0 / (g.hx * g.hx), 1.0 / (g.hy * g.hy), 1.0 / (g.hz * g.hz));
     let [c_lap, c_gp, c_h, c_ho] = coef;
     sweep_lines(g, u, r, true, |n, o| {
@@ -438,11 +452,22 @@ pub fn rk_rhs(g: &ShearGrid, comp: usize, u: &[f64], p: &[f64], h: &[f64], ho: &
             };
             let v = n.c[iz] + c_lap * lap - c_gp * dp - c_h * hl[iz] - c_ho * hol[iz];
             o[iz] = v;
+            if let Some(gp) = guess {
+                // SAFETY: each line (index l) is written by one task only.
+                unsafe { *gp.0.add(l + iz) = v + c_lap * lap };
+            }
             m = if v.abs() > m { v.abs() } else { m };
         }
         m
     })
 }
+
+/// A pointer to hand disjoint lines of an output to parallel tasks.
+#[derive(Clone, Copy)]
+struct LinePtr(*mut f64);
+// SAFETY: used only where each task writes its own lines.
+unsafe impl Send for LinePtr {}
+unsafe impl Sync for LinePtr {}
 
 /// Contraction factor of the Jacobi iteration for `(1 − β ∇²)`.
 pub fn jacobi_contraction(g: &ShearGrid, beta: f64) -> f64 {
@@ -876,7 +901,8 @@ mod tests {
         gradient(&g, &p, &mut gp);
         for comp in 0..3 {
             let mut r = vec![0.0; g.len()];
-            let m = rk_rhs(&g, comp, &u, &p, &h, &ho, coef, &mut r);
+            let mut guess = vec![0.0; g.len()];
+            let m = rk_rhs(&g, comp, &u, &p, &h, &ho, coef, &mut r, Some(&mut guess));
             let mut mx: f64 = 0.0;
             for ix in 0..g.nx {
                 for iy in 0..g.ny {
@@ -884,6 +910,8 @@ mod tests {
                         let k = g.idx(ix, iy, iz);
                         let want = if iy == 0 || iy == g.ny - 1 { u[k] } else { u[k] + coef[0] * lap[k] - coef[1] * gp[comp][k] - coef[2] * h[k] - coef[3] * ho[k] };
                         assert!((r[k] - want).abs() < 1e-13, "comp {comp} at ({ix}, {iy}, {iz})");
+                        let want_guess = if iy == 0 || iy == g.ny - 1 { u[k] } else { want + coef[0] * lap[k] };
+                        assert!((guess[k] - want_guess).abs() < 1e-13, "guess, comp {comp} at ({ix}, {iy}, {iz})");
                         mx = mx.max(want.abs());
                     }
                 }
