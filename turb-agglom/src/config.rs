@@ -20,10 +20,10 @@ pub struct TurbConfig {
     /// Fourier modes per axis (N³ grid).
     #[serde(default = "d::grid")]
     pub grid: usize,
-    /// Kinematic viscosity ν. Default 0.0048: the 128³ spin-up with
-    /// ν = 0.0067 (P = 1, phase shift) measured Re_λ = 83.4 ± 3.0 and
-    /// k_max η = 1.42 over t = 10–20; with Re_λ ∝ ν^(−1/2) and k_max η ∝ ν^(3/4)
-    /// the default aims at Re_λ ≈ 99 with k_max η ≈ 1.10 (not yet run).
+    /// Kinematic viscosity ν. Default 0.0048, measured at 128³ with the
+    /// other defaults (P = 1, phase shift, spin-up to t = 20): Re_λ =
+    /// 95.6 ± 4.6 and k_max η = 1.108 over t = 10–20 (ν = 0.0067 gave
+    /// 83.4 ± 3.0 and 1.42).
     #[serde(default = "d::nu")]
     pub nu: f64,
     /// Energy injection rate P of the band forcing.
