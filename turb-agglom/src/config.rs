@@ -179,6 +179,12 @@ impl Default for TurbConfig {
 }
 
 impl TurbConfig {
+    /// The parameters a spun-up field depends on: recorded in the field and
+    /// in checkpoints, and compared when either is read back.
+    pub fn field_params(&self) -> [(&'static str, f64); 5] {
+        [("grid", self.grid as f64), ("nu", self.nu), ("power", self.power), ("k_force", self.k_force), ("dealias", self.dealias as u8 as f64)]
+    }
+
     /// Read a JSON config; errors name the file and the field.
     pub fn load(path: &std::path::Path) -> Result<Self, String> {
         let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read ({e})", path.display()))?;

@@ -404,14 +404,14 @@ fn field_into(ns: &SpectralNs, c: &mut Checkpoint, cfg: &TurbConfig) {
     for k in 0..3 {
         c.f64s.insert(format!("u_hat{k}"), ns.u_hat[k].iter().flat_map(|v| [v.re, v.im]).collect());
     }
-    for (k, v) in [("time", ns.time), ("step", ns.step as f64), ("dt", ns.dt), ("grid", cfg.grid as f64), ("nu", cfg.nu), ("power", cfg.power), ("k_force", cfg.k_force), ("dealias", cfg.dealias as u8 as f64), ("seed", cfg.seed as f64)] {
+    for (k, v) in cfg.field_params().into_iter().chain([("time", ns.time), ("step", ns.step as f64), ("dt", ns.dt), ("seed", cfg.seed as f64)]) {
         c.scalars.insert(k.into(), v);
     }
 }
 
 fn load_field(ns: &mut SpectralNs, c: &Checkpoint, path: &Path, cfg: &TurbConfig) -> Result<(), String> {
     let bad = |e: data_schema::SchemaError| e.to_string();
-    for (k, want) in [("grid", cfg.grid as f64), ("nu", cfg.nu), ("power", cfg.power), ("k_force", cfg.k_force), ("dealias", cfg.dealias as u8 as f64)] {
+    for (k, want) in cfg.field_params() {
         let found = c.scalar(path, k).map_err(bad)?;
         if found != want {
             return Err(format!("{}: /scalars@{k}: the field was made with {k} = {found}, this configuration has {want}", path.display()));

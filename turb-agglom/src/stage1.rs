@@ -53,7 +53,7 @@ pub fn field_path(out: &Path) -> PathBuf {
 fn field_matches(path: &Path, cfg: &TurbConfig) -> bool {
     let Ok(c) = Checkpoint::read(path) else { return false };
     let same = |k: &str, v: f64| c.scalars.get(k) == Some(&v);
-    same("grid", cfg.grid as f64) && same("nu", cfg.nu) && same("power", cfg.power) && same("k_force", cfg.k_force) && same("dealias", cfg.dealias as u8 as f64) && same("seed", cfg.seed as f64) && c.scalars.get("time").is_some_and(|t| (t - cfg.spinup_time).abs() < 1e-6 * cfg.spinup_time.max(1.0) + 0.05)
+    cfg.field_params().iter().all(|&(k, v)| same(k, v)) && same("seed", cfg.seed as f64) && c.scalars.get("time").is_some_and(|t| (t - cfg.spinup_time).abs() < 1e-6 * cfg.spinup_time.max(1.0) + 0.05)
 }
 
 /// Spin up the turbulence (or keep an existing matching field).
