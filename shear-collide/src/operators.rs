@@ -567,9 +567,10 @@ pub fn add_pressure_correction(g: &ShearGrid, phi: &[f64], beta: f64, p: &mut [f
         || vec![0.0; nz + 10],
         |pad, (ix, s)| {
             let base = ix * slab;
+            // Walls: ∇²φ = 0 there, and φ − β·0 is φ exactly.
             for iy in [0, ny - 1] {
                 for (v, f) in s[iy * nz..(iy + 1) * nz].iter_mut().zip(&phi[base + iy * nz..base + (iy + 1) * nz]) {
-                    *v += f - beta * 0.0;
+                    *v += f;
                 }
             }
             for iy in 1..ny - 1 {
