@@ -41,9 +41,10 @@ fn main() {
                 }
                 let per = t0.elapsed().as_secs_f64() / steps as f64;
                 println!(
-                    "  {n}³  threads={threads}  fluid alone            {per:.4} s/step  ({:.1} min for a 6000-step case; {:.1} Jacobi sweeps per Helmholtz solve)",
+                    "  {n}³  threads={threads}  fluid alone            {per:.4} s/step  ({:.1} min for a 6000-step case; {:.2} Jacobi sweeps per Helmholtz solve, {:.0} % of solves beyond the fused sweeps)",
                     per * 6000.0 / 60.0,
-                    s.jacobi_sweeps as f64 / (9.0 * (steps + 1) as f64)
+                    s.jacobi_sweeps as f64 / (9.0 * (steps + 1) as f64),
+                    100.0 * s.extra_sweep_solves as f64 / (9.0 * (steps + 1) as f64)
                 );
                 let out = std::env::temp_dir().join(format!("agglo-bench-run-{}", std::process::id()));
                 let cfg = RunConfig {

@@ -26,7 +26,10 @@ fn main() {
     t("gradient (3 comps)", 5, || gradient(&g, &a, &mut h));
     let r = a.clone();
     t("jacobi sweep", 5, || { helmholtz_jacobi_sweep(&g, 1e-6, &r, &a, &mut b); });
-    t("rk_rhs (1 comp)", 5, || { rk_rhs(&g, 0, &a, &r, &r, &r, [0.1, 0.2, 0.3, 0.4], &mut b, None); });
+    let mut gs = a.clone();
+    t("rk_rhs (1 comp)", 5, || { rk_rhs(&g, 0, &a, &r, &r, &r, [1e-6, 0.2, 0.3, 0.4], &mut b, &mut gs); });
+    let mut fused = FusedHelmholtz::new(g, 3);
+    t("rk_rhs + 3 sweeps fused", 5, || { fused.solve(0, &a, &r, &r, &r, [1e-6, 0.2, 0.3, 0.4], 1e-6, &mut b); });
     let mut t1 = a.clone();
     t("filter_blend (1 comp)", 3, || filter_blend(&g, &mut b, 0.05, &mut t1));
 }

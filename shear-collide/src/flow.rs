@@ -11,7 +11,7 @@
 //! velocity component with `q = 0.05`. Walls at y = ∓2 move with
 //! `u = ∓U_w`; x and z are periodic.
 use crate::fft::{Transform2D, C64};
-use crate::operators::{add_pressure_correction, convective, divergence, divergence_scaled, filter_blend, helmholtz_jacobi_sweep, jacobi_contraction, rk_rhs, subtract_gradient, ShearGrid};
+use crate::operators::{add_pressure_correction, convective, divergence, divergence_scaled, filter_blend, helmholtz_jacobi_sweep, jacobi_contraction, rk_rhs, subtract_gradient, FusedHelmholtz, ShearGrid};
 use crate::solvers::{helmholtz, Projection};
 
 /// RK3 coefficients γ_k.
@@ -30,6 +30,9 @@ const JACOBI_MAX_CONTRACTION: f64 = 0.05;
 const JACOBI_TOLERANCE: f64 = 1e-13;
 /// Upper bound on Jacobi sweeps (at ρ < 0.05, 12 sweeps reach 1e-15 from any start).
 const MAX_JACOBI_SWEEPS: usize = 16;
+/// Jacobi sweeps fused with the right-hand side in one pass (the study at
+/// 128³ needs 2–3 from the first iterate; more are done one at a time).
+const FUSED_SWEEPS: usize = 3;
 
 /// Flow parameters.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -66,6 +69,8 @@ pub struct FlowSolver {
     pub body_force: [Vec<f64>; 3],
     /// Jacobi sweeps done so far (diagnostics).
     pub jacobi_sweeps: u64,
+    /// Helmholtz solves that needed sweeps beyond the fused ones (diagnostics).
+    pub extra_sweep_solves: u64,
     h_old: [Vec<f64>; 3],
     h: [Vec<f64>; 3],
     work: [Vec<f64>; 3],
@@ -74,6 +79,7 @@ pub struct FlowSolver {
     spec: Vec<C64>,
     fft: Transform2D,
     proj: Projection,
+    fused: FusedHelmholtz,
 }
 
 impl FlowSolver {
@@ -92,6 +98,7 @@ impl FlowSolver {
             step: 0,
             body_force: [z(), z(), z()],
             jacobi_sweeps: 0,
+            extra_sweep_solves: 0,
             h_old: [z(), z(), z()],
             h: [z(), z(), z()],
             work: [z(), z(), z()],
@@ -100,6 +107,7 @@ impl FlowSolver {
             spec: vec![C64::default(); fft.spectral_len()],
             fft,
             proj,
+            fused: FusedHelmholtz::new(g, FUSED_SWEEPS),
         };
         s.apply_wall_values();
         s
@@ -163,11 +171,10 @@ impl FlowSolver {
         // H = (u·∇)u − F_p at interior nodes.
         convective(&g, &self.u, &self.body_force, &mut self.h);
         for c in 0..3 {
-            // r = u + Δt[α ν ∇²u − 2α ∇p − γ H − ζ H_old] (interior); walls keep their values.
+            // r = u + Δt[α ν ∇²u − 2α ∇p − γ H − ζ H_old] (interior); walls keep their values;
+            // then (1 − α ν Δt ∇²) u* = r.
             let coef = [dt * a * nu, dt * 2.0 * a, dt * gam, dt * zet];
-            let scale = rk_rhs(&g, c, &self.u[c], &self.p, &self.h[c], &self.h_old[c], coef, &mut self.lap, Some(&mut self.phi));
-            // (1 − α ν Δt ∇²) u* = r.
-            self.solve_helmholtz(c, a * nu * dt, scale);
+            self.solve_helmholtz(c, coef, a * nu * dt);
         }
         self.apply_wall_values();
         // Projection.
@@ -177,41 +184,47 @@ impl FlowSolver {
         std::mem::swap(&mut self.h, &mut self.h_old);
     }
 
-    /// Solve `(1 − β∇²) u_c = r` (`self.lap` holds r at interior nodes and
-    /// the wall values, `self.phi` the first iterate `r + β∇²u_c`). Jacobi
-    /// sweeps from that iterate when they contract fast (the study: factor
-    /// 2.4e-3 per sweep), else the exact FFT + tridiagonal solve. Both reach
-    /// round-off.
-    fn solve_helmholtz(&mut self, c: usize, beta: f64, scale: f64) {
+    /// Solve `(1 − β∇²) u_c = r`, r = `rk_rhs(c, u_c, p, H_c, H_old_c, coef)`,
+    /// into `u[c]`. Jacobi sweeps from the first iterate `r + β∇²u_c` when
+    /// they contract fast (the study: factor 2.4e-3 per sweep), the first
+    /// `FUSED_SWEEPS` of them in one pass with the right-hand side; else the
+    /// exact FFT + tridiagonal solve. Both reach round-off.
+    fn solve_helmholtz(&mut self, c: usize, coef: [f64; 4], beta: f64) {
         let jacobi = jacobi_contraction(&self.g, beta) < JACOBI_MAX_CONTRACTION;
-        self.solve_helmholtz_by(c, beta, scale, jacobi);
+        self.solve_helmholtz_by(c, coef, beta, jacobi);
     }
 
-    /// `self.lap` holds r (interior) and the wall values, `self.phi` the
-    /// Jacobi start (same walls); the solution goes to `u[c]`.
-    fn solve_helmholtz_by(&mut self, c: usize, beta: f64, scale: f64, jacobi: bool) {
+    fn solve_helmholtz_by(&mut self, c: usize, coef: [f64; 4], beta: f64, jacobi: bool) {
         let g = self.g;
-        let rho = jacobi_contraction(&g, beta);
-        if jacobi {
-            // First sweep from the guess in φ, then iterate.
-            let mut d = helmholtz_jacobi_sweep(&g, beta, &self.lap, &self.phi, &mut self.u[c]);
-            self.jacobi_sweeps += 1;
-            let scale = scale.max(1e-300);
-            for _ in 1..MAX_JACOBI_SWEEPS {
-                // The remaining error is about ρ/(1−ρ) times the last change;
-                // stop below 1e-13 of the field (METHODS/issue: "to 1e-13").
-                if d * rho / (1.0 - rho) <= JACOBI_TOLERANCE * scale {
-                    break;
-                }
-                d = helmholtz_jacobi_sweep(&g, beta, &self.lap, &self.u[c], &mut self.phi);
-                self.jacobi_sweeps += 1;
-                std::mem::swap(&mut self.u[c], &mut self.phi);
-            }
-        } else {
+        if !jacobi {
+            let [first, _, _] = &mut self.work;
+            rk_rhs(&g, c, &self.u[c], &self.p, &self.h[c], &self.h_old[c], coef, &mut self.lap, first);
             self.fft.forward(&self.lap, &mut self.spec);
             helmholtz(&g, &self.fft, beta, &mut self.spec);
             self.fft.inverse(&self.spec, &mut self.u[c]);
+            return;
         }
+        let rho = jacobi_contraction(&g, beta);
+        let (scale, mut d) = self.fused.solve(c, &self.u[c], &self.p, &self.h[c], &self.h_old[c], coef, beta, &mut self.phi);
+        self.jacobi_sweeps += self.fused.sweeps() as u64;
+        // The remaining error is about ρ/(1−ρ) times the last change; stop
+        // below 1e-13 of the field (METHODS/issue: "to 1e-13").
+        let scale = scale.max(1e-300);
+        let converged = |d: f64| d * rho / (1.0 - rho) <= JACOBI_TOLERANCE * scale;
+        if !converged(d) {
+            // More sweeps, one pass each: r into `lap` (the iterate stays in φ).
+            self.extra_sweep_solves += 1;
+            let [first, _, _] = &mut self.work;
+            rk_rhs(&g, c, &self.u[c], &self.p, &self.h[c], &self.h_old[c], coef, &mut self.lap, first);
+            let mut sweeps = self.fused.sweeps();
+            while !converged(d) && sweeps < MAX_JACOBI_SWEEPS {
+                d = helmholtz_jacobi_sweep(&g, beta, &self.lap, &self.phi, &mut self.u[c]);
+                std::mem::swap(&mut self.u[c], &mut self.phi);
+                sweeps += 1;
+                self.jacobi_sweeps += 1;
+            }
+        }
+        std::mem::swap(&mut self.u[c], &mut self.phi);
     }
 
     /// Make the velocity discretely divergence-free: `u ← u − c Gφ` with
@@ -258,16 +271,23 @@ mod tests {
             *v = rng.uniform() - 0.5;
         }
         s.apply_wall_values();
-        let r = s.u[0].clone();
-        // The study's largest β = α1 ν Δt.
+        for f in [&mut s.p, &mut s.h[0], &mut s.h_old[0]] {
+            for v in f.iter_mut() {
+                *v = rng.uniform() - 0.5;
+            }
+        }
+        // The study's largest β = α1 ν Δt (the Laplacian coefficient of r too).
         let beta = alpha(0) * 0.0003 * 0.005;
+        let coef = [beta, 0.01, 0.02, -0.01];
+        let mut r = vec![0.0; g.len()];
+        let mut first = vec![0.0; g.len()];
+        rk_rhs(&g, 0, &s.u[0], &s.p, &s.h[0], &s.h_old[0], coef, &mut r, &mut first);
+        let u0 = s.u[0].clone();
         assert!(jacobi_contraction(&g, beta) < JACOBI_MAX_CONTRACTION);
-        s.lap.copy_from_slice(&r);
-        s.phi.copy_from_slice(&r);
-        s.solve_helmholtz_by(0, beta, 0.5, true);
+        s.solve_helmholtz_by(0, coef, beta, true);
         let jac = s.u[0].clone();
-        s.lap.copy_from_slice(&r);
-        s.solve_helmholtz_by(0, beta, 0.5, false);
+        s.u[0].copy_from_slice(&u0);
+        s.solve_helmholtz_by(0, coef, beta, false);
         let diff = jac.iter().zip(&s.u[0]).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
         assert!(diff < 1e-14, "max difference {diff}");
         // And it is a solution: residual of (1 − β∇²)u − r at round-off.
