@@ -22,6 +22,7 @@
 pub mod agglomerate;
 pub mod cluster;
 pub mod contact;
+pub mod cpu;
 pub mod coupling;
 pub mod domain;
 pub mod fluid_force;

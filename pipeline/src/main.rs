@@ -132,6 +132,7 @@ fn whole(study: &Study, jobs: usize, force: bool) -> ExitCode {
 }
 
 fn main() -> ExitCode {
+    dem::cpu::require("pipeline");
     let cli = Cli::parse();
     match cli.cmd {
         Cmd::Run { target, jobs, force } => match load(&target) {

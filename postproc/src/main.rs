@@ -309,6 +309,7 @@ fn figure(fig: Fig) -> Result<(), PostError> {
 }
 
 fn main() {
+    dem::cpu::require("postproc");
     let cli = Cli::parse();
     if let Err(e) = run(cli) {
         eprintln!("postproc: {e}");

@@ -160,6 +160,7 @@ fn lookup_case(path: &std::path::Path, id: &str) -> Result<(Kind, String, f64, f
 }
 
 fn main() -> ExitCode {
+    dem::cpu::require("shear-collide");
     let cli = Cli::parse();
     let cfg = match cli.cmd {
         Cmd::Single(c) => config(c, Kind::Single, 0.0, None),

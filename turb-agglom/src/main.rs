@@ -290,6 +290,7 @@ fn synth(a: &SynthArgs) -> Result<(), (u8, String)> {
 }
 
 fn main() -> ExitCode {
+    dem::cpu::require("turb-agglom");
     let cli = Cli::parse();
     match cli.cmd {
         Cmd::Synth(a) => match synth(&a) {
