@@ -17,6 +17,21 @@ pub type C64 = Complex<f64>;
 /// are one 64-byte cache line.
 const RUN: usize = 4;
 
+/// A pointer to hand disjoint rows of an output to parallel tasks.
+struct RowPtr<T>(*mut T);
+// SAFETY: used only where each task writes its own rows.
+unsafe impl<T: Send> Send for RowPtr<T> {}
+unsafe impl<T: Send> Sync for RowPtr<T> {}
+
+impl<T> RowPtr<T> {
+    /// The `len` elements from `at`.
+    /// SAFETY: the caller's task must be the only one touching them.
+    #[allow(clippy::mut_from_ref)]
+    unsafe fn row(&self, at: usize, len: usize) -> &mut [T] {
+        std::slice::from_raw_parts_mut(self.0.add(at), len)
+    }
+}
+
 pub struct Transform2D {
     pub nx: usize,
     pub ny: usize,
@@ -146,6 +161,88 @@ impl Transform2D {
         );
     }
 
+    /// Physical `(ix, iy, iz)` → spectral `(kz, iy, kx)` ("kz-major": for
+    /// each kz a block of y rows of nx wavenumbers), for solvers that sweep
+    /// in y across all kx at once (`solvers::Projection`). No transpose:
+    /// per y plane (in parallel) r2c of RUN z lines at a time, scattered as
+    /// runs of RUN kx into a plane buffer `(kz, ix)`, the x transforms in
+    /// that buffer, and each kz row copied to its place. The values are
+    /// those of [`Transform2D::forward`] (the same transforms), reordered.
+    pub fn forward_kz_major(&self, phys: &[f64], spec: &mut [C64]) {
+        let (nx, ny, nz, nzc) = (self.nx, self.ny, self.nz, self.nzc);
+        assert_eq!(phys.len(), nx * ny * nz);
+        assert_eq!(spec.len(), nx * ny * nzc);
+        let (r2c, fx) = (&self.r2c, &self.fx);
+        let out = RowPtr(spec.as_mut_ptr());
+        (0..ny).into_par_iter().for_each_init(
+            || (vec![0.0; nz], vec![C64::default(); RUN * nzc], r2c.make_scratch_vec(), vec![C64::default(); nzc * nx], vec![C64::default(); fx.get_inplace_scratch_len()]),
+            |(buf, lines, rs, plane, xs), iy| {
+                for i0 in (0..nx).step_by(RUN) {
+                    let nl = RUN.min(nx - i0);
+                    for t in 0..nl {
+                        let at = ((i0 + t) * ny + iy) * nz;
+                        buf.copy_from_slice(&phys[at..at + nz]);
+                        r2c.process_with_scratch(buf, &mut lines[t * nzc..(t + 1) * nzc], rs).expect("r2c lengths");
+                    }
+                    for kz in 0..nzc {
+                        for t in 0..nl {
+                            plane[kz * nx + i0 + t] = lines[t * nzc + kz];
+                        }
+                    }
+                }
+                fx.process_with_scratch(plane, xs);
+                for kz in 0..nzc {
+                    // SAFETY: row (kz, iy) is written by the task of this iy only.
+                    let row = unsafe { out.row((kz * ny + iy) * nx, nx) };
+                    row.copy_from_slice(&plane[kz * nx..(kz + 1) * nx]);
+                }
+            },
+        );
+    }
+
+    /// Spectral `(kz, iy, kx)` (see [`Transform2D::forward_kz_major`]) →
+    /// physical `(ix, iy, iz)`, normalised: per y plane the rows into a
+    /// plane buffer, the inverse x transforms there, then c2r of RUN z lines
+    /// at a time gathered from the buffer. The values are those of
+    /// [`Transform2D::inverse`] on the reordered spectrum.
+    pub fn inverse_kz_major(&self, spec: &[C64], phys: &mut [f64]) {
+        let (nx, ny, nz, nzc) = (self.nx, self.ny, self.nz, self.nzc);
+        assert_eq!(phys.len(), nx * ny * nz);
+        assert_eq!(spec.len(), nx * ny * nzc);
+        let (c2r, ifx) = (&self.c2r, &self.ix);
+        let norm = 1.0 / (nx * nz) as f64;
+        let out = RowPtr(phys.as_mut_ptr());
+        (0..ny).into_par_iter().for_each_init(
+            || (vec![C64::default(); nzc * nx], vec![C64::default(); ifx.get_inplace_scratch_len()], vec![C64::default(); RUN * nzc], c2r.make_scratch_vec()),
+            |(plane, xs, lines, cs), iy| {
+                for kz in 0..nzc {
+                    plane[kz * nx..(kz + 1) * nx].copy_from_slice(&spec[(kz * ny + iy) * nx..(kz * ny + iy + 1) * nx]);
+                }
+                ifx.process_with_scratch(plane, xs);
+                for i0 in (0..nx).step_by(RUN) {
+                    let nl = RUN.min(nx - i0);
+                    for kz in 0..nzc {
+                        for t in 0..nl {
+                            lines[t * nzc + kz] = plane[kz * nx + i0 + t];
+                        }
+                    }
+                    for t in 0..nl {
+                        let line = &mut lines[t * nzc..(t + 1) * nzc];
+                        // Real fields: the DC and Nyquist imaginary parts are round-off.
+                        line[0].im = 0.0;
+                        if nz % 2 == 0 {
+                            line[nzc - 1].im = 0.0;
+                        }
+                        // SAFETY: line (ix, iy) is written by the task of this iy only.
+                        let o = unsafe { out.row(((i0 + t) * ny + iy) * nz, nz) };
+                        c2r.process_with_scratch(line, o, cs).expect("c2r lengths");
+                        o.iter_mut().for_each(|v| *v *= norm);
+                    }
+                }
+            },
+        );
+    }
+
     /// Integer wavenumber index of spectral row `kx` (FFT order).
     pub fn kx_index(&self, kx: usize) -> i64 {
         if kx <= self.nx / 2 {
@@ -188,5 +285,31 @@ mod tests {
         for (a, b) in phys.iter().zip(&back) {
             assert!((a - b).abs() < 1e-14);
         }
+    }
+
+    #[test]
+    fn kz_major_transforms_are_the_plain_ones_reordered_bitwise() {
+        let (nx, ny, nz) = (12, 7, 10);
+        let mut t = Transform2D::new(nx, ny, nz);
+        let mut rng = dem::rng::Rng::new(4);
+        let phys: Vec<f64> = (0..nx * ny * nz).map(|_| rng.uniform() - 0.5).collect();
+        let nzc = t.nzc;
+        let mut plain = vec![C64::default(); t.spectral_len()];
+        t.forward(&phys, &mut plain);
+        let mut major = vec![C64::default(); t.spectral_len()];
+        t.forward_kz_major(&phys, &mut major);
+        for kx in 0..nx {
+            for kz in 0..nzc {
+                for iy in 0..ny {
+                    let (a, b) = (plain[(kx * nzc + kz) * ny + iy], major[(kz * ny + iy) * nx + kx]);
+                    assert!(a.re.to_bits() == b.re.to_bits() && a.im.to_bits() == b.im.to_bits(), "({kx}, {kz}, {iy})");
+                }
+            }
+        }
+        let (mut back_plain, mut back_major) = (vec![0.0; phys.len()], vec![0.0; phys.len()]);
+        t.inverse(&plain, &mut back_plain);
+        t.inverse_kz_major(&major, &mut back_major);
+        assert!(back_plain.iter().zip(&back_major).all(|(a, b)| a.to_bits() == b.to_bits()));
+        assert!(phys.iter().zip(&back_major).all(|(a, b)| (a - b).abs() < 1e-14));
     }
 }

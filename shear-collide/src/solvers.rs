@@ -35,48 +35,24 @@ use crate::fft::{Transform2D, C64};
 use crate::operators::ShearGrid;
 use rayon::prelude::*;
 
-/// A real banded matrix with bandwidth 2 on each side, LU-factorised in
-/// place without pivoting. Row i stores columns i−2 ..= i+2.
-#[derive(Clone, Debug)]
-struct Banded5 {
-    rows: Vec<[f64; 5]>,
-}
-
-impl Banded5 {
-    fn factor(mut rows: Vec<[f64; 5]>) -> Self {
-        let n = rows.len();
-        for k in 0..n {
-            let piv = rows[k][2];
-            assert!(piv != 0.0, "zero pivot in the projection matrix at row {k}");
-            for i in k + 1..(k + 3).min(n) {
-                let l = rows[i][k + 2 - i] / piv;
-                rows[i][k + 2 - i] = l;
-                for j in k + 1..(k + 3).min(n) {
-                    let ck = rows[k][j + 2 - k];
-                    rows[i][j + 2 - i] -= l * ck;
-                }
+/// LU factors (no pivoting) of a real banded matrix with bandwidth 2 on
+/// each side. Row i stores columns i−2 ..= i+2: L below the diagonal (unit
+/// diagonal implied), U on and above it.
+fn factor_banded5(mut rows: Vec<[f64; 5]>) -> Vec<[f64; 5]> {
+    let n = rows.len();
+    for k in 0..n {
+        let piv = rows[k][2];
+        assert!(piv != 0.0, "zero pivot in the projection matrix at row {k}");
+        for i in k + 1..(k + 3).min(n) {
+            let l = rows[i][k + 2 - i] / piv;
+            rows[i][k + 2 - i] = l;
+            for j in k + 1..(k + 3).min(n) {
+                let ck = rows[k][j + 2 - k];
+                rows[i][j + 2 - i] -= l * ck;
             }
-        }
-        Self { rows }
-    }
-
-    fn solve(&self, b: &mut [C64]) {
-        let n = self.rows.len();
-        for i in 0..n {
-            let mut s = b[i];
-            for k in i.saturating_sub(2)..i {
-                s -= b[k] * self.rows[i][k + 2 - i];
-            }
-            b[i] = s;
-        }
-        for i in (0..n).rev() {
-            let mut s = b[i];
-            for j in i + 1..(i + 3).min(n) {
-                s -= b[j] * self.rows[i][j + 2 - i];
-            }
-            b[i] = s / self.rows[i][2];
         }
     }
+    rows
 }
 
 fn sin_wavenumber2(m: i64, n: usize, h: f64) -> f64 {
@@ -88,23 +64,42 @@ fn compact_wavenumber2(m: i64, n: usize, h: f64) -> f64 {
     (2.0 - 2.0 * (2.0 * std::f64::consts::PI * m as f64 / n as f64).cos()) / (h * h)
 }
 
-/// The projection (pressure Poisson) solver: one factorised y matrix per
-/// wavenumber pair, built once.
+/// The class of wavenumber index `m` (FFT order) under the symmetries of
+/// `sin²(2πm/n)`: `m ↔ −m` and `m ↔ n/2 − m`. Wavenumbers of one class
+/// share the wide operator's eigenvalue, hence one y matrix.
+fn sin_class(m: i64, n: usize) -> usize {
+    let a = m.unsigned_abs() as usize;
+    a.min(n / 2 - a)
+}
+
+/// The projection (pressure Poisson) solver: the factorised y matrices,
+/// built once, one per pair of wavenumber classes (`(nx/4 + 1)(nz/4 + 1)`
+/// matrices instead of `nx (nz/2 + 1)`: 5.4 MB instead of 43 MB at 128³, so
+/// the factors stay in cache during the solve).
 pub struct Projection {
     g: ShearGrid,
-    mats: Vec<Banded5>,
+    /// Class of each kx row, of each kz.
+    cx: Vec<usize>,
+    cz: Vec<usize>,
+    /// Number of kx classes.
+    ncx: usize,
+    /// Factor rows, index `(cz · ny + row) · ncx + cx`.
+    fac: Vec<[f64; 5]>,
 }
 
 impl Projection {
     pub fn new(g: ShearGrid, t: &Transform2D) -> Self {
         let ny = g.ny;
         let q = 1.0 / (4.0 * g.hy * g.hy);
-        let mut mats = Vec::with_capacity(g.nx * t.nzc);
-        for kx in 0..g.nx {
-            for kz in 0..t.nzc {
-                let mx = t.kx_index(kx);
-                let k2 = sin_wavenumber2(mx, g.nx, g.hx) + sin_wavenumber2(kz as i64, g.nz, g.hz);
-                let singular = (kx == 0 || 2 * kx == g.nx) && (kz == 0 || 2 * kz == g.nz);
+        let cx: Vec<usize> = (0..g.nx).map(|kx| sin_class(t.kx_index(kx), g.nx)).collect();
+        let cz: Vec<usize> = (0..t.nzc).map(|kz| sin_class(kz as i64, g.nz)).collect();
+        let (ncx, ncz) = (g.nx / 4 + 1, g.nz / 4 + 1);
+        let mut fac = vec![[0.0; 5]; ncz * ny * ncx];
+        for iz in 0..ncz {
+            for ix in 0..ncx {
+                // Class (0, 0) holds the four modes with k' = 0.
+                let k2 = sin_wavenumber2(ix as i64, g.nx, g.hx) + sin_wavenumber2(iz as i64, g.nz, g.hz);
+                let singular = ix == 0 && iz == 0;
                 let mut rows = vec![[0.0; 5]; ny];
                 // Closure rows (column offset: c = j − i + 2).
                 rows[0] = if singular { [0.0, 0.0, 1.0, 0.0, 0.0] } else { [0.0, 0.0, 1.0, -1.0, 0.0] };
@@ -122,20 +117,53 @@ impl Projection {
                         row[0] += q;
                     }
                 }
-                mats.push(Banded5::factor(rows));
+                for (i, r) in factor_banded5(rows).into_iter().enumerate() {
+                    fac[(iz * ny + i) * ncx + ix] = r;
+                }
             }
         }
-        Self { g, mats }
+        Self { g, cx, cz, ncx, fac }
     }
 
-    /// Solve in place: `spec` holds the transformed right-hand side (rows 0
-    /// and ny−1 are ignored and set by the closure) and returns φ̂.
-    pub fn solve(&self, spec: &mut [C64]) {
-        let ny = self.g.ny;
-        spec.par_chunks_mut(ny).zip(self.mats.par_iter()).for_each(|(line, m)| {
-            line[0] = C64::default();
-            line[ny - 1] = C64::default();
-            m.solve(line);
+    /// Solve in place on a kz-major spectrum (`Transform2D::forward_kz_major`):
+    /// it holds the transformed right-hand side (rows 0 and ny−1 are ignored
+    /// and set by the closure) and returns φ̂. In parallel over kz; within a
+    /// kz the forward and back substitutions sweep y across all kx at once.
+    pub fn solve_kz_major(&self, spec: &mut [C64]) {
+        let (nx, ny, ncx) = (self.g.nx, self.g.ny, self.ncx);
+        assert_eq!(spec.len(), nx * ny * self.cz.len(), "projection: spectrum size");
+        let cx = &self.cx;
+        spec.par_chunks_mut(ny * nx).zip(self.cz.par_iter()).for_each(|(block, &cz)| {
+            let f = &self.fac[cz * ny * ncx..(cz + 1) * ny * ncx];
+            block[..nx].fill(C64::default());
+            block[(ny - 1) * nx..].fill(C64::default());
+            // L: row_i −= Σ_{k = i−2}^{i−1} L_ik row_k (in that order).
+            for i in 1..ny {
+                let (done, rest) = block.split_at_mut(i * nx);
+                let row = &mut rest[..nx];
+                let fi = &f[i * ncx..(i + 1) * ncx];
+                for k in i.saturating_sub(2)..i {
+                    let (rk, c) = (&done[k * nx..(k + 1) * nx], k + 2 - i);
+                    for ((v, &a), &x) in row.iter_mut().zip(rk).zip(cx) {
+                        *v -= a * fi[x][c];
+                    }
+                }
+            }
+            // U: row_i = (row_i − Σ_{j = i+1}^{i+2} U_ij row_j) / U_ii.
+            for i in (0..ny).rev() {
+                let (head, after) = block.split_at_mut((i + 1) * nx);
+                let row = &mut head[i * nx..];
+                let fi = &f[i * ncx..(i + 1) * ncx];
+                for j in i + 1..(i + 3).min(ny) {
+                    let (rj, c) = (&after[(j - i - 1) * nx..(j - i) * nx], j + 2 - i);
+                    for ((v, &a), &x) in row.iter_mut().zip(rj).zip(cx) {
+                        *v -= a * fi[x][c];
+                    }
+                }
+                for (v, &x) in row.iter_mut().zip(cx) {
+                    *v /= fi[x][2];
+                }
+            }
         });
     }
 }
