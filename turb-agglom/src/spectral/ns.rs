@@ -669,8 +669,51 @@ fn nan_max(a: f64, b: f64) -> f64 {
     }
 }
 
-/// max |v| over a run, NaN if any value is NaN.
+/// max |v| over a run, NaN if any value is NaN. Four lanes of running
+/// maxima (a select, which ignores NaN) and of sums of |v| (which a NaN
+/// turns into NaN), so the loop vectorises; the maximum does not depend on
+/// the order.
 #[inline]
 fn max_abs(v: &[f64]) -> f64 {
-    v.iter().fold(0.0, |m, w| nan_max(m, w.abs()))
+    let (mut m, mut s) = ([0.0f64; 4], [0.0f64; 4]);
+    let chunks = v.chunks_exact(4);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for k in 0..4 {
+            let a = c[k].abs();
+            m[k] = if a > m[k] { a } else { m[k] };
+            s[k] += a;
+        }
+    }
+    for w in rest {
+        let a = w.abs();
+        m[0] = if a > m[0] { a } else { m[0] };
+        s[0] += a;
+    }
+    if s.iter().any(|x| x.is_nan()) {
+        return f64::NAN;
+    }
+    m.iter().fold(0.0, |a, &b| nan_max(a, b))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::max_abs;
+
+    #[test]
+    fn max_abs_is_the_largest_magnitude_and_nan_anywhere_gives_nan() {
+        let v: Vec<f64> = (0..23).map(|i| ((i * 7919) % 31) as f64 - 15.5).collect();
+        let want = v.iter().fold(0.0f64, |m, w| m.max(w.abs()));
+        assert_eq!(max_abs(&v), want);
+        // A NaN in any lane or in the remainder.
+        for at in 0..v.len() {
+            let mut w = v.clone();
+            w[at] = f64::NAN;
+            assert!(max_abs(&w).is_nan(), "NaN at {at} missed");
+        }
+        let mut w = v.clone();
+        w[5] = f64::NEG_INFINITY;
+        assert_eq!(max_abs(&w), f64::INFINITY);
+        assert_eq!(max_abs(&[]), 0.0);
+    }
 }
