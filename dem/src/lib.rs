@@ -30,6 +30,7 @@ pub mod grid;
 pub mod history;
 pub mod integrate;
 pub mod io;
+pub mod mem;
 pub mod neighbors;
 pub mod particles;
 pub mod rng;

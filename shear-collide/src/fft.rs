@@ -2,8 +2,11 @@
 //!
 //! Physical fields use the grid layout `(ix, iy, iz)` (z fastest); spectra
 //! use `(kx, kz, iy)` (y fastest), so that the wall-normal solves of the
-//! Poisson and Helmholtz problems run along contiguous lines. Plans are made
-//! once; the transforms reuse one work array owned by the transform.
+//! exact Helmholtz problem run along contiguous lines. The projection uses the
+//! kz-major layout `(kz, iy, kx)` instead ([`Transform2D::forward_kz_major`]):
+//! its y sweeps run across all kx at once, and neither direction needs a
+//! transpose. Plans are made once; the plain transforms reuse one work array
+//! owned by the transform.
 //! The forward transform is unnormalised; the inverse divides by `nx·nz`.
 use rayon::prelude::*;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
@@ -60,7 +63,7 @@ impl Transform2D {
             c2r: rp.plan_fft_inverse(nz),
             fx: cp.plan_fft_forward(nx),
             ix: cp.plan_fft_inverse(nx),
-            t2: vec![C64::default(); nx * ny * nzc],
+            t2: dem::mem::field_vec(nx * ny * nzc, C64::default()),
         }
     }
 

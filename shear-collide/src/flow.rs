@@ -88,7 +88,7 @@ impl FlowSolver {
         let n = g.len();
         let fft = Transform2D::new(g.nx, g.ny, g.nz);
         let proj = Projection::new(g, &fft);
-        let z = || vec![0.0; n];
+        let z = || dem::mem::field_vec(n, 0.0);
         let mut s = Self {
             g,
             params,
@@ -104,7 +104,7 @@ impl FlowSolver {
             work: [z(), z(), z()],
             lap: z(),
             phi: z(),
-            spec: vec![C64::default(); fft.spectral_len()],
+            spec: dem::mem::field_vec(fft.spectral_len(), C64::default()),
             fft,
             proj,
             fused: FusedHelmholtz::new(g, FUSED_SWEEPS),

@@ -59,7 +59,7 @@ impl ParticleCoupling {
             shifted: vec![Vec3::zeros(); n],
             v_in: vec![0.0; n],
             at7: std::array::from_fn(|_| vec![0.0; n]),
-            conc: vec![0.0; g.len()],
+            conc: dem::mem::field_vec(g.len(), 0.0),
             dt: 0.0,
             mean_slip: 0.0,
             timing: [0.0; 3],

@@ -127,7 +127,7 @@ impl Fft3 {
                 plane: vec![C64::default(); fields * n * n],
             })
             .collect();
-        let work = (0..fields).map(|_| vec![C64::default(); n * nzc * n]).collect();
+        let work = (0..fields).map(|_| dem::mem::field_vec(n * nzc * n, C64::default())).collect();
         Self { n, nzc, r2c, c2r, fwd, inv, fields, work, need_plane: vec![true; nzc], block, planes, pool }
     }
 

@@ -184,13 +184,13 @@ impl SpectralNs {
     pub fn new(p: NsParams) -> Self {
         let fft = Fft3::with_fields(p.n, 3);
         let (ls, lp) = (fft.spectral_len(), fft.physical_len());
-        let z = || vec![C64::default(); ls];
+        let z = || dem::mem::field_vec(ls, C64::default());
         let mut s = Self {
             p,
             u_hat: [z(), z(), z()],
             fp_hat: [z(), z(), z()],
-            phys: std::array::from_fn(|_| vec![0.0; lp]),
-            fphys: std::array::from_fn(|_| vec![0.0; lp]),
+            phys: std::array::from_fn(|_| dem::mem::field_vec(lp, 0.0)),
+            fphys: std::array::from_fn(|_| dem::mem::field_vec(lp, 0.0)),
             line_kept: vec![false; s_len(p.n)],
             acc: [z(), z(), z()],
             stage: [z(), z(), z()],
