@@ -355,34 +355,31 @@ fn abs_max(m: f64, v: f64) -> f64 {
 #[inline(always)]
 fn line_abs_max(m: f64, a: &[f64], b: Option<&[f64]>) -> f64 {
     let mut lanes = [m; 4];
-    let mut fold = |x: &[f64], y: Option<&[f64]>| {
-        let (xc, xr) = (x.chunks_exact(4), x.chunks_exact(4).remainder());
-        match y {
-            Some(y) => {
-                let yc = y[..x.len()].chunks_exact(4);
-                let yr = yc.remainder();
-                for (p, q) in xc.zip(yc) {
-                    for k in 0..4 {
-                        lanes[k] = abs_max(lanes[k], p[k] - q[k]);
-                    }
-                }
-                for (p, q) in xr.iter().zip(yr) {
-                    lanes[0] = abs_max(lanes[0], p - q);
+    let chunks = a.chunks_exact(4);
+    let tail = chunks.remainder();
+    match b {
+        Some(b) => {
+            let b = &b[..a.len()];
+            for (p, q) in chunks.zip(b.chunks_exact(4)) {
+                for k in 0..4 {
+                    lanes[k] = abs_max(lanes[k], p[k] - q[k]);
                 }
             }
-            None => {
-                for p in xc {
-                    for k in 0..4 {
-                        lanes[k] = abs_max(lanes[k], p[k]);
-                    }
-                }
-                for p in xr {
-                    lanes[0] = abs_max(lanes[0], *p);
-                }
+            for (p, q) in tail.iter().zip(&b[a.len() - tail.len()..]) {
+                lanes[0] = abs_max(lanes[0], p - q);
             }
         }
-    };
-    fold(a, b);
+        None => {
+            for p in chunks {
+                for k in 0..4 {
+                    lanes[k] = abs_max(lanes[k], p[k]);
+                }
+            }
+            for p in tail {
+                lanes[0] = abs_max(lanes[0], *p);
+            }
+        }
+    }
     lanes.iter().fold(m, |a, &b| if b > a { b } else { a })
 }
 
@@ -1089,6 +1086,18 @@ mod tests {
                     assert_eq!((fr.to_bits(), fd.to_bits()), (rmax.to_bits(), d.to_bits()), "comp {comp}, {sweeps} sweeps, {threads} threads");
                 }
             }
+        }
+    }
+
+    #[test]
+    fn line_abs_max_is_the_largest_magnitude_for_every_length() {
+        for n in 0..11 {
+            let a: Vec<f64> = (0..n).map(|i| ((i * 37) % 11) as f64 - 5.3).collect();
+            let b: Vec<f64> = (0..n + 2).map(|i| ((i * 17) % 7) as f64 * 0.7).collect();
+            let want_a = a.iter().fold(0.25f64, |m, v| m.max(v.abs()));
+            let want_ab = a.iter().zip(&b).fold(0.25f64, |m, (x, y)| m.max((x - y).abs()));
+            assert_eq!(line_abs_max(0.25, &a, None), want_a, "n = {n}");
+            assert_eq!(line_abs_max(0.25, &a, Some(&b)), want_ab, "n = {n}");
         }
     }
 }
