@@ -146,6 +146,36 @@ where
     Ok(())
 }
 
+/// Tick values for a log axis over `[lo, hi]` (`lo > 0`): 1, 2, 5 × 10^k,
+/// or every integer multiple of the decade when that gives fewer than
+/// three ticks.
+fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
+    if !(lo > 0.0 && hi >= lo && hi.is_finite()) {
+        return Vec::new();
+    }
+    let pick = |mults: &[f64]| -> Vec<f64> {
+        let mut out = Vec::new();
+        let mut k = lo.log10().floor() as i32;
+        while 10f64.powi(k) <= hi {
+            for &m in mults {
+                // Decades as exact powers of ten, multiples from them.
+                let v = m * 10f64.powi(k);
+                if v >= lo && v <= hi {
+                    out.push(v);
+                }
+            }
+            k += 1;
+        }
+        out
+    };
+    let t = pick(&[1.0, 2.0, 5.0]);
+    if t.len() >= 3 {
+        t
+    } else {
+        pick(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0])
+    }
+}
+
 /// Scatter of point groups with optional power-law fits; log axes on request.
 pub fn scatter(path: &Path, title: &str, x_label: &str, y_label: &str, groups: &[PointGroup], fits: &[Fit], log_x: bool, log_y: bool) -> FigResult {
     let root = BitMapBackend::new(path, SIZE).into_drawing_area();
@@ -162,10 +192,13 @@ pub fn scatter(path: &Path, title: &str, x_label: &str, y_label: &str, groups: &
             draw_points(&mut chart, groups, fits, (x0, x1))?;
         }};
     }
+    // Log axes get their own 1-2-5 ticks: plotters' log key points put a
+    // light tick a rounding step below each decade, so "10.0" was drawn twice.
+    let (kx, ky) = (|| log_ticks(x0, x1), || log_ticks(y0, y1));
     match (log_x, log_y) {
-        (true, true) => body!(b.build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())?),
-        (true, false) => body!(b.build_cartesian_2d((x0..x1).log_scale(), y0..y1)?),
-        (false, true) => body!(b.build_cartesian_2d(x0..x1, (y0..y1).log_scale())?),
+        (true, true) => body!(b.build_cartesian_2d((x0..x1).log_scale().with_key_points(kx()), (y0..y1).log_scale().with_key_points(ky()))?),
+        (true, false) => body!(b.build_cartesian_2d((x0..x1).log_scale().with_key_points(kx()), y0..y1)?),
+        (false, true) => body!(b.build_cartesian_2d(x0..x1, (y0..y1).log_scale().with_key_points(ky()))?),
         (false, false) => body!(b.build_cartesian_2d(x0..x1, y0..y1)?),
     }
     root.present()?;
@@ -312,4 +345,15 @@ pub fn plane_and_profile(
     chart.configure_series_labels().background_style(WHITE.mix(0.85)).border_style(BLACK).label_font((FONT, 14)).position(SeriesLabelPosition::UpperLeft).draw()?;
     root.present()?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn log_ticks_are_one_two_five_and_unique() {
+        assert_eq!(super::log_ticks(0.9, 35.0), vec![1.0, 2.0, 5.0, 10.0, 20.0]);
+        assert_eq!(super::log_ticks(3.5, 900.0), vec![5.0, 10.0, 20.0, 50.0, 100.0, 200.0, 500.0]);
+        // Less than a decade: every multiple.
+        assert_eq!(super::log_ticks(2.5, 7.5), vec![3.0, 4.0, 5.0, 6.0, 7.0]);
+    }
 }
