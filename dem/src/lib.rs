@@ -13,7 +13,9 @@
 //! - [`integrate`]: the particle/collision multi-time-step integrator;
 //! - [`agglomerate`]: union-find labelling, N, centroid, Rg, coordination;
 //! - [`grid`] and [`coupling`]: blob spreading and interpolation on a
-//!   [`grid::UniformGrid`] with periodic and wall-clipped axes.
+//!   [`grid::UniformGrid`] with periodic and wall-clipped axes;
+//! - [`mem`]: field-sized arrays on transparent huge pages (both solvers);
+//! - [`cpu`]: the start-up check that this CPU has what the build uses.
 //!
 //! Particles are a structure of arrays ([`particles::Particles`]). Parallel
 //! loops use rayon with fixed chunking and per-particle gathers, so results
