@@ -11,7 +11,7 @@ fn t(name: &str, reps: usize, mut f: impl FnMut()) {
 fn main() {
     let n: usize = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(128);
     let g = ShearGrid::cube(n).unwrap();
-    let mut fft = Transform2D::new(n, n, n);
+    let fft = Transform2D::new(n, n, n);
     let a: Vec<f64> = (0..g.len()).map(|k| ((k % 101) as f64).sin()).collect();
     let mut b = a.clone();
     let mut spec = vec![C64::default(); fft.spectral_len()];

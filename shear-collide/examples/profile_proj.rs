@@ -15,11 +15,11 @@ fn main() {
     let (mut tf, mut ts, mut ti) = (0.0, 0.0, 0.0);
     for _ in 0..reps {
         let t0 = Instant::now();
-        fft.forward_kz_major(&a, &mut spec);
+        fft.forward(&a, &mut spec);
         let t1 = Instant::now();
-        proj.solve_kz_major(&mut spec);
+        proj.solve(&mut spec);
         let t2 = Instant::now();
-        fft.inverse_kz_major(&spec, &mut b);
+        fft.inverse(&spec, &mut b);
         let t3 = Instant::now();
         tf += (t1 - t0).as_secs_f64();
         ts += (t2 - t1).as_secs_f64();

@@ -1,13 +1,11 @@
 //! 2-D real FFTs over the periodic directions x and z, for every y.
 //!
 //! Physical fields use the grid layout `(ix, iy, iz)` (z fastest); spectra
-//! use `(kx, kz, iy)` (y fastest), so that the wall-normal solves of the
-//! exact Helmholtz problem run along contiguous lines. The projection uses the
-//! kz-major layout `(kz, iy, kx)` instead ([`Transform2D::forward_kz_major`]):
-//! its y sweeps run across all kx at once, and neither direction needs a
-//! transpose. Plans are made once; the plain transforms reuse one work array
-//! owned by the transform.
-//! The forward transform is unnormalised; the inverse divides by `nx·nz`.
+//! the kz-major layout `(kz, iy, kx)` (kx fastest): the wall-normal solves
+//! of the projection and the Helmholtz problem (`solvers`) sweep y across
+//! all kx of a kz at once, and neither direction needs a transpose. Plans
+//! are made once. The forward transform is unnormalised; the inverse
+//! divides by `nx·nz`.
 use rayon::prelude::*;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 use rustfft::num_complex::Complex;
@@ -45,8 +43,6 @@ pub struct Transform2D {
     c2r: Arc<dyn ComplexToReal<f64>>,
     fx: Arc<dyn Fft<f64>>,
     ix: Arc<dyn Fft<f64>>,
-    /// Work array in the `(iy, kz, kx)` layout.
-    t2: Vec<C64>,
 }
 
 impl Transform2D {
@@ -63,7 +59,6 @@ impl Transform2D {
             c2r: rp.plan_fft_inverse(nz),
             fx: cp.plan_fft_forward(nx),
             ix: cp.plan_fft_inverse(nx),
-            t2: dem::mem::field_vec(nx * ny * nzc, C64::default()),
         }
     }
 
@@ -72,106 +67,14 @@ impl Transform2D {
         self.nx * self.ny * self.nzc
     }
 
-    /// Physical `(ix, iy, iz)` → spectral `(kx, kz, iy)`.
-    ///
-    /// Per y plane (in parallel): r2c of every z line straight into the
-    /// plane's `(kz, ix)` layout, then the x transforms in place; then one
-    /// transpose into the spectral layout.
-    pub fn forward(&mut self, phys: &[f64], spec: &mut [C64]) {
-        let (nx, ny, nz, nzc) = (self.nx, self.ny, self.nz, self.nzc);
-        assert_eq!(phys.len(), nx * ny * nz);
-        assert_eq!(spec.len(), nx * ny * nzc);
-        let (r2c, fx) = (&self.r2c, &self.fx);
-        self.t2.par_chunks_mut(nzc * nx).enumerate().for_each_init(
-            || (vec![0.0; nz], vec![C64::default(); nzc], r2c.make_scratch_vec(), vec![C64::default(); fx.get_inplace_scratch_len()]),
-            |(buf, line, rs, xs), (iy, plane)| {
-                for i in 0..nx {
-                    let at = (i * ny + iy) * nz;
-                    buf.copy_from_slice(&phys[at..at + nz]);
-                    r2c.process_with_scratch(buf, line, rs).expect("r2c lengths");
-                    for (kz, v) in line.iter().enumerate() {
-                        plane[kz * nx + i] = *v;
-                    }
-                }
-                fx.process_with_scratch(plane, xs);
-            },
-        );
-        // Transpose in runs of RUN consecutive kx (one cache line of t2 per read).
-        let t2 = &self.t2;
-        spec.par_chunks_mut(RUN * nzc * ny).enumerate().for_each(|(c, blocks)| {
-            let (kx0, nk) = (c * RUN, blocks.len() / (nzc * ny));
-            for iy in 0..ny {
-                for kz in 0..nzc {
-                    let run = &t2[(iy * nzc + kz) * nx + kx0..(iy * nzc + kz) * nx + kx0 + nk];
-                    for (t, v) in run.iter().enumerate() {
-                        blocks[(t * nzc + kz) * ny + iy] = *v;
-                    }
-                }
-            }
-        });
-    }
-
-    /// Spectral `(kx, kz, iy)` → physical `(ix, iy, iz)`, normalised.
-    pub fn inverse(&mut self, spec: &[C64], phys: &mut [f64]) {
-        let (nx, ny, nz, nzc) = (self.nx, self.ny, self.nz, self.nzc);
-        assert_eq!(phys.len(), nx * ny * nz);
-        assert_eq!(spec.len(), nx * ny * nzc);
-        let ifx = &self.ix;
-        // Per RUN y planes: gather (runs of RUN consecutive iy), x transforms.
-        self.t2.par_chunks_mut(RUN * nzc * nx).enumerate().for_each_init(
-            || vec![C64::default(); ifx.get_inplace_scratch_len()],
-            |scratch, (c, planes)| {
-                let (iy0, np) = (c * RUN, planes.len() / (nzc * nx));
-                for kx in 0..nx {
-                    for kz in 0..nzc {
-                        let run = &spec[(kx * nzc + kz) * ny + iy0..(kx * nzc + kz) * ny + iy0 + np];
-                        for (t, v) in run.iter().enumerate() {
-                            planes[(t * nzc + kz) * nx + kx] = *v;
-                        }
-                    }
-                }
-                ifx.process_with_scratch(planes, scratch);
-            },
-        );
-        // c2r per (ix, iy) line, in parallel over runs of RUN x slabs of the output.
-        let t2 = &self.t2;
-        let c2r = &self.c2r;
-        let norm = 1.0 / (nx * nz) as f64;
-        phys.par_chunks_mut(RUN * ny * nz).enumerate().for_each_init(
-            || (vec![C64::default(); RUN * nzc], c2r.make_scratch_vec()),
-            |(lines, scratch), (c, out)| {
-                let (i0, ns) = (c * RUN, out.len() / (ny * nz));
-                for iy in 0..ny {
-                    for kz in 0..nzc {
-                        let run = &t2[(iy * nzc + kz) * nx + i0..(iy * nzc + kz) * nx + i0 + ns];
-                        for (t, v) in run.iter().enumerate() {
-                            lines[t * nzc + kz] = *v;
-                        }
-                    }
-                    for t in 0..ns {
-                        let line = &mut lines[t * nzc..(t + 1) * nzc];
-                        // Real fields: the DC and Nyquist imaginary parts are round-off.
-                        line[0].im = 0.0;
-                        if nz % 2 == 0 {
-                            line[nzc - 1].im = 0.0;
-                        }
-                        let o = &mut out[(t * ny + iy) * nz..(t * ny + iy + 1) * nz];
-                        c2r.process_with_scratch(line, o, scratch).expect("c2r lengths");
-                        o.iter_mut().for_each(|v| *v *= norm);
-                    }
-                }
-            },
-        );
-    }
-
     /// Physical `(ix, iy, iz)` → spectral `(kz, iy, kx)` ("kz-major": for
     /// each kz a block of y rows of nx wavenumbers), for solvers that sweep
     /// in y across all kx at once (`solvers::Projection`). No transpose:
     /// per y plane (in parallel) r2c of RUN z lines at a time, scattered as
     /// runs of RUN kx into a plane buffer `(kz, ix)`, the x transforms in
     /// that buffer, and each kz row copied to its place. The values are
-    /// those of [`Transform2D::forward`] (the same transforms), reordered.
-    pub fn forward_kz_major(&self, phys: &[f64], spec: &mut [C64]) {
+    /// the 2-D DFT over (x, z) of each y plane.
+    pub fn forward(&self, phys: &[f64], spec: &mut [C64]) {
         let (nx, ny, nz, nzc) = (self.nx, self.ny, self.nz, self.nzc);
         assert_eq!(phys.len(), nx * ny * nz);
         assert_eq!(spec.len(), nx * ny * nzc);
@@ -203,12 +106,11 @@ impl Transform2D {
         );
     }
 
-    /// Spectral `(kz, iy, kx)` (see [`Transform2D::forward_kz_major`]) →
+    /// Spectral `(kz, iy, kx)` (see [`Transform2D::forward`]) →
     /// physical `(ix, iy, iz)`, normalised: per y plane the rows into a
     /// plane buffer, the inverse x transforms there, then c2r of RUN z lines
-    /// at a time gathered from the buffer. The values are those of
-    /// [`Transform2D::inverse`] on the reordered spectrum.
-    pub fn inverse_kz_major(&self, spec: &[C64], phys: &mut [f64]) {
+    /// at a time gathered from the buffer.
+    pub fn inverse(&self, spec: &[C64], phys: &mut [f64]) {
         let (nx, ny, nz, nzc) = (self.nx, self.ny, self.nz, self.nzc);
         assert_eq!(phys.len(), nx * ny * nz);
         assert_eq!(spec.len(), nx * ny * nzc);
@@ -263,7 +165,7 @@ mod tests {
     #[test]
     fn round_trip_and_single_mode() {
         let (nx, ny, nz) = (8, 5, 6);
-        let mut t = Transform2D::new(nx, ny, nz);
+        let t = Transform2D::new(nx, ny, nz);
         let mut phys = vec![0.0; nx * ny * nz];
         for ix in 0..nx {
             for iy in 0..ny {
@@ -277,42 +179,16 @@ mod tests {
         let mut spec = vec![C64::default(); t.spectral_len()];
         t.forward(&phys, &mut spec);
         // cos(2x + z) = (e^{i(2x+z)} + e^{-i(2x+z)})/2: kx = 2, kz = 1 has nx·nz/2·(iy+1).
-        let nzc = t.nzc;
+        let kz = 1;
         for iy in 0..ny {
-            let v = spec[(2 * nzc + 1) * ny + iy];
+            let v = spec[(kz * ny + iy) * nx + 2];
             assert!((v.re - (nx * nz) as f64 / 2.0 * (iy as f64 + 1.0)).abs() < 1e-11 && v.im.abs() < 1e-11);
-            assert!((spec[iy].re - 0.5 * (nx * nz) as f64).abs() < 1e-11);
+            assert!((spec[iy * nx].re - 0.5 * (nx * nz) as f64).abs() < 1e-11);
         }
         let mut back = vec![0.0; phys.len()];
         t.inverse(&spec, &mut back);
         for (a, b) in phys.iter().zip(&back) {
             assert!((a - b).abs() < 1e-14);
         }
-    }
-
-    #[test]
-    fn kz_major_transforms_are_the_plain_ones_reordered_bitwise() {
-        let (nx, ny, nz) = (12, 7, 10);
-        let mut t = Transform2D::new(nx, ny, nz);
-        let mut rng = dem::rng::Rng::new(4);
-        let phys: Vec<f64> = (0..nx * ny * nz).map(|_| rng.uniform() - 0.5).collect();
-        let nzc = t.nzc;
-        let mut plain = vec![C64::default(); t.spectral_len()];
-        t.forward(&phys, &mut plain);
-        let mut major = vec![C64::default(); t.spectral_len()];
-        t.forward_kz_major(&phys, &mut major);
-        for kx in 0..nx {
-            for kz in 0..nzc {
-                for iy in 0..ny {
-                    let (a, b) = (plain[(kx * nzc + kz) * ny + iy], major[(kz * ny + iy) * nx + kx]);
-                    assert!(a.re.to_bits() == b.re.to_bits() && a.im.to_bits() == b.im.to_bits(), "({kx}, {kz}, {iy})");
-                }
-            }
-        }
-        let (mut back_plain, mut back_major) = (vec![0.0; phys.len()], vec![0.0; phys.len()]);
-        t.inverse(&plain, &mut back_plain);
-        t.inverse_kz_major(&major, &mut back_major);
-        assert!(back_plain.iter().zip(&back_major).all(|(a, b)| a.to_bits() == b.to_bits()));
-        assert!(phys.iter().zip(&back_major).all(|(a, b)| (a - b).abs() < 1e-14));
     }
 }

@@ -232,9 +232,9 @@ impl FlowSolver {
     pub fn project(&mut self, c: f64) {
         let g = self.g;
         divergence_scaled(&g, &self.u, 1.0 / c, &mut self.phi);
-        self.fft.forward_kz_major(&self.phi, &mut self.spec);
-        self.proj.solve_kz_major(&mut self.spec);
-        self.fft.inverse_kz_major(&self.spec, &mut self.phi);
+        self.fft.forward(&self.phi, &mut self.spec);
+        self.proj.solve(&mut self.spec);
+        self.fft.inverse(&self.spec, &mut self.phi);
         subtract_gradient(&g, &self.phi, c, &mut self.u);
     }
 

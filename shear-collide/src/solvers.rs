@@ -125,11 +125,11 @@ impl Projection {
         Self { g, cx, cz, ncx, fac }
     }
 
-    /// Solve in place on a kz-major spectrum (`Transform2D::forward_kz_major`):
+    /// Solve in place on a kz-major spectrum (`Transform2D::forward`):
     /// it holds the transformed right-hand side (rows 0 and ny−1 are ignored
     /// and set by the closure) and returns φ̂. In parallel over kz; within a
     /// kz the forward and back substitutions sweep y across all kx at once.
-    pub fn solve_kz_major(&self, spec: &mut [C64]) {
+    pub fn solve(&self, spec: &mut [C64]) {
         let (nx, ny, ncx) = (self.g.nx, self.g.ny, self.ncx);
         assert_eq!(spec.len(), nx * ny * self.cz.len(), "projection: spectrum size");
         let cx = &self.cx;
@@ -168,47 +168,54 @@ impl Projection {
     }
 }
 
-/// Solve `(1 − β ∇²) u = r` in place on a spectrum whose wall rows hold the
-/// transformed Dirichlet values and interior rows the transformed `r`.
+/// Solve `(1 − β ∇²) u = r` in place on a kz-major spectrum
+/// (`Transform2D::forward`) whose wall rows hold the transformed
+/// Dirichlet values and interior rows the transformed `r`: per wavenumber
+/// pair a tridiagonal system in y (Thomas algorithm), swept across all kx
+/// of a kz at once.
 pub fn helmholtz(g: &ShearGrid, t: &Transform2D, beta: f64, spec: &mut [C64]) {
-    let ny = g.ny;
-    let nzc = t.nzc;
+    let (nx, ny) = (g.nx, g.ny);
+    assert_eq!(spec.len(), nx * ny * t.nzc, "helmholtz: spectrum size");
     let ihy2 = 1.0 / (g.hy * g.hy);
-    spec.par_chunks_mut(nzc * ny).enumerate().for_each_init(
-        || (vec![0.0; ny], vec![C64::default(); ny]),
-        |(cp, dp), (kx, block)| {
-            let k2x = compact_wavenumber2(t.kx_index(kx), g.nx, g.hx);
-            for kz in 0..nzc {
-                let line = &mut block[kz * ny..(kz + 1) * ny];
-                let k2 = k2x + compact_wavenumber2(kz as i64, g.nz, g.hz);
-                let diag = 1.0 + beta * (k2 + 2.0 * ihy2);
-                let off = -beta * ihy2;
-                // Unknowns 1..ny−2; walls known.
-                let n = ny - 2;
-                let mut r: C64;
-                for i in 0..n {
-                    let j = i + 1;
-                    r = line[j];
+    let off = -beta * ihy2;
+    spec.par_chunks_mut(ny * nx).enumerate().for_each_init(
+        || (vec![0.0; nx], vec![0.0; ny * nx]),
+        |(diag, cp), (kz, block)| {
+            let k2z = compact_wavenumber2(kz as i64, g.nz, g.hz);
+            for (kx, d) in diag.iter_mut().enumerate() {
+                let k2 = compact_wavenumber2(t.kx_index(kx), nx, g.hx) + k2z;
+                *d = 1.0 + beta * (k2 + 2.0 * ihy2);
+            }
+            // Unknowns: rows 1..ny−2 (walls known). Forward elimination
+            // leaves d'_j in row j (c'_j in cp), then back substitution:
+            // per kx the arithmetic of the Thomas algorithm, in its order.
+            let last = ny - 2;
+            for j in 1..=last {
+                let i = j - 1;
+                for kx in 0..nx {
+                    let mut r = block[j * nx + kx];
                     if j == 1 {
-                        r -= line[0] * off;
+                        r -= block[kx] * off;
                     }
-                    if j == ny - 2 {
-                        r -= line[ny - 1] * off;
+                    if j == last {
+                        r -= block[(ny - 1) * nx + kx] * off;
                     }
                     if i == 0 {
-                        cp[0] = off / diag;
-                        dp[0] = r / diag;
+                        cp[kx] = off / diag[kx];
+                        block[j * nx + kx] = r / diag[kx];
                     } else {
-                        let m = diag - off * cp[i - 1];
-                        cp[i] = off / m;
-                        dp[i] = (r - dp[i - 1] * off) / m;
+                        let m = diag[kx] - off * cp[(i - 1) * nx + kx];
+                        cp[i * nx + kx] = off / m;
+                        block[j * nx + kx] = (r - block[(j - 1) * nx + kx] * off) / m;
                     }
                 }
-                line[n] = dp[n - 1];
-                for i in (0..n - 1).rev() {
-                    line[i + 1] = dp[i] - line[i + 2] * cp[i];
+            }
+            for i in (0..last - 1).rev() {
+                for kx in 0..nx {
+                    block[(i + 1) * nx + kx] = block[(i + 1) * nx + kx] - block[(i + 2) * nx + kx] * cp[i * nx + kx];
                 }
             }
         },
     );
 }
+
