@@ -299,21 +299,23 @@ fn pad_line(line: &[f64], pad: &mut [f64]) {
 
 /// 2nd-order compact Laplacian at interior nodes (0 on the walls).
 pub fn laplacian(g: &ShearGrid, f: &[f64], out: &mut [f64]) {
-    let (ny, nz) = (g.ny, g.nz);
-    let slab = ny * nz;
+    interior_lines(g, out, |ix, iy, o, pad| lap_line(g, Planes::of(g, f, ix), iy, pad, o));
+}
+
+/// The compact Laplacian of interior line `iy` of the planes `f` into `out`.
+#[inline(always)]
+fn lap_line(g: &ShearGrid, f: Planes, iy: usize, pad: &mut [f64], out: &mut [f64]) {
+    let nz = g.nz;
     let (ihx2, ihy2, ihz2) = (1.0 / (g.hx * g.hx), 1.0 / (g.hy * g.hy), 1.0 / (g.hz * g.hz));
-    interior_lines(g, out, |ix, iy, o, pad| {
-        let (xp, xm) = (wrap(ix as i64 + 1, g.nx) * slab, wrap(ix as i64 - 1, g.nx) * slab);
-        let l = ix * slab + iy * nz;
-        let c = &f[l..l + nz];
-        pad_line(c, pad);
-        let (px, mx) = (&f[xp + iy * nz..xp + iy * nz + nz], &f[xm + iy * nz..xm + iy * nz + nz]);
-        let (py, my) = (&f[l + nz..l + 2 * nz], &f[l - nz..l]);
-        for iz in 0..nz {
-            let c2 = 2.0 * c[iz];
-            o[iz] = (px[iz] + mx[iz] - c2) * ihx2 + (py[iz] + my[iz] - c2) * ihy2 + (pad[iz + 6] + pad[iz + 4] - c2) * ihz2;
-        }
-    });
+    let l = iy * nz;
+    let c = &f.c[l..l + nz];
+    pad_line(c, pad);
+    let (px, mx, py, my) = (&f.p[l..l + nz], &f.m[l..l + nz], &f.c[l + nz..l + 2 * nz], &f.c[l - nz..l]);
+    let (zp, zm, o) = (&pad[6..6 + nz], &pad[4..4 + nz], &mut out[..nz]);
+    for iz in 0..nz {
+        let c2 = 2.0 * c[iz];
+        o[iz] = (px[iz] + mx[iz] - c2) * ihx2 + (py[iz] + my[iz] - c2) * ihy2 + (zp[iz] + zm[iz] - c2) * ihz2;
+    }
 }
 
 /// Planes ix − 1, ix, ix + 1 of one field (each `ny·nz` long).
@@ -695,28 +697,21 @@ pub fn subtract_gradient(g: &ShearGrid, f: &[f64], c: f64, u: &mut [Vec<f64>; 3]
 pub fn add_pressure_correction(g: &ShearGrid, phi: &[f64], beta: f64, p: &mut [f64]) {
     let (ny, nz) = (g.ny, g.nz);
     let slab = ny * nz;
-    let (ihx2, ihy2, ihz2) = (1.0 / (g.hx * g.hx), 1.0 / (g.hy * g.hy), 1.0 / (g.hz * g.hz));
     p.par_chunks_mut(slab).enumerate().for_each_init(
-        || vec![0.0; nz + 10],
-        |pad, (ix, s)| {
-            let base = ix * slab;
+        || (vec![0.0; nz + 10], vec![0.0; nz]),
+        |(pad, lap), (ix, s)| {
+            let planes = Planes::of(g, phi, ix);
             // Walls: ∇²φ = 0 there, and φ − β·0 is φ exactly.
             for iy in [0, ny - 1] {
-                for (v, f) in s[iy * nz..(iy + 1) * nz].iter_mut().zip(&phi[base + iy * nz..base + (iy + 1) * nz]) {
+                for (v, f) in s[iy * nz..(iy + 1) * nz].iter_mut().zip(&planes.c[iy * nz..(iy + 1) * nz]) {
                     *v += f;
                 }
             }
             for iy in 1..ny - 1 {
-                let (xp, xm) = (wrap(ix as i64 + 1, g.nx) * slab, wrap(ix as i64 - 1, g.nx) * slab);
-                let l = base + iy * nz;
-                let c = &phi[l..l + nz];
-                pad_line(c, pad);
-                let (px, mx) = (&phi[xp + iy * nz..xp + iy * nz + nz], &phi[xm + iy * nz..xm + iy * nz + nz]);
-                let (py, my) = (&phi[l + nz..l + 2 * nz], &phi[l - nz..l]);
-                for (iz, v) in s[iy * nz..(iy + 1) * nz].iter_mut().enumerate() {
-                    let c2 = 2.0 * c[iz];
-                    let lap = (px[iz] + mx[iz] - c2) * ihx2 + (py[iz] + my[iz] - c2) * ihy2 + (pad[iz + 6] + pad[iz + 4] - c2) * ihz2;
-                    *v += c[iz] - beta * lap;
+                lap_line(g, planes, iy, pad, lap);
+                let c = &planes.c[iy * nz..(iy + 1) * nz];
+                for ((v, f), l) in s[iy * nz..(iy + 1) * nz].iter_mut().zip(c).zip(lap.iter()) {
+                    *v += f - beta * l;
                 }
             }
         },
