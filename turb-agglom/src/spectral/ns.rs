@@ -505,7 +505,7 @@ impl SpectralNs {
                             }
                         },
                         |kz, planes| {
-                            for ky in 0..n {
+                            for ky in (0..n).filter(|&ky| line_kept[kz * n + ky]) {
                                 let pyz = (phase[1][ky] * phase[2][kz]).conj() * inv_n3;
                                 for kx in 0..n {
                                     let (m, q) = (kz * pl + ky * n + kx, ky * n + kx);
@@ -569,7 +569,8 @@ impl SpectralNs {
                 }
             },
             |kz, wk| {
-                for ky in 0..n {
+                // Lines without kept modes stay zero in every array (they start so).
+                for ky in (0..n).filter(|&ky| line_kept[kz * n + ky]) {
                     let pyz = (phase[1][ky] * phase[2][kz]).conj();
                     for kx in 0..n {
                         let m = kz * pl + ky * n + kx;
@@ -588,7 +589,8 @@ impl SpectralNs {
                             let k = [wavenumber(kx, n), wavenumber(ky, n), kz as f64];
                             let k2 = k[0] * k[0] + k[1] * k[1] + k[2] * k[2];
                             let ph = phase[0][kx].conj() * pyz * inv_n3;
-                            let inp = if src_is_state { [u0[0].get(m), u0[1].get(m), u0[2].get(m)] } else { [st[0].get(m), st[1].get(m), st[2].get(m)] };
+                            // The stage input is read only where the forcing or explicit viscosity needs it.
+                            let inp = || if src_is_state { [u0[0].get(m), u0[1].get(m), u0[2].get(m)] } else { [st[0].get(m), st[1].get(m), st[2].get(m)] };
                             let mut r = [wk[0][q] * ph, wk[1][q] * ph, wk[2][q] * ph];
                             if fp_on {
                                 for c in 0..3 {
@@ -601,12 +603,14 @@ impl SpectralNs {
                                     r[c] -= kr * k[c];
                                 }
                                 if k2 <= kf2 {
+                                    let inp = inp();
                                     for c in 0..3 {
                                         r[c] += inp[c] * coef;
                                     }
                                 }
                             }
                             if explicit {
+                                let inp = inp();
                                 for c in 0..3 {
                                     r[c] -= inp[c] * (nu * k2);
                                 }
