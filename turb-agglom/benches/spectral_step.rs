@@ -19,12 +19,12 @@ fn main() {
                 let mut out = vec![0.0; phys.len()];
                 let mut spec = vec![C64::default(); f.spectral_len()];
                 f.forward(&phys, &mut spec);
-                f.inverse(&mut spec, &mut out);
+                f.inverse(&spec, &mut out);
                 let reps = if n >= 128 { 10 } else { 40 };
                 let t0 = Instant::now();
                 for _ in 0..reps {
                     f.forward(&phys, &mut spec);
-                    f.inverse(&mut spec, &mut out);
+                    f.inverse(&spec, &mut out);
                 }
                 let pair = t0.elapsed().as_secs_f64() / reps as f64;
                 println!("  {n}³  threads={threads}  r2c + c2r pair          {:.2} ms", pair * 1e3);
@@ -47,10 +47,10 @@ fn main() {
                 let q = ns.profile;
                 let st = 4.0 * steps as f64 / 1e3;
                 println!(
-                    "        per stage: 6 inverse (with û, ω̂) {:.1} ms, CFL max {:.1} ms, 3 forward (with u×ω, projection, RK) {:.1} ms",
-                    q.inverse / st,
-                    q.cfl / st,
-                    q.forward / st
+                    "        per stage: x pass of the 6 inverse (with û, ω̂) {:.1} ms, per x slab y–z inverse + u×ω + z–y forward {:.1} ms, x pass of the 3 forward (with projection, RK) {:.1} ms",
+                    q.inverse_x / st,
+                    q.slabs / st,
+                    q.planes / st
                 );
                 if particles {
                     bench_coupled(n, pair);

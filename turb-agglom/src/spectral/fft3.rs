@@ -2,32 +2,34 @@
 //!
 //! Physical fields use the layout `(ix, iy, iz)` with z fastest; spectra
 //! the layout `(kz, ky, kx)` with kx fastest and `kz = 0..N/2` (the
-//! Hermitian half, `N/2 + 1` planes). The spectral layout is chosen so that
-//! no separate transpose pass is needed:
+//! Hermitian half, `N/2 + 1` planes). Between the x pass and the y–z
+//! passes the data sit in the x-slab layout `(x, kz, k_y or y)`, one
+//! contiguous slab per x, so that every pass reads contiguous rows:
 //!
 //! - forward, per x slab (in parallel): r2c of every z line, written
-//!   straight into the slab's `(kz, iy)` layout of a work array, then the y
+//!   straight into the slab's `(kz, iy)` rows of a work array, then the y
 //!   transforms in place; per kz plane (in parallel): the plane is gathered
-//!   row by row from the slabs (contiguous reads) and the x transforms run
-//!   in place;
-//! - inverse, the same backwards: x transforms in place per kz plane, then
-//!   per block of x slabs a gather of the block (contiguous runs of the
-//!   block's width), the y transforms and c2r of every z line straight into
-//!   the physical array.
+//!   from the slabs' rows (eight rows at a time) and the x transforms run
+//!   on it;
+//! - inverse, the same backwards: per kz plane, the x transforms of tiles
+//!   of [`TILE`] lines, stored transposed into the x-slab layout (runs of
+//!   TILE values); per x slab, the y transforms in place and c2r of every
+//!   z line straight into the physical array.
 //!
-//! The solver uses the two passes separately: [`Fft3::inverse_x_with`]
-//! forms each x line of several spectra just before its transform (no
-//! separate pass to build the shifted û and ω̂), and [`Fft3::forward_with`]
-//! builds its z lines from other fields (u × ω) and hands each finished kz
-//! plane to the caller (projection and RK update while the plane is in
-//! cache). Lines a dealiased solver never uses are not transformed: zero
-//! lines of the inverse, unwanted lines of the forward.
+//! The solver uses the passes separately: [`Fft3::inverse_x_with`] forms
+//! each x line of several spectra just before its transform (no separate
+//! pass to build the shifted û and ω̂); [`Fft3::inverse_forward_slabs`]
+//! runs, slab by slab while the slab is in cache, the inverse y–z passes,
+//! the caller's product (u × ω) and the forward z–y passes, so no grid
+//! field is stored; [`Fft3::forward_planes`] hands each finished kz plane
+//! to the caller (projection and RK update while the plane is in cache).
+//! Lines a dealiased solver never uses are not transformed: zero lines of
+//! the inverse, unwanted lines of the forward.
 //!
 //! Plans are made once; every buffer (work array, per-task scratch) is
 //! allocated at construction, so a transform allocates nothing. The forward
 //! transform is unnormalised; the inverse is the exact inverse times N³
-//! (the solver folds the 1/N³ into its own passes). The inverse overwrites
-//! its spectral input. Results do not depend on the thread count: each
+//! (the solver folds the 1/N³ into its own passes). Results do not depend on the thread count: each
 //! line is transformed by the same plan whatever thread runs it.
 use rayon::prelude::*;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
@@ -41,6 +43,13 @@ pub type C64 = Complex<f64>;
 /// (G·16 bytes, two cache lines) instead of single values.
 const G: usize = 8;
 
+/// Most fields one [`Fft3::inverse_x_with`] call takes.
+const MAX_LINES: usize = 8;
+
+/// x lines per tile of the inverse x pass, stored transposed in runs of
+/// TILE values (at 128³ on this machine 64 was fastest of 8–128).
+const TILE: usize = 64;
+
 /// Per-task scratch.
 struct Scratch {
     /// G real lines per field and G complex lines (z transforms G lines at
@@ -48,10 +57,12 @@ struct Scratch {
     line_r: Vec<f64>,
     line_c: Vec<C64>,
     fft: Vec<C64>,
-    /// A block of x slabs in the `(b, kz, ky)` layout (inverse gather).
-    block: Vec<C64>,
+    /// Up to [`MAX_LINES`] fields' G physical z lines (fused slab pass).
+    zlines: Vec<f64>,
     /// One `(ky, kx)` plane per field (forward x pass).
     plane: Vec<C64>,
+    /// Up to [`MAX_LINES`] fields' tiles of TILE x lines (inverse x pass).
+    xtile: Vec<C64>,
 }
 
 /// A pointer shared by parallel tasks that touch disjoint ranges.
@@ -123,8 +134,9 @@ impl Fft3 {
                 line_r: vec![0.0; fields * G * n],
                 line_c: vec![C64::default(); G * nzc],
                 fft: vec![C64::default(); fft_len],
-                block: vec![C64::default(); block * nzc * n],
+                zlines: vec![0.0; MAX_LINES * G * n],
                 plane: vec![C64::default(); fields * n * n],
+                xtile: vec![C64::default(); MAX_LINES * TILE.min(n) * n],
             })
             .collect();
         let work = (0..fields).map(|_| dem::mem::field_vec(n * nzc * n, C64::default())).collect();
@@ -159,7 +171,8 @@ impl Fft3 {
     }
 
     /// Forward transforms of K fields together, fused with the passes
-    /// before and after them:
+    /// before and after them ([`Fft3::forward_slabs`], then
+    /// [`Fft3::forward_planes`]):
     ///
     /// - `src(ix, iy0, lines)` writes, for each field, the z lines
     ///   `iy0 .. iy0 + g` of x slab `ix` (`g·N` values, `g` = `lines[k].len() / N`);
@@ -176,63 +189,78 @@ impl Fft3 {
         src: impl Fn(usize, usize, [&mut [f64]; K]) + Sync,
         finish: impl Fn(usize, [&[C64]; K]) + Sync,
     ) {
-        let (n, nzc, b, pb) = (self.n, self.nzc, self.block, self.planes);
-        assert!(K <= self.fields, "Fft3 was built for {} fields, {K} asked", self.fields);
+        self.forward_slabs::<K>(need, src);
+        self.forward_planes::<K>(need, finish);
+    }
+
+    /// Which kz planes hold a wanted x line.
+    fn set_need(&mut self, need: Option<&[bool]>) {
+        let n = self.n;
         if let Some(nd) = need {
-            assert_eq!(nd.len(), nzc * n, "need: one flag per (kz, ky) line");
+            assert_eq!(nd.len(), self.nzc * n, "need: one flag per (kz, ky) line");
         }
-        let wanted = |kz: usize, ky: usize| need.map_or(true, |nd| nd[kz * n + ky]);
-        for kz in 0..nzc {
-            self.need_plane[kz] = (0..n).any(|ky| wanted(kz, ky));
+        for kz in 0..self.nzc {
+            self.need_plane[kz] = (0..n).any(|ky| need.map_or(true, |nd| nd[kz * n + ky]));
         }
+    }
+
+    /// The first half of [`Fft3::forward_with`], per x slab in parallel:
+    /// r2c of the z lines `src` writes, into the slab's `(kz, iy)` rows of
+    /// the work arrays, then the y transforms of the wanted kz planes.
+    /// Finish with [`Fft3::forward_planes`] (same `need`).
+    pub fn forward_slabs<const K: usize>(&mut self, need: Option<&[bool]>, src: impl Fn(usize, usize, [&mut [f64]; K]) + Sync) {
+        let (n, nzc, b) = (self.n, self.nzc, self.block);
+        assert!(K <= self.fields, "Fft3 was built for {} fields, {K} asked", self.fields);
+        self.set_need(need);
         let g = run_len(n);
         let sl = nzc * n;
         let works: [Shared; K] = std::array::from_fn(|k| Shared(self.work[k].as_mut_ptr()));
-        let (r2c, fwd, need_plane) = (&self.r2c, &self.fwd, &self.need_plane);
-        // Slabs: z r2c into (kz, iy), G lines at a time, then y transforms.
+        let (r2c, fwd, need_plane) = (&*self.r2c, &*self.fwd, &self.need_plane[..]);
         self.pool[..n.div_ceil(b)].par_iter_mut().enumerate().for_each(|(c, s)| {
             let Scratch { line_r, line_c, fft, .. } = s;
             for ix in c * b..((c + 1) * b).min(n) {
+                // SAFETY: this task alone writes slab ix of each work array.
+                let mut slabs: [&mut [C64]; K] = std::array::from_fn(|k| unsafe { works[k].slice(ix * sl, sl) });
                 for iy0 in (0..n).step_by(g) {
                     {
                         let mut parts = line_r[..K * g * n].chunks_mut(g * n);
                         src(ix, iy0, std::array::from_fn(|_| parts.next().unwrap()));
                     }
-                    for (k, w) in works.iter().enumerate() {
-                        // SAFETY: this task alone writes slab ix of each work array.
-                        let slab = unsafe { w.slice(ix * sl, sl) };
-                        for q in 0..g {
-                            let o = (k * g + q) * n;
-                            r2c.process_with_scratch(&mut line_r[o..o + n], &mut line_c[q * nzc..(q + 1) * nzc], fft).expect("r2c lengths are planned");
-                        }
-                        for kz in 0..nzc {
-                            for (q, v) in slab[kz * n + iy0..kz * n + iy0 + g].iter_mut().enumerate() {
-                                *v = line_c[q * nzc + kz];
-                            }
-                        }
+                    for (k, slab) in slabs.iter_mut().enumerate() {
+                        r2c_into_slab(r2c, &mut line_r[k * g * n..(k + 1) * g * n], line_c, fft, slab, iy0);
                     }
                 }
-                for w in &works {
-                    // SAFETY: as above.
-                    let slab = unsafe { w.slice(ix * sl, sl) };
-                    for kz in (0..nzc).filter(|&kz| need_plane[kz]) {
-                        fwd.process_with_scratch(&mut slab[kz * n..(kz + 1) * n], fft);
-                    }
+                for slab in slabs.iter_mut() {
+                    y_forward(fwd, slab, n, need_plane, fft);
                 }
             }
         });
-        // Planes: transpose (ix, ky) → (ky, ix) in tiles of G rows, then x transforms.
+    }
+
+    /// The second half of [`Fft3::forward_with`], per kz plane in
+    /// parallel: the plane is gathered from the work arrays' slabs (wanted
+    /// lines only), x-transformed and handed to `finish`.
+    pub fn forward_planes<const K: usize>(&mut self, need: Option<&[bool]>, finish: impl Fn(usize, [&[C64]; K]) + Sync) {
+        let (n, nzc, pb) = (self.n, self.nzc, self.planes);
+        assert!(K <= self.fields, "Fft3 was built for {} fields, {K} asked", self.fields);
+        if let Some(nd) = need {
+            assert_eq!(nd.len(), nzc * n, "need: one flag per (kz, ky) line");
+        }
+        let wanted = |kz: usize, ky: usize| need.map_or(true, |nd| nd[kz * n + ky]);
+        let g = run_len(n);
+        let sl = nzc * n;
+        let works: [&[C64]; K] = std::array::from_fn(|k| &self.work[k][..]);
+        let fwd = &self.fwd;
+        // Transpose (ix, ky) → (ky, ix) in tiles of G rows, then x transforms.
         self.pool[..nzc.div_ceil(pb)].par_iter_mut().enumerate().for_each(|(c, s)| {
             let Scratch { plane, fft, .. } = s;
             for kz in c * pb..((c + 1) * pb).min(nzc) {
-                for (k, w) in works.iter().enumerate() {
-                    // SAFETY: phase A is over; every task only reads the work arrays.
-                    let work = &*unsafe { w.slice(0, n * sl) };
+                for (k, work) in works.iter().enumerate() {
                     let pk = &mut plane[k * n * n..(k + 1) * n * n];
                     for ix0 in (0..n).step_by(g) {
                         for ky in (0..n).filter(|&ky| wanted(kz, ky)) {
                             for (t, v) in pk[ky * n + ix0..ky * n + ix0 + g].iter_mut().enumerate() {
-                                *v = work[((ix0 + t) * nzc + kz) * n + ky];
+                                *v = work[(ix0 + t) * sl + kz * n + ky];
                             }
                         }
                     }
@@ -250,36 +278,129 @@ impl Fft3 {
         });
     }
 
+    /// The inverse y–z passes of KI spectra after [`Fft3::inverse_x_with`]
+    /// and the forward z–y passes of KO fields built from them, slab by
+    /// slab while the slab is in cache, with no physical arrays:
+    /// per x slab, the y transforms of the KI slabs (in place in
+    /// `xpassed`), then per group of z lines the c2r of every field,
+    /// `combine(ix, iy0, inputs, outputs)` (the KI fields' lines
+    /// `iy0 .. iy0 + g` on the grid, times N³, into the KO fields' lines)
+    /// and their r2c, and the forward y transforms. Finish with
+    /// [`Fft3::forward_planes`] (same `need`). Bitwise the same as
+    /// [`Fft3::inverse_yz`] of each input, then [`Fft3::forward_slabs`]
+    /// with `combine` as its `src`.
+    pub fn inverse_forward_slabs<const KI: usize, const KO: usize>(
+        &mut self,
+        xpassed: [&mut [C64]; KI],
+        need: Option<&[bool]>,
+        combine: impl Fn(usize, usize, [&[f64]; KI], [&mut [f64]; KO]) + Sync,
+    ) {
+        let (n, nzc, b) = (self.n, self.nzc, self.block);
+        assert!(KO <= self.fields, "Fft3 was built for {} fields, {KO} asked", self.fields);
+        assert!(KI <= MAX_LINES, "at most {MAX_LINES} fields in, {KI} asked");
+        for x in &xpassed {
+            assert_eq!(x.len(), self.spectral_len());
+        }
+        self.set_need(need);
+        let g = run_len(n);
+        let sl = nzc * n;
+        let mut xpassed = xpassed;
+        let ins: [Shared; KI] = std::array::from_fn(|k| Shared(xpassed[k].as_mut_ptr()));
+        let works: [Shared; KO] = std::array::from_fn(|k| Shared(self.work[k].as_mut_ptr()));
+        let (r2c, c2r, fwd, inv, need_plane) = (&*self.r2c, &*self.c2r, &*self.fwd, &*self.inv, &self.need_plane[..]);
+        self.pool[..n.div_ceil(b)].par_iter_mut().enumerate().for_each(|(c, s)| {
+            let Scratch { line_r, line_c, fft, zlines, .. } = s;
+            for ix in c * b..((c + 1) * b).min(n) {
+                // SAFETY: this task alone touches slab ix of the inputs and of the work arrays.
+                let mut xs: [&mut [C64]; KI] = std::array::from_fn(|k| unsafe { ins[k].slice(ix * sl, sl) });
+                let mut slabs: [&mut [C64]; KO] = std::array::from_fn(|k| unsafe { works[k].slice(ix * sl, sl) });
+                for x in xs.iter_mut() {
+                    y_inverse(inv, x, n, fft);
+                }
+                for iy0 in (0..n).step_by(g) {
+                    for (k, x) in xs.iter().enumerate() {
+                        c2r_from_slab(c2r, x, iy0, line_c, &mut zlines[k * g * n..(k + 1) * g * n], fft);
+                    }
+                    {
+                        let mut inp = zlines[..KI * g * n].chunks(g * n);
+                        let mut out = line_r[..KO * g * n].chunks_mut(g * n);
+                        combine(ix, iy0, std::array::from_fn(|_| inp.next().unwrap()), std::array::from_fn(|_| out.next().unwrap()));
+                    }
+                    for (k, slab) in slabs.iter_mut().enumerate() {
+                        r2c_into_slab(r2c, &mut line_r[k * g * n..(k + 1) * g * n], line_c, fft, slab, iy0);
+                    }
+                }
+                for slab in slabs.iter_mut() {
+                    y_forward(fwd, slab, n, need_plane, fft);
+                }
+            }
+        });
+    }
+
     /// Spectral → physical, times N³ (the inverse of [`Fft3::forward`]
-    /// times N³). `spec` is overwritten. The imaginary parts of the kz = 0
-    /// and kz = N/2 planes' real lines are ignored.
-    pub fn inverse(&mut self, spec: &mut [C64], phys: &mut [f64]) {
-        self.inverse_x_with::<1>([&mut *spec], |_, _, [line]| !is_zero(line));
-        self.inverse_yz(spec, phys);
+    /// times N³). `spec` is left unchanged. The imaginary parts of the
+    /// kz = 0 and kz = N/2 planes' real lines are ignored.
+    pub fn inverse(&mut self, spec: &[C64], phys: &mut [f64]) {
+        assert_eq!(spec.len(), self.spectral_len());
+        let n = self.n;
+        let mut work = std::mem::take(&mut self.work[0]);
+        self.inverse_x_with::<1>([&mut work], |kz, ky, [line]| {
+            let o = (kz * n + ky) * n;
+            line.copy_from_slice(&spec[o..o + n]);
+            !is_zero(line)
+        });
+        self.inverse_yz(&mut work, phys);
+        self.work[0] = work;
     }
 
     /// The first pass of the inverse of K spectra, fused with the pass that
     /// fills them: per x line `(kz, ky)`, in parallel over kz planes,
-    /// `fill(kz, ky, lines)` writes each field's line (kx fastest) and
-    /// returns whether any of them is non-zero; the x transforms run in
-    /// place (skipped for zero lines). Finish each field with
-    /// [`Fft3::inverse_yz`].
-    pub fn inverse_x_with<const K: usize>(&mut self, specs: [&mut [C64]; K], fill: impl Fn(usize, usize, &mut [&mut [C64]; K]) -> bool + Sync) {
+    /// `fill(kz, ky, lines)` writes each field's whole line (kx fastest)
+    /// into scratch and returns false if all of them are zero (their x
+    /// transforms are then skipped). The transformed lines of `TILE`
+    /// consecutive ky are stored transposed into `outs`, in the x-slab
+    /// layout `(x, kz, ky)` that [`Fft3::inverse_yz`] reads (runs of `TILE`
+    /// values, and no gather in the y–z pass).
+    pub fn inverse_x_with<const K: usize>(&mut self, outs: [&mut [C64]; K], fill: impl Fn(usize, usize, &mut [&mut [C64]; K]) -> bool + Sync) {
         let (n, nzc, pb) = (self.n, self.nzc, self.planes);
-        for s in &specs {
-            assert_eq!(s.len(), self.spectral_len());
+        assert!(K <= MAX_LINES, "at most {MAX_LINES} fields per inverse_x_with, {K} asked");
+        for o in &outs {
+            assert_eq!(o.len(), self.spectral_len());
         }
-        let mut specs = specs;
-        let ptr: [Shared; K] = std::array::from_fn(|k| Shared(specs[k].as_mut_ptr()));
+        let mut outs = outs;
+        let ptr: [Shared; K] = std::array::from_fn(|k| Shared(outs[k].as_mut_ptr()));
         let inv = &self.inv;
+        let tile = TILE.min(n);
+        let sl = nzc * n;
         self.pool[..nzc.div_ceil(pb)].par_iter_mut().enumerate().for_each(|(c, s)| {
+            let Scratch { xtile, fft, .. } = s;
             for kz in c * pb..((c + 1) * pb).min(nzc) {
-                for ky in 0..n {
-                    // SAFETY: this task alone touches the planes kz of its chunk; `specs` is borrowed mutably for the call.
-                    let mut lines: [&mut [C64]; K] = std::array::from_fn(|k| unsafe { ptr[k].slice((kz * n + ky) * n, n) });
-                    if fill(kz, ky, &mut lines) {
-                        for line in lines.iter_mut() {
-                            inv.process_with_scratch(line, &mut s.fft);
+                for ky0 in (0..n).step_by(tile) {
+                    let t = tile.min(n - ky0);
+                    // xtile: (k, j, x) for ky = ky0 + j.
+                    for j in 0..t {
+                        let mut lines: [&mut [C64]; K] = {
+                            let mut parts = xtile.chunks_mut(tile * n).map(|f| &mut f[j * n..(j + 1) * n]);
+                            std::array::from_fn(|_| parts.next().unwrap())
+                        };
+                        if fill(kz, ky0 + j, &mut lines) {
+                            for line in lines.iter_mut() {
+                                inv.process_with_scratch(line, fft);
+                            }
+                        }
+                    }
+                    for (k, p) in ptr.iter().enumerate() {
+                        let tk = &xtile[k * tile * n..(k + 1) * tile * n];
+                        // SAFETY: the runs (x, kz, ky0..ky0 + t) of plane kz belong to this task alone; `outs` is borrowed mutably for the call.
+                        let out = unsafe { p.slice(0, n * sl) };
+                        // Four x at a time: each cache line of the tile is read once.
+                        for x0 in (0..n).step_by(4) {
+                            let w = 4.min(n - x0);
+                            for j in 0..t {
+                                for q in 0..w {
+                                    out[(x0 + q) * sl + kz * n + ky0 + j] = tk[j * n + x0 + q];
+                                }
+                            }
                         }
                     }
                 }
@@ -287,50 +408,77 @@ impl Fft3 {
         });
     }
 
-    /// The rest of the inverse after [`Fft3::inverse_x_with`]: y transforms
-    /// and c2r of every z line into `phys` (times N³ overall). Zero y lines
-    /// are not transformed.
-    pub fn inverse_yz(&mut self, spec: &[C64], phys: &mut [f64]) {
+    /// The rest of the inverse after [`Fft3::inverse_x_with`] (`xpassed` is
+    /// one of its outputs, overwritten here): y transforms in place and c2r
+    /// of every z line into `phys` (times N³ overall). Zero y lines are not
+    /// transformed.
+    pub fn inverse_yz(&mut self, xpassed: &mut [C64], phys: &mut [f64]) {
         let (n, nzc, b) = (self.n, self.nzc, self.block);
         assert_eq!(phys.len(), self.physical_len());
-        assert_eq!(spec.len(), self.spectral_len());
-        let (c2r, inv) = (&self.c2r, &self.inv);
+        assert_eq!(xpassed.len(), self.spectral_len());
+        let (c2r, inv) = (&*self.c2r, &*self.inv);
         let g = run_len(n);
-        phys.par_chunks_mut(b * n * n).zip(self.pool.par_iter_mut()).enumerate().for_each(|(c, (ph, s))| {
-            let ix0 = c * b;
-            let nb = ph.len() / (n * n);
-            // Gather the block: runs of nb consecutive kx (= x after the x transform).
-            for kz in 0..nzc {
-                for ky in 0..n {
-                    let run = &spec[(kz * n + ky) * n + ix0..(kz * n + ky) * n + ix0 + nb];
-                    for (q, v) in run.iter().enumerate() {
-                        s.block[(q * nzc + kz) * n + ky] = *v;
-                    }
-                }
-            }
-            for q in 0..nb {
-                let slab = &mut s.block[q * nzc * n..(q + 1) * nzc * n];
-                for line in slab.chunks_mut(n) {
-                    if !is_zero(line) {
-                        inv.process_with_scratch(line, &mut s.fft);
-                    }
-                }
-                let p = &mut ph[q * n * n..(q + 1) * n * n];
+        let sl = nzc * n;
+        phys.par_chunks_mut(b * n * n).zip(xpassed.par_chunks_mut(b * sl)).zip(self.pool.par_iter_mut()).for_each(|((ph, xs), s)| {
+            for (slab, p) in xs.chunks_mut(sl).zip(ph.chunks_mut(n * n)) {
+                y_inverse(inv, slab, n, &mut s.fft);
                 for iy0 in (0..n).step_by(g) {
-                    for kz in 0..nzc {
-                        for (t, v) in slab[kz * n + iy0..kz * n + iy0 + g].iter().enumerate() {
-                            s.line_c[t * nzc + kz] = *v;
-                        }
-                    }
-                    for t in 0..g {
-                        let line = &mut s.line_c[t * nzc..(t + 1) * nzc];
-                        line[0].im = 0.0;
-                        line[nzc - 1].im = 0.0;
-                        c2r.process_with_scratch(line, &mut p[(iy0 + t) * n..(iy0 + t + 1) * n], &mut s.fft).expect("c2r lengths are planned");
-                    }
+                    c2r_from_slab(c2r, slab, iy0, &mut s.line_c, &mut p[iy0 * n..(iy0 + g) * n], &mut s.fft);
                 }
             }
         });
+    }
+}
+
+/// The y transforms (inverse) of a slab's `(kz, ky)` rows, in place; zero
+/// rows are skipped.
+fn y_inverse(inv: &dyn Fft<f64>, slab: &mut [C64], n: usize, fft: &mut [C64]) {
+    for line in slab.chunks_mut(n) {
+        if !is_zero(line) {
+            inv.process_with_scratch(line, fft);
+        }
+    }
+}
+
+/// The y transforms (forward) of a slab's wanted kz rows, in place.
+fn y_forward(fwd: &dyn Fft<f64>, slab: &mut [C64], n: usize, need_plane: &[bool], fft: &mut [C64]) {
+    for (kz, line) in slab.chunks_mut(n).enumerate() {
+        if need_plane[kz] {
+            fwd.process_with_scratch(line, fft);
+        }
+    }
+}
+
+/// c2r of the z lines `iy0 .. iy0 + g` of a y-transformed slab `(kz, iy)`
+/// into `out` (`g·N` values); `g = out.len() / N`.
+fn c2r_from_slab(c2r: &dyn ComplexToReal<f64>, slab: &[C64], iy0: usize, line_c: &mut [C64], out: &mut [f64], fft: &mut [C64]) {
+    let n = c2r.len();
+    let (nzc, g) = (n / 2 + 1, out.len() / n);
+    for kz in 0..nzc {
+        for (t, v) in slab[kz * n + iy0..kz * n + iy0 + g].iter().enumerate() {
+            line_c[t * nzc + kz] = *v;
+        }
+    }
+    for t in 0..g {
+        let line = &mut line_c[t * nzc..(t + 1) * nzc];
+        line[0].im = 0.0;
+        line[nzc - 1].im = 0.0;
+        c2r.process_with_scratch(line, &mut out[t * n..(t + 1) * n], fft).expect("c2r lengths are planned");
+    }
+}
+
+/// r2c of `g` z lines (`lines`, `g·N` values) into the slab rows
+/// `(kz, iy0 .. iy0 + g)`.
+fn r2c_into_slab(r2c: &dyn RealToComplex<f64>, lines: &mut [f64], line_c: &mut [C64], fft: &mut [C64], slab: &mut [C64], iy0: usize) {
+    let n = r2c.len();
+    let (nzc, g) = (n / 2 + 1, lines.len() / n);
+    for q in 0..g {
+        r2c.process_with_scratch(&mut lines[q * n..(q + 1) * n], &mut line_c[q * nzc..(q + 1) * nzc], fft).expect("r2c lengths are planned");
+    }
+    for kz in 0..nzc {
+        for (q, v) in slab[kz * n + iy0..kz * n + iy0 + g].iter_mut().enumerate() {
+            *v = line_c[q * nzc + kz];
+        }
     }
 }
 
@@ -391,7 +539,7 @@ mod tests {
             let mut s = vec![C64::default(); t.spectral_len()];
             t.forward(&u, &mut s);
             let mut back = vec![0.0; u.len()];
-            t.inverse(&mut s, &mut back);
+            t.inverse(&s, &mut back);
             let n3 = (n * n * n) as f64;
             let err = u.iter().zip(&back).map(|(a, b)| (a - b / n3).abs()).fold(0.0, f64::max);
             assert!(err < 1e-13, "n = {n}: {err}");
@@ -452,9 +600,9 @@ mod tests {
                 line.fill(C64::default());
             }
         }
-        let (mut s1, mut s2) = (s.clone(), vec![C64::default(); s.len()]);
+        let (s1, mut s2) = (s.clone(), vec![C64::default(); s.len()]);
         let mut want = vec![0.0; u.len()];
-        t.inverse(&mut s1, &mut want);
+        t.inverse(&s1, &mut want);
         // Fill the second array from s, and i·ky times it into a third.
         let mut s3 = vec![C64::default(); s.len()];
         t.inverse_x_with::<2>([&mut s2, &mut s3], |kz, ky, [x, y]| {
@@ -466,8 +614,8 @@ mod tests {
             !is_zero(x)
         });
         let (mut got, mut dy) = (vec![0.0; u.len()], vec![0.0; u.len()]);
-        t.inverse_yz(&s2, &mut got);
-        t.inverse_yz(&s3, &mut dy);
+        t.inverse_yz(&mut s2, &mut got);
+        t.inverse_yz(&mut s3, &mut dy);
         assert_eq!(got, want, "bitwise the plain inverse");
         let n3 = (n * n * n) as f64;
         let h = 2.0 * std::f64::consts::PI / n as f64;
@@ -482,6 +630,72 @@ mod tests {
             }
         }
         assert!(err < 1e-13, "∂u/∂y from the fused pass: {err}");
+    }
+
+    #[test]
+    fn slab_by_slab_inverse_then_forward_equals_the_passes_through_grid_fields() {
+        let n = 12;
+        let mut t = Fft3::with_fields(n, 2);
+        let a = field(n, |x, y, z| (x + 0.3).sin() * (2.0 * y).cos() + (3.0 * z - x).sin());
+        let b = field(n, |x, y, z| (y * z).sin().exp() - (x - 2.0 * y).cos());
+        let (mut sa, mut sb) = (vec![C64::default(); t.spectral_len()], vec![C64::default(); t.spectral_len()]);
+        t.forward(&a, &mut sa);
+        t.forward(&b, &mut sb);
+        let need: Vec<bool> = (0..t.nzc * n).map(|l| wavenumber(l % n, n).abs() + (l / n) as f64 <= 5.0).collect();
+        let x_pass = |t: &mut Fft3| {
+            let (mut xa, mut xb) = (vec![C64::default(); t.spectral_len()], vec![C64::default(); t.spectral_len()]);
+            t.inverse_x_with::<2>([&mut xa, &mut xb], |kz, ky, [p, q]| {
+                let o = (kz * n + ky) * n;
+                p.copy_from_slice(&sa[o..o + n]);
+                q.copy_from_slice(&sb[o..o + n]);
+                true
+            });
+            (xa, xb)
+        };
+        let collect = |t: &mut Fft3| {
+            let got: Vec<std::sync::Mutex<Vec<C64>>> = (0..2).map(|_| std::sync::Mutex::new(vec![C64::default(); t.spectral_len()])).collect();
+            t.forward_planes::<2>(Some(&need), |kz, planes| {
+                for (k, p) in planes.iter().enumerate() {
+                    got[k].lock().unwrap()[kz * n * n..(kz + 1) * n * n].copy_from_slice(p);
+                }
+            });
+            got.into_iter().map(|m| m.into_inner().unwrap()).collect::<Vec<_>>()
+        };
+        // Through grid fields: sum and product of the two inverses.
+        let (mut xa, mut xb) = x_pass(&mut t);
+        let (mut ga, mut gb) = (vec![0.0; a.len()], vec![0.0; a.len()]);
+        t.inverse_yz(&mut xa, &mut ga);
+        t.inverse_yz(&mut xb, &mut gb);
+        t.forward_slabs::<2>(Some(&need), |ix, iy0, [p, q]| {
+            let o = (ix * n + iy0) * n;
+            for i in 0..p.len() {
+                p[i] = ga[o + i] + gb[o + i];
+                q[i] = ga[o + i] * gb[o + i];
+            }
+        });
+        let want = collect(&mut t);
+        // Slab by slab.
+        let (mut xa, mut xb) = x_pass(&mut t);
+        let seen = std::sync::Mutex::new(vec![false; n * n]);
+        t.inverse_forward_slabs::<2, 2>([&mut xa, &mut xb], Some(&need), |ix, iy0, [u, v], [p, q]| {
+            let o = (ix * n + iy0) * n;
+            assert_eq!(u, &ga[o..o + u.len()], "slab {ix}, lines from {iy0}: the grid values");
+            for i in 0..p.len() {
+                p[i] = u[i] + v[i];
+                q[i] = u[i] * v[i];
+            }
+            let mut s = seen.lock().unwrap();
+            for iy in iy0..iy0 + u.len() / n {
+                s[ix * n + iy] = true;
+            }
+        });
+        assert!(seen.into_inner().unwrap().iter().all(|&v| v), "every z line combined once");
+        let got = collect(&mut t);
+        assert_eq!(got, want, "bitwise the passes through grid fields");
+        // And the grid fields are the plain inverses.
+        let mut back = vec![0.0; a.len()];
+        t.inverse(&sa, &mut back);
+        assert_eq!(back, ga);
     }
 
     #[test]
@@ -500,7 +714,7 @@ mod tests {
             }
         }
         let mut back = vec![0.0; u.len()];
-        t.inverse(&mut s, &mut back);
+        t.inverse(&s, &mut back);
         let n3 = (n * n * n) as f64;
         let err = dudy.iter().zip(&back).map(|(a, b)| (a - b / n3).abs()).fold(0.0, f64::max);
         assert!(err < 1e-12, "{err}");

@@ -30,6 +30,7 @@
 //! Hermitian half `kz ≥ 0`; the kz = 0 plane counts once, the others twice.
 use super::fft3::{wavenumber, Fft3, C64};
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 /// How aliasing errors of the quadratic term are removed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -136,8 +137,10 @@ pub struct SpectralNs {
     pub u_hat: [Vec<C64>; 3],
     /// Particle body force per unit mass, Fourier coefficients (held over a step).
     pub fp_hat: [Vec<C64>; 3],
-    /// Physical work fields: after a step's stage, u and ω on that stage's
-    /// shifted grid; use [`SpectralNs::velocity`] for the physical velocity.
+    /// Physical work fields: u and ω on the shifted grid of the first stage
+    /// of the last step with particles (the other stages keep no grid
+    /// fields), and [`SpectralNs::diagonal_gradients`]' output; use
+    /// [`SpectralNs::velocity`] for the physical velocity.
     pub phys: [Vec<f64>; 6],
     /// The particles' body force on the shifted grid (first stage).
     fphys: [Vec<f64>; 3],
@@ -161,6 +164,8 @@ pub struct SpectralNs {
     fp_on: bool,
     /// Largest |u_i| on the grid at the last step's first stage.
     pub max_speed: [f64; 3],
+    /// Per x slab, the bits of max |u_i| (the fused first stage).
+    cfl_rows: Vec<[AtomicU64; 3]>,
     /// Wall time spent per part of the stages (for `make bench`).
     pub profile: StageProfile,
 }
@@ -168,16 +173,20 @@ pub struct SpectralNs {
 /// Accumulated wall time (seconds) of the parts of the RK stages.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct StageProfile {
-    /// The six inverse transforms, fused with forming the shifted û and
-    /// ω̂ = i k × û.
-    pub inverse: f64,
-    /// The CFL maximum (first stage).
+    /// The x pass of the six inverse transforms, fused with forming the
+    /// shifted û and ω̂ = i k × û.
+    pub inverse_x: f64,
+    /// The inverse y–z passes, u × ω and the forward z–y passes (per slab
+    /// without particles; through grid fields with them).
+    pub slabs: f64,
+    /// The CFL maximum over the grid fields (first stage with particles;
+    /// without, it is part of `slabs`).
     pub cfl: f64,
     /// The particles (sampling, DEM, spreading, the force's transforms).
     pub particles: f64,
-    /// The three forward transforms, fused with u × ω before and the
-    /// projection, forcing and RK combination after.
-    pub forward: f64,
+    /// The forward x transforms, fused with the projection, forcing and
+    /// the RK combination.
+    pub planes: f64,
 }
 
 impl SpectralNs {
@@ -203,6 +212,7 @@ impl SpectralNs {
             dt: 0.0,
             fp_on: false,
             max_speed: [0.0; 3],
+            cfl_rows: (0..p.n).map(|_| Default::default()).collect(),
             profile: StageProfile::default(),
             fft,
         };
@@ -306,8 +316,7 @@ impl SpectralNs {
     /// The physical velocity into `out` (uses the spectral work arrays).
     pub fn velocity(&mut self, out: &mut [Vec<f64>; 3]) {
         for c in 0..3 {
-            self.wk[c].copy_from_slice(&self.u_hat[c]);
-            self.fft.inverse(&mut self.wk[c], &mut out[c]);
+            self.fft.inverse(&self.u_hat[c], &mut out[c]);
         }
     }
 
@@ -325,7 +334,7 @@ impl SpectralNs {
                     }
                 }
             });
-            self.fft.inverse(&mut self.wk[c], &mut self.phys[c]);
+            self.fft.inverse(&self.wk[c], &mut self.phys[c]);
         }
         [&self.phys[0], &self.phys[1], &self.phys[2]]
     }
@@ -415,13 +424,35 @@ impl SpectralNs {
         Ok(())
     }
 
+    /// Δt of the step from the CFL maximum of its first stage (or the
+    /// fixed Δt); an error if the velocity is not finite (METHODS.md §2).
+    fn cfl_dt(&self) -> Result<f64, String> {
+        if let Some(c) = (0..3).find(|&c| !self.max_speed[c].is_finite()) {
+            return Err(format!("velocity component {c} is not finite at step {}, t = {:.5}", self.step, self.time));
+        }
+        Ok(match self.p.dt_fixed {
+            Some(dt) => dt,
+            None => {
+                let rate: f64 = self.max_speed.iter().sum::<f64>() / self.dx();
+                if rate > 0.0 {
+                    (self.p.cfl / rate).min(self.p.dt_max)
+                } else {
+                    self.p.dt_max
+                }
+            }
+        })
+    }
+
     /// Stage `s` of RK4: evaluate the right-hand side at the stage input
-    /// (û for s = 0, the stage array otherwise) and combine. Two fused
-    /// passes over the spectra: (1) the shifted û and ω̂ = i k × û formed
-    /// line by line inside the six inverse transforms' x pass; (2) u × ω
-    /// formed inside the forward transforms' z pass, and projection,
-    /// forcing and the RK combination done plane by plane as the x
-    /// transforms finish; only lines holding kept modes are transformed.
+    /// (û for s = 0, the stage array otherwise) and combine, in three
+    /// fused passes over the spectra: (1) the shifted û and ω̂ = i k × û
+    /// formed line by line inside the six inverse transforms' x pass;
+    /// (2) per x slab, the inverse y–z passes, u × ω on the grid lines and
+    /// the forward z–y passes, with no grid field stored (the first stage
+    /// of a step with particles instead writes u and ω to `phys` for the
+    /// particles and transforms u × ω from there); (3) the forward x
+    /// transforms with projection, forcing and the RK combination done
+    /// plane by plane. Only lines holding kept modes are transformed.
     fn stage(&mut self, s: usize, shift: [f64; 3], coupling: Option<&mut dyn Coupling>) -> Result<(), String> {
         let n = self.p.n;
         let pl = n * n;
@@ -458,73 +489,102 @@ impl SpectralNs {
                 true
             });
         }
-        for c in 0..6 {
-            self.fft.inverse_yz(&self.wk[c], &mut self.phys[c]);
-        }
         let t1 = std::time::Instant::now();
-        self.profile.inverse += (t1 - t0).as_secs_f64();
+        self.profile.inverse_x += (t1 - t0).as_secs_f64();
         let inv_n3 = 1.0 / self.fft.physical_len() as f64;
         let (dealias, line_kept) = (self.p.dealias, &self.line_kept);
-        // 2. First stage: Δt, the particles.
-        if s == 0 {
-            for c in 0..3 {
-                self.max_speed[c] = self.phys[c].par_chunks(4096).map(max_abs).reduce(|| 0.0, nan_max);
+        let first = s == 0;
+        if first {
+            self.fp_on = false;
+        }
+        // 2. u × ω. Without particles to sample: the y–z inverse, u × ω and
+        // the z–y forward slab by slab (no grid fields), with the CFL
+        // maximum of the first stage taken from the slabs' u lines.
+        // Otherwise u and ω on the grid, Δt, the particles and their
+        // force, then the forward z–y passes of u × ω from the grid.
+        if coupling.is_none() {
+            let rows = &self.cfl_rows;
+            if first {
+                rows.iter().flatten().for_each(|r| r.store(0, Ordering::Relaxed));
             }
-            if let Some(c) = (0..3).find(|&c| !self.max_speed[c].is_finite()) {
-                return Err(format!("velocity component {c} is not finite at step {}, t = {:.5}", self.step, self.time));
-            }
-            self.dt = match self.p.dt_fixed {
-                Some(dt) => dt,
-                None => {
-                    let rate: f64 = self.max_speed.iter().sum::<f64>() / self.dx();
-                    if rate > 0.0 {
-                        (self.p.cfl / rate).min(self.p.dt_max)
-                    } else {
-                        self.p.dt_max
+            let [w0, w1, w2, w3, w4, w5] = &mut self.wk;
+            self.fft.inverse_forward_slabs::<6, 3>([w0, w1, w2, w3, w4, w5], Some(line_kept), |ix, _, [a0, a1, a2, b0, b1, b2], [x, y, z]| {
+                cross(a0, a1, a2, b0, b1, b2, x, y, z);
+                if first {
+                    for (r, a) in rows[ix].iter().zip([a0, a1, a2]) {
+                        // |u| bit patterns order as the values; a NaN's are above all.
+                        r.fetch_max(max_abs(a).to_bits(), Ordering::Relaxed);
                     }
                 }
-            };
-            self.fp_on = false;
-            let tp = std::time::Instant::now();
-            self.profile.cfl += (tp - t1).as_secs_f64();
-            if let Some(cp) = coupling {
-                let [u0, u1, u2, w0, w1, w2] = &self.phys;
-                cp.sample_and_advance(shift, [u0, u1, u2], [w0, w1, w2], self.dt)?;
-                let [f0, f1, f2] = &mut self.fphys;
-                if cp.spread([f0, f1, f2]) {
-                    self.fp_on = true;
-                    // The force's coefficients, normalised, unshifted, truncated.
-                    let (fph, phase) = (&self.fphys, &self.phase);
-                    let fp = ptrs(&mut self.fp_hat);
-                    self.fft.forward_with::<3>(
-                        Some(line_kept),
-                        |ix, iy0, lines| {
-                            let o = (ix * n + iy0) * n;
-                            for (c, l) in lines.into_iter().enumerate() {
-                                l.copy_from_slice(&fph[c][o..o + l.len()]);
-                            }
-                        },
-                        |kz, planes| {
-                            for ky in (0..n).filter(|&ky| line_kept[kz * n + ky]) {
-                                let pyz = (phase[1][ky] * phase[2][kz]).conj() * inv_n3;
-                                for kx in 0..n {
-                                    let (m, q) = (kz * pl + ky * n + kx, ky * n + kx);
-                                    let keep = kept(n, dealias, kx, ky, kz);
-                                    let ph = phase[0][kx].conj() * pyz;
-                                    for c in 0..3 {
-                                        // SAFETY: each call writes only its own kz plane.
-                                        unsafe { fp[c].set(m, if keep { planes[c][q] * ph } else { C64::default() }) };
+            });
+            if first {
+                for c in 0..3 {
+                    self.max_speed[c] = rows.iter().map(|r| f64::from_bits(r[c].load(Ordering::Relaxed))).fold(0.0, nan_max);
+                }
+                self.dt = self.cfl_dt()?;
+            }
+            self.profile.slabs += t1.elapsed().as_secs_f64();
+        } else {
+            for c in 0..6 {
+                self.fft.inverse_yz(&mut self.wk[c], &mut self.phys[c]);
+            }
+            let t2 = std::time::Instant::now();
+            self.profile.slabs += (t2 - t1).as_secs_f64();
+            if first {
+                for c in 0..3 {
+                    self.max_speed[c] = self.phys[c].par_chunks(4096).map(max_abs).reduce(|| 0.0, nan_max);
+                }
+                self.dt = self.cfl_dt()?;
+                let tp = std::time::Instant::now();
+                self.profile.cfl += (tp - t2).as_secs_f64();
+                if let Some(cp) = coupling {
+                    let [u0, u1, u2, w0, w1, w2] = &self.phys;
+                    cp.sample_and_advance(shift, [u0, u1, u2], [w0, w1, w2], self.dt)?;
+                    let [f0, f1, f2] = &mut self.fphys;
+                    if cp.spread([f0, f1, f2]) {
+                        self.fp_on = true;
+                        // The force's coefficients, normalised, unshifted, truncated.
+                        let (fph, phase) = (&self.fphys, &self.phase);
+                        let fp = ptrs(&mut self.fp_hat);
+                        self.fft.forward_with::<3>(
+                            Some(line_kept),
+                            |ix, iy0, lines| {
+                                let o = (ix * n + iy0) * n;
+                                for (c, l) in lines.into_iter().enumerate() {
+                                    l.copy_from_slice(&fph[c][o..o + l.len()]);
+                                }
+                            },
+                            |kz, planes| {
+                                for ky in (0..n).filter(|&ky| line_kept[kz * n + ky]) {
+                                    let pyz = (phase[1][ky] * phase[2][kz]).conj() * inv_n3;
+                                    for kx in 0..n {
+                                        let (m, q) = (kz * pl + ky * n + kx, ky * n + kx);
+                                        let keep = kept(n, dealias, kx, ky, kz);
+                                        let ph = phase[0][kx].conj() * pyz;
+                                        for c in 0..3 {
+                                            // SAFETY: each call writes only its own kz plane.
+                                            unsafe { fp[c].set(m, if keep { planes[c][q] * ph } else { C64::default() }) };
+                                        }
                                     }
                                 }
-                            }
-                        },
-                    );
+                            },
+                        );
+                    }
+                    self.profile.particles += tp.elapsed().as_secs_f64();
                 }
-                self.profile.particles += tp.elapsed().as_secs_f64();
             }
+            let t4 = std::time::Instant::now();
+            let ph6 = &self.phys;
+            self.fft.forward_slabs::<3>(Some(line_kept), |ix, iy0, [x, y, z]| {
+                let o = (ix * n + iy0) * n;
+                let r = o..o + x.len();
+                let [a0, a1, a2, b0, b1, b2] = ph6;
+                cross(&a0[r.clone()], &a1[r.clone()], &a2[r.clone()], &b0[r.clone()], &b1[r.clone()], &b2[r], x, y, z);
+            });
+            self.profile.slabs += t4.elapsed().as_secs_f64();
         }
         let t3 = std::time::Instant::now();
-        // 3. u × ω, forward transformed; the right-hand side and the RK combination.
+        // 3. The forward x transforms, the right-hand side and the RK combination.
         let src_is_state = s == 0;
         let coef = if self.p.power > 0.0 {
             let e = if src_is_state { self.band_energy(&self.u_hat) } else { self.band_energy(&self.stage) };
@@ -553,21 +613,9 @@ impl SpectralNs {
                 }
             }
         }
-        let eh = &self.eh;
-        let (ph6, phase) = (&self.phys, &self.phase);
-        self.fft.forward_with::<3>(
+        let (eh, phase) = (&self.eh, &self.phase);
+        self.fft.forward_planes::<3>(
             Some(line_kept),
-            |ix, iy0, [x, y, z]| {
-                let o = (ix * n + iy0) * n;
-                let [a0, a1, a2, b0, b1, b2] = ph6;
-                for q in 0..x.len() {
-                    let (u, v, w) = (a0[o + q], a1[o + q], a2[o + q]);
-                    let (p, r, t) = (b0[o + q], b1[o + q], b2[o + q]);
-                    x[q] = v * t - w * r;
-                    y[q] = w * p - u * t;
-                    z[q] = u * r - v * p;
-                }
-            },
             |kz, wk| {
                 // Lines without kept modes stay zero in every array (they start so).
                 for ky in (0..n).filter(|&ky| line_kept[kz * n + ky]) {
@@ -639,7 +687,7 @@ impl SpectralNs {
                 }
             },
         );
-        self.profile.forward += t3.elapsed().as_secs_f64();
+        self.profile.planes += t3.elapsed().as_secs_f64();
         Ok(())
     }
 
@@ -673,6 +721,19 @@ fn nan_max(a: f64, b: f64) -> f64 {
     }
 }
 
+/// `(x, y, z) = u × ω` line by line.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn cross(a0: &[f64], a1: &[f64], a2: &[f64], b0: &[f64], b1: &[f64], b2: &[f64], x: &mut [f64], y: &mut [f64], z: &mut [f64]) {
+    for q in 0..x.len() {
+        let (u, v, w) = (a0[q], a1[q], a2[q]);
+        let (p, r, t) = (b0[q], b1[q], b2[q]);
+        x[q] = v * t - w * r;
+        y[q] = w * p - u * t;
+        z[q] = u * r - v * p;
+    }
+}
+
 /// max |v| over a run, NaN if any value is NaN. Four lanes of running
 /// maxima (a select, which ignores NaN) and of sums of |v| (which a NaN
 /// turns into NaN), so the loop vectorises; the maximum does not depend on
@@ -702,7 +763,34 @@ fn max_abs(v: &[f64]) -> f64 {
 
 #[cfg(test)]
 mod tests {
-    use super::max_abs;
+    use super::*;
+
+    /// Particles that neither move nor push: the step takes the path
+    /// through grid fields at its first stage.
+    struct Inert;
+    impl Coupling for Inert {
+        fn sample_and_advance(&mut self, _: [f64; 3], _: [&[f64]; 3], _: [&[f64]; 3], _: f64) -> Result<(), String> {
+            Ok(())
+        }
+        fn spread(&mut self, _: [&mut [f64]; 3]) -> bool {
+            false
+        }
+    }
+
+    #[test]
+    fn the_slab_by_slab_stage_and_the_grid_field_stage_give_bitwise_the_same_step() {
+        let p = NsParams { n: 16, nu: 0.02, dealias: Dealias::PhaseShift, viscous: Viscous::IntegratingFactor, power: 1.0, k_force: 2.5, cfl: 0.5, dt_max: 0.05, dt_fixed: None, seed: 3 };
+        let (mut a, mut b) = (SpectralNs::new(p), SpectralNs::new(p));
+        crate::turbulence::random_field(&mut a, 1.0, 3.0, 7);
+        crate::turbulence::random_field(&mut b, 1.0, 3.0, 7);
+        for _ in 0..3 {
+            a.advance(None).unwrap();
+            b.advance(Some(&mut Inert)).unwrap();
+            assert_eq!(a.dt, b.dt, "the CFL maximum from the slabs and from the grid");
+            assert_eq!(a.u_hat, b.u_hat);
+        }
+        assert!(a.dt > 0.0 && a.dt < p.dt_max, "a CFL-limited step: {}", a.dt);
+    }
 
     #[test]
     fn max_abs_is_the_largest_magnitude_and_nan_anywhere_gives_nan() {
