@@ -32,7 +32,7 @@ fn main() {
             });
         }
         let t1 = Instant::now();
-        for _ in 0..reps { for c in 0..6 { f.inverse_yz(&mut wk[c], &mut phys[c]); } }
+        for _ in 0..reps { for c in 0..6 { f.inverse_yz(&wk[c], &mut phys[c]); } }
         let t2 = Instant::now();
         for _ in 0..reps {
             f.forward_with::<3>(Some(&kept), |ix, iy0, [x, y, z]| {

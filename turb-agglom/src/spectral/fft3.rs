@@ -35,6 +35,7 @@ use rayon::prelude::*;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 use rustfft::num_complex::Complex;
 use rustfft::{Fft, FftPlanner};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 pub type C64 = Complex<f64>;
@@ -59,6 +60,8 @@ struct Scratch {
     fft: Vec<C64>,
     /// Up to [`MAX_LINES`] fields' G physical z lines (fused slab pass).
     zlines: Vec<f64>,
+    /// Up to [`MAX_LINES`] y-transformed slabs `(kz, iy)` (inverse y–z).
+    yslab: Vec<C64>,
     /// One `(ky, kx)` plane per field (forward x pass).
     plane: Vec<C64>,
     /// Up to [`MAX_LINES`] fields' tiles of TILE x lines (inverse x pass).
@@ -100,6 +103,11 @@ pub struct Fft3 {
     work: Vec<Vec<C64>>,
     /// Whether a kz plane needs its y transforms (forward).
     need_plane: Vec<bool>,
+    /// Whether x line `(kz, ky)` was non-zero in the last inverse x pass
+    /// (written by its tasks), a copy, and per kz plane whether any was.
+    nonzero: Vec<AtomicBool>,
+    nz_line: Vec<bool>,
+    nz_plane: Vec<bool>,
     /// x slabs per task (phase A).
     block: usize,
     /// kz planes per task (phase B).
@@ -135,12 +143,13 @@ impl Fft3 {
                 line_c: vec![C64::default(); G * nzc],
                 fft: vec![C64::default(); fft_len],
                 zlines: vec![0.0; MAX_LINES * G * n],
+                yslab: vec![C64::default(); MAX_LINES * nzc * n],
                 plane: vec![C64::default(); fields * n * n],
                 xtile: vec![C64::default(); MAX_LINES * TILE.min(n) * n],
             })
             .collect();
         let work = (0..fields).map(|_| dem::mem::field_vec(n * nzc * n, C64::default())).collect();
-        Self { n, nzc, r2c, c2r, fwd, inv, fields, work, need_plane: vec![true; nzc], block, planes, pool }
+        Self { n, nzc, r2c, c2r, fwd, inv, fields, work, need_plane: vec![true; nzc], nonzero: (0..nzc * n).map(|_| AtomicBool::new(false)).collect(), nz_line: vec![false; nzc * n], nz_plane: vec![false; nzc], block, planes, pool }
     }
 
     /// Number of real values of a physical field (N³).
@@ -291,7 +300,7 @@ impl Fft3 {
     /// with `combine` as its `src`.
     pub fn inverse_forward_slabs<const KI: usize, const KO: usize>(
         &mut self,
-        xpassed: [&mut [C64]; KI],
+        xpassed: [&[C64]; KI],
         need: Option<&[bool]>,
         combine: impl Fn(usize, usize, [&[f64]; KI], [&mut [f64]; KO]) + Sync,
     ) {
@@ -304,19 +313,21 @@ impl Fft3 {
         self.set_need(need);
         let g = run_len(n);
         let sl = nzc * n;
-        let mut xpassed = xpassed;
-        let ins: [Shared; KI] = std::array::from_fn(|k| Shared(xpassed[k].as_mut_ptr()));
+        let ins = xpassed;
         let works: [Shared; KO] = std::array::from_fn(|k| Shared(self.work[k].as_mut_ptr()));
         let (r2c, c2r, fwd, inv, need_plane) = (&*self.r2c, &*self.c2r, &*self.fwd, &*self.inv, &self.need_plane[..]);
+        let (nz_line, nz_plane) = (&self.nz_line[..], &self.nz_plane[..]);
         self.pool[..n.div_ceil(b)].par_iter_mut().enumerate().for_each(|(c, s)| {
-            let Scratch { line_r, line_c, fft, zlines, .. } = s;
+            let Scratch { line_r, line_c, fft, zlines, yslab, .. } = s;
             for ix in c * b..((c + 1) * b).min(n) {
-                // SAFETY: this task alone touches slab ix of the inputs and of the work arrays.
-                let mut xs: [&mut [C64]; KI] = std::array::from_fn(|k| unsafe { ins[k].slice(ix * sl, sl) });
+                // SAFETY: this task alone writes slab ix of the work arrays; the inputs are only read.
                 let mut slabs: [&mut [C64]; KO] = std::array::from_fn(|k| unsafe { works[k].slice(ix * sl, sl) });
-                for x in xs.iter_mut() {
-                    y_inverse(inv, x, n, fft);
-                }
+                let mut ys = yslab.chunks_mut(sl);
+                let xs: [&mut [C64]; KI] = std::array::from_fn(|k| {
+                    let y = ys.next().unwrap();
+                    y_inverse(inv, &ins[k][ix * sl..(ix + 1) * sl], y, nz_line, nz_plane, fft);
+                    y
+                });
                 for iy0 in (0..n).step_by(g) {
                     for (k, x) in xs.iter().enumerate() {
                         c2r_from_slab(c2r, x, iy0, line_c, &mut zlines[k * g * n..(k + 1) * g * n], fft);
@@ -349,18 +360,21 @@ impl Fft3 {
             line.copy_from_slice(&spec[o..o + n]);
             !is_zero(line)
         });
-        self.inverse_yz(&mut work, phys);
+        self.inverse_yz(&work, phys);
         self.work[0] = work;
     }
 
     /// The first pass of the inverse of K spectra, fused with the pass that
     /// fills them: per x line `(kz, ky)`, in parallel over kz planes,
     /// `fill(kz, ky, lines)` writes each field's whole line (kx fastest)
-    /// into scratch and returns false if all of them are zero (their x
-    /// transforms are then skipped). The transformed lines of `TILE`
-    /// consecutive ky are stored transposed into `outs`, in the x-slab
-    /// layout `(x, kz, ky)` that [`Fft3::inverse_yz`] reads (runs of `TILE`
-    /// values, and no gather in the y–z pass).
+    /// into scratch and returns true, or returns false if all of them are
+    /// zero (it need not write them then: zero lines are neither
+    /// transformed nor stored, and the y–z passes read them as zeros). The
+    /// transformed lines of [`TILE`] consecutive ky are stored transposed
+    /// into `outs`, in the x-slab layout `(x, kz, ky)` that
+    /// [`Fft3::inverse_yz`] and [`Fft3::inverse_forward_slabs`] read (runs
+    /// of up to TILE values, no gather in the y–z passes); which lines were
+    /// zero is kept for them until the next call.
     pub fn inverse_x_with<const K: usize>(&mut self, outs: [&mut [C64]; K], fill: impl Fn(usize, usize, &mut [&mut [C64]; K]) -> bool + Sync) {
         let (n, nzc, pb) = (self.n, self.nzc, self.planes);
         assert!(K <= MAX_LINES, "at most {MAX_LINES} fields per inverse_x_with, {K} asked");
@@ -369,7 +383,7 @@ impl Fft3 {
         }
         let mut outs = outs;
         let ptr: [Shared; K] = std::array::from_fn(|k| Shared(outs[k].as_mut_ptr()));
-        let inv = &self.inv;
+        let (inv, nonzero) = (&self.inv, &self.nonzero);
         let tile = TILE.min(n);
         let sl = nzc * n;
         self.pool[..nzc.div_ceil(pb)].par_iter_mut().enumerate().for_each(|(c, s)| {
@@ -383,10 +397,29 @@ impl Fft3 {
                             let mut parts = xtile.chunks_mut(tile * n).map(|f| &mut f[j * n..(j + 1) * n]);
                             std::array::from_fn(|_| parts.next().unwrap())
                         };
-                        if fill(kz, ky0 + j, &mut lines) {
+                        let nz = fill(kz, ky0 + j, &mut lines);
+                        nonzero[kz * n + ky0 + j].store(nz, Ordering::Relaxed);
+                        if nz {
                             for line in lines.iter_mut() {
                                 inv.process_with_scratch(line, fft);
                             }
+                        }
+                    }
+                    // Runs [j0, j1) of non-zero lines: the zero lines are not stored.
+                    let nz = |j: usize| nonzero[kz * n + ky0 + j].load(Ordering::Relaxed);
+                    let mut runs = [(0, 0); TILE];
+                    let mut nr = 0;
+                    let mut j = 0;
+                    while j < t {
+                        if nz(j) {
+                            let j0 = j;
+                            while j < t && nz(j) {
+                                j += 1;
+                            }
+                            runs[nr] = (j0, j);
+                            nr += 1;
+                        } else {
+                            j += 1;
                         }
                     }
                     for (k, p) in ptr.iter().enumerate() {
@@ -396,9 +429,11 @@ impl Fft3 {
                         // Four x at a time: each cache line of the tile is read once.
                         for x0 in (0..n).step_by(4) {
                             let w = 4.min(n - x0);
-                            for j in 0..t {
-                                for q in 0..w {
-                                    out[(x0 + q) * sl + kz * n + ky0 + j] = tk[j * n + x0 + q];
+                            for &(j0, j1) in &runs[..nr] {
+                                for j in j0..j1 {
+                                    for q in 0..w {
+                                        out[(x0 + q) * sl + kz * n + ky0 + j] = tk[j * n + x0 + q];
+                                    }
                                 }
                             }
                         }
@@ -406,36 +441,55 @@ impl Fft3 {
                 }
             }
         });
+        for (f, a) in self.nz_line.iter_mut().zip(&self.nonzero) {
+            *f = a.load(Ordering::Relaxed);
+        }
+        for kz in 0..nzc {
+            self.nz_plane[kz] = self.nz_line[kz * n..(kz + 1) * n].iter().any(|&v| v);
+        }
     }
 
     /// The rest of the inverse after [`Fft3::inverse_x_with`] (`xpassed` is
-    /// one of its outputs, overwritten here): y transforms in place and c2r
-    /// of every z line into `phys` (times N³ overall). Zero y lines are not
-    /// transformed.
-    pub fn inverse_yz(&mut self, xpassed: &mut [C64], phys: &mut [f64]) {
+    /// one of its outputs; only the lines that pass found non-zero are
+    /// read, so call this before the next `inverse_x_with`): y transforms
+    /// into scratch and c2r of every z line into `phys` (times N³ overall).
+    /// Zero y lines are not transformed.
+    pub fn inverse_yz(&mut self, xpassed: &[C64], phys: &mut [f64]) {
         let (n, nzc, b) = (self.n, self.nzc, self.block);
         assert_eq!(phys.len(), self.physical_len());
         assert_eq!(xpassed.len(), self.spectral_len());
         let (c2r, inv) = (&*self.c2r, &*self.inv);
+        let (nz_line, nz_plane) = (&self.nz_line[..], &self.nz_plane[..]);
         let g = run_len(n);
         let sl = nzc * n;
-        phys.par_chunks_mut(b * n * n).zip(xpassed.par_chunks_mut(b * sl)).zip(self.pool.par_iter_mut()).for_each(|((ph, xs), s)| {
-            for (slab, p) in xs.chunks_mut(sl).zip(ph.chunks_mut(n * n)) {
-                y_inverse(inv, slab, n, &mut s.fft);
+        phys.par_chunks_mut(b * n * n).zip(xpassed.par_chunks(b * sl)).zip(self.pool.par_iter_mut()).for_each(|((ph, xs), s)| {
+            let Scratch { yslab, line_c, fft, .. } = s;
+            let ys = &mut yslab[..sl];
+            for (slab, p) in xs.chunks(sl).zip(ph.chunks_mut(n * n)) {
+                y_inverse(inv, slab, ys, nz_line, nz_plane, fft);
                 for iy0 in (0..n).step_by(g) {
-                    c2r_from_slab(c2r, slab, iy0, &mut s.line_c, &mut p[iy0 * n..(iy0 + g) * n], &mut s.fft);
+                    c2r_from_slab(c2r, ys, iy0, line_c, &mut p[iy0 * n..(iy0 + g) * n], fft);
                 }
             }
         });
     }
 }
 
-/// The y transforms (inverse) of a slab's `(kz, ky)` rows, in place; zero
-/// rows are skipped.
-fn y_inverse(inv: &dyn Fft<f64>, slab: &mut [C64], n: usize, fft: &mut [C64]) {
-    for line in slab.chunks_mut(n) {
-        if !is_zero(line) {
-            inv.process_with_scratch(line, fft);
+/// The y transforms (inverse) of a slab's `(kz, ky)` rows into `out`,
+/// reading only the lines the x pass found non-zero (`nz_line`, the rest
+/// are zeros); zero rows are not transformed.
+fn y_inverse(inv: &dyn Fft<f64>, slab: &[C64], out: &mut [C64], nz_line: &[bool], nz_plane: &[bool], fft: &mut [C64]) {
+    let n = inv.len();
+    for (kz, (src, dst)) in slab.chunks(n).zip(out.chunks_mut(n)).enumerate() {
+        if !nz_plane[kz] {
+            dst.fill(C64::default());
+            continue;
+        }
+        for ((d, v), &keep) in dst.iter_mut().zip(src).zip(&nz_line[kz * n..(kz + 1) * n]) {
+            *d = if keep { *v } else { C64::default() };
+        }
+        if !is_zero(dst) {
+            inv.process_with_scratch(dst, fft);
         }
     }
 }
@@ -614,8 +668,8 @@ mod tests {
             !is_zero(x)
         });
         let (mut got, mut dy) = (vec![0.0; u.len()], vec![0.0; u.len()]);
-        t.inverse_yz(&mut s2, &mut got);
-        t.inverse_yz(&mut s3, &mut dy);
+        t.inverse_yz(&s2, &mut got);
+        t.inverse_yz(&s3, &mut dy);
         assert_eq!(got, want, "bitwise the plain inverse");
         let n3 = (n * n * n) as f64;
         let h = 2.0 * std::f64::consts::PI / n as f64;
@@ -662,10 +716,10 @@ mod tests {
             got.into_iter().map(|m| m.into_inner().unwrap()).collect::<Vec<_>>()
         };
         // Through grid fields: sum and product of the two inverses.
-        let (mut xa, mut xb) = x_pass(&mut t);
+        let (xa, xb) = x_pass(&mut t);
         let (mut ga, mut gb) = (vec![0.0; a.len()], vec![0.0; a.len()]);
-        t.inverse_yz(&mut xa, &mut ga);
-        t.inverse_yz(&mut xb, &mut gb);
+        t.inverse_yz(&xa, &mut ga);
+        t.inverse_yz(&xb, &mut gb);
         t.forward_slabs::<2>(Some(&need), |ix, iy0, [p, q]| {
             let o = (ix * n + iy0) * n;
             for i in 0..p.len() {
@@ -675,9 +729,9 @@ mod tests {
         });
         let want = collect(&mut t);
         // Slab by slab.
-        let (mut xa, mut xb) = x_pass(&mut t);
+        let (xa, xb) = x_pass(&mut t);
         let seen = std::sync::Mutex::new(vec![false; n * n]);
-        t.inverse_forward_slabs::<2, 2>([&mut xa, &mut xb], Some(&need), |ix, iy0, [u, v], [p, q]| {
+        t.inverse_forward_slabs::<2, 2>([&xa, &xb], Some(&need), |ix, iy0, [u, v], [p, q]| {
             let o = (ix * n + iy0) * n;
             assert_eq!(u, &ga[o..o + u.len()], "slab {ix}, lines from {iy0}: the grid values");
             for i in 0..p.len() {

@@ -465,9 +465,6 @@ impl SpectralNs {
             let [w0, w1, w2, w3, w4, w5] = &mut self.wk;
             self.fft.inverse_x_with::<6>([w0, w1, w2, w3, w4, w5], |kz, ky, lines| {
                 if !line_kept[kz * n + ky] {
-                    for l in lines.iter_mut() {
-                        l.fill(C64::default());
-                    }
                     return false;
                 }
                 let pyz = phase[1][ky] * phase[2][kz];
@@ -507,7 +504,7 @@ impl SpectralNs {
             if first {
                 rows.iter().flatten().for_each(|r| r.store(0, Ordering::Relaxed));
             }
-            let [w0, w1, w2, w3, w4, w5] = &mut self.wk;
+            let [w0, w1, w2, w3, w4, w5] = &self.wk;
             self.fft.inverse_forward_slabs::<6, 3>([w0, w1, w2, w3, w4, w5], Some(line_kept), |ix, _, [a0, a1, a2, b0, b1, b2], [x, y, z]| {
                 cross(a0, a1, a2, b0, b1, b2, x, y, z);
                 if first {
@@ -526,7 +523,7 @@ impl SpectralNs {
             self.profile.slabs += t1.elapsed().as_secs_f64();
         } else {
             for c in 0..6 {
-                self.fft.inverse_yz(&mut self.wk[c], &mut self.phys[c]);
+                self.fft.inverse_yz(&self.wk[c], &mut self.phys[c]);
             }
             let t2 = std::time::Instant::now();
             self.profile.slabs += (t2 - t1).as_secs_f64();
