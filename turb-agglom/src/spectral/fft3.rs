@@ -256,31 +256,12 @@ impl Fft3 {
             assert_eq!(nd.len(), nzc * n, "need: one flag per (kz, ky) line");
         }
         let wanted = |kz: usize, ky: usize| need.map_or(true, |nd| nd[kz * n + ky]);
-        let g = run_len(n);
-        let sl = nzc * n;
         let works: [&[C64]; K] = std::array::from_fn(|k| &self.work[k][..]);
-        let fwd = &self.fwd;
-        // Transpose (ix, ky) → (ky, ix) in tiles of G rows, then x transforms.
+        let fwd = &*self.fwd;
         self.pool[..nzc.div_ceil(pb)].par_iter_mut().enumerate().for_each(|(c, s)| {
             let Scratch { plane, fft, .. } = s;
             for kz in c * pb..((c + 1) * pb).min(nzc) {
-                for (k, work) in works.iter().enumerate() {
-                    let pk = &mut plane[k * n * n..(k + 1) * n * n];
-                    for ix0 in (0..n).step_by(g) {
-                        for ky in (0..n).filter(|&ky| wanted(kz, ky)) {
-                            for (t, v) in pk[ky * n + ix0..ky * n + ix0 + g].iter_mut().enumerate() {
-                                *v = work[(ix0 + t) * sl + kz * n + ky];
-                            }
-                        }
-                    }
-                    for (ky, line) in pk.chunks_mut(n).enumerate() {
-                        if wanted(kz, ky) {
-                            fwd.process_with_scratch(line, fft);
-                        } else {
-                            line.fill(C64::default());
-                        }
-                    }
-                }
+                forward_plane(kz, &works, wanted, plane, fwd, fft);
                 let mut parts = plane[..K * n * n].chunks(n * n);
                 finish(kz, std::array::from_fn(|_| parts.next().unwrap()));
             }
@@ -290,8 +271,8 @@ impl Fft3 {
     /// The inverse y–z passes of KI spectra after [`Fft3::inverse_x_with`]
     /// and the forward z–y passes of KO fields built from them, slab by
     /// slab while the slab is in cache, with no physical arrays:
-    /// per x slab, the y transforms of the KI slabs (in place in
-    /// `xpassed`), then per group of z lines the c2r of every field,
+    /// per x slab, the y transforms of the KI slabs (into scratch; the
+    /// inputs are only read), then per group of z lines the c2r of every field,
     /// `combine(ix, iy0, inputs, outputs)` (the KI fields' lines
     /// `iy0 .. iy0 + g` on the grid, times N³, into the KO fields' lines)
     /// and their r2c, and the forward y transforms. Finish with
@@ -376,75 +357,31 @@ impl Fft3 {
     /// of up to TILE values, no gather in the y–z passes); which lines were
     /// zero is kept for them until the next call.
     pub fn inverse_x_with<const K: usize>(&mut self, outs: [&mut [C64]; K], fill: impl Fn(usize, usize, &mut [&mut [C64]; K]) -> bool + Sync) {
-        let (n, nzc, pb) = (self.n, self.nzc, self.planes);
+        let (nzc, pb) = (self.nzc, self.planes);
         assert!(K <= MAX_LINES, "at most {MAX_LINES} fields per inverse_x_with, {K} asked");
         for o in &outs {
             assert_eq!(o.len(), self.spectral_len());
         }
         let mut outs = outs;
         let ptr: [Shared; K] = std::array::from_fn(|k| Shared(outs[k].as_mut_ptr()));
-        let (inv, nonzero) = (&self.inv, &self.nonzero);
-        let tile = TILE.min(n);
-        let sl = nzc * n;
+        let (inv, nonzero) = (&*self.inv, &self.nonzero[..]);
         self.pool[..nzc.div_ceil(pb)].par_iter_mut().enumerate().for_each(|(c, s)| {
             let Scratch { xtile, fft, .. } = s;
             for kz in c * pb..((c + 1) * pb).min(nzc) {
-                for ky0 in (0..n).step_by(tile) {
-                    let t = tile.min(n - ky0);
-                    // xtile: (k, j, x) for ky = ky0 + j.
-                    for j in 0..t {
-                        let mut lines: [&mut [C64]; K] = {
-                            let mut parts = xtile.chunks_mut(tile * n).map(|f| &mut f[j * n..(j + 1) * n]);
-                            std::array::from_fn(|_| parts.next().unwrap())
-                        };
-                        let nz = fill(kz, ky0 + j, &mut lines);
-                        nonzero[kz * n + ky0 + j].store(nz, Ordering::Relaxed);
-                        if nz {
-                            for line in lines.iter_mut() {
-                                inv.process_with_scratch(line, fft);
-                            }
-                        }
-                    }
-                    // Runs [j0, j1) of non-zero lines: the zero lines are not stored.
-                    let nz = |j: usize| nonzero[kz * n + ky0 + j].load(Ordering::Relaxed);
-                    let mut runs = [(0, 0); TILE];
-                    let mut nr = 0;
-                    let mut j = 0;
-                    while j < t {
-                        if nz(j) {
-                            let j0 = j;
-                            while j < t && nz(j) {
-                                j += 1;
-                            }
-                            runs[nr] = (j0, j);
-                            nr += 1;
-                        } else {
-                            j += 1;
-                        }
-                    }
-                    for (k, p) in ptr.iter().enumerate() {
-                        let tk = &xtile[k * tile * n..(k + 1) * tile * n];
-                        // SAFETY: the runs (x, kz, ky0..ky0 + t) of plane kz belong to this task alone; `outs` is borrowed mutably for the call.
-                        let out = unsafe { p.slice(0, n * sl) };
-                        // Four x at a time: each cache line of the tile is read once.
-                        for x0 in (0..n).step_by(4) {
-                            let w = 4.min(n - x0);
-                            for &(j0, j1) in &runs[..nr] {
-                                for j in j0..j1 {
-                                    for q in 0..w {
-                                        out[(x0 + q) * sl + kz * n + ky0 + j] = tk[j * n + x0 + q];
-                                    }
-                                }
-                            }
-                        }
-                    }
-                }
+                // SAFETY: the tasks store disjoint runs of `outs` (their own kz planes); `outs` is borrowed mutably for the call.
+                unsafe { x_pass_plane(kz, nzc, inv, xtile, fft, nonzero, &ptr, |ky, lines: &mut [&mut [C64]; K]| fill(kz, ky, lines)) };
             }
         });
+        self.snapshot_nonzero();
+    }
+
+    /// Copy the x pass's zero-line flags for the y–z passes.
+    fn snapshot_nonzero(&mut self) {
+        let n = self.n;
         for (f, a) in self.nz_line.iter_mut().zip(&self.nonzero) {
             *f = a.load(Ordering::Relaxed);
         }
-        for kz in 0..nzc {
+        for kz in 0..self.nzc {
             self.nz_plane[kz] = self.nz_line[kz * n..(kz + 1) * n].iter().any(|&v| v);
         }
     }
@@ -472,6 +409,102 @@ impl Fft3 {
                 }
             }
         });
+    }
+}
+
+/// One kz plane of the inverse x pass: per tile of TILE lines, `fill(ky,
+/// lines)` and the x transforms in `xtile`, then the non-zero lines stored
+/// transposed into the x-slab layout of `outs`.
+///
+/// SAFETY: no other task may touch the runs `(x, kz, ·)` of `outs` meanwhile.
+#[allow(clippy::too_many_arguments)]
+unsafe fn x_pass_plane<const K: usize>(
+    kz: usize,
+    nzc: usize,
+    inv: &dyn Fft<f64>,
+    xtile: &mut [C64],
+    fft: &mut [C64],
+    nonzero: &[AtomicBool],
+    outs: &[Shared; K],
+    fill: impl Fn(usize, &mut [&mut [C64]; K]) -> bool,
+) {
+    let n = inv.len();
+    let tile = TILE.min(n);
+    let sl = nzc * n;
+    for ky0 in (0..n).step_by(tile) {
+        let t = tile.min(n - ky0);
+        // xtile: (k, j, x) for ky = ky0 + j.
+        for j in 0..t {
+            let mut lines: [&mut [C64]; K] = {
+                let mut parts = xtile.chunks_mut(tile * n).map(|f| &mut f[j * n..(j + 1) * n]);
+                std::array::from_fn(|_| parts.next().unwrap())
+            };
+            let nz = fill(ky0 + j, &mut lines);
+            nonzero[kz * n + ky0 + j].store(nz, Ordering::Relaxed);
+            if nz {
+                for line in lines.iter_mut() {
+                    inv.process_with_scratch(line, fft);
+                }
+            }
+        }
+        // Runs [j0, j1) of non-zero lines: the zero lines are not stored.
+        let nz = |j: usize| nonzero[kz * n + ky0 + j].load(Ordering::Relaxed);
+        let mut runs = [(0, 0); TILE];
+        let mut nr = 0;
+        let mut j = 0;
+        while j < t {
+            if nz(j) {
+                let j0 = j;
+                while j < t && nz(j) {
+                    j += 1;
+                }
+                runs[nr] = (j0, j);
+                nr += 1;
+            } else {
+                j += 1;
+            }
+        }
+        for (k, p) in outs.iter().enumerate() {
+            let tk = &xtile[k * tile * n..(k + 1) * tile * n];
+            let out = p.slice(0, n * sl);
+            // Four x at a time: each cache line of the tile is read once.
+            for x0 in (0..n).step_by(4) {
+                let w = 4.min(n - x0);
+                for &(j0, j1) in &runs[..nr] {
+                    for j in j0..j1 {
+                        for q in 0..w {
+                            out[(x0 + q) * sl + kz * n + ky0 + j] = tk[j * n + x0 + q];
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Gather kz plane `(ky, x)` of K work arrays `(x, kz, ky)` into `plane`
+/// (eight x at a time) and x-transform the wanted lines; the others are
+/// zeros.
+fn forward_plane<const K: usize>(kz: usize, works: &[&[C64]; K], wanted: impl Fn(usize, usize) -> bool, plane: &mut [C64], fwd: &dyn Fft<f64>, fft: &mut [C64]) {
+    let n = fwd.len();
+    let sl = (n / 2 + 1) * n;
+    let g = run_len(n);
+    for (k, work) in works.iter().enumerate() {
+        let pk = &mut plane[k * n * n..(k + 1) * n * n];
+        for ix0 in (0..n).step_by(g) {
+            for ky in (0..n).filter(|&ky| wanted(kz, ky)) {
+                for (t, v) in pk[ky * n + ix0..ky * n + ix0 + g].iter_mut().enumerate() {
+                    *v = work[(ix0 + t) * sl + kz * n + ky];
+                }
+            }
+        }
+        for (ky, line) in pk.chunks_mut(n).enumerate() {
+            if wanted(kz, ky) {
+                fwd.process_with_scratch(line, fft);
+            } else {
+                line.fill(C64::default());
+            }
+        }
     }
 }
 
