@@ -9,7 +9,7 @@ use turb_agglom::spectral::{Dealias, Fft3, NsParams, SpectralNs, Viscous, C64};
 fn main() {
     let sizes: Vec<usize> = std::env::var("SPECTRAL_BENCH_N").ok().map(|s| s.split(',').filter_map(|v| v.trim().parse().ok()).collect()).unwrap_or_else(|| vec![128]);
     let particles: bool = std::env::var("SPECTRAL_BENCH_PARTICLES").map(|v| v != "0").unwrap_or(true);
-    println!("pseudo-spectral solver: transform pair, RK4 step (4 stages, 9 transforms each + 3 for the particle force), fluid alone and two-way coupled");
+    println!("pseudo-spectral solver: transform pair, RK4 step (4 stages, 9 transforms each (the x pass of 8) + 3 for the particle force), fluid alone and two-way coupled");
     for &n in &sizes {
         for threads in [1, 2] {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
@@ -47,7 +47,7 @@ fn main() {
                 let q = ns.profile;
                 let st = 4.0 * steps as f64 / 1e3;
                 println!(
-                    "        per stage: x pass of the 6 inverse (with û, ω̂) {:.1} ms, per x slab y–z inverse + u×ω + z–y forward {:.1} ms, x pass of the 3 forward (with projection, RK) {:.1} ms",
+                    "        per stage: x pass of 5 inverse (with û, i kx û_z, i kx û_y) {:.1} ms, per x slab ω̂ + 6 y–z inverse + u×ω + 3 z–y forward {:.1} ms, x pass of the 3 forward (with projection, RK) {:.1} ms",
                     q.inverse_x / st,
                     q.slabs / st,
                     q.planes / st

@@ -62,6 +62,8 @@ struct Scratch {
     zlines: Vec<f64>,
     /// Up to [`MAX_LINES`] y-transformed slabs `(kz, iy)` (inverse y–z).
     yslab: Vec<C64>,
+    /// Up to [`MAX_LINES`] x-passed rows of a slab (fused slab pass).
+    rows: Vec<C64>,
     /// One `(ky, kx)` plane per field (forward x pass).
     plane: Vec<C64>,
     /// Up to [`MAX_LINES`] fields' tiles of TILE x lines (inverse x pass).
@@ -144,6 +146,7 @@ impl Fft3 {
                 fft: vec![C64::default(); fft_len],
                 zlines: vec![0.0; MAX_LINES * G * n],
                 yslab: vec![C64::default(); MAX_LINES * nzc * n],
+                rows: vec![C64::default(); MAX_LINES * n],
                 plane: vec![C64::default(); fields * n * n],
                 xtile: vec![C64::default(); MAX_LINES * TILE.min(n) * n],
             })
@@ -268,26 +271,30 @@ impl Fft3 {
         });
     }
 
-    /// The inverse y–z passes of KI spectra after [`Fft3::inverse_x_with`]
-    /// and the forward z–y passes of KO fields built from them, slab by
-    /// slab while the slab is in cache, with no physical arrays:
-    /// per x slab, the y transforms of the KI slabs (into scratch; the
-    /// inputs are only read), then per group of z lines the c2r of every field,
-    /// `combine(ix, iy0, inputs, outputs)` (the KI fields' lines
-    /// `iy0 .. iy0 + g` on the grid, times N³, into the KO fields' lines)
-    /// and their r2c, and the forward y transforms. Finish with
-    /// [`Fft3::forward_planes`] (same `need`). Bitwise the same as
-    /// [`Fft3::inverse_yz`] of each input, then [`Fft3::forward_slabs`]
-    /// with `combine` as its `src`.
-    pub fn inverse_forward_slabs<const KI: usize, const KO: usize>(
+    /// The inverse y–z passes after [`Fft3::inverse_x_with`] and the
+    /// forward z–y passes of KO fields built from them, slab by slab while
+    /// the slab is in cache, with no physical arrays. Per x slab and kz
+    /// row, `form(kz, rows_in, rows)` builds the KI rows to be
+    /// y-transformed (ky fastest) from the KX x-passed rows (`xpassed`, the
+    /// zero lines read as zeros), so fields that differ only by factors of
+    /// ky and kz need no x pass of their own; then per group of z lines the
+    /// c2r of the KI fields, `combine(ix, iy0, inputs, outputs)` (their
+    /// lines `iy0 .. iy0 + g` on the grid, times N³, into the KO fields'
+    /// lines) and their r2c, and the forward y transforms. Finish with
+    /// [`Fft3::forward_planes`] (same `need`). With `form` the identity,
+    /// bitwise the same as [`Fft3::inverse_yz`] of each input and then
+    /// [`Fft3::forward_slabs`] with `combine` as its `src`; with KO = 0,
+    /// `combine` only receives the grid lines (to store them, say).
+    pub fn inverse_forward_slabs<const KX: usize, const KI: usize, const KO: usize>(
         &mut self,
-        xpassed: [&[C64]; KI],
+        xpassed: [&[C64]; KX],
         need: Option<&[bool]>,
+        form: impl Fn(usize, [&[C64]; KX], [&mut [C64]; KI]) + Sync,
         combine: impl Fn(usize, usize, [&[f64]; KI], [&mut [f64]; KO]) + Sync,
     ) {
         let (n, nzc, b) = (self.n, self.nzc, self.block);
         assert!(KO <= self.fields, "Fft3 was built for {} fields, {KO} asked", self.fields);
-        assert!(KI <= MAX_LINES, "at most {MAX_LINES} fields in, {KI} asked");
+        assert!(KI <= MAX_LINES && KX <= MAX_LINES, "at most {MAX_LINES} fields in, {KX} → {KI} asked");
         for x in &xpassed {
             assert_eq!(x.len(), self.spectral_len());
         }
@@ -299,18 +306,37 @@ impl Fft3 {
         let (r2c, c2r, fwd, inv, need_plane) = (&*self.r2c, &*self.c2r, &*self.fwd, &*self.inv, &self.need_plane[..]);
         let (nz_line, nz_plane) = (&self.nz_line[..], &self.nz_plane[..]);
         self.pool[..n.div_ceil(b)].par_iter_mut().enumerate().for_each(|(c, s)| {
-            let Scratch { line_r, line_c, fft, zlines, yslab, .. } = s;
+            let Scratch { line_r, line_c, fft, zlines, yslab, rows, .. } = s;
             for ix in c * b..((c + 1) * b).min(n) {
                 // SAFETY: this task alone writes slab ix of the work arrays; the inputs are only read.
                 let mut slabs: [&mut [C64]; KO] = std::array::from_fn(|k| unsafe { works[k].slice(ix * sl, sl) });
-                let mut ys = yslab.chunks_mut(sl);
-                let xs: [&mut [C64]; KI] = std::array::from_fn(|k| {
-                    let y = ys.next().unwrap();
-                    y_inverse(inv, &ins[k][ix * sl..(ix + 1) * sl], y, nz_line, nz_plane, fft);
-                    y
-                });
+                let ys = &mut yslab[..KI * sl];
+                for kz in 0..nzc {
+                    if !nz_plane[kz] {
+                        ys.chunks_mut(sl).for_each(|y| y[kz * n..(kz + 1) * n].fill(C64::default()));
+                        continue;
+                    }
+                    let keep = &nz_line[kz * n..(kz + 1) * n];
+                    for (k, r) in rows.chunks_mut(n).take(KX).enumerate() {
+                        let src = &ins[k][ix * sl + kz * n..ix * sl + (kz + 1) * n];
+                        for ((d, v), &kp) in r.iter_mut().zip(src).zip(keep) {
+                            *d = if kp { *v } else { C64::default() };
+                        }
+                    }
+                    {
+                        let mut r = rows.chunks(n);
+                        let mut out = ys.chunks_mut(sl).map(|y| &mut y[kz * n..(kz + 1) * n]);
+                        form(kz, std::array::from_fn(|_| r.next().unwrap()), std::array::from_fn(|_| out.next().unwrap()));
+                    }
+                    for y in ys.chunks_mut(sl) {
+                        let r = &mut y[kz * n..(kz + 1) * n];
+                        if !is_zero(r) {
+                            inv.process_with_scratch(r, fft);
+                        }
+                    }
+                }
                 for iy0 in (0..n).step_by(g) {
-                    for (k, x) in xs.iter().enumerate() {
+                    for (k, x) in ys.chunks(sl).enumerate() {
                         c2r_from_slab(c2r, x, iy0, line_c, &mut zlines[k * g * n..(k + 1) * g * n], fft);
                     }
                     {
@@ -764,7 +790,11 @@ mod tests {
         // Slab by slab.
         let (xa, xb) = x_pass(&mut t);
         let seen = std::sync::Mutex::new(vec![false; n * n]);
-        t.inverse_forward_slabs::<2, 2>([&xa, &xb], Some(&need), |ix, iy0, [u, v], [p, q]| {
+        let copy = |_: usize, [p, q]: [&[C64]; 2], [a, b]: [&mut [C64]; 2]| {
+            a.copy_from_slice(p);
+            b.copy_from_slice(q);
+        };
+        t.inverse_forward_slabs::<2, 2, 2>([&xa, &xb], Some(&need), copy, |ix, iy0, [u, v], [p, q]| {
             let o = (ix * n + iy0) * n;
             assert_eq!(u, &ga[o..o + u.len()], "slab {ix}, lines from {iy0}: the grid values");
             for i in 0..p.len() {

@@ -87,6 +87,13 @@ pub trait Coupling {
     fn spread(&mut self, out: [&mut [f64]; 3]) -> bool;
 }
 
+/// A grid field shared by the tasks of one parallel pass, each writing its
+/// own lines.
+#[derive(Clone, Copy)]
+struct PtrF(*mut f64);
+unsafe impl Send for PtrF {}
+unsafe impl Sync for PtrF {}
+
 #[derive(Clone, Copy)]
 struct Ptr(*mut C64);
 unsafe impl Send for Ptr {}
@@ -148,7 +155,7 @@ pub struct SpectralNs {
     line_kept: Vec<bool>,
     acc: [Vec<C64>; 3],
     stage: [Vec<C64>; 3],
-    wk: [Vec<C64>; 6],
+    wk: [Vec<C64>; 5],
     /// Per axis, e^{−ν k_i² Δt/2} of the current step: their product is the
     /// half-step integrating factor e^{−ν k² Δt/2}.
     eh: [Vec<f64>; 3],
@@ -173,8 +180,8 @@ pub struct SpectralNs {
 /// Accumulated wall time (seconds) of the parts of the RK stages.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct StageProfile {
-    /// The x pass of the six inverse transforms, fused with forming the
-    /// shifted û and ω̂ = i k × û.
+    /// The x pass of the five inverse transforms, fused with forming the
+    /// shifted û and i kx û_z, i kx û_y.
     pub inverse_x: f64,
     /// The inverse y–z passes, u × ω and the forward z–y passes (per slab
     /// without particles; through grid fields with them).
@@ -445,9 +452,11 @@ impl SpectralNs {
 
     /// Stage `s` of RK4: evaluate the right-hand side at the stage input
     /// (û for s = 0, the stage array otherwise) and combine, in three
-    /// fused passes over the spectra: (1) the shifted û and ω̂ = i k × û
-    /// formed line by line inside the six inverse transforms' x pass;
-    /// (2) per x slab, the inverse y–z passes, u × ω on the grid lines and
+    /// fused passes over the spectra: (1) the x pass of five inverse
+    /// transforms, the shifted û and i kx û_z, i kx û_y formed line by
+    /// line inside it; (2) per x slab, ω̂ = i k × û formed row by row from
+    /// those five (the ky and kz factors commute with the x transforms),
+    /// the six inverse y–z passes, u × ω on the grid lines and
     /// the forward z–y passes, with no grid field stored (the first stage
     /// of a step with particles instead writes u and ω to `phys` for the
     /// particles and transforms u × ω from there); (3) the forward x
@@ -458,30 +467,28 @@ impl SpectralNs {
         let pl = n * n;
         let t0 = std::time::Instant::now();
         self.set_phase(shift);
-        // 1. Shifted û and ω̂ = i k × û, inverse transformed.
+        // 1. Shifted û, i kx û_z and i kx û_y: the x pass.
         {
             let src = if s == 0 { ptrs(&mut self.u_hat) } else { ptrs(&mut self.stage) };
             let (phase, line_kept) = (&self.phase, &self.line_kept);
-            let [w0, w1, w2, w3, w4, w5] = &mut self.wk;
-            self.fft.inverse_x_with::<6>([w0, w1, w2, w3, w4, w5], |kz, ky, lines| {
+            let [w0, w1, w2, w3, w4] = &mut self.wk;
+            self.fft.inverse_x_with::<5>([w0, w1, w2, w3, w4], |kz, ky, lines| {
                 if !line_kept[kz * n + ky] {
                     return false;
                 }
                 let pyz = phase[1][ky] * phase[2][kz];
-                let (ky_f, kz_f) = (wavenumber(ky, n), kz as f64);
-                let i = C64::new(0.0, 1.0);
                 let base = (kz * n + ky) * n;
                 for kx in 0..n {
-                    let (m, kx_f) = (base + kx, wavenumber(kx, n));
+                    let m = base + kx;
+                    let ikx = C64::new(0.0, wavenumber(kx, n));
                     let ph = phase[0][kx] * pyz;
                     // SAFETY: the source arrays are only read during the pass.
                     let u = unsafe { [src[0].get(m) * ph, src[1].get(m) * ph, src[2].get(m) * ph] };
                     lines[0][kx] = u[0];
                     lines[1][kx] = u[1];
                     lines[2][kx] = u[2];
-                    lines[3][kx] = i * (u[2] * ky_f - u[1] * kz_f);
-                    lines[4][kx] = i * (u[0] * kz_f - u[2] * kx_f);
-                    lines[5][kx] = i * (u[1] * kx_f - u[0] * ky_f);
+                    lines[3][kx] = ikx * u[2];
+                    lines[4][kx] = ikx * u[1];
                 }
                 true
             });
@@ -499,13 +506,28 @@ impl SpectralNs {
         // maximum of the first stage taken from the slabs' u lines.
         // Otherwise u and ω on the grid, Δt, the particles and their
         // force, then the forward z–y passes of u × ω from the grid.
+        // û and ω̂ = i k × û rows from the x-passed û and i kx û_z, i kx û_y
+        // (the ky and kz factors commute with the x transforms).
+        let form = |kz: usize, [a, b, c, d, e]: [&[C64]; 5], [u0, u1, u2, o0, o1, o2]: [&mut [C64]; 6]| {
+            let kz_f = kz as f64;
+            let i = C64::new(0.0, 1.0);
+            for ky in 0..n {
+                let ky_f = wavenumber(ky, n);
+                u0[ky] = a[ky];
+                u1[ky] = b[ky];
+                u2[ky] = c[ky];
+                o0[ky] = i * (c[ky] * ky_f - b[ky] * kz_f);
+                o1[ky] = i * (a[ky] * kz_f) - d[ky];
+                o2[ky] = e[ky] - i * (a[ky] * ky_f);
+            }
+        };
         if coupling.is_none() {
             let rows = &self.cfl_rows;
             if first {
                 rows.iter().flatten().for_each(|r| r.store(0, Ordering::Relaxed));
             }
-            let [w0, w1, w2, w3, w4, w5] = &self.wk;
-            self.fft.inverse_forward_slabs::<6, 3>([w0, w1, w2, w3, w4, w5], Some(line_kept), |ix, _, [a0, a1, a2, b0, b1, b2], [x, y, z]| {
+            let [w0, w1, w2, w3, w4] = &self.wk;
+            self.fft.inverse_forward_slabs::<5, 6, 3>([w0, w1, w2, w3, w4], Some(line_kept), form, |ix, _, [a0, a1, a2, b0, b1, b2], [x, y, z]| {
                 cross(a0, a1, a2, b0, b1, b2, x, y, z);
                 if first {
                     for (r, a) in rows[ix].iter().zip([a0, a1, a2]) {
@@ -522,9 +544,15 @@ impl SpectralNs {
             }
             self.profile.slabs += t1.elapsed().as_secs_f64();
         } else {
-            for c in 0..6 {
-                self.fft.inverse_yz(&self.wk[c], &mut self.phys[c]);
-            }
+            let ph: [PtrF; 6] = std::array::from_fn(|c| PtrF(self.phys[c].as_mut_ptr()));
+            let [w0, w1, w2, w3, w4] = &self.wk;
+            self.fft.inverse_forward_slabs::<5, 6, 0>([w0, w1, w2, w3, w4], Some(line_kept), form, |ix, iy0, lines, []| {
+                let o = (ix * n + iy0) * n;
+                for (p, l) in ph.iter().zip(lines) {
+                    // SAFETY: each call writes only its own z lines of the grid fields.
+                    unsafe { std::slice::from_raw_parts_mut(p.0.add(o), l.len()) }.copy_from_slice(l);
+                }
+            });
             let t2 = std::time::Instant::now();
             self.profile.slabs += (t2 - t1).as_secs_f64();
             if first {
