@@ -12,25 +12,29 @@
 //!   from the slabs' rows (eight rows at a time) and the x transforms run
 //!   on it;
 //! - inverse, the same backwards: per kz plane, the x transforms of tiles
-//!   of [`TILE`] lines, stored transposed into the x-slab layout (runs of
-//!   TILE values); per x slab, the y transforms in place and c2r of every
-//!   z line straight into the physical array.
+//!   of [`TILE`] lines, the non-zero ones stored transposed into the
+//!   x-slab layout (runs of up to TILE values); per x slab, the y
+//!   transforms into per-task scratch (the x-passed array is only read,
+//!   so it is never written back) and c2r of every z line straight into
+//!   the physical array.
 //!
 //! The solver uses the passes separately: [`Fft3::inverse_x_with`] forms
 //! each x line of several spectra just before its transform (no separate
-//! pass to build the shifted û and ω̂); [`Fft3::inverse_forward_slabs`]
-//! runs, slab by slab while the slab is in cache, the inverse y–z passes,
-//! the caller's product (u × ω) and the forward z–y passes, so no grid
-//! field is stored; [`Fft3::forward_planes`] hands each finished kz plane
-//! to the caller (projection and RK update while the plane is in cache).
-//! Lines a dealiased solver never uses are not transformed: zero lines of
-//! the inverse, unwanted lines of the forward.
+//! pass to build the shifted û); [`Fft3::inverse_forward_slabs`] runs,
+//! slab by slab while the slab is in cache, the forming of the rows to be
+//! y-transformed (ω̂ from the x-passed û), the inverse y–z passes, the
+//! caller's product (u × ω) and the forward z–y passes, so no grid field
+//! is stored; [`Fft3::forward_planes`] hands each finished kz plane to the
+//! caller (projection and RK update while the plane is in cache). Lines a
+//! dealiased solver never uses are not transformed: zero lines of the
+//! inverse, unwanted lines of the forward.
 //!
 //! Plans are made once; every buffer (work array, per-task scratch) is
 //! allocated at construction, so a transform allocates nothing. The forward
 //! transform is unnormalised; the inverse is the exact inverse times N³
-//! (the solver folds the 1/N³ into its own passes). Results do not depend on the thread count: each
-//! line is transformed by the same plan whatever thread runs it.
+//! (the solver folds the 1/N³ into its own passes). Results do not
+//! depend on the thread count: each line is transformed by the same plan
+//! whatever thread runs it.
 use rayon::prelude::*;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 use rustfft::num_complex::Complex;

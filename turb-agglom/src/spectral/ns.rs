@@ -320,7 +320,7 @@ impl SpectralNs {
         });
     }
 
-    /// The physical velocity into `out` (uses the spectral work arrays).
+    /// The physical velocity into `out`.
     pub fn velocity(&mut self, out: &mut [Vec<f64>; 3]) {
         for c in 0..3 {
             self.fft.inverse(&self.u_hat[c], &mut out[c]);
@@ -501,11 +501,6 @@ impl SpectralNs {
         if first {
             self.fp_on = false;
         }
-        // 2. u × ω. Without particles to sample: the y–z inverse, u × ω and
-        // the z–y forward slab by slab (no grid fields), with the CFL
-        // maximum of the first stage taken from the slabs' u lines.
-        // Otherwise u and ω on the grid, Δt, the particles and their
-        // force, then the forward z–y passes of u × ω from the grid.
         // û and ω̂ = i k × û rows from the x-passed û and i kx û_z, i kx û_y
         // (the ky and kz factors commute with the x transforms).
         let form = |kz: usize, [a, b, c, d, e]: [&[C64]; 5], [u0, u1, u2, o0, o1, o2]: [&mut [C64]; 6]| {
@@ -521,6 +516,11 @@ impl SpectralNs {
                 o2[ky] = e[ky] - i * (a[ky] * ky_f);
             }
         };
+        // 2. u × ω. Without particles to sample: the y–z inverse, u × ω and
+        // the z–y forward slab by slab (no grid fields), with the CFL
+        // maximum of the first stage taken from the slabs' u lines.
+        // Otherwise u and ω on the grid, Δt, the particles and their
+        // force, then the forward z–y passes of u × ω from the grid.
         if coupling.is_none() {
             let rows = &self.cfl_rows;
             if first {
