@@ -12,7 +12,7 @@
 //!   from the slabs' rows (eight rows at a time) and the x transforms run
 //!   on it;
 //! - inverse, the same backwards: per kz plane, the x transforms of tiles
-//!   of [`TILE`] lines, the non-zero ones stored transposed into the
+//!   of `TILE` (64) lines, the non-zero ones stored transposed into the
 //!   x-slab layout (runs of up to TILE values); per x slab, the y
 //!   transforms into per-task scratch (the x-passed array is only read,
 //!   so it is never written back) and c2r of every z line straight into
@@ -381,7 +381,7 @@ impl Fft3 {
     /// into scratch and returns true, or returns false if all of them are
     /// zero (it need not write them then: zero lines are neither
     /// transformed nor stored, and the y–z passes read them as zeros). The
-    /// transformed lines of [`TILE`] consecutive ky are stored transposed
+    /// transformed lines of `TILE` (64) consecutive ky are stored transposed
     /// into `outs`, in the x-slab layout `(x, kz, ky)` that
     /// [`Fft3::inverse_yz`] and [`Fft3::inverse_forward_slabs`] read (runs
     /// of up to TILE values, no gather in the y–z passes); which lines were
