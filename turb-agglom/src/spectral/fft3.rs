@@ -68,6 +68,9 @@ struct Scratch {
     yslab: Vec<C64>,
     /// Up to [`MAX_LINES`] x-passed rows of a slab (fused slab pass).
     rows: Vec<C64>,
+    /// One forward slab `(kz, iy)` per field, finished here and then
+    /// copied row by row into the work arrays.
+    fslab: Vec<C64>,
     /// One `(ky, kx)` plane per field (forward x pass).
     plane: Vec<C64>,
     /// Up to [`MAX_LINES`] fields' tiles of TILE x lines (inverse x pass).
@@ -151,6 +154,7 @@ impl Fft3 {
                 zlines: vec![0.0; MAX_LINES * G * n],
                 yslab: vec![C64::default(); MAX_LINES * nzc * n],
                 rows: vec![C64::default(); MAX_LINES * n],
+                fslab: vec![C64::default(); fields * nzc * n],
                 plane: vec![C64::default(); fields * n * n],
                 xtile: vec![C64::default(); MAX_LINES * TILE.min(n) * n],
             })
@@ -233,21 +237,21 @@ impl Fft3 {
         let works: [Shared; K] = std::array::from_fn(|k| Shared(self.work[k].as_mut_ptr()));
         let (r2c, fwd, need_plane) = (&*self.r2c, &*self.fwd, &self.need_plane[..]);
         self.pool[..n.div_ceil(b)].par_iter_mut().enumerate().for_each(|(c, s)| {
-            let Scratch { line_r, line_c, fft, .. } = s;
+            let Scratch { line_r, line_c, fft, fslab, .. } = s;
             for ix in c * b..((c + 1) * b).min(n) {
-                // SAFETY: this task alone writes slab ix of each work array.
-                let mut slabs: [&mut [C64]; K] = std::array::from_fn(|k| unsafe { works[k].slice(ix * sl, sl) });
                 for iy0 in (0..n).step_by(g) {
                     {
                         let mut parts = line_r[..K * g * n].chunks_mut(g * n);
                         src(ix, iy0, std::array::from_fn(|_| parts.next().unwrap()));
                     }
-                    for (k, slab) in slabs.iter_mut().enumerate() {
+                    for (k, slab) in fslab.chunks_mut(sl).take(K).enumerate() {
                         r2c_into_slab(r2c, &mut line_r[k * g * n..(k + 1) * g * n], line_c, fft, slab, iy0);
                     }
                 }
-                for slab in slabs.iter_mut() {
+                for (w, slab) in works.iter().zip(fslab.chunks_mut(sl)) {
                     y_forward(fwd, slab, n, need_plane, fft);
+                    // SAFETY: this task alone writes slab ix of each work array.
+                    store_rows(slab, unsafe { w.slice(ix * sl, sl) }, n, need_plane);
                 }
             }
         });
@@ -310,10 +314,8 @@ impl Fft3 {
         let (r2c, c2r, fwd, inv, need_plane) = (&*self.r2c, &*self.c2r, &*self.fwd, &*self.inv, &self.need_plane[..]);
         let (nz_line, nz_plane) = (&self.nz_line[..], &self.nz_plane[..]);
         self.pool[..n.div_ceil(b)].par_iter_mut().enumerate().for_each(|(c, s)| {
-            let Scratch { line_r, line_c, fft, zlines, yslab, rows, .. } = s;
+            let Scratch { line_r, line_c, fft, zlines, yslab, rows, fslab, .. } = s;
             for ix in c * b..((c + 1) * b).min(n) {
-                // SAFETY: this task alone writes slab ix of the work arrays; the inputs are only read.
-                let mut slabs: [&mut [C64]; KO] = std::array::from_fn(|k| unsafe { works[k].slice(ix * sl, sl) });
                 let ys = &mut yslab[..KI * sl];
                 for kz in 0..nzc {
                     if !nz_plane[kz] {
@@ -348,12 +350,14 @@ impl Fft3 {
                         let mut out = line_r[..KO * g * n].chunks_mut(g * n);
                         combine(ix, iy0, std::array::from_fn(|_| inp.next().unwrap()), std::array::from_fn(|_| out.next().unwrap()));
                     }
-                    for (k, slab) in slabs.iter_mut().enumerate() {
+                    for (k, slab) in fslab.chunks_mut(sl).take(KO).enumerate() {
                         r2c_into_slab(r2c, &mut line_r[k * g * n..(k + 1) * g * n], line_c, fft, slab, iy0);
                     }
                 }
-                for slab in slabs.iter_mut() {
+                for (w, slab) in works.iter().zip(fslab.chunks_mut(sl)) {
                     y_forward(fwd, slab, n, need_plane, fft);
+                    // SAFETY: this task alone writes slab ix of each work array.
+                    store_rows(slab, unsafe { w.slice(ix * sl, sl) }, n, need_plane);
                 }
             }
         });
@@ -595,6 +599,16 @@ fn r2c_into_slab(r2c: &dyn RealToComplex<f64>, lines: &mut [f64], line_c: &mut [
     for kz in 0..nzc {
         for (q, v) in slab[kz * n + iy0..kz * n + iy0 + g].iter_mut().enumerate() {
             *v = line_c[q * nzc + kz];
+        }
+    }
+}
+
+/// Copy the wanted kz rows of a finished slab (scratch) into its work
+/// array slab: whole contiguous rows, the others are never read.
+fn store_rows(slab: &[C64], out: &mut [C64], n: usize, need_plane: &[bool]) {
+    for ((src, dst), &need) in slab.chunks(n).zip(out.chunks_mut(n)).zip(need_plane) {
+        if need {
+            dst.copy_from_slice(src);
         }
     }
 }
