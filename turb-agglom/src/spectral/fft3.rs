@@ -108,7 +108,8 @@ pub struct Fft3 {
     inv: Arc<dyn Fft<f64>>,
     /// Fields one [`Fft3::forward_with`] call may transform together.
     fields: usize,
-    /// Work arrays `(ix, kz, iy)` of the forward transform, one per field.
+    /// Work arrays `(ix, kz, iy)` of the forward transform, one per field;
+    /// the first is also the x-passed array of [`Fft3::inverse`].
     work: Vec<Vec<C64>>,
     /// Whether a kz plane needs its y transforms (forward).
     need_plane: Vec<bool>,
