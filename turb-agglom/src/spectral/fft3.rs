@@ -646,6 +646,11 @@ mod tests {
         v
     }
 
+    /// Two smooth periodic fields with many modes.
+    fn two_fields(n: usize) -> (Vec<f64>, Vec<f64>) {
+        (field(n, |x, y, z| (x + 0.3).sin() * (2.0 * y).cos() + (3.0 * z - x).sin()), field(n, |x, y, z| (y * z).sin().exp() - (x - 2.0 * y).cos()))
+    }
+
     #[test]
     fn a_single_mode_lands_on_its_wavenumber() {
         let n = 16;
@@ -682,8 +687,7 @@ mod tests {
     fn fused_forward_of_two_fields_equals_two_forwards_on_the_wanted_lines() {
         let n = 12;
         let mut t = Fft3::with_fields(n, 2);
-        let a = field(n, |x, y, z| (x + 0.3).sin() * (2.0 * y).cos() + (3.0 * z - x).sin());
-        let b = field(n, |x, y, z| (y * z).sin().exp() - (x - 2.0 * y).cos());
+        let (a, b) = two_fields(n);
         // Built from a and b inside the z pass: a + b and a·b.
         let (sum, prod): (Vec<f64>, Vec<f64>) = a.iter().zip(&b).map(|(p, q)| (p + q, p * q)).unzip();
         let mut want = [vec![C64::default(); t.spectral_len()], vec![C64::default(); t.spectral_len()]];
@@ -768,8 +772,7 @@ mod tests {
     fn slab_by_slab_inverse_then_forward_equals_the_passes_through_grid_fields() {
         let n = 12;
         let mut t = Fft3::with_fields(n, 2);
-        let a = field(n, |x, y, z| (x + 0.3).sin() * (2.0 * y).cos() + (3.0 * z - x).sin());
-        let b = field(n, |x, y, z| (y * z).sin().exp() - (x - 2.0 * y).cos());
+        let (a, b) = two_fields(n);
         let (mut sa, mut sb) = (vec![C64::default(); t.spectral_len()], vec![C64::default(); t.spectral_len()]);
         t.forward(&a, &mut sa);
         t.forward(&b, &mut sb);
