@@ -318,30 +318,8 @@ impl Fft3 {
             let Scratch { line_r, line_c, fft, zlines, yslab, rows, fslab, .. } = s;
             for ix in c * b..((c + 1) * b).min(n) {
                 let ys = &mut yslab[..KI * sl];
-                for kz in 0..nzc {
-                    if !nz_plane[kz] {
-                        ys.chunks_mut(sl).for_each(|y| y[kz * n..(kz + 1) * n].fill(C64::default()));
-                        continue;
-                    }
-                    let keep = &nz_line[kz * n..(kz + 1) * n];
-                    for (k, r) in rows.chunks_mut(n).take(KX).enumerate() {
-                        let src = &ins[k][ix * sl + kz * n..ix * sl + (kz + 1) * n];
-                        for ((d, v), &kp) in r.iter_mut().zip(src).zip(keep) {
-                            *d = if kp { *v } else { C64::default() };
-                        }
-                    }
-                    {
-                        let mut r = rows.chunks(n);
-                        let mut out = ys.chunks_mut(sl).map(|y| &mut y[kz * n..(kz + 1) * n]);
-                        form(kz, std::array::from_fn(|_| r.next().unwrap()), std::array::from_fn(|_| out.next().unwrap()));
-                    }
-                    for y in ys.chunks_mut(sl) {
-                        let r = &mut y[kz * n..(kz + 1) * n];
-                        if !is_zero(r) {
-                            inv.process_with_scratch(r, fft);
-                        }
-                    }
-                }
+                let slabs_in: [&[C64]; KX] = std::array::from_fn(|k| &ins[k][ix * sl..(ix + 1) * sl]);
+                y_inverse(inv, slabs_in, ys, rows, nz_line, nz_plane, &form, fft);
                 for iy0 in (0..n).step_by(g) {
                     for (k, x) in ys.chunks(sl).enumerate() {
                         c2r_from_slab(c2r, x, iy0, line_c, &mut zlines[k * g * n..(k + 1) * g * n], fft);
@@ -434,11 +412,12 @@ impl Fft3 {
         let (nz_line, nz_plane) = (&self.nz_line[..], &self.nz_plane[..]);
         let g = run_len(n);
         let sl = nzc * n;
+        let copy = |_: usize, [r]: [&[C64]; 1], [d]: [&mut [C64]; 1]| d.copy_from_slice(r);
         phys.par_chunks_mut(b * n * n).zip(xpassed.par_chunks(b * sl)).zip(self.pool.par_iter_mut()).for_each(|((ph, xs), s)| {
-            let Scratch { yslab, line_c, fft, .. } = s;
+            let Scratch { yslab, rows, line_c, fft, .. } = s;
             let ys = &mut yslab[..sl];
             for (slab, p) in xs.chunks(sl).zip(ph.chunks_mut(n * n)) {
-                y_inverse(inv, slab, ys, nz_line, nz_plane, fft);
+                y_inverse(inv, [slab], ys, rows, nz_line, nz_plane, &copy, fft);
                 for iy0 in (0..n).step_by(g) {
                     c2r_from_slab(c2r, ys, iy0, line_c, &mut p[iy0 * n..(iy0 + g) * n], fft);
                 }
@@ -543,21 +522,45 @@ fn forward_plane<const K: usize>(kz: usize, works: &[&[C64]; K], wanted: impl Fn
     }
 }
 
-/// The y transforms (inverse) of a slab's `(kz, ky)` rows into `out`,
-/// reading only the lines the x pass found non-zero (`nz_line`, the rest
-/// are zeros); zero rows are not transformed.
-fn y_inverse(inv: &dyn Fft<f64>, slab: &[C64], out: &mut [C64], nz_line: &[bool], nz_plane: &[bool], fft: &mut [C64]) {
+/// The y transforms (inverse) of one x slab into `ys` (KI slabs of
+/// scratch): per kz row, the KX x-passed rows are read with the lines the
+/// x pass found zero (`nz_line`) as zeros, `form(kz, rows_in, rows)`
+/// builds the KI rows, and those that are not all zero are transformed;
+/// kz rows without a non-zero line are zeros.
+#[allow(clippy::too_many_arguments)]
+fn y_inverse<const KX: usize, const KI: usize>(
+    inv: &dyn Fft<f64>,
+    slabs: [&[C64]; KX],
+    ys: &mut [C64],
+    rows: &mut [C64],
+    nz_line: &[bool],
+    nz_plane: &[bool],
+    form: &impl Fn(usize, [&[C64]; KX], [&mut [C64]; KI]),
+    fft: &mut [C64],
+) {
     let n = inv.len();
-    for (kz, (src, dst)) in slab.chunks(n).zip(out.chunks_mut(n)).enumerate() {
+    let sl = ys.len() / KI;
+    for kz in 0..sl / n {
         if !nz_plane[kz] {
-            dst.fill(C64::default());
+            ys.chunks_mut(sl).for_each(|y| y[kz * n..(kz + 1) * n].fill(C64::default()));
             continue;
         }
-        for ((d, v), &keep) in dst.iter_mut().zip(src).zip(&nz_line[kz * n..(kz + 1) * n]) {
-            *d = if keep { *v } else { C64::default() };
+        let keep = &nz_line[kz * n..(kz + 1) * n];
+        for (r, slab) in rows.chunks_mut(n).zip(slabs) {
+            for ((d, v), &kp) in r.iter_mut().zip(&slab[kz * n..(kz + 1) * n]).zip(keep) {
+                *d = if kp { *v } else { C64::default() };
+            }
         }
-        if !is_zero(dst) {
-            inv.process_with_scratch(dst, fft);
+        {
+            let mut r = rows.chunks(n);
+            let mut out = ys.chunks_mut(sl).map(|y| &mut y[kz * n..(kz + 1) * n]);
+            form(kz, std::array::from_fn(|_| r.next().unwrap()), std::array::from_fn(|_| out.next().unwrap()));
+        }
+        for y in ys.chunks_mut(sl) {
+            let r = &mut y[kz * n..(kz + 1) * n];
+            if !is_zero(r) {
+                inv.process_with_scratch(r, fft);
+            }
         }
     }
 }
