@@ -11,6 +11,22 @@
 use crate::Vec3;
 use std::f64::consts::PI;
 
+/// The fluid as seen by one particle (interpolated at its centre).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FluidSample {
+    pub u: Vec3,
+    pub vorticity: Vec3,
+    pub void_fraction: f64,
+    /// Fluid acceleration Du/Dt (used by the pressure-gradient and added-mass switches).
+    pub accel: Vec3,
+}
+
+impl Default for FluidSample {
+    fn default() -> Self {
+        Self { u: Vec3::zeros(), vorticity: Vec3::zeros(), void_fraction: 1.0, accel: Vec3::zeros() }
+    }
+}
+
 /// Schiller–Naumann inertial correction `C_I = 1 + 0.15 Re_p^0.687`.
 #[inline]
 pub fn schiller_naumann(re_p: f64) -> f64 {
@@ -108,7 +124,7 @@ impl FluidForceModel {
     /// `m_f Du/Dt`, the explicit part `C_A m_f Du/Dt` of added mass, and the
     /// lifts. (The implicit part of added mass, `−C_A m_f dv/dt`, enters the
     /// integrator as extra inertia: see [`FluidForceModel::inertia_mass`].)
-    pub fn held_force(&self, d: f64, vel: &Vec3, omega: &Vec3, s: &crate::integrate::FluidSample) -> Vec3 {
+    pub fn held_force(&self, d: f64, vel: &Vec3, omega: &Vec3, s: &FluidSample) -> Vec3 {
         let mut f = Vec3::zeros();
         let m_f = self.displaced_mass(d);
         if self.pressure_gradient {

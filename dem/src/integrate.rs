@@ -22,28 +22,12 @@
 //! back to the grid: the exchange conserves momentum exactly.
 use crate::contact::{ContactModel, PairForce, PairKinematics};
 use crate::domain::Domain;
-use crate::fluid_force::FluidForceModel;
+use crate::fluid_force::{FluidForceModel, FluidSample};
 use crate::history::PairState;
 use crate::neighbors::PairList;
 use crate::particles::Particles;
 use crate::Vec3;
 use rayon::prelude::*;
-
-/// The fluid as seen by one particle (interpolated at its centre).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct FluidSample {
-    pub u: Vec3,
-    pub vorticity: Vec3,
-    pub void_fraction: f64,
-    /// Fluid acceleration Du/Dt (used by the pressure-gradient and added-mass switches).
-    pub accel: Vec3,
-}
-
-impl Default for FluidSample {
-    fn default() -> Self {
-        Self { u: Vec3::zeros(), vorticity: Vec3::zeros(), void_fraction: 1.0, accel: Vec3::zeros() }
-    }
-}
 
 /// Particles, their contacts and the contact model.
 #[derive(Clone, Debug)]
@@ -92,8 +76,6 @@ struct Held {
 const CHUNK: usize = 256;
 /// Default of [`DemSystem::par_min_work`].
 pub const PAR_MIN_WORK: usize = 8192;
-/// Below this many particles the neighbour-list check runs serially.
-pub const PAR_MIN_PARTICLES: usize = 4096;
 
 impl DemSystem {
     pub fn new(particles: Particles, model: ContactModel, domain: Domain, skin: f64) -> Self {

@@ -13,7 +13,9 @@
 //! - [`integrate`]: the particle/collision multi-time-step integrator;
 //! - [`agglomerate`]: union-find labelling, N, centroid, Rg, coordination;
 //! - [`grid`] and [`coupling`]: blob spreading and interpolation on a
-//!   [`grid::UniformGrid`] with periodic and wall-clipped axes;
+//!   [`grid::UniformGrid`] with periodic and wall-clipped axes, and the
+//!   particle–fluid exchange of one fluid step that both stages use
+//!   ([`coupling::Exchange`]);
 //! - [`mem`]: field-sized arrays on transparent huge pages (both solvers);
 //! - [`cpu`]: the start-up check that this CPU has what the build uses.
 //!
@@ -42,5 +44,6 @@ pub type Vec3 = nalgebra::Vector3<f64>;
 
 pub use contact::ContactModel;
 pub use domain::Domain;
-pub use integrate::{DemSystem, FluidSample};
+pub use fluid_force::FluidSample;
+pub use integrate::DemSystem;
 pub use particles::Particles;

@@ -14,6 +14,9 @@ use crate::particles::Particles;
 use crate::Vec3;
 use rayon::prelude::*;
 
+/// Below this many particles the neighbour-list check runs serially.
+pub const PAR_MIN_PARTICLES: usize = 4096;
+
 /// The pair list with per-pair constants and history.
 #[derive(Clone, Debug, Default)]
 pub struct PairList {
@@ -52,7 +55,7 @@ impl PairList {
         }
         let half2 = 0.25 * self.skin * self.skin;
         let moved = |(x, x0): (&Vec3, &Vec3)| domain.minimal_image(x - x0).norm_squared() > half2;
-        if p.len() >= crate::integrate::PAR_MIN_PARTICLES {
+        if p.len() >= PAR_MIN_PARTICLES {
             p.pos.par_iter().zip(&self.ref_pos).any(moved)
         } else {
             p.pos.iter().zip(&self.ref_pos).any(moved)

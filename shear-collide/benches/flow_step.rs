@@ -73,7 +73,7 @@ fn main() {
                 println!(
                     "  {n}³  threads={threads}  with 577 particles     {per:.4} s/step  ({:.1} min for a 6000-step case; {} collision sub-steps per step)",
                     per * 6000.0 / 60.0,
-                    sim.n_sub
+                    sim.n_sub()
                 );
             });
         }

@@ -211,7 +211,7 @@ fn main() -> ExitCode {
         sim.gamma,
         sim.x0,
         sim.cfg.grid,
-        sim.n_sub
+        sim.n_sub()
     );
     let t_end = sim.cfg.t_end;
     let start = Instant::now();

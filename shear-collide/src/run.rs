@@ -1,12 +1,11 @@
 //! Single and pair agglomerate runs in the shear flow, four-way coupled
 //! (METHODS.md §3, §4).
 //!
-//! Per fluid step Δt: blob stencils at the particle positions; particle
-//! concentration c spread from the particle volumes (ε = 1 − c); u, ω and ε
-//! interpolated at each particle; the DEM advanced over Δt in collision
-//! sub-steps with the fluid forces held (`dem::integrate`); the momentum
-//! the fluid gave each particle, `J`, spread back as the body force
-//! `F_p = −J/(Δt ρf)` per unit mass (conservative); then the fluid step.
+//! Per fluid step Δt, the shared exchange [`dem::coupling::Exchange`] on the
+//! walled grid (no shift): blob stencils, concentration (ε = 1 − c), u, ω
+//! and ε at each particle, the DEM over Δt in collision sub-steps with the
+//! fluid forces held, and the reaction `F_p = −J/(Δt ρf)` per unit mass
+//! spread back (conservative); then the fluid step.
 //!
 //! Initial state (§4): fluid `u = S y`; the agglomerate centred at the
 //! origin (single), or two copies at (−X0, +D_a, 0) rotated +45° about z
@@ -25,9 +24,9 @@ use rayon::prelude::*;
 use data_schema::xdmf::{write_grid_fields, Attribute, GridGeometry, Values};
 use data_schema::{AgglomerateFile, Checkpoint, ParticleSnapshot, RunFile, RunInfo};
 use dem::agglomerate::{agglomerates, radius_of_gyration};
-use dem::coupling::BlobSpreader;
+use dem::coupling::{Exchange, BLOW_UP_SPEED};
 use dem::fluid_force::FluidForceModel;
-use dem::{ContactModel, DemSystem, Domain, FluidSample, Particles, Vec3};
+use dem::{ContactModel, DemSystem, Domain, Particles, Vec3};
 use std::path::{Path, PathBuf};
 
 /// Single agglomerate or colliding pair.
@@ -86,18 +85,11 @@ pub struct Simulation {
     pub flow: FlowSolver,
     pub dem: DemSystem,
     pub fluid_model: FluidForceModel,
-    pub n_sub: usize,
     pub rg0: f64,
     pub x0: f64,
     pub gamma: f64,
-    spreader: BlobSpreader,
-    samples: Vec<FluidSample>,
-    impulse: Vec<Vec3>,
+    pub exchange: Exchange,
     vort: [Vec<f64>; 3],
-    conc: Vec<f64>,
-    scalar_in: Vec<f64>,
-    /// u, ω and c at the particles; the force components (scratch).
-    at: [Vec<f64>; 7],
     pub record: RunFile,
     next_diag: f64,
     next_snapshot: f64,
@@ -161,12 +153,9 @@ impl Simulation {
                 return Err(RunError::Input(format!("the two copies touch at t = 0 ({cross} contacts): choose a larger --x0")));
             }
         }
-        let dt_c = model.collision_time_step(material.radius(), material.particle_mass(), 2.0 * cfg.flow.wall_speed, 30.0);
-        let n_sub = (cfg.flow.dt / dt_c).ceil().max(1.0) as usize;
+        let exchange = Exchange::new(g.uniform_grid(), g.hx, dem.len(), Exchange::collision_dt(&model, 2.0 * cfg.flow.wall_speed));
         let mut flow = FlowSolver::new(g, cfg.flow);
         flow.set_couette();
-        let n = dem.len();
-        let spreader = BlobSpreader::new(g.uniform_grid(), g.hx, 3.0);
         let info = RunInfo {
             case: cfg.case.clone(),
             kind: match cfg.kind {
@@ -198,17 +187,11 @@ impl Simulation {
         let len = g.len();
         Ok(Self {
             fluid_model: FluidForceModel::new(mu, material.density_fluid),
-            n_sub,
             rg0,
             x0,
             gamma,
-            spreader,
-            samples: vec![FluidSample::default(); n],
-            impulse: vec![Vec3::zeros(); n],
+            exchange,
             vort: std::array::from_fn(|_| dem::mem::field_vec(len, 0.0)),
-            conc: dem::mem::field_vec(len, 0.0),
-            scalar_in: vec![0.0; n],
-            at: std::array::from_fn(|_| vec![0.0; n]),
             record: RunFile { info, ..RunFile::default() },
             next_diag: 0.0,
             next_snapshot: 0.0,
@@ -218,39 +201,21 @@ impl Simulation {
         })
     }
 
+    /// Collision sub-steps per fluid step.
+    pub fn n_sub(&self) -> usize {
+        self.exchange.substeps(self.cfg.flow.dt)
+    }
+
     /// One coupled fluid step.
     pub fn step(&mut self) -> Result<(), RunError> {
-        let empty = self.spreader.prepare(&self.dem.particles.pos);
-        if empty > 0 {
-            return Err(RunError::BlowUp(format!("{empty} particle(s) left the domain at t = {:.4}", self.flow.time)));
-        }
-        // Concentration c from particle volumes.
-        for (v, r) in self.scalar_in.iter_mut().zip(&self.dem.particles.radius) {
-            *v = 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
-        }
-        self.spreader.spread(&self.scalar_in, &mut self.conc);
         vorticity(&self.flow.g, &self.flow.u, &mut self.vort);
-        {
-            let ([u0, u1, u2], [w0, w1, w2]) = (&self.flow.u, &self.vort);
-            let [a, b, c, d, e, f, g] = &mut self.at;
-            self.spreader.interpolate_many([u0, u1, u2, w0, w1, w2, &self.conc], [a, b, c, d, e, f, g]);
-        }
-        for (i, smp) in self.samples.iter_mut().enumerate() {
-            smp.u = Vec3::new(self.at[0][i], self.at[1][i], self.at[2][i]);
-            smp.vorticity = Vec3::new(self.at[3][i], self.at[4][i], self.at[5][i]);
-            smp.void_fraction = (1.0 - self.at[6][i]).max(0.05);
-        }
-        self.dem.advance(self.cfg.flow.dt, self.n_sub, Some((&self.fluid_model, &self.samples)), Some(&mut self.impulse));
-        // Reaction on the fluid: −J/Δt per particle, spread as force per unit mass.
-        let scale = -1.0 / (self.cfg.flow.dt * self.fluid_model.density);
-        for (i, j) in self.impulse.iter().enumerate() {
-            for c in 0..3 {
-                self.at[c][i] = j[c] * scale;
-            }
-        }
-        let [a, b, c, ..] = &self.at;
+        let ([u0, u1, u2], [w0, w1, w2]) = (&self.flow.u, &self.vort);
+        let (step, time) = (self.flow.step, self.flow.time);
+        self.exchange
+            .advance_particles(&mut self.dem, &self.fluid_model, Vec3::zeros(), [u0, u1, u2], [w0, w1, w2], self.cfg.flow.dt)
+            .map_err(|e| RunError::BlowUp(format!("step {step}, t = {time:.4}: {e}")))?;
         let [f0, f1, f2] = &mut self.flow.body_force;
-        self.spreader.spread_many([a, b, c], [f0, f1, f2]);
+        self.exchange.spread_reaction(self.fluid_model.density, [f0, f1, f2]);
         self.flow.advance();
         self.check()
     }
@@ -275,13 +240,6 @@ impl Simulation {
                     g.z(iz)
                 )));
             }
-        }
-        if let Some(i) = self.dem.particles.vel.iter().position(|v| !(v.norm() <= BLOW_UP_SPEED)) {
-            let x = self.dem.particles.pos[i];
-            return Err(RunError::BlowUp(format!(
-                "step {}, t = {:.4}: particle {i} velocity {:?} at ({:.3}, {:.3}, {:.3})",
-                self.flow.step, self.flow.time, self.dem.particles.vel[i], x.x, x.y, x.z
-            )));
         }
         Ok(())
     }
@@ -311,11 +269,8 @@ impl Simulation {
     /// samples of the last step were taken before the particles moved, and
     /// at t = 0 there are none).
     fn fluid_velocity_at_particles(&mut self) -> Vec<Vec3> {
-        self.spreader.prepare(&self.dem.particles.pos);
         let [u0, u1, u2] = &self.flow.u;
-        let [a, b, c, ..] = &mut self.at;
-        self.spreader.interpolate_many([u0, u1, u2], [a, b, c]);
-        (0..self.dem.len()).map(|i| Vec3::new(self.at[0][i], self.at[1][i], self.at[2][i])).collect()
+        self.exchange.velocity_at(&self.dem.particles.pos, [u0, u1, u2])
     }
 
     /// Record the diagnostics and/or a particle snapshot of the current
@@ -395,7 +350,7 @@ impl Simulation {
             Attribute { name: "u_rel", values: Values::Vector(&u_rel) },
             Attribute { name: "omega_rel", values: Values::Vector(&w_rel) },
             Attribute { name: "omega_rel_mag", values: Values::Scalar(&w_mag) },
-            Attribute { name: "c", values: Values::Scalar(&self.conc) },
+            Attribute { name: "c", values: Values::Scalar(self.exchange.concentration()) },
         ];
         write_grid_fields(&h5, &xmf, &geom, &attrs, Some(self.flow.time)).map_err(|e| RunError::Io(e.to_string()))?;
         Ok(format!("{stem}.xmf"))
@@ -496,9 +451,6 @@ impl Simulation {
     }
 
 }
-
-/// A fluid or particle speed above this (100× the wall speed) stops the run as a blow-up.
-pub const BLOW_UP_SPEED: f64 = 100.0;
 
 /// Time of first contact the default X0 aims at (METHODS.md §4).
 pub const DEFAULT_CONTACT_TIME: f64 = 5.0;

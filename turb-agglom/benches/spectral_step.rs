@@ -72,7 +72,7 @@ fn bench_coupled(n: usize, pair: f64) {
     ns.advance(Some(&mut c)).unwrap();
     let steps = if n >= 128 { 4 } else { 10 };
     ns.profile = Default::default();
-    c.timing = [0.0; 3];
+    c.exchange.timing = Default::default();
     let t0 = Instant::now();
     for _ in 0..steps {
         ns.advance(Some(&mut c)).unwrap();
@@ -83,18 +83,19 @@ fn bench_coupled(n: usize, pair: f64) {
         "  {n}³  threads={}  with 46,656 particles   {per:.4} s/step (particles {:.4} s/step: {} collision sub-steps of Δt = {:.2e}; fluid {:.4} s/step = {:.2}× its 18 transform pairs + 1.5 for the force)",
         rayon::current_num_threads(),
         q.particles / steps as f64,
-        c.n_sub,
+        c.exchange.n_sub,
         ns.dt,
         per - q.particles / steps as f64,
         (per - q.particles / steps as f64) / (19.5 * pair)
     );
     let k = steps as f64;
-    let subs = (c.n_sub * c.dem.len()) as f64;
+    let subs = (c.exchange.n_sub * c.dem.len()) as f64;
+    let tm = c.exchange.timing;
     println!(
         "        particles per step: blob sampling (u, ω, c) {:.4} s, DEM {:.4} s ({:.0} ns per particle sub-step), force spreading {:.4} s",
-        c.timing[0] / k,
-        c.timing[1] / k,
-        c.timing[1] / k / subs * 1e9,
-        c.timing[2] / k
+        tm.sample / k,
+        tm.dem / k,
+        tm.dem / k / subs * 1e9,
+        tm.spread / k
     );
 }

@@ -23,9 +23,6 @@ use data_schema::{Checkpoint, Material};
 use dem::agglomerate::agglomerates;
 use std::path::{Path, PathBuf};
 
-/// A fluid or particle speed above this stops the run as a blow-up.
-pub const BLOW_UP_SPEED: f64 = 100.0;
-
 /// Which part of the run the state belongs to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Phase {
@@ -136,7 +133,7 @@ impl TurbSim {
         };
         r.map_err(|e| format!("the run blew up at step {}, t = {:.5}: {e}", self.ns.step, self.ns.time))?;
         let m = self.ns.max_speed.iter().cloned().fold(0.0, f64::max);
-        if !(m <= BLOW_UP_SPEED) {
+        if !(m <= dem::coupling::BLOW_UP_SPEED) {
             return Err(format!("the run blew up at step {}, t = {:.5}: max |u_i| = {m} on the grid", self.ns.step, self.ns.time));
         }
         Ok(())
@@ -184,7 +181,7 @@ impl TurbSim {
         let in_agg: usize = sizes.iter().sum();
         let mean = if sizes.is_empty() { 0.0 } else { in_agg as f64 / sizes.len() as f64 };
         let largest = |k: usize| sizes.get(k).copied().unwrap_or(0) as f64;
-        let slip = parts.mean_slip;
+        let slip = parts.exchange.mean_slip;
         let particle_px = p.momentum().x;
         self.grow_rows.push([
             t,
@@ -193,7 +190,7 @@ impl TurbSim {
             s.re_lambda,
             s.kmax_eta,
             self.ns.dt,
-            parts.n_sub as f64,
+            parts.exchange.n_sub as f64,
             sizes.len() as f64,
             (p.len() - in_agg) as f64,
             in_agg as f64,
@@ -267,8 +264,8 @@ impl TurbSim {
         c.f64s.insert("size_rows".into(), self.size_rows.iter().flatten().copied().collect());
         if let Some(p) = &self.parts {
             dem::io::save_state(&p.dem, &mut c);
-            c.f64s.insert("impulse".into(), p.impulse.iter().flat_map(|x| [x.x, x.y, x.z]).collect());
-            c.scalars.insert("n_sub".into(), p.n_sub as f64);
+            c.f64s.insert("impulse".into(), p.exchange.impulse.iter().flat_map(|x| [x.x, x.y, x.z]).collect());
+            c.scalars.insert("n_sub".into(), p.exchange.n_sub as f64);
         }
         c
     }
@@ -315,8 +312,8 @@ impl TurbSim {
             }
             let mut parts = ParticleCoupling::new(p, material, sim.cfg.grid, sim.cfg.nu, sim.cfg.two_way);
             dem::io::restore_state(&mut parts.dem, &c, &path)?;
-            parts.impulse = dem::io::unflat(c.f64s(&path, "impulse", Some(3 * n)).map_err(bad)?);
-            parts.n_sub = c.scalar(&path, "n_sub").map_err(bad)? as usize;
+            parts.exchange.impulse = dem::io::unflat(c.f64s(&path, "impulse", Some(3 * n)).map_err(bad)?);
+            parts.exchange.n_sub = c.scalar(&path, "n_sub").map_err(bad)? as usize;
             sim.parts = Some(parts);
         }
         Ok(sim)

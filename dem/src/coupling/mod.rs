@@ -1,0 +1,9 @@
+//! Particle–fluid coupling on a [`UniformGrid`](crate::grid::UniformGrid)
+//! (METHODS.md §3): the conservative Gaussian blob spreading and
+//! interpolation ([`blob`]), and the per-fluid-step exchange built on it
+//! ([`exchange`]), which both stages use unchanged.
+pub mod blob;
+pub mod exchange;
+
+pub use blob::{BlobSpreader, GridValue};
+pub use exchange::{Exchange, ExchangeError, BLOB_CUTOFF, BLOW_UP_SPEED, MIN_VOID_FRACTION, SUBSTEPS_PER_CONTACT};
