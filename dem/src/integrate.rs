@@ -365,7 +365,7 @@ mod tests {
     #[test]
     fn energy_conserved_without_damping_and_adhesion() {
         let m = Material::default();
-        let model = ContactModel { adhesion: false, damping: false, ..ContactModel::new(m) };
+        let model = ContactModel { normal: crate::contact::Normal::Hertz, damping: crate::contact::Damping::Off, ..ContactModel::new(m) };
         let mass = m.particle_mass();
         let v_rel = 0.2;
         let h = model.collision_time_step(m.radius(), mass, v_rel, 2000.0);

@@ -25,3 +25,30 @@ pub fn normal_stiffness(e_star: f64, a: f64) -> f64 {
 pub fn damping_coefficient(alpha: f64, m_eff: f64, k_n: f64) -> f64 {
     alpha * (m_eff * k_n).sqrt()
 }
+
+/// The normal damping sub-model of a [`ContactModel`](super::ContactModel).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Damping {
+    /// `F_nd = η_N (v_rel·n)` with `η_N = α (m* 2E*a)^(1/2)`.
+    Tsuji,
+    /// No normal damping.
+    Off,
+}
+
+impl Damping {
+    /// The damping force magnitude along `n` on particle i (the force on i
+    /// is `−F_nd n`, as for the elastic force), for the normal relative
+    /// velocity `v_n` of i with respect to j (positive = approaching).
+    /// `eta_at_a0` is `η_N` at `a = a0` (adhesive contacts: since
+    /// `k_N ∝ a`, `η_N(a) = η_N(a0) s` with `s = (a/a0)^(1/2)`); a Hertz
+    /// contact (`a0 = 0`) forms `η_N` from `α`, `m*`, `E*` and `a` directly.
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    pub fn force(self, hertz: bool, alpha: f64, m_eff: f64, e_star: f64, a: f64, eta_at_a0: f64, s: f64, v_n: f64) -> f64 {
+        match self {
+            Damping::Off => 0.0,
+            Damping::Tsuji if hertz => damping_coefficient(alpha, m_eff, normal_stiffness(e_star, a)) * v_n,
+            Damping::Tsuji => eta_at_a0 * s * v_n,
+        }
+    }
+}

@@ -13,18 +13,31 @@ pub mod sliding;
 use crate::history::PairState;
 use crate::Vec3;
 use data_schema::Material;
+pub use damping::Damping;
 pub use jkr::Jkr;
+pub use rolling::Rolling;
+pub use sliding::Tangential;
 
-/// Which sub-models are on. Adhesion off means γ = 0 (Hertz).
+/// The normal elastic-adhesive sub-model.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Normal {
+    /// JKR with the material's surface energy (METHODS §1.1).
+    Jkr,
+    /// Hertz: JKR at γ = 0 (no adhesion, no necking, no rolling stiffness).
+    Hertz,
+}
+
+/// A contact model: the material and one choice per sub-model (normal,
+/// damping, tangential, rolling), each of which forms its own force or
+/// torque in its own module; [`ContactModel::interact`] only composes them.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ContactModel {
     pub material: Material,
-    pub adhesion: bool,
-    pub damping: bool,
-    pub sliding: bool,
-    pub rolling: bool,
+    pub normal: Normal,
+    pub damping: Damping,
+    pub tangential: Tangential,
+    pub rolling: Rolling,
 }
-
 /// Constants of one pair, computed when the pair enters the neighbour list.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PairConstants {
@@ -83,15 +96,14 @@ pub fn project_to_plane(xi: &mut Vec3, n: &Vec3) {
 impl ContactModel {
     /// All sub-models on, with the material's parameters.
     pub fn new(material: Material) -> Self {
-        Self { material, adhesion: true, damping: true, sliding: true, rolling: true }
+        Self { material, normal: Normal::Jkr, damping: Damping::Tsuji, tangential: Tangential::Mindlin, rolling: Rolling::DominikTielens }
     }
 
-    /// Surface energy in effect (0 with adhesion off).
+    /// Surface energy in effect (0 for Hertz).
     pub fn gamma(&self) -> f64 {
-        if self.adhesion {
-            self.material.surface_energy
-        } else {
-            0.0
+        match self.normal {
+            Normal::Jkr => self.material.surface_energy,
+            Normal::Hertz => 0.0,
         }
     }
 
@@ -144,30 +156,16 @@ impl ContactModel {
         // Relative velocity of i with respect to j at the contact point.
         let v_r = k.v_i - k.v_j + (k.w_i * pc.r_i + k.w_j * pc.r_j).cross(&n);
         let v_n = v_r.dot(&n);
-        let f_nd = if !self.damping {
-            0.0
-        } else if pc.jkr.is_hertz() {
-            damping::damping_coefficient(self.material.damping, pc.m_eff, damping::normal_stiffness(pc.jkr.e_star, a)) * v_n
-        } else {
-            pc.eta_at_a0 * s * v_n
-        };
+        let hertz = pc.jkr.is_hertz();
+        let f_nd = self.damping.force(hertz, self.material.damping, pc.m_eff, pc.jkr.e_star, a, pc.eta_at_a0, s, v_n);
         let mut out = PairForce { f_i: -(f_ne + f_nd) * n, f_ne, ..PairForce::default() };
-
-        if self.sliding {
-            project_to_plane(&mut st.xi_s, &n);
-            let v_s = v_r - n * v_n;
-            let f_crit = sliding::critical_force(self.material.friction, f_ne, pc.jkr.f_c);
-            let (f_s, _) = sliding::update(&mut st.xi_s, &v_s, dt, pc.k_t_per_a * a, f_crit);
+        if let Some(f_s) = self.tangential.force(&mut st.xi_s, &n, &v_r, v_n, dt, pc.k_t_per_a, a, self.material.friction, f_ne, pc.jkr.f_c) {
             out.f_i += f_s;
             let arm = n.cross(&f_s);
             out.t_i += arm * pc.r_i;
             out.t_j += arm * pc.r_j;
         }
-        if self.rolling && !pc.jkr.is_hertz() {
-            project_to_plane(&mut st.xi_r, &n);
-            let v_l = -pc.jkr.r * (k.w_i - k.w_j).cross(&n);
-            let k_r = rolling::stiffness(pc.jkr.f_c, s * s * s);
-            let (m_r, _) = rolling::update(&mut st.xi_r, &v_l, dt, k_r, pc.xi_crit, &n);
+        if let Some(m_r) = self.rolling.torque(&mut st.xi_r, &n, &k.w_i, &k.w_j, pc.jkr.r, pc.jkr.f_c, s * s * s, pc.xi_crit, dt, hertz) {
             out.t_i += m_r;
             out.t_j -= m_r;
         }
@@ -257,7 +255,7 @@ mod tests {
         let xi_crit = m.material.theta_crit * pc.jkr.r;
         let w = 2.0; // Ω_i = w e_z, n = e_x: |v_L| = R w
         let kin = PairKinematics { dx: Vec3::new(2.0 * r - delta, 0.0, 0.0), v_i: Vec3::zeros(), v_j: Vec3::zeros(), w_i: Vec3::new(0.0, 0.0, w), w_j: Vec3::zeros() };
-        let m_sl = ContactModel { sliding: false, ..m };
+        let m_sl = ContactModel { tangential: Tangential::Off, ..m };
         let t_below = 0.5 * xi_crit / (pc.jkr.r * w);
         let mut st = PairState { alive: true, ..Default::default() };
         let f = m_sl.interact(&pc, &mut st, &kin, t_below);

@@ -34,3 +34,33 @@ pub fn update(xi: &mut Vec3, v_s: &Vec3, dt: f64, k_t: f64, f_crit: f64) -> (Vec
         (-k_t * *xi, false)
     }
 }
+
+/// The tangential (sliding) sub-model of a [`ContactModel`](super::ContactModel).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Tangential {
+    /// Mindlin spring `k_T = 8 G* a` with the Thornton cap.
+    Mindlin,
+    /// No tangential force.
+    Off,
+}
+
+impl Tangential {
+    /// The sliding force on particle i: the spring `xi` (kept in the contact
+    /// plane of normal `n`) advances with the tangential part of the
+    /// relative contact-point velocity `v_r` (normal part `v_n`) over `dt`;
+    /// `k_T = k_t_per_a · a`, capped at `F_crit = μ_f |F_ne + 2F_c|`.
+    /// `None` when the sub-model is off.
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    pub fn force(self, xi: &mut Vec3, n: &Vec3, v_r: &Vec3, v_n: f64, dt: f64, k_t_per_a: f64, a: f64, friction: f64, f_ne: f64, f_c: f64) -> Option<Vec3> {
+        match self {
+            Tangential::Off => None,
+            Tangential::Mindlin => {
+                super::project_to_plane(xi, n);
+                let v_s = v_r - n * v_n;
+                let f_crit = critical_force(friction, f_ne, f_c);
+                Some(update(xi, &v_s, dt, k_t_per_a * a, f_crit).0)
+            }
+        }
+    }
+}
