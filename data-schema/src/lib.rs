@@ -8,6 +8,7 @@
 
 pub mod agglomerate;
 pub mod atomic;
+pub mod cases;
 pub mod checkpoint;
 pub mod error;
 pub mod h5util;
@@ -17,7 +18,8 @@ pub mod xdmf;
 
 pub use agglomerate::{AgglomerateFile, ContactRecord, Provenance, AGGLOMERATE_SCHEMA, AGGLOMERATE_SCHEMA_VERSION};
 pub use atomic::{atomic_path, commit_atomic};
+pub use cases::{AgglomerateSpec, Case, CaseTable};
 pub use checkpoint::Checkpoint;
 pub use error::SchemaError;
 pub use material::Material;
-pub use run::{ParticleSnapshot, RunFile, RunInfo};
+pub use run::{AgglomerateRow, GlobalRow, PairRow, ParticleSnapshot, RunConfigRecord, RunFile, RunInfo, RunKind};

@@ -36,16 +36,154 @@ use std::path::Path;
 
 pub const RUN_SCHEMA: &str = "agglo-run";
 pub const RUN_SCHEMA_VERSION: u32 = 2;
-pub const AGGLOMERATE_COLUMNS: [&str; 10] = ["time", "label", "N", "cx", "cy", "cz", "Rg", "coordination", "mean_v", "mean_w"];
-pub const PAIR_COLUMNS: [&str; 3] = ["time", "cross_pairs", "compressive_force"];
-pub const GLOBAL_COLUMNS: [&str; 4] = ["time", "agglomerates", "max_div", "kinetic_energy"];
+
+/// A time-series row with named fields, stored as one row of an `(M, C)`
+/// f64 dataset whose `@columns` attribute lists the column names in field
+/// order. The macro keeps the names, the fields and their order in one place.
+macro_rules! series_row {
+    ($(#[$m:meta])* $name:ident { $($(#[$fm:meta])* $field:ident => $col:literal),+ $(,)? }) => {
+        $(#[$m])*
+        #[derive(Clone, Copy, Debug, PartialEq, Default, serde::Serialize)]
+        pub struct $name { $($(#[$fm])* pub $field: f64),+ }
+
+        impl $name {
+            /// Column names, in storage order.
+            pub const COLUMNS: &'static [&'static str] = &[$($col),+];
+            /// Number of columns.
+            pub const WIDTH: usize = Self::COLUMNS.len();
+
+            /// The row in storage order.
+            pub fn to_array(&self) -> [f64; Self::WIDTH] {
+                [$(self.$field),+]
+            }
+
+            /// A row from its stored values (in storage order).
+            pub fn from_array(r: [f64; Self::WIDTH]) -> Self {
+                let [$($field),+] = r;
+                Self { $($field),+ }
+            }
+        }
+    };
+}
+
+series_row!(
+    /// One agglomerate at one diagnostic time (`/timeseries/agglomerates`).
+    AgglomerateRow {
+        time => "time",
+        /// The agglomerate's label at this time.
+        label => "label",
+        /// Number of particles.
+        n => "N",
+        cx => "cx",
+        cy => "cy",
+        cz => "cz",
+        rg => "Rg",
+        /// Mean contacts per particle.
+        coordination => "coordination",
+        /// Mean |v| over its particles.
+        mean_v => "mean_v",
+        /// Mean |w| = |v − u| over its particles.
+        mean_w => "mean_w",
+    }
+);
+
+series_row!(
+    /// The contacts between the two origins of a pair run (`/timeseries/pair`).
+    PairRow {
+        time => "time",
+        /// Live contacts between particles of different origin.
+        cross_pairs => "cross_pairs",
+        /// Total compressive normal force between the two origins.
+        compressive_force => "compressive_force",
+    }
+);
+
+series_row!(
+    /// Whole-run quantities (`/timeseries/global`).
+    GlobalRow {
+        time => "time",
+        /// Number of agglomerates.
+        agglomerates => "agglomerates",
+        /// max |D u| of the flow (0 at t = 0).
+        max_div => "max_div",
+        /// Kinetic energy of the particles.
+        kinetic_energy => "kinetic_energy",
+    }
+);
+
+/// Single agglomerate or colliding pair (`/run@kind`: "single" | "pair").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RunKind {
+    #[default]
+    Single,
+    Pair,
+}
+
+impl RunKind {
+    /// The name stored in files and case tables.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            RunKind::Single => "single",
+            RunKind::Pair => "pair",
+        }
+    }
+}
+
+impl std::fmt::Display for RunKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl std::str::FromStr for RunKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "single" => Ok(RunKind::Single),
+            "pair" => Ok(RunKind::Pair),
+            _ => Err(format!("expected \"single\" or \"pair\", found {s:?}")),
+        }
+    }
+}
+
+/// The configuration a stage-2 run records in `/run@config` (JSON): what
+/// must match for a checkpoint to be resumed. Written with serde and
+/// compared as a value, so formatting and key order never matter.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunConfigRecord {
+    /// The agglomerate file the run started from.
+    pub agglomerate: String,
+    pub ad: f64,
+    pub da_over_rg0: f64,
+    /// The copies' half-distance along x actually used.
+    pub x0: f64,
+    pub grid: u32,
+    pub t_end: f64,
+    /// Young's modulus actually used.
+    pub young: f64,
+}
+
+impl RunConfigRecord {
+    /// The JSON stored in the run file.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string(self).expect("plain data serialises")
+    }
+
+    /// Parse `/run@config` of `path`.
+    pub fn parse(path: &Path, text: &str) -> Result<Self, SchemaError> {
+        serde_json::from_str(text).map_err(|e| SchemaError::new(path, "/run@config", format!("not a stage-2 run configuration ({e})")))
+    }
+}
 
 /// Identity and parameters of a run.
 #[derive(Clone, Debug, PartialEq, Default)]
 pub struct RunInfo {
     pub case: String,
-    /// "single" or "pair".
-    pub kind: String,
+    pub kind: RunKind,
+    /// The run's configuration as JSON (written by the stage that made the
+    /// run; the stage compares it structurally on resume).
     pub config: String,
     pub tool: String,
     pub version: String,
@@ -86,9 +224,9 @@ pub struct ParticleSnapshot {
 pub struct RunFile {
     pub info: RunInfo,
     pub finished: bool,
-    pub agglomerates: Vec<[f64; 10]>,
-    pub pair: Vec<[f64; 3]>,
-    pub global: Vec<[f64; 4]>,
+    pub agglomerates: Vec<AgglomerateRow>,
+    pub pair: Vec<PairRow>,
+    pub global: Vec<GlobalRow>,
     pub snapshots: Vec<ParticleSnapshot>,
     pub field_files: Vec<String>,
 }
@@ -107,7 +245,7 @@ impl RunFile {
             f.new_attr::<u8>().create("finished").and_then(|a| a.write_scalar(&(self.finished as u8))).map_err(werr(path, "/@finished"))?;
             let r = create_group(&f, "run").map_err(werr(path, "/run"))?;
             let i = &self.info;
-            for (k, v) in [("case", &i.case), ("kind", &i.kind), ("config", &i.config), ("tool", &i.tool), ("version", &i.version)] {
+            for (k, v) in [("case", i.case.as_str()), ("kind", i.kind.as_str()), ("config", &i.config), ("tool", &i.tool), ("version", &i.version)] {
                 write_attr_str(&r, k, v).map_err(werr(path, "/run"))?;
             }
             for (k, v) in [("ad", i.ad), ("gamma", i.gamma), ("da_over_rg0", i.da_over_rg0), ("x0", i.x0), ("nu", i.nu), ("dt", i.dt), ("t_end", i.t_end), ("shear_rate", i.shear_rate)] {
@@ -118,12 +256,16 @@ impl RunFile {
                 write_attr_f64(&r, "particle_radius", rp).map_err(werr(path, "/run@particle_radius"))?;
             }
             let ts = create_group(&f, "timeseries").map_err(werr(path, "/timeseries"))?;
-            let d = write_rows(&ts, "agglomerates", &self.agglomerates).map_err(werr(path, "/timeseries/agglomerates"))?;
-            write_attr_str(&d, "columns", &AGGLOMERATE_COLUMNS.join(",")).map_err(werr(path, "/timeseries/agglomerates@columns"))?;
-            let d = write_rows(&ts, "pair", &self.pair).map_err(werr(path, "/timeseries/pair"))?;
-            write_attr_str(&d, "columns", &PAIR_COLUMNS.join(",")).map_err(werr(path, "/timeseries/pair@columns"))?;
-            let d = write_rows(&ts, "global", &self.global).map_err(werr(path, "/timeseries/global"))?;
-            write_attr_str(&d, "columns", &GLOBAL_COLUMNS.join(",")).map_err(werr(path, "/timeseries/global@columns"))?;
+            macro_rules! series {
+                ($name:literal, $rows:expr, $ty:ty) => {
+                    let rows: Vec<[f64; <$ty>::WIDTH]> = $rows.iter().map(|r| r.to_array()).collect();
+                    let d = write_rows(&ts, $name, &rows).map_err(werr(path, concat!("/timeseries/", $name)))?;
+                    write_attr_str(&d, "columns", &<$ty>::COLUMNS.join(",")).map_err(werr(path, concat!("/timeseries/", $name, "@columns")))?;
+                };
+            }
+            series!("agglomerates", self.agglomerates, AgglomerateRow);
+            series!("pair", self.pair, PairRow);
+            series!("global", self.global, GlobalRow);
             let sg = create_group(&f, "snapshots").map_err(werr(path, "/snapshots"))?;
             for (k, s) in self.snapshots.iter().enumerate() {
                 let name = format!("{k:06}");
@@ -165,7 +307,7 @@ impl RunFile {
         let x = |k: &str| read_attr_f64(&r, path, "/run", k);
         let info = RunInfo {
             case: s("case")?,
-            kind: s("kind")?,
+            kind: s("kind")?.parse().map_err(|e: String| SchemaError::new(path, "/run@kind", e))?,
             config: s("config")?,
             tool: s("tool")?,
             version: s("version")?,
@@ -180,10 +322,11 @@ impl RunFile {
             grid: read_attr_u32(&r, path, "/run", "grid")?,
             particle_radius: if v2 { Some(x("particle_radius")?) } else { None },
         };
-        let agglomerates: Vec<[f64; 10]> = read_rows(&f, path, "/timeseries/agglomerates", None)?;
-        let pair: Vec<[f64; 3]> = read_rows(&f, path, "/timeseries/pair", None)?;
-        let global: Vec<[f64; 4]> = read_rows(&f, path, "/timeseries/global", None)?;
+        let agglomerates: Vec<[f64; AgglomerateRow::WIDTH]> = read_rows(&f, path, "/timeseries/agglomerates", None)?;
         check_finite(path, "/timeseries/agglomerates", &agglomerates)?;
+        let agglomerates = agglomerates.into_iter().map(AgglomerateRow::from_array).collect();
+        let pair = read_rows(&f, path, "/timeseries/pair", None)?.into_iter().map(PairRow::from_array).collect();
+        let global = read_rows(&f, path, "/timeseries/global", None)?.into_iter().map(GlobalRow::from_array).collect();
         let mut snapshots = Vec::new();
         let sg = f.group("snapshots").map_err(|_| SchemaError::new(path, "/snapshots", "missing group"))?;
         let mut names = sg.member_names().map_err(|e| SchemaError::new(path, "/snapshots", format!("cannot list ({e})")))?;
@@ -210,5 +353,34 @@ impl RunFile {
         let files = read_attr_str(&fg, path, "/fields", "files")?;
         let field_files = files.split(',').filter(|s| !s.is_empty()).map(String::from).collect();
         Ok(Self { info, finished, agglomerates, pair, global, snapshots, field_files })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn recorded_configs_compare_as_values_whatever_their_formatting() {
+        let r = RunConfigRecord { agglomerate: "a/G1.h5".into(), ad: 133.0, da_over_rg0: 0.0, x0: 0.12075036270884143, grid: 24, t_end: 6.0, young: 200000.0 };
+        let p = Path::new("run.h5");
+        assert_eq!(RunConfigRecord::parse(p, &r.to_json()).unwrap(), r);
+        // As written by builds before the serde record (format! with spaces, integers without ".0").
+        let old = r#"{"agglomerate": "a/G1.h5", "ad": 133, "da_over_rg0": 0, "x0": 0.12075036270884143, "grid": 24, "t_end": 6, "young": 200000}"#;
+        assert_eq!(RunConfigRecord::parse(p, old).unwrap(), r);
+        let e = RunConfigRecord::parse(p, r#"{"ad": 1}"#).unwrap_err().to_string();
+        assert!(e.contains("run.h5") && e.contains("/run@config") && e.contains("missing field"), "{e}");
+    }
+
+    #[test]
+    fn series_rows_round_trip_through_their_storage_order() {
+        let a = AgglomerateRow { time: 1.0, label: 2.0, n: 3.0, cx: 4.0, cy: 5.0, cz: 6.0, rg: 7.0, coordination: 8.0, mean_v: 9.0, mean_w: 10.0 };
+        assert_eq!(a.to_array(), [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0]);
+        assert_eq!(AgglomerateRow::from_array(a.to_array()), a);
+        assert_eq!(AgglomerateRow::COLUMNS, ["time", "label", "N", "cx", "cy", "cz", "Rg", "coordination", "mean_v", "mean_w"]);
+        assert_eq!(PairRow::COLUMNS, ["time", "cross_pairs", "compressive_force"]);
+        assert_eq!(GlobalRow::COLUMNS, ["time", "agglomerates", "max_div", "kinetic_energy"]);
+        assert_eq!("pair".parse::<RunKind>(), Ok(RunKind::Pair));
+        assert!("both".parse::<RunKind>().is_err());
     }
 }

@@ -17,7 +17,9 @@
 //!   particle–fluid exchange of one fluid step that both stages use
 //!   ([`coupling::Exchange`]);
 //! - [`mem`]: field-sized arrays on transparent huge pages (both solvers);
-//! - [`cpu`]: the start-up check that this CPU has what the build uses.
+//! - [`cpu`]: the start-up check that this CPU has what the build uses;
+//! - [`schedule`]: when the time loops' callbacks (diagnostics, snapshots,
+//!   checkpoints, the blow-up check) are due — shared by both stages.
 //!
 //! Particles are a structure of arrays ([`particles::Particles`]). Parallel
 //! loops use rayon with fixed chunking and per-particle gathers, so results
@@ -38,6 +40,7 @@ pub mod mem;
 pub mod neighbors;
 pub mod particles;
 pub mod rng;
+pub mod schedule;
 
 /// The 3-vector used throughout.
 pub type Vec3 = nalgebra::Vector3<f64>;

@@ -44,10 +44,8 @@ fn default_out() -> PathBuf {
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Stage1 {
-    /// "synthetic" (tunable fractal agglomerates with the table's N0 and
-    /// Rg0/d) or "turbulence" (grown in forced turbulence by turb-agglom;
-    /// each study agglomerate is the grown one closest to its N0).
-    pub mode: String,
+    /// Where the agglomerates come from.
+    pub mode: Stage1Mode,
     /// Fractal dimension of the synthetic agglomerates.
     pub df: f64,
     /// Random seed.
@@ -62,15 +60,38 @@ pub struct Stage1 {
     pub turbulence: turb_agglom::config::TurbConfig,
 }
 
-/// Size of one agglomerate.
-#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct AgglomerateSpec {
-    #[serde(rename = "N0")]
-    pub n0: usize,
-    #[serde(rename = "Rg0_over_d")]
-    pub rg0_over_d: f64,
+/// Where stage 1's agglomerates come from (`stage1.mode`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(try_from = "String", into = "&'static str")]
+pub enum Stage1Mode {
+    /// Tunable fractal agglomerates with the table's N0 and Rg0/d (`turb-agglom synth`).
+    Synthetic,
+    /// Grown in forced turbulence by turb-agglom; each study agglomerate is
+    /// the grown one closest to its N0.
+    Turbulence,
 }
+
+impl TryFrom<String> for Stage1Mode {
+    type Error = String;
+    fn try_from(s: String) -> Result<Self, String> {
+        match s.as_str() {
+            "synthetic" => Ok(Stage1Mode::Synthetic),
+            "turbulence" => Ok(Stage1Mode::Turbulence),
+            m => Err(format!("expected \"synthetic\" or \"turbulence\", found \"{m}\"")),
+        }
+    }
+}
+
+impl From<Stage1Mode> for &'static str {
+    fn from(m: Stage1Mode) -> Self {
+        match m {
+            Stage1Mode::Synthetic => "synthetic",
+            Stage1Mode::Turbulence => "turbulence",
+        }
+    }
+}
+
+pub use data_schema::{AgglomerateSpec, Case};
 
 /// The shear-flow runs.
 #[derive(Clone, Debug, Deserialize, Serialize)]
@@ -80,35 +101,19 @@ pub struct Stage2 {
     pub grid: usize,
     /// End time (the study: 30).
     pub t_end: f64,
-    #[serde(default = "d_dt")]
+    #[serde(default = "shear_collide::run::defaults::dt")]
     pub dt: f64,
-    #[serde(default = "d_nu")]
+    #[serde(default = "shear_collide::run::defaults::nu")]
     pub nu: f64,
-    #[serde(default = "d_diag")]
+    #[serde(default = "shear_collide::run::defaults::diag_every")]
     pub diag_every: f64,
-    #[serde(default = "d_snap")]
+    #[serde(default = "shear_collide::run::defaults::snapshot_every")]
     pub snapshot_every: f64,
     /// Field snapshot times (default: the end time).
     #[serde(default)]
     pub field_times: Vec<f64>,
-    #[serde(default = "d_ckpt")]
+    #[serde(default = "shear_collide::run::defaults::checkpoint_every")]
     pub checkpoint_every: u64,
-}
-
-fn d_dt() -> f64 {
-    0.005
-}
-fn d_nu() -> f64 {
-    0.0003
-}
-fn d_diag() -> f64 {
-    0.1
-}
-fn d_snap() -> f64 {
-    1.0
-}
-fn d_ckpt() -> u64 {
-    200
 }
 
 /// What the report draws.
@@ -118,17 +123,6 @@ pub struct Postproc {
     /// Cases that get the per-run figures (default: every case).
     #[serde(default)]
     pub figures_for: Vec<String>,
-}
-
-/// One case of the study.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct Case {
-    pub id: String,
-    /// "single" or "pair".
-    pub kind: String,
-    pub agglomerate: String,
-    pub ad: f64,
-    pub da_over_rg0: f64,
 }
 
 /// A loaded, validated study: the config, its cases in order, the agglomerates.
@@ -165,12 +159,18 @@ impl Study {
 
     /// Parse and validate config text (`path` names it in errors and anchors relative paths).
     pub fn from_text(path: &Path, text: &str, out_override: Option<&Path>) -> Result<Self, ConfigError> {
-        let config: StudyConfig = serde_json::from_str(text).map_err(|e| ConfigError(format!("{}: {e}", path.display())))?;
+        let mut de = serde_json::Deserializer::from_str(text);
+        let config: StudyConfig = serde_path_to_error::deserialize(&mut de).map_err(|e| {
+            let at = e.path().to_string();
+            if at == "." {
+                ConfigError(format!("{}: {}", path.display(), e.inner()))
+            } else {
+                ConfigError(format!("{}: {at}: {}", path.display(), e.inner()))
+            }
+        })?;
         let s1 = &config.stage1;
-        match s1.mode.as_str() {
-            "synthetic" => {}
-            "turbulence" => s1.turbulence.validate().map_err(|(f, p)| err(path, &format!("stage1.turbulence.{f}"), p))?,
-            m => return Err(err(path, "stage1.mode", format!("expected \"synthetic\" or \"turbulence\", found \"{m}\""))),
+        if s1.mode == Stage1Mode::Turbulence {
+            s1.turbulence.validate().map_err(|(f, p)| err(path, &format!("stage1.turbulence.{f}"), p))?;
         }
         if !(s1.df > 1.0 && s1.df <= 3.0) {
             return Err(err(path, "stage1.df", format!("expected 1 < d_f ≤ 3, found {}", s1.df)));
@@ -243,28 +243,6 @@ impl Study {
 
 /// Read the study's case table: cases in order (singles, then pairs) and the agglomerates.
 pub fn read_cases(path: &Path) -> Result<(Vec<Case>, BTreeMap<String, AgglomerateSpec>), ConfigError> {
-    let text = std::fs::read_to_string(path).map_err(|e| ConfigError(format!("{}: cannot read the case table ({e})", path.display())))?;
-    let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| ConfigError(format!("{}: {e}", path.display())))?;
-    let aggs_v = v.get("agglomerates").and_then(|a| a.as_object()).ok_or_else(|| err(path, "agglomerates", "missing or not an object"))?;
-    let mut aggs = BTreeMap::new();
-    for (g, spec) in aggs_v {
-        let s: AgglomerateSpec = serde_json::from_value(spec.clone()).map_err(|e| err(path, &format!("agglomerates.{g}"), e))?;
-        aggs.insert(g.clone(), s);
-    }
-    let mut cases = Vec::new();
-    for kind in ["single", "pair"] {
-        let items = v.get(kind).and_then(|x| x.as_array()).ok_or_else(|| err(path, kind, "missing or not a list"))?;
-        for (k, item) in items.iter().enumerate() {
-            let at = |f: &str| format!("{kind}[{k}].{f}");
-            let id = item.get("case").and_then(|c| c.as_str()).ok_or_else(|| err(path, &at("case"), "missing or not a string"))?;
-            let agg = item.get("agglomerate").and_then(|c| c.as_str()).ok_or_else(|| err(path, &at("agglomerate"), "missing or not a string"))?;
-            if !aggs.contains_key(agg) {
-                return Err(err(path, &at("agglomerate"), format!("\"{agg}\" is not among the agglomerates")));
-            }
-            let ad = item.get("Ad").and_then(|c| c.as_f64()).ok_or_else(|| err(path, &at("Ad"), "missing or not a number"))?;
-            let da = if kind == "pair" { item.get("Da_over_Rg0").and_then(|c| c.as_f64()).ok_or_else(|| err(path, &at("Da_over_Rg0"), "missing or not a number"))? } else { 0.0 };
-            cases.push(Case { id: id.into(), kind: kind.into(), agglomerate: agg.into(), ad, da_over_rg0: da });
-        }
-    }
-    Ok((cases, aggs))
+    let table = data_schema::CaseTable::read(path).map_err(ConfigError)?;
+    Ok((table.cases(), table.agglomerates))
 }

@@ -47,7 +47,7 @@ pub fn stage1(study: &Study, rep: &Reporter) -> Result<(), String> {
     let dir = study.agglomerate_dir();
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: cannot create ({e})", dir.display()))?;
     let s1 = &study.config.stage1;
-    if s1.mode == "turbulence" {
+    if s1.mode == crate::config::Stage1Mode::Turbulence {
         return stage1_turbulence(study, rep);
     }
     for (name, spec) in &study.agglomerates {
@@ -141,7 +141,7 @@ pub fn run_config(study: &Study, c: &Case) -> RunConfig {
     let s2 = &study.config.stage2;
     RunConfig {
         case: c.id.clone(),
-        kind: if c.kind == "pair" { Kind::Pair } else { Kind::Single },
+        kind: c.kind,
         agglomerate: study.agglomerate_dir().join(format!("{}.h5", c.agglomerate)),
         ad: c.ad,
         da_over_rg0: c.da_over_rg0,
@@ -224,7 +224,7 @@ pub fn run_cases(study: &Study, indices: &[usize], jobs: usize, force: bool, rep
                 bar.set_prefix(c.id.clone());
                 let state = case_state(study, c);
                 if !(state == CaseState::Finished && !force) {
-                    rep.say(&format!("case {} ({}, {}, Ad = {}{}): {}", c.id, c.kind, c.agglomerate, c.ad, if c.kind == "pair" { format!(", D_a/Rg0 = {}", c.da_over_rg0) } else { String::new() }, if state == CaseState::Interrupted && !force { "resuming" } else { "starting" }));
+                    rep.say(&format!("case {} ({}, {}, Ad = {}{}): {}", c.id, c.kind, c.agglomerate, c.ad, if c.kind == Kind::Pair { format!(", D_a/Rg0 = {}", c.da_over_rg0) } else { String::new() }, if state == CaseState::Interrupted && !force { "resuming" } else { "starting" }));
                 }
                 let mut last = Instant::now();
                 let r = run_case(study, c, force, |t, t_end| {
@@ -256,7 +256,7 @@ pub fn run_cases(study: &Study, indices: &[usize], jobs: usize, force: bool, rep
 /// Measure the seconds per step of this machine for the study's grid with
 /// a short run of the largest agglomerate the cases use (pair if any).
 pub fn probe_step_time(study: &Study, steps: u64) -> Result<f64, String> {
-    let c = study.cases.iter().max_by_key(|c| (c.kind == "pair") as usize * 1_000_000 + study.agglomerates[&c.agglomerate].n0).ok_or("no cases selected")?;
+    let c = study.cases.iter().max_by_key(|c| (c.kind == Kind::Pair) as usize * 1_000_000 + study.agglomerates[&c.agglomerate].n0).ok_or("no cases selected")?;
     let tmp = std::env::temp_dir().join(format!("agglo-probe-{}", std::process::id()));
     let mut cfg = run_config(study, c);
     cfg.out = tmp.clone();

@@ -188,7 +188,7 @@ fn slurm_scripts_are_valid_and_their_tasks_reproduce_pipeline_run() {
     }
     // Task k ran case k: the run file of array task 1 is case B.2.
     assert_eq!(read_run(&cluster, "B.2").info.case, "B.2");
-    assert_eq!(read_run(&cluster, "B.2").info.kind, "pair");
+    assert_eq!(read_run(&cluster, "B.2").info.kind, data_schema::RunKind::Pair);
 }
 
 #[test]

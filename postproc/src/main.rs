@@ -211,10 +211,10 @@ fn run(cli: Cli) -> Result<(), PostError> {
                     );
                 }
             }
-            let mut ts = String::from("time,label,N,cx,cy,cz,Rg,coordination,mean_v,mean_w,c_agg\n");
+            let mut ts = format!("{},c_agg\n", data_schema::AgglomerateRow::COLUMNS.join(","));
             for row in &r.file.agglomerates {
-                let cells: Vec<String> = row.iter().map(|v| v.to_string()).collect();
-                ts += &format!("{},{}\n", cells.join(","), postproc::diag::c_agg(row[2], r.d, row[6]));
+                let cells: Vec<String> = row.to_array().iter().map(|v| v.to_string()).collect();
+                ts += &format!("{},{}\n", cells.join(","), postproc::diag::c_agg(row.n, r.d, row.rg));
             }
             let last = r.last_snapshot().time;
             let (t0, t1) = (from.unwrap_or(last / 3.0), to.unwrap_or(last));
@@ -225,7 +225,7 @@ fn run(cli: Cli) -> Result<(), PostError> {
             if r.is_pair() {
                 let mut pc = String::from("time,cross_origin_pairs,compressive_force\n");
                 for row in &r.file.pair {
-                    pc += &format!("{},{},{}\n", row[0], row[1], row[2]);
+                    pc += &format!("{},{},{}\n", row.time, row.cross_pairs, row.compressive_force);
                 }
                 write(&out.join(format!("{name}_pair.csv")), &pc)?;
             }

@@ -4,34 +4,29 @@ use crate::diag::{self, power_law_fit};
 use crate::figures::{self, Coloring, Fit, Panel, Plane, PointGroup, Series};
 use crate::outcome::Outcome;
 use crate::runs::{snapshot_diagnostics, PostError, Run, SnapshotDiag};
-use data_schema::run::AGGLOMERATE_COLUMNS;
+use data_schema::AgglomerateRow;
 use std::path::{Path, PathBuf};
 
 fn out_err(path: &Path) -> impl Fn(Box<dyn std::error::Error>) -> PostError + '_ {
     move |e| PostError::Output(format!("{}: cannot draw ({e})", path.display()))
 }
 
-fn col(name: &str) -> usize {
-    AGGLOMERATE_COLUMNS.iter().position(|c| *c == name).expect("known column")
-}
-
-/// The time series of the k-th largest agglomerate (rank 0 = largest) for
-/// column `name`, from the run's per-agglomerate series.
-pub fn ranked_series(run: &Run, name: &str, rank: usize) -> Vec<(f64, f64)> {
-    let (ct, cn, cv) = (col("time"), col("N"), col(name));
+/// The time series of the k-th largest agglomerate (rank 0 = largest) of
+/// the quantity `value`, from the run's per-agglomerate series.
+pub fn ranked_series(run: &Run, value: fn(&AgglomerateRow) -> f64, rank: usize) -> Vec<(f64, f64)> {
     let rows = &run.file.agglomerates;
     let mut out = Vec::new();
     let mut i = 0;
     while i < rows.len() {
-        let t = rows[i][ct];
+        let t = rows[i].time;
         let mut j = i;
-        while j < rows.len() && rows[j][ct] == t {
+        while j < rows.len() && rows[j].time == t {
             j += 1;
         }
-        let mut at: Vec<&[f64; 10]> = rows[i..j].iter().filter(|r| r[cn] >= 2.0).collect();
-        at.sort_by(|a, b| b[cn].total_cmp(&a[cn]));
+        let mut at: Vec<&AgglomerateRow> = rows[i..j].iter().filter(|r| r.n >= 2.0).collect();
+        at.sort_by(|a, b| b.n.total_cmp(&a.n));
         if let Some(r) = at.get(rank) {
-            out.push((t, r[cv]));
+            out.push((t, value(r)));
         }
         i = j;
     }
@@ -55,8 +50,8 @@ pub fn fig_rg(run: &Run, out: &Path) -> Result<(), PostError> {
     let mut rg = Vec::new();
     let mut c = Vec::new();
     for k in 0..ranks(run) {
-        let r = ranked_series(run, "Rg", k);
-        let n = ranked_series(run, "N", k);
+        let r = ranked_series(run, |r| r.rg, k);
+        let n = ranked_series(run, |r| r.n, k);
         c.push(Series { name: rank_name(k).into(), points: r.iter().zip(&n).map(|(a, b)| (a.0, diag::c_agg(b.1, run.d, a.1))).collect(), markers: false });
         rg.push(Series { name: rank_name(k).into(), points: r.iter().map(|p| (p.0, p.1 / run.d)).collect(), markers: false });
     }
@@ -68,8 +63,8 @@ pub fn fig_rg(run: &Run, out: &Path) -> Result<(), PostError> {
 pub fn fig_velocities(run: &Run, out: &Path) -> Result<(), PostError> {
     let mut s = Vec::new();
     for k in 0..ranks(run) {
-        s.push(Series { name: format!("mean |v|, {}", rank_name(k)), points: ranked_series(run, "mean_v", k), markers: false });
-        s.push(Series { name: format!("mean |w|, {}", rank_name(k)), points: ranked_series(run, "mean_w", k), markers: false });
+        s.push(Series { name: format!("mean |v|, {}", rank_name(k)), points: ranked_series(run, |r| r.mean_v, k), markers: false });
+        s.push(Series { name: format!("mean |w|, {}", rank_name(k)), points: ranked_series(run, |r| r.mean_w, k), markers: false });
     }
     figures::line_panels(out, &format!("{}: particle velocity and slip (w = v − u)", run.name()), "t", &[Panel { y_label: "velocity".into(), series: s }]).map_err(out_err(out))
 }
@@ -113,8 +108,8 @@ pub fn fig_contacts(run: &Run, out: &Path) -> Result<(), PostError> {
     }
     let p = &run.file.pair;
     let panels = [
-        Panel { y_label: "touching pairs of different origin".into(), series: vec![Series { name: "cross-origin pairs".into(), points: p.iter().map(|r| (r[0], r[1])).collect(), markers: false }] },
-        Panel { y_label: "compressive force".into(), series: vec![Series { name: "between the origins".into(), points: p.iter().map(|r| (r[0], r[2])).collect(), markers: false }] },
+        Panel { y_label: "touching pairs of different origin".into(), series: vec![Series { name: "cross-origin pairs".into(), points: p.iter().map(|r| (r.time, r.cross_pairs)).collect(), markers: false }] },
+        Panel { y_label: "compressive force".into(), series: vec![Series { name: "between the origins".into(), points: p.iter().map(|r| (r.time, r.compressive_force)).collect(), markers: false }] },
     ];
     figures::line_panels(out, &format!("{}: contact between the two agglomerates", run.name()), "t", &panels).map_err(out_err(out))
 }

@@ -3,7 +3,7 @@
 //! rotation rate; the study's two tables.
 use crate::diag::{self, Rotation};
 use crate::outcome::{classify, composition, members_by_label, Classification};
-use data_schema::{ParticleSnapshot, RunFile};
+use data_schema::{ParticleSnapshot, RunFile, RunKind};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
@@ -62,14 +62,14 @@ impl Run {
             }
         };
         let n0 = first.origin.iter().filter(|&&o| o == 0).count();
-        let t0 = file.agglomerates.first().map(|r| r[0]).unwrap_or(0.0);
-        let rgs: Vec<f64> = file.agglomerates.iter().take_while(|r| r[0] == t0).map(|r| r[6]).collect();
+        let t0 = file.agglomerates.first().map(|r| r.time).unwrap_or(0.0);
+        let rgs: Vec<f64> = file.agglomerates.iter().take_while(|r| r.time == t0).map(|r| r.rg).collect();
         let rg0 = if rgs.is_empty() { f64::NAN } else { rgs.iter().sum::<f64>() / rgs.len() as f64 };
         Ok(Run { path: path.to_path_buf(), file, d, n0, rg0 })
     }
 
     pub fn is_pair(&self) -> bool {
-        self.file.info.kind == "pair"
+        self.file.info.kind == RunKind::Pair
     }
 
     pub fn last_snapshot(&self) -> &ParticleSnapshot {
@@ -205,7 +205,7 @@ pub fn rotation_summary(run: &Run, from: f64, to: f64) -> Option<RotationSummary
 #[derive(Clone, Debug, Serialize)]
 pub struct CaseRow {
     pub case: String,
-    pub kind: String,
+    pub kind: RunKind,
     pub ad: f64,
     pub n0: usize,
     pub rg0_over_d: f64,
@@ -221,7 +221,7 @@ impl CaseRow {
     pub fn of(run: &Run) -> Self {
         CaseRow {
             case: run.name(),
-            kind: run.file.info.kind.clone(),
+            kind: run.file.info.kind,
             ad: run.file.info.ad,
             n0: run.n0,
             rg0_over_d: run.rg0 / run.d,
@@ -294,7 +294,7 @@ fn fmt_f(x: f64) -> String {
 /// CSV of the single-run table (METHODS §5: case, Ad, N0, Rg0/d, fragments, sizes).
 pub fn single_table_csv(rows: &[CaseRow]) -> String {
     let mut s = String::from("case,Ad,N0,Rg0_over_d,fragments,lone,fragment_sizes,finished\n");
-    for r in rows.iter().filter(|r| r.kind != "pair") {
+    for r in rows.iter().filter(|r| r.kind == RunKind::Single) {
         let sizes: Vec<String> = r.classification.sizes().iter().map(|x| x.to_string()).collect();
         s += &format!("{},{},{},{},{},{},{},{}\n", r.case, r.ad, r.n0, fmt_f(r.rg0_over_d), sizes.len(), r.classification.lone, sizes.join(" "), r.finished);
     }
@@ -305,7 +305,7 @@ pub fn single_table_csv(rows: &[CaseRow]) -> String {
 /// of up to five agglomerates, captured counts per origin).
 pub fn pair_table_csv(rows: &[CaseRow]) -> String {
     let mut s = String::from("case,Ad,N0,Rg0_over_d,Da_over_Rg0,outcome,size1,size2,size3,size4,size5,more,lone,captured_from_0,captured_from_1,finished\n");
-    for r in rows.iter().filter(|r| r.kind == "pair") {
+    for r in rows.iter().filter(|r| r.kind == RunKind::Pair) {
         let c = &r.classification;
         let sizes = c.sizes();
         let cell = |k: usize| sizes.get(k).map(|x| x.to_string()).unwrap_or_default();

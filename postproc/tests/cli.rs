@@ -2,7 +2,7 @@
 //! bounced with one exchanged particle, and three single runs at different
 //! Ad; every figure subcommand must write a PNG.
 use data_schema::xdmf::{write_grid_fields, Attribute, GridGeometry, Values};
-use data_schema::{AgglomerateFile, Material, ParticleSnapshot, Provenance, RunFile, RunInfo};
+use data_schema::{AgglomerateFile, AgglomerateRow, GlobalRow, Material, PairRow, ParticleSnapshot, Provenance, RunFile, RunInfo};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -53,11 +53,11 @@ fn snapshot(time: f64, parts: &[(Vec<[f64; 3]>, Vec<[f64; 3]>, u32, i64)]) -> Pa
 }
 
 fn info(case: &str, kind: &str, ad: f64, da: f64) -> RunInfo {
-    RunInfo { case: case.into(), kind: kind.into(), ad, da_over_rg0: da, shear_rate: S, nu: 0.0003, dt: 0.005, t_end: 2.0, grid: 12, particle_radius: Some(R), ..Default::default() }
+    RunInfo { case: case.into(), kind: kind.parse().unwrap(), ad, da_over_rg0: da, shear_rate: S, nu: 0.0003, dt: 0.005, t_end: 2.0, grid: 12, particle_radius: Some(R), ..Default::default() }
 }
 
 /// The per-agglomerate time series from snapshots (as shear-collide records it).
-fn series(snaps: &[ParticleSnapshot]) -> Vec<[f64; 10]> {
+fn series(snaps: &[ParticleSnapshot]) -> Vec<AgglomerateRow> {
     let mut rows = Vec::new();
     for s in snaps {
         let mut labels: Vec<i64> = s.agglomerate.iter().cloned().filter(|l| *l >= 0).collect();
@@ -66,7 +66,7 @@ fn series(snaps: &[ParticleSnapshot]) -> Vec<[f64; 10]> {
         for l in labels {
             let m: Vec<[f64; 3]> = s.agglomerate.iter().zip(&s.position).filter(|(a, _)| **a == l).map(|(_, p)| *p).collect();
             let c = postproc::diag::centroid(&m);
-            rows.push([s.time, l as f64, m.len() as f64, c[0], c[1], c[2], postproc::diag::radius_of_gyration(&m), 3.0, 0.1 * s.time, 0.01]);
+            rows.push(AgglomerateRow::from_array([s.time, l as f64, m.len() as f64, c[0], c[1], c[2], postproc::diag::radius_of_gyration(&m), 3.0, 0.1 * s.time, 0.01]));
         }
     }
     rows
@@ -82,8 +82,8 @@ fn write_pair(dir: &Path) -> PathBuf {
     s1.agglomerate[0] = 1;
     s1.agglomerate[53] = -1;
     let snaps = vec![s0, s1];
-    let pair: Vec<[f64; 3]> = (0..=8).map(|k| [0.25 * k as f64, k as f64, 0.1 * k as f64]).collect();
-    let global = vec![[0.0, 2.0, 0.0, 1.0], [2.0, 2.0, 1e-7, 1.0]];
+    let pair: Vec<PairRow> = (0..=8).map(|k| PairRow::from_array([0.25 * k as f64, k as f64, 0.1 * k as f64])).collect();
+    let global = vec![GlobalRow::from_array([0.0, 2.0, 0.0, 1.0]), GlobalRow::from_array([2.0, 2.0, 1e-7, 1.0])];
     // A small field file on a 12³ grid over (−2, 2)³.
     let n = 12;
     let (hx, hy) = (4.0 / n as f64, 4.0 / (n - 1) as f64);

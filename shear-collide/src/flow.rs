@@ -34,21 +34,30 @@ const MAX_JACOBI_SWEEPS: usize = 16;
 /// 128³ needs 2–3 from the first iterate; more are done one at a time).
 const FUSED_SWEEPS: usize = 3;
 
-/// Flow parameters.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// Flow parameters (METHODS §4); every field defaults to the study's value.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct FlowParams {
+    /// Kinematic viscosity ν (the study: 0.0003).
     pub nu: f64,
+    /// Fixed time step Δt (the study: 0.005).
     pub dt: f64,
-    /// Speed of the top wall (y = +2); the bottom wall moves at −wall_speed.
+    /// Speed of the top wall (y = +2); the bottom wall moves at −wall_speed (the study: 1, S = 0.5).
     pub wall_speed: f64,
-    /// Filter blending factor q (0 disables the filter).
+    /// Filter blending factor q (0 disables the filter; the study: 0.05).
     pub filter_q: f64,
+}
+
+impl Default for FlowParams {
+    fn default() -> Self {
+        Self::study()
+    }
 }
 
 impl FlowParams {
     /// The study: ν = 0.0003, Δt = 0.005, walls at ±1 (S = 0.5), q = 0.05.
     pub fn study() -> Self {
-        Self { nu: 0.0003, dt: 0.005, wall_speed: 1.0, filter_q: 0.05 }
+        Self { nu: STUDY_NU, dt: STUDY_DT, wall_speed: 1.0, filter_q: 0.05 }
     }
 
     /// Shear rate S = 2 U_w / L_y.
@@ -56,6 +65,11 @@ impl FlowParams {
         self.wall_speed / ShearGrid::HALF
     }
 }
+
+/// The study's kinematic viscosity.
+pub const STUDY_NU: f64 = 0.0003;
+/// The study's time step.
+pub const STUDY_DT: f64 = 0.005;
 
 /// Velocity, pressure and the work arrays of one solver.
 pub struct FlowSolver {

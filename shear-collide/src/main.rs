@@ -7,7 +7,7 @@
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use shear_collide::flow::FlowParams;
-use shear_collide::run::{ensure_dir, Kind, RunConfig, RunError, Simulation};
+use shear_collide::run::{defaults, ensure_dir, Kind, RunConfig, RunError, Simulation};
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -60,37 +60,37 @@ struct Common {
     #[arg(long)]
     ad: Option<f64>,
     /// Grid nodes per direction (even, ≥ 12; the study: 128).
-    #[arg(long, default_value_t = 128)]
+    #[arg(long, default_value_t = defaults::grid())]
     grid: usize,
     /// End time (the study: 30).
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = defaults::t_end())]
     t_end: f64,
     /// Time step (the study: 0.005).
-    #[arg(long, default_value_t = 0.005)]
+    #[arg(long, default_value_t = defaults::dt())]
     dt: f64,
     /// Kinematic viscosity (the study: 0.0003).
-    #[arg(long, default_value_t = 0.0003)]
+    #[arg(long, default_value_t = defaults::nu())]
     nu: f64,
     /// Young's modulus override (default: the agglomerate file's).
     #[arg(long)]
     young: Option<f64>,
     /// Time between diagnostics records.
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = defaults::diag_every())]
     diag_every: f64,
     /// Time between particle snapshots.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = defaults::snapshot_every())]
     snapshot_every: f64,
     /// Times of field snapshots (comma-separated; default: the end time).
     #[arg(long, value_delimiter = ',')]
     field_times: Vec<f64>,
     /// Case name recorded in the run file.
-    #[arg(long, default_value = "custom")]
+    #[arg(long, default_value_t = defaults::case())]
     case: String,
     /// Output folder (run.h5, checkpoint.h5, fields_*.h5/.xmf).
     #[arg(long)]
     out: PathBuf,
     /// Steps between checkpoints (0: none).
-    #[arg(long, default_value_t = 200)]
+    #[arg(long, default_value_t = defaults::checkpoint_every())]
     checkpoint_every: u64,
     /// Continue an interrupted run from the checkpoint in --out (bitwise as if uninterrupted).
     #[arg(long)]
@@ -134,29 +134,9 @@ fn config(c: Common, kind: Kind, da: f64, x0: Option<f64>) -> Result<(RunConfig,
     }, control))
 }
 
-/// (kind, agglomerate key, Ad, D_a/Rg0) of case `id` in the study's table.
-fn lookup_case(path: &std::path::Path, id: &str) -> Result<(Kind, String, f64, f64), String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read ({e})", path.display()))?;
-    let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| format!("{}: not valid JSON ({e})", path.display()))?;
-    for (list, kind) in [("single", Kind::Single), ("pair", Kind::Pair)] {
-        let Some(items) = v.get(list).and_then(|x| x.as_array()) else {
-            return Err(format!("{}: field \"{list}\" missing or not a list", path.display()));
-        };
-        for (k, item) in items.iter().enumerate() {
-            if item.get("case").and_then(|c| c.as_str()) != Some(id) {
-                continue;
-            }
-            let field = |name: &str| format!("{}: {list}[{k}] (case {id}): field \"{name}\"", path.display());
-            let agg = item.get("agglomerate").and_then(|a| a.as_str()).ok_or_else(|| format!("{} missing or not a string", field("agglomerate")))?;
-            let ad = item.get("Ad").and_then(|a| a.as_f64()).ok_or_else(|| format!("{} missing or not a number", field("Ad")))?;
-            let da = match kind {
-                Kind::Pair => item.get("Da_over_Rg0").and_then(|a| a.as_f64()).ok_or_else(|| format!("{} missing or not a number", field("Da_over_Rg0")))?,
-                Kind::Single => 0.0,
-            };
-            return Ok((kind, agg.to_string(), ad, da));
-        }
-    }
-    Err(format!("{}: no case \"{id}\" (cases are A.1–A.12 and B.1–B.30)", path.display()))
+/// Case `id` of the study's table.
+fn lookup_case(path: &std::path::Path, id: &str) -> Result<data_schema::Case, String> {
+    data_schema::CaseTable::read(path)?.case(id).ok_or_else(|| format!("{}: no case \"{id}\" (cases are A.1–A.12 and B.1–B.30)", path.display()))
 }
 
 fn main() -> ExitCode {
@@ -166,11 +146,11 @@ fn main() -> ExitCode {
         Cmd::Single(c) => config(c, Kind::Single, 0.0, None),
         Cmd::Pair { common, da_over_rg0, x0 } => config(common, Kind::Pair, da_over_rg0, x0),
         Cmd::Case { id, cases, agglomerates, mut common } => match lookup_case(&cases, &id) {
-            Ok((kind, agg, ad, da)) => {
-                common.agglomerate = Some(agglomerates.join(format!("{agg}.h5")));
-                common.ad = Some(ad);
+            Ok(c) => {
+                common.agglomerate = Some(agglomerates.join(format!("{}.h5", c.agglomerate)));
+                common.ad = Some(c.ad);
                 common.case = id;
-                config(common, kind, da, None)
+                config(common, c.kind, c.da_over_rg0, None)
             }
             Err(e) => Err(e),
         },

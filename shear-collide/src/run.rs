@@ -22,42 +22,89 @@ use crate::flow::{FlowParams, FlowSolver};
 use crate::operators::{vorticity, ShearGrid};
 use rayon::prelude::*;
 use data_schema::xdmf::{write_grid_fields, Attribute, GridGeometry, Values};
-use data_schema::{AgglomerateFile, Checkpoint, ParticleSnapshot, RunFile, RunInfo};
+use data_schema::{AgglomerateFile, AgglomerateRow, Checkpoint, GlobalRow, PairRow, ParticleSnapshot, RunConfigRecord, RunFile, RunInfo};
 use dem::agglomerate::{agglomerates, radius_of_gyration};
 use dem::coupling::{Exchange, BLOW_UP_SPEED};
+use dem::schedule::Schedule;
 use dem::fluid_force::FluidForceModel;
 use dem::{ContactModel, DemSystem, Domain, Particles, Vec3};
 use std::path::{Path, PathBuf};
 
-/// Single agglomerate or colliding pair.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Kind {
-    Single,
-    Pair,
+/// Single agglomerate or colliding pair (the run file's `@kind`).
+pub use data_schema::RunKind as Kind;
+
+/// Defaults of a run, the study's values (METHODS §4); the command line and
+/// the pipeline take theirs from here.
+pub mod defaults {
+    /// Grid nodes per direction.
+    pub fn grid() -> usize {
+        128
+    }
+    /// End time.
+    pub fn t_end() -> f64 {
+        30.0
+    }
+    /// Time step.
+    pub fn dt() -> f64 {
+        crate::flow::STUDY_DT
+    }
+    /// Kinematic viscosity.
+    pub fn nu() -> f64 {
+        crate::flow::STUDY_NU
+    }
+    /// Time between diagnostics records.
+    pub fn diag_every() -> f64 {
+        0.1
+    }
+    /// Time between particle snapshots.
+    pub fn snapshot_every() -> f64 {
+        1.0
+    }
+    /// Steps between checkpoints.
+    pub fn checkpoint_every() -> u64 {
+        200
+    }
+    /// Case name recorded in the run file.
+    pub fn case() -> String {
+        "custom".into()
+    }
 }
 
-/// Everything a run needs.
-#[derive(Clone, Debug)]
+/// Everything a run needs, as plain data (serde, unknown fields refused);
+/// the defaults sit beside the fields, in [`defaults`].
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RunConfig {
+    #[serde(default = "defaults::case")]
     pub case: String,
     pub kind: Kind,
     pub agglomerate: PathBuf,
+    /// Adhesion number Ad = γ/(μ S Rg0).
     pub ad: f64,
     /// D_a/Rg0 (pairs).
+    #[serde(default)]
     pub da_over_rg0: f64,
-    /// Half-distance of the copies along x; None: R_ext + 5 S D_a.
+    /// Half-distance of the copies along x; None: [`default_x0`].
+    #[serde(default)]
     pub x0: Option<f64>,
+    #[serde(default = "defaults::grid")]
     pub grid: usize,
+    #[serde(default)]
     pub flow: FlowParams,
+    #[serde(default = "defaults::t_end")]
     pub t_end: f64,
     /// Time between recorded diagnostics.
+    #[serde(default = "defaults::diag_every")]
     pub diag_every: f64,
     /// Time between particle snapshots.
+    #[serde(default = "defaults::snapshot_every")]
     pub snapshot_every: f64,
     /// Times at which to write field snapshots.
+    #[serde(default)]
     pub field_times: Vec<f64>,
     pub out: PathBuf,
     /// Young's modulus override (None: the agglomerate file's).
+    #[serde(default)]
     pub young: Option<f64>,
 }
 
@@ -91,8 +138,39 @@ pub struct Simulation {
     pub exchange: Exchange,
     vort: [Vec<f64>; 3],
     pub record: RunFile,
-    next_diag: f64,
-    next_snapshot: f64,
+    /// The time loop's callbacks and their schedules.
+    pub callbacks: Callbacks,
+}
+
+/// The callbacks of a run's time loop, each on its schedule
+/// ([`dem::schedule`]); [`Simulation::callbacks`] runs the due ones.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Callbacks {
+    /// Fluid and particle speeds at most [`BLOW_UP_SPEED`] (and finite): every step.
+    pub blow_up_check: Schedule,
+    /// A row per agglomerate, the pair contacts and the global row: every `diag_every`.
+    pub diagnostics: Schedule,
+    /// A particle snapshot: every `snapshot_every`.
+    pub snapshots: Schedule,
+    /// Field files (HDF5 + XDMF) at the listed `field_times`.
+    pub fields: Schedule,
+    /// The checkpoint and the run file so far: every `checkpoint_every` steps.
+    pub checkpoints: Schedule,
+}
+
+impl Callbacks {
+    /// The schedules of a run configuration (checkpoints: set by [`Simulation::run`]).
+    pub fn new(cfg: &RunConfig) -> Self {
+        let dt = cfg.flow.dt;
+        let tol = 1e-9 * dt;
+        Self {
+            blow_up_check: Schedule::EveryStep,
+            diagnostics: Schedule::every_time(cfg.diag_every, 0.0, tol),
+            snapshots: Schedule::every_time(cfg.snapshot_every, 0.0, tol),
+            fields: Schedule::at_times(&cfg.field_times, 0.5 * dt),
+            checkpoints: Schedule::every_steps(0),
+        }
+    }
 }
 
 fn rotate_z(v: Vec3, angle: f64) -> Vec3 {
@@ -158,19 +236,17 @@ impl Simulation {
         flow.set_couette();
         let info = RunInfo {
             case: cfg.case.clone(),
-            kind: match cfg.kind {
-                Kind::Single => "single".into(),
-                Kind::Pair => "pair".into(),
-            },
-            config: format!(
-                "{{\"agglomerate\": {:?}, \"ad\": {}, \"da_over_rg0\": {}, \"x0\": {x0}, \"grid\": {}, \"t_end\": {}, \"young\": {}}}",
-                cfg.agglomerate.display().to_string(),
-                cfg.ad,
-                cfg.da_over_rg0,
-                cfg.grid,
-                cfg.t_end,
-                material.young
-            ),
+            kind: cfg.kind,
+            config: RunConfigRecord {
+                agglomerate: cfg.agglomerate.display().to_string(),
+                ad: cfg.ad,
+                da_over_rg0: cfg.da_over_rg0,
+                x0,
+                grid: cfg.grid as u32,
+                t_end: cfg.t_end,
+                young: material.young,
+            }
+            .to_json(),
             tool: "shear-collide".into(),
             version: env!("CARGO_PKG_VERSION").into(),
             ad: cfg.ad,
@@ -193,8 +269,7 @@ impl Simulation {
             exchange,
             vort: std::array::from_fn(|_| dem::mem::field_vec(len, 0.0)),
             record: RunFile { info, ..RunFile::default() },
-            next_diag: 0.0,
-            next_snapshot: 0.0,
+            callbacks: Callbacks::new(&cfg),
             cfg,
             flow,
             dem,
@@ -217,7 +292,7 @@ impl Simulation {
         let [f0, f1, f2] = &mut self.flow.body_force;
         self.exchange.spread_reaction(self.fluid_model.density, [f0, f1, f2]);
         self.flow.advance();
-        self.check()
+        Ok(())
     }
 
     fn check(&self) -> Result<(), RunError> {
@@ -244,23 +319,26 @@ impl Simulation {
         Ok(())
     }
 
-    /// Record diagnostics, snapshots and fields when due.
-    pub fn observe(&mut self) -> Result<(), RunError> {
-        let t = self.flow.time;
-        let eps = 1e-9 * self.cfg.flow.dt;
-        let diagnostics = t + eps >= self.next_diag;
-        let snapshot = t + eps >= self.next_snapshot;
+    /// Run the callbacks that are due at the current time and step, in a
+    /// fixed order: the blow-up check, diagnostics and particle snapshot
+    /// (one fluid interpolation and labelling for both), field snapshots,
+    /// the checkpoint.
+    pub fn callbacks(&mut self) -> Result<(), RunError> {
+        let (t, step) = (self.flow.time, self.flow.step);
+        if self.callbacks.blow_up_check.due(t, step) {
+            self.check()?;
+        }
+        let diagnostics = self.callbacks.diagnostics.due(t, step);
+        let snapshot = self.callbacks.snapshots.due(t, step);
         self.record(diagnostics, snapshot);
-        if diagnostics {
-            self.next_diag += self.cfg.diag_every;
+        if self.callbacks.fields.due(t, step) {
+            for ft in self.callbacks.fields.matched_times(t) {
+                let name = self.write_fields(ft)?;
+                self.record.field_files.push(name);
+            }
         }
-        if snapshot {
-            self.next_snapshot += self.cfg.snapshot_every;
-        }
-        let due: Vec<f64> = self.cfg.field_times.iter().cloned().filter(|ft| (t - ft).abs() < 0.5 * self.cfg.flow.dt).collect();
-        for ft in due {
-            let name = self.write_fields(ft)?;
-            self.record.field_files.push(name);
+        if self.callbacks.checkpoints.due(t, step) {
+            self.write_checkpoint()?;
         }
         Ok(())
     }
@@ -289,14 +367,14 @@ impl Simulation {
             for s in &stats {
                 let mean_v = s.members.iter().map(|&i| p.vel[i].norm()).sum::<f64>() / s.n as f64;
                 let mean_w = s.members.iter().map(|&i| (p.vel[i] - u_p[i]).norm()).sum::<f64>() / s.n as f64;
-                self.record.agglomerates.push([t, s.label as f64, s.n as f64, s.centroid.x, s.centroid.y, s.centroid.z, s.rg, s.coordination, mean_v, mean_w]);
+                self.record.agglomerates.push(AgglomerateRow { time: t, label: s.label as f64, n: s.n as f64, cx: s.centroid.x, cy: s.centroid.y, cz: s.centroid.z, rg: s.rg, coordination: s.coordination, mean_v, mean_w });
             }
             if self.cfg.kind == Kind::Pair {
                 let (cross, force) = cross_pairs(&self.dem);
-                self.record.pair.push([t, cross as f64, force]);
+                self.record.pair.push(PairRow { time: t, cross_pairs: cross as f64, compressive_force: force });
             }
             let flow_div = if self.flow.step > 0 { self.flow.max_divergence() } else { 0.0 };
-            self.record.global.push([t, stats.len() as f64, flow_div, p.kinetic_energy()]);
+            self.record.global.push(GlobalRow { time: t, agglomerates: stats.len() as f64, max_div: flow_div, kinetic_energy: p.kinetic_energy() });
         }
         if snapshot {
             let v3 = |v: &[Vec3]| -> Vec<[f64; 3]> { v.iter().map(|x| [x.x, x.y, x.z]).collect() };
@@ -356,27 +434,25 @@ impl Simulation {
         Ok(format!("{stem}.xmf"))
     }
 
-    /// Run to the end time, calling `progress` after each step and writing a
-    /// checkpoint every `checkpoint_every` steps (0: never). A fresh run
-    /// records its initial state first; a resumed one continues.
+    /// Run to the end time: step, then the due callbacks, then `progress`;
+    /// a checkpoint every `checkpoint_every` steps (0: never). A fresh run
+    /// runs its callbacks at t = 0 first; a resumed one continues.
     pub fn run(&mut self, checkpoint_every: u64, mut progress: impl FnMut(&Simulation)) -> Result<(), RunError> {
+        self.callbacks.checkpoints = Schedule::every_steps(checkpoint_every);
         if self.flow.step == 0 {
-            self.observe()?;
+            self.callbacks()?;
         }
         let steps = ((self.cfg.t_end - self.flow.time) / self.cfg.flow.dt - 1e-9).ceil().max(0.0) as u64;
         for _ in 0..steps {
             self.step()?;
-            self.observe()?;
-            if checkpoint_every > 0 && self.flow.step % checkpoint_every == 0 {
-                self.write_checkpoint()?;
-            }
+            self.callbacks()?;
             progress(self);
         }
         // The last state is always recorded (classification reads it), even
         // when t_end is not a multiple of the output intervals.
         let t = self.flow.time;
         let eps = 1e-9 * self.cfg.flow.dt;
-        let diagnostics = self.record.global.last().is_none_or(|r| r[0] < t - eps);
+        let diagnostics = self.record.global.last().is_none_or(|r| r.time < t - eps);
         let snapshot = self.record.snapshots.last().is_none_or(|s| s.time < t - eps);
         self.record(diagnostics, snapshot);
         self.record.finished = true;
@@ -400,8 +476,8 @@ impl Simulation {
         for (k, v) in [
             ("time", self.flow.time),
             ("step", self.flow.step as f64),
-            ("next_diag", self.next_diag),
-            ("next_snapshot", self.next_snapshot),
+            ("next_diag", self.callbacks.diagnostics.next_time().expect("a time interval")),
+            ("next_snapshot", self.callbacks.snapshots.next_time().expect("a time interval")),
         ] {
             c.scalars.insert(k.into(), v);
         }
@@ -418,12 +494,19 @@ impl Simulation {
             return Err(RunError::Input(format!("{}: no checkpoint to resume from", path.display())));
         }
         let run = RunFile::read(&sim.cfg.out.join("run.h5")).map_err(|e| RunError::Input(e.to_string()))?;
-        if run.info.config != sim.record.info.config || run.info.case != sim.record.info.case || run.info.kind != sim.record.info.kind {
+        let run_path = sim.cfg.out.join("run.h5");
+        let recorded = RunConfigRecord::parse(&run_path, &run.info.config).map_err(|e| RunError::Input(e.to_string()))?;
+        let this = RunConfigRecord::parse(&run_path, &sim.record.info.config).expect("written by this build");
+        if recorded != this || run.info.case != sim.record.info.case || run.info.kind != sim.record.info.kind {
             return Err(RunError::Input(format!(
-                "{}: the checkpoint was written by another configuration ({}) than this one ({})",
+                "{}: the checkpoint was written by another configuration ({} {} {:?}) than this one ({} {} {:?})",
                 path.display(),
-                run.info.config,
-                sim.record.info.config
+                run.info.case,
+                run.info.kind,
+                recorded,
+                sim.record.info.case,
+                sim.record.info.kind,
+                this
             )));
         }
         let c = Checkpoint::read(&path).map_err(|e| RunError::Input(e.to_string()))?;
@@ -437,8 +520,8 @@ impl Simulation {
         let sc = |k: &str| c.scalar(&path, k).map_err(bad);
         sim.flow.time = sc("time")?;
         sim.flow.step = sc("step")? as u64;
-        sim.next_diag = sc("next_diag")?;
-        sim.next_snapshot = sc("next_snapshot")?;
+        sim.callbacks.diagnostics.resume_at(sc("next_diag")?);
+        sim.callbacks.snapshots.resume_at(sc("next_snapshot")?);
         sim.record = RunFile { finished: false, ..run };
         Ok(sim)
     }

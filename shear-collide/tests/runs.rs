@@ -90,12 +90,12 @@ fn a_single_run_writes_a_readable_run_file() {
     let path = sim.write_run_file().unwrap();
     let r = RunFile::read(&path).unwrap();
     assert!(r.finished);
-    assert_eq!(r.info.kind, "single");
+    assert_eq!(r.info.kind, Kind::Single);
     // Ad = γ/(μ S Rg0).
     let mu = 0.0003;
     assert!((r.info.gamma / (mu * 0.5 * sim.rg0) - 500.0).abs() < 1e-9);
     assert_eq!(r.global.len(), 3, "diagnostics at t = 0, 0.25, 0.5");
-    assert!(r.agglomerates.iter().all(|a| a[2] == 30.0), "still one agglomerate of 30");
+    assert!(r.agglomerates.iter().all(|a| a.n == 30.0), "still one agglomerate of 30");
     // The snapshot at t = 0 and, although 0.5 is not a multiple of the
     // snapshot interval, the final state (classification reads it).
     assert_eq!(r.snapshots.len(), 2);
@@ -125,10 +125,10 @@ fn resume_after_an_interruption_is_bitwise_identical() {
     let mut cfg_b = cfg.clone();
     cfg_b.out = dir_b.clone();
     let mut b = Simulation::new(cfg_b.clone()).unwrap();
-    b.observe().unwrap();
+    b.callbacks().unwrap();
     for _ in 0..25 {
         b.step().unwrap();
-        b.observe().unwrap();
+        b.callbacks().unwrap();
     }
     b.write_checkpoint().unwrap();
     drop(b);
