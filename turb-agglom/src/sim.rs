@@ -21,6 +21,8 @@ use crate::particles::{seed_particles, ParticleCoupling};
 use crate::spectral::{stats, NsParams, SpectralNs, Viscous, BOX, C64};
 use data_schema::{Checkpoint, Material};
 use dem::agglomerate::agglomerates;
+use dem::coupling::BLOW_UP_SPEED;
+use dem::schedule::Schedule;
 use std::path::{Path, PathBuf};
 
 /// Which part of the run the state belongs to.
@@ -50,7 +52,25 @@ pub struct TurbSim {
     pub spectrum_samples: u64,
     /// Time the growth started.
     pub grow_t0: f64,
-    next_stats: f64,
+    /// The time loop's callbacks and their schedules.
+    pub callbacks: Callbacks,
+}
+
+/// The callbacks of stage 1's time loop, each on its schedule ([`dem::schedule`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Callbacks {
+    /// Largest fluid speed at most [`BLOW_UP_SPEED`] (finite): every step.
+    pub blow_up_check: Schedule,
+    /// Statistics rows (spin-up or growth): every `stats_every` from the phase's start.
+    pub stats: Schedule,
+    /// The checkpoint and the tables so far: every `checkpoint_every` steps.
+    pub checkpoints: Schedule,
+}
+
+impl Callbacks {
+    fn new(cfg: &TurbConfig, t0: f64) -> Self {
+        Self { blow_up_check: Schedule::EveryStep, stats: Schedule::every_time(cfg.stats_every, t0, 1e-9), checkpoints: Schedule::every_steps(cfg.checkpoint_every) }
+    }
 }
 
 fn err<E: std::fmt::Display>(e: E) -> String {
@@ -82,7 +102,7 @@ impl TurbSim {
     pub fn new_spinup(cfg: TurbConfig, out: &Path) -> Self {
         let mut ns = SpectralNs::new(Self::params(&cfg));
         crate::turbulence::random_field(&mut ns, cfg.initial_u_rms, cfg.initial_k_peak, cfg.seed);
-        Self { cfg, out: out.to_path_buf(), ns, parts: None, phase: Phase::Spinup, spin_rows: vec![], grow_rows: vec![], size_rows: vec![], spectrum_sum: vec![], spectrum_samples: 0, grow_t0: 0.0, next_stats: 0.0 }
+        Self { out: out.to_path_buf(), ns, parts: None, phase: Phase::Spinup, spin_rows: vec![], grow_rows: vec![], size_rows: vec![], spectrum_sum: vec![], spectrum_samples: 0, grow_t0: 0.0, callbacks: Callbacks::new(&cfg, 0.0), cfg }
     }
 
     /// Start the growth from a spun-up field: seed the particles, moving with
@@ -102,7 +122,6 @@ impl TurbSim {
         let up = parts.velocity_at([&u[0], &u[1], &u[2]]);
         parts.dem.particles.vel.copy_from_slice(&up);
         Ok(Self {
-            cfg,
             out: out.to_path_buf(),
             ns,
             parts: Some(parts),
@@ -113,7 +132,8 @@ impl TurbSim {
             spectrum_sum: vec![],
             spectrum_samples: 0,
             grow_t0: t0,
-            next_stats: t0,
+            callbacks: Callbacks::new(&cfg, t0),
+            cfg,
         })
     }
 
@@ -125,30 +145,45 @@ impl TurbSim {
         }
     }
 
-    /// One time step (with the particles in the growth phase).
-    pub fn step(&mut self) -> Result<(), String> {
+    /// One time step (with the particles in the growth phase), its CFL Δt
+    /// capped at `dt_cap`.
+    pub fn step(&mut self, dt_cap: f64) -> Result<(), String> {
         let r = match self.parts.as_mut() {
-            Some(p) => self.ns.advance(Some(p)),
-            None => self.ns.advance(None),
+            Some(p) => self.ns.advance_capped(dt_cap, Some(p)),
+            None => self.ns.advance_capped(dt_cap, None),
         };
-        r.map_err(|e| format!("the run blew up at step {}, t = {:.5}: {e}", self.ns.step, self.ns.time))?;
+        r.map_err(|e| format!("the run blew up at step {}, t = {:.5}: {e}", self.ns.step, self.ns.time))
+    }
+
+    /// The blow-up check on the fluid (the particles are checked by the
+    /// exchange in every step): max |u_i| on the grid at most [`BLOW_UP_SPEED`].
+    fn check(&self) -> Result<(), String> {
         let m = self.ns.max_speed.iter().cloned().fold(0.0, f64::max);
-        if !(m <= dem::coupling::BLOW_UP_SPEED) {
+        if !(m <= BLOW_UP_SPEED) {
             return Err(format!("the run blew up at step {}, t = {:.5}: max |u_i| = {m} on the grid", self.ns.step, self.ns.time));
         }
         Ok(())
     }
 
-    /// Record statistics when due.
-    pub fn observe(&mut self) {
+    /// Run the callbacks due at the current time and step: the blow-up
+    /// check, the statistics, the checkpoint.
+    pub fn callbacks(&mut self) -> Result<(), String> {
+        let (t, step) = (self.ns.time, self.ns.step);
+        if self.callbacks.blow_up_check.due(t, step) {
+            self.check()?;
+        }
+        if self.callbacks.stats.due(t, step) {
+            self.observe();
+        }
+        if self.callbacks.checkpoints.due(t, step) {
+            self.write_checkpoint()?;
+        }
+        Ok(())
+    }
+
+    /// Record a statistics row of the current phase.
+    fn observe(&mut self) {
         let t = self.ns.time;
-        if t + 1e-9 < self.next_stats {
-            return;
-        }
-        self.next_stats += self.cfg.stats_every;
-        while self.next_stats <= t {
-            self.next_stats += self.cfg.stats_every;
-        }
         match self.phase {
             Phase::Spinup => {
                 self.spin_rows.push(stats::measure(&mut self.ns).row());
@@ -218,28 +253,23 @@ impl TurbSim {
         self.grow_rows.last().map(|r| r[11] as usize).unwrap_or(0)
     }
 
-    /// Run the current phase to its end (or the stop size), checkpointing.
+    /// Run the current phase to its end (or the stop size): step (Δt capped
+    /// so as not to overshoot the end), the due callbacks, `progress`.
     pub fn run(&mut self, mut progress: impl FnMut(&TurbSim)) -> Result<(), String> {
         if self.ns.step == 0 || (self.phase == Phase::Grow && self.grow_rows.is_empty()) {
-            self.observe();
+            if self.callbacks.stats.due(self.ns.time, self.ns.step) {
+                self.observe();
+            }
         }
         let t_end = self.t_end();
         while self.ns.time < t_end - 1e-9 {
             if self.phase == Phase::Grow && self.cfg.stop_at_size.is_some_and(|s| self.largest() >= s) {
                 break;
             }
-            // Do not overshoot the end much: the CFL Δt is capped by what is left.
             let left = t_end - self.ns.time;
-            let cap = self.cfg.dt_max;
-            self.ns.p.dt_max = cap.min(left.max(1e-6));
-            let r = self.step();
-            self.ns.p.dt_max = cap;
+            let r = self.step(left.max(1e-6)).and_then(|()| self.callbacks());
             if let Err(e) = r {
                 return Err(format!("{e}\nThe last good checkpoint is {}; resume with --resume once the cause is fixed (e.g. a smaller cfl).", self.checkpoint_path().display()));
-            }
-            self.observe();
-            if self.ns.step % self.cfg.checkpoint_every == 0 {
-                self.write_checkpoint()?;
             }
             progress(self);
         }
@@ -256,7 +286,7 @@ impl TurbSim {
         field_into(&self.ns, &mut c, &self.cfg);
         c.scalars.insert("phase".into(), if self.phase == Phase::Grow { 1.0 } else { 0.0 });
         c.scalars.insert("grow_t0".into(), self.grow_t0);
-        c.scalars.insert("next_stats".into(), self.next_stats);
+        c.scalars.insert("next_stats".into(), self.callbacks.stats.next_time().expect("a time interval"));
         c.scalars.insert("spectrum_samples".into(), self.spectrum_samples as f64);
         c.f64s.insert("spectrum_sum".into(), self.spectrum_sum.clone());
         c.f64s.insert("spin_rows".into(), self.spin_rows.iter().flatten().copied().collect());
@@ -293,7 +323,7 @@ impl TurbSim {
         load_field(&mut sim.ns, &c, &path, &sim.cfg)?;
         sim.phase = phase;
         sim.grow_t0 = c.scalar(&path, "grow_t0").map_err(bad)?;
-        sim.next_stats = c.scalar(&path, "next_stats").map_err(bad)?;
+        sim.callbacks.stats.resume_at(c.scalar(&path, "next_stats").map_err(bad)?);
         sim.spectrum_samples = c.scalar(&path, "spectrum_samples").map_err(bad)? as u64;
         sim.spectrum_sum = c.f64s(&path, "spectrum_sum", None).map_err(bad)?.to_vec();
         fn rows<const K: usize>(v: &[f64]) -> Vec<[f64; K]> {

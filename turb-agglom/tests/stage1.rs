@@ -130,23 +130,23 @@ fn resume_continues_bitwise() {
     let field = spin.join("turbulence.h5");
     let (a_dir, b_dir) = (dir.join("a"), dir.join("b"));
     let mut a = TurbSim::new_grow(c.clone(), &a_dir, &field).unwrap();
-    a.observe();
+    a.callbacks().unwrap();
     for _ in 0..30 {
-        a.step().unwrap();
-        a.observe();
+        a.step(f64::INFINITY).unwrap();
+        a.callbacks().unwrap();
     }
     let mut b = TurbSim::new_grow(c.clone(), &b_dir, &field).unwrap();
-    b.observe();
+    b.callbacks().unwrap();
     for _ in 0..13 {
-        b.step().unwrap();
-        b.observe();
+        b.step(f64::INFINITY).unwrap();
+        b.callbacks().unwrap();
     }
     b.write_checkpoint().unwrap();
     drop(b);
     let mut b = TurbSim::resume(c.clone(), &b_dir).unwrap();
     for _ in 13..30 {
-        b.step().unwrap();
-        b.observe();
+        b.step(f64::INFINITY).unwrap();
+        b.callbacks().unwrap();
     }
     assert_eq!(a.ns.time.to_bits(), b.ns.time.to_bits());
     for k in 0..3 {

@@ -1,6 +1,9 @@
 //! The pseudo-spectral turbulence solver of stage 1 (METHODS.md §2).
 pub mod fft3;
+pub mod forcing;
 pub mod ns;
+pub mod projection;
+pub mod rk;
 pub mod stats;
 
 pub use fft3::{Fft3, C64};

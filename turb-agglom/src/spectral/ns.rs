@@ -28,6 +28,7 @@
 //! Normalisation: `û` are Fourier coefficients, `u(x) = Σ_k û(k) e^{ik·x}`,
 //! so `E = ½⟨u·u⟩ = ½ Σ_k |û(k)|²` (Parseval). The spectrum holds the
 //! Hermitian half `kz ≥ 0`; the kz = 0 plane counts once, the others twice.
+use super::{forcing, projection, rk};
 use super::fft3::{wavenumber, Fft3, C64};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -171,6 +172,8 @@ pub struct SpectralNs {
     fp_on: bool,
     /// Largest |u_i| on the grid at the last step's first stage.
     pub max_speed: [f64; 3],
+    /// Cap on the CFL Δt of the current step ([`SpectralNs::advance_capped`]).
+    dt_cap: f64,
     /// Per x slab, the bits of max |u_i| (the fused first stage).
     cfl_rows: Vec<[AtomicU64; 3]>,
     /// Wall time spent per part of the stages (for `make bench`).
@@ -219,6 +222,7 @@ impl SpectralNs {
             dt: 0.0,
             fp_on: false,
             max_speed: [0.0; 3],
+            dt_cap: f64::INFINITY,
             cfl_rows: (0..p.n).map(|_| Default::default()).collect(),
             profile: StageProfile::default(),
             fft,
@@ -420,7 +424,14 @@ impl SpectralNs {
     }
 
     /// One RK4 step. `coupling` (if any) is called at the first stage.
-    pub fn advance(&mut self, mut coupling: Option<&mut dyn Coupling>) -> Result<(), String> {
+    pub fn advance(&mut self, coupling: Option<&mut dyn Coupling>) -> Result<(), String> {
+        self.advance_capped(f64::INFINITY, coupling)
+    }
+
+    /// One RK4 step whose CFL Δt is at most `dt_cap` as well as `dt_max`
+    /// (a run ending at a given time caps the last steps by what is left).
+    pub fn advance_capped(&mut self, dt_cap: f64, mut coupling: Option<&mut dyn Coupling>) -> Result<(), String> {
+        self.dt_cap = dt_cap;
         let shifts = self.shifts();
         for s in 0..4 {
             let c = if s == 0 { coupling.take() } else { None };
@@ -442,9 +453,9 @@ impl SpectralNs {
             None => {
                 let rate: f64 = self.max_speed.iter().sum::<f64>() / self.dx();
                 if rate > 0.0 {
-                    (self.p.cfl / rate).min(self.p.dt_max)
+                    (self.p.cfl / rate).min(self.p.dt_max).min(self.dt_cap)
                 } else {
-                    self.p.dt_max
+                    self.p.dt_max.min(self.dt_cap)
                 }
             }
         })
@@ -495,129 +506,27 @@ impl SpectralNs {
         }
         let t1 = std::time::Instant::now();
         self.profile.inverse_x += (t1 - t0).as_secs_f64();
-        let inv_n3 = 1.0 / self.fft.physical_len() as f64;
-        let (dealias, line_kept) = (self.p.dealias, &self.line_kept);
         let first = s == 0;
         if first {
             self.fp_on = false;
         }
-        // û and ω̂ = i k × û rows from the x-passed û and i kx û_z, i kx û_y
-        // (the ky and kz factors commute with the x transforms).
-        let form = |kz: usize, [a, b, c, d, e]: [&[C64]; 5], [u0, u1, u2, o0, o1, o2]: [&mut [C64]; 6]| {
-            let kz_f = kz as f64;
-            let i = C64::new(0.0, 1.0);
-            for ky in 0..n {
-                let ky_f = wavenumber(ky, n);
-                u0[ky] = a[ky];
-                u1[ky] = b[ky];
-                u2[ky] = c[ky];
-                o0[ky] = i * (c[ky] * ky_f - b[ky] * kz_f);
-                o1[ky] = i * (a[ky] * kz_f) - d[ky];
-                o2[ky] = e[ky] - i * (a[ky] * ky_f);
-            }
-        };
         // 2. u × ω. Without particles to sample: the y–z inverse, u × ω and
         // the z–y forward slab by slab (no grid fields), with the CFL
         // maximum of the first stage taken from the slabs' u lines.
         // Otherwise u and ω on the grid, Δt, the particles and their
         // force, then the forward z–y passes of u × ω from the grid.
-        if coupling.is_none() {
-            let rows = &self.cfl_rows;
-            if first {
-                rows.iter().flatten().for_each(|r| r.store(0, Ordering::Relaxed));
-            }
-            let [w0, w1, w2, w3, w4] = &self.wk;
-            self.fft.inverse_forward_slabs::<5, 6, 3>([w0, w1, w2, w3, w4], Some(line_kept), form, |ix, _, [a0, a1, a2, b0, b1, b2], [x, y, z]| {
-                cross(a0, a1, a2, b0, b1, b2, x, y, z);
-                if first {
-                    for (r, a) in rows[ix].iter().zip([a0, a1, a2]) {
-                        // |u| bit patterns order as the values; a NaN's are above all.
-                        r.fetch_max(max_abs(a).to_bits(), Ordering::Relaxed);
-                    }
-                }
-            });
-            if first {
-                for c in 0..3 {
-                    self.max_speed[c] = rows.iter().map(|r| f64::from_bits(r[c].load(Ordering::Relaxed))).fold(0.0, nan_max);
-                }
-                self.dt = self.cfl_dt()?;
-            }
-            self.profile.slabs += t1.elapsed().as_secs_f64();
-        } else {
-            let ph: [PtrF; 6] = std::array::from_fn(|c| PtrF(self.phys[c].as_mut_ptr()));
-            let [w0, w1, w2, w3, w4] = &self.wk;
-            self.fft.inverse_forward_slabs::<5, 6, 0>([w0, w1, w2, w3, w4], Some(line_kept), form, |ix, iy0, lines, []| {
-                let o = (ix * n + iy0) * n;
-                for (p, l) in ph.iter().zip(lines) {
-                    // SAFETY: each call writes only its own z lines of the grid fields.
-                    unsafe { std::slice::from_raw_parts_mut(p.0.add(o), l.len()) }.copy_from_slice(l);
-                }
-            });
-            let t2 = std::time::Instant::now();
-            self.profile.slabs += (t2 - t1).as_secs_f64();
-            if first {
-                for c in 0..3 {
-                    self.max_speed[c] = self.phys[c].par_chunks(4096).map(max_abs).reduce(|| 0.0, nan_max);
-                }
-                self.dt = self.cfl_dt()?;
-                let tp = std::time::Instant::now();
-                self.profile.cfl += (tp - t2).as_secs_f64();
-                if let Some(cp) = coupling {
-                    let [u0, u1, u2, w0, w1, w2] = &self.phys;
-                    cp.sample_and_advance(shift, [u0, u1, u2], [w0, w1, w2], self.dt)?;
-                    let [f0, f1, f2] = &mut self.fphys;
-                    if cp.spread([f0, f1, f2]) {
-                        self.fp_on = true;
-                        // The force's coefficients, normalised, unshifted, truncated.
-                        let (fph, phase) = (&self.fphys, &self.phase);
-                        let fp = ptrs(&mut self.fp_hat);
-                        self.fft.forward_with::<3>(
-                            Some(line_kept),
-                            |ix, iy0, lines| {
-                                let o = (ix * n + iy0) * n;
-                                for (c, l) in lines.into_iter().enumerate() {
-                                    l.copy_from_slice(&fph[c][o..o + l.len()]);
-                                }
-                            },
-                            |kz, planes| {
-                                for ky in (0..n).filter(|&ky| line_kept[kz * n + ky]) {
-                                    let pyz = (phase[1][ky] * phase[2][kz]).conj() * inv_n3;
-                                    for kx in 0..n {
-                                        let (m, q) = (kz * pl + ky * n + kx, ky * n + kx);
-                                        let keep = kept(n, dealias, kx, ky, kz);
-                                        let ph = phase[0][kx].conj() * pyz;
-                                        for c in 0..3 {
-                                            // SAFETY: each call writes only its own kz plane.
-                                            unsafe { fp[c].set(m, if keep { planes[c][q] * ph } else { C64::default() }) };
-                                        }
-                                    }
-                                }
-                            },
-                        );
-                    }
-                    self.profile.particles += tp.elapsed().as_secs_f64();
-                }
-            }
-            let t4 = std::time::Instant::now();
-            let ph6 = &self.phys;
-            self.fft.forward_slabs::<3>(Some(line_kept), |ix, iy0, [x, y, z]| {
-                let o = (ix * n + iy0) * n;
-                let r = o..o + x.len();
-                let [a0, a1, a2, b0, b1, b2] = ph6;
-                cross(&a0[r.clone()], &a1[r.clone()], &a2[r.clone()], &b0[r.clone()], &b1[r.clone()], &b2[r], x, y, z);
-            });
-            self.profile.slabs += t4.elapsed().as_secs_f64();
+        match coupling {
+            None => self.nonlinear_fused(first, t1)?,
+            // Only the first stage gets the particles.
+            Some(cp) => self.nonlinear_with_particles(shift, cp, t1)?,
         }
+        let inv_n3 = 1.0 / self.fft.physical_len() as f64;
+        let (dealias, line_kept) = (self.p.dealias, &self.line_kept);
         let t3 = std::time::Instant::now();
         // 3. The forward x transforms, the right-hand side and the RK combination.
         let src_is_state = s == 0;
         let coef = if self.p.power > 0.0 {
-            let e = if src_is_state { self.band_energy(&self.u_hat) } else { self.band_energy(&self.stage) };
-            if e > 0.0 {
-                self.p.power / (2.0 * e)
-            } else {
-                0.0
-            }
+            forcing::coefficient(self.p.power, if src_is_state { self.band_energy(&self.u_hat) } else { self.band_energy(&self.stage) })
         } else {
             0.0
         };
@@ -671,15 +580,12 @@ impl SpectralNs {
                                 }
                             }
                             if k2 > 0.0 {
-                                let kr = (r[0] * k[0] + r[1] * k[1] + r[2] * k[2]) / k2;
+                                projection::project(&mut r, &k, k2);
+                            }
+                            if forcing::forced(k2, kf2) {
+                                let inp = inp();
                                 for c in 0..3 {
-                                    r[c] -= kr * k[c];
-                                }
-                                if k2 <= kf2 {
-                                    let inp = inp();
-                                    for c in 0..3 {
-                                        r[c] += inp[c] * coef;
-                                    }
+                                    r[c] += inp[c] * coef;
                                 }
                             }
                             if explicit {
@@ -690,21 +596,18 @@ impl SpectralNs {
                             }
                             let e = eh[0][kx] * eh[1][ky] * eh[2][kz];
                             for c in 0..3 {
-                                let un = u0[c].get(m);
                                 match s {
                                     0 => {
-                                        acc[c].set(m, (un + r[c] * (h / 6.0)) * (e * e));
-                                        st[c].set(m, (un + r[c] * (0.5 * h)) * e);
+                                        let (a, i) = rk::first(u0[c].get(m), r[c], e, h);
+                                        acc[c].set(m, a);
+                                        st[c].set(m, i);
                                     }
-                                    1 => {
-                                        acc[c].set(m, acc[c].get(m) + r[c] * (e * h / 3.0));
-                                        st[c].set(m, un * e + r[c] * (0.5 * h));
+                                    1 | 2 => {
+                                        let (a, i) = rk::middle(s, u0[c].get(m), acc[c].get(m), r[c], e, h);
+                                        acc[c].set(m, a);
+                                        st[c].set(m, i);
                                     }
-                                    2 => {
-                                        acc[c].set(m, acc[c].get(m) + r[c] * (e * h / 3.0));
-                                        st[c].set(m, un * (e * e) + r[c] * (e * h));
-                                    }
-                                    _ => u0[c].set(m, acc[c].get(m) + r[c] * (h / 6.0)),
+                                    _ => u0[c].set(m, rk::last(acc[c].get(m), r[c], h)),
                                 }
                             }
                         }
@@ -714,6 +617,119 @@ impl SpectralNs {
         );
         self.profile.planes += t3.elapsed().as_secs_f64();
         Ok(())
+    }
+
+    /// Stage step 2 without particles to sample: per x slab, the y–z
+    /// inverse, u × ω on the grid lines and the z–y forward, with no grid
+    /// field stored; the first stage takes the CFL maximum (and Δt) from the
+    /// slabs' u lines.
+    fn nonlinear_fused(&mut self, first: bool, t1: std::time::Instant) -> Result<(), String> {
+        let n = self.p.n;
+        let line_kept = &self.line_kept;
+        let form = |kz: usize, x: [&[C64]; 5], out: [&mut [C64]; 6]| form_u_omega(n, kz, x, out);
+        let rows = &self.cfl_rows;
+        if first {
+            rows.iter().flatten().for_each(|r| r.store(0, Ordering::Relaxed));
+        }
+        let [w0, w1, w2, w3, w4] = &self.wk;
+        self.fft.inverse_forward_slabs::<5, 6, 3>([w0, w1, w2, w3, w4], Some(line_kept), form, |ix, _, [a0, a1, a2, b0, b1, b2], [x, y, z]| {
+            cross(a0, a1, a2, b0, b1, b2, x, y, z);
+            if first {
+                for (r, a) in rows[ix].iter().zip([a0, a1, a2]) {
+                    // |u| bit patterns order as the values; a NaN's are above all.
+                    r.fetch_max(max_abs(a).to_bits(), Ordering::Relaxed);
+                }
+            }
+        });
+        if first {
+            for c in 0..3 {
+                self.max_speed[c] = rows.iter().map(|r| f64::from_bits(r[c].load(Ordering::Relaxed))).fold(0.0, nan_max);
+            }
+            self.dt = self.cfl_dt()?;
+        }
+        self.profile.slabs += t1.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// Stage step 2 of the first stage of a step with particles: u and ω
+    /// on the grid (the same slab pass, writing `phys`), the CFL Δt, the
+    /// particle–fluid exchange and the spectrum of its body force
+    /// ([`SpectralNs::body_force_spectrum`]), then the forward z–y passes
+    /// of u × ω from the grid fields.
+    fn nonlinear_with_particles(&mut self, shift: [f64; 3], cp: &mut dyn Coupling, t1: std::time::Instant) -> Result<(), String> {
+        let n = self.p.n;
+        let line_kept = &self.line_kept;
+        let form = |kz: usize, x: [&[C64]; 5], out: [&mut [C64]; 6]| form_u_omega(n, kz, x, out);
+        let ph: [PtrF; 6] = std::array::from_fn(|c| PtrF(self.phys[c].as_mut_ptr()));
+        let [w0, w1, w2, w3, w4] = &self.wk;
+        self.fft.inverse_forward_slabs::<5, 6, 0>([w0, w1, w2, w3, w4], Some(line_kept), form, |ix, iy0, lines, []| {
+            let o = (ix * n + iy0) * n;
+            for (p, l) in ph.iter().zip(lines) {
+                // SAFETY: each call writes only its own z lines of the grid fields.
+                unsafe { std::slice::from_raw_parts_mut(p.0.add(o), l.len()) }.copy_from_slice(l);
+            }
+        });
+        let t2 = std::time::Instant::now();
+        self.profile.slabs += (t2 - t1).as_secs_f64();
+        for c in 0..3 {
+            self.max_speed[c] = self.phys[c].par_chunks(4096).map(max_abs).reduce(|| 0.0, nan_max);
+        }
+        self.dt = self.cfl_dt()?;
+        let tp = std::time::Instant::now();
+        self.profile.cfl += (tp - t2).as_secs_f64();
+        let [u0, u1, u2, w0, w1, w2] = &self.phys;
+        cp.sample_and_advance(shift, [u0, u1, u2], [w0, w1, w2], self.dt)?;
+        let [f0, f1, f2] = &mut self.fphys;
+        if cp.spread([f0, f1, f2]) {
+            self.fp_on = true;
+            self.body_force_spectrum();
+        }
+        self.profile.particles += tp.elapsed().as_secs_f64();
+        let t4 = std::time::Instant::now();
+        let ph6 = &self.phys;
+        self.fft.forward_slabs::<3>(Some(&self.line_kept), |ix, iy0, [x, y, z]| {
+            let o = (ix * n + iy0) * n;
+            let r = o..o + x.len();
+            let [a0, a1, a2, b0, b1, b2] = ph6;
+            cross(&a0[r.clone()], &a1[r.clone()], &a2[r.clone()], &b0[r.clone()], &b1[r.clone()], &b2[r], x, y, z);
+        });
+        self.profile.slabs += t4.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// The spectrum of the particles' body force in `fphys` (on the
+    /// stage's shifted grid) into `fp_hat`: normalised, unshifted and
+    /// truncated to the kept modes; the solver holds it over the step.
+    fn body_force_spectrum(&mut self) {
+        let n = self.p.n;
+        let pl = n * n;
+        let inv_n3 = 1.0 / self.fft.physical_len() as f64;
+        let (dealias, line_kept) = (self.p.dealias, &self.line_kept);
+        let (fph, phase) = (&self.fphys, &self.phase);
+        let fp = ptrs(&mut self.fp_hat);
+        self.fft.forward_with::<3>(
+            Some(line_kept),
+            |ix, iy0, lines| {
+                let o = (ix * n + iy0) * n;
+                for (c, l) in lines.into_iter().enumerate() {
+                    l.copy_from_slice(&fph[c][o..o + l.len()]);
+                }
+            },
+            |kz, planes| {
+                for ky in (0..n).filter(|&ky| line_kept[kz * n + ky]) {
+                    let pyz = (phase[1][ky] * phase[2][kz]).conj() * inv_n3;
+                    for kx in 0..n {
+                        let (m, q) = (kz * pl + ky * n + kx, ky * n + kx);
+                        let keep = kept(n, dealias, kx, ky, kz);
+                        let ph = phase[0][kx].conj() * pyz;
+                        for c in 0..3 {
+                            // SAFETY: each call writes only its own kz plane.
+                            unsafe { fp[c].set(m, if keep { planes[c][q] * ph } else { C64::default() }) };
+                        }
+                    }
+                }
+            },
+        );
     }
 
     /// Largest |k·û| / |k| |û| over the modes: the divergence left (round-off).
@@ -743,6 +759,24 @@ fn nan_max(a: f64, b: f64) -> f64 {
         f64::NAN
     } else {
         a.max(b)
+    }
+}
+
+/// One kz row of û and ω̂ = i k × û (over ky) from the x-passed û and
+/// i kx û_z, i kx û_y: the ky and kz factors commute with the x transforms,
+/// so ω̂ needs no x transforms of its own.
+#[inline]
+fn form_u_omega(n: usize, kz: usize, [a, b, c, d, e]: [&[C64]; 5], [u0, u1, u2, o0, o1, o2]: [&mut [C64]; 6]) {
+    let kz_f = kz as f64;
+    let i = C64::new(0.0, 1.0);
+    for ky in 0..n {
+        let ky_f = wavenumber(ky, n);
+        u0[ky] = a[ky];
+        u1[ky] = b[ky];
+        u2[ky] = c[ky];
+        o0[ky] = i * (c[ky] * ky_f - b[ky] * kz_f);
+        o1[ky] = i * (a[ky] * kz_f) - d[ky];
+        o2[ky] = e[ky] - i * (a[ky] * ky_f);
     }
 }
 
