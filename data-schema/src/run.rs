@@ -39,7 +39,9 @@ pub const RUN_SCHEMA_VERSION: u32 = 2;
 
 /// A time-series row with named fields, stored as one row of an `(M, C)`
 /// f64 dataset whose `@columns` attribute lists the column names in field
-/// order. The macro keeps the names, the fields and their order in one place.
+/// order. The macro keeps the names, the fields and their order in one place
+/// (exported: stage 1's CSV tables use it too).
+#[macro_export]
 macro_rules! series_row {
     ($(#[$m:meta])* $name:ident { $($(#[$fm:meta])* $field:ident => $col:literal),+ $(,)? }) => {
         $(#[$m])*

@@ -32,9 +32,35 @@ pub enum Phase {
     Grow,
 }
 
-/// Columns of grow_stats.csv.
-pub const GROW_HEADER: &str = "t,E,epsilon,Re_lambda,kmax_eta,dt,n_sub,agglomerates,lone,in_agglomerates,mean_size,largest1,largest2,largest3,largest4,largest5,mean_slip,fluid_momentum_x,particle_momentum_x";
-const GROW_COLS: usize = 19;
+data_schema::series_row!(
+    /// One row of grow_stats.csv (and of the checkpoint's `grow_rows`).
+    GrowRow {
+        t => "t",
+        /// Kinetic energy of the fluid.
+        energy => "E",
+        dissipation => "epsilon",
+        re_lambda => "Re_lambda",
+        kmax_eta => "kmax_eta",
+        dt => "dt",
+        /// Collision sub-steps of the last step.
+        n_sub => "n_sub",
+        agglomerates => "agglomerates",
+        /// Particles in no agglomerate.
+        lone => "lone",
+        in_agglomerates => "in_agglomerates",
+        mean_size => "mean_size",
+        /// The five largest agglomerates' sizes.
+        largest1 => "largest1",
+        largest2 => "largest2",
+        largest3 => "largest3",
+        largest4 => "largest4",
+        largest5 => "largest5",
+        /// Mean |v − u| at the start of the last step.
+        mean_slip => "mean_slip",
+        fluid_momentum_x => "fluid_momentum_x",
+        particle_momentum_x => "particle_momentum_x",
+    }
+);
 
 pub struct TurbSim {
     pub cfg: TurbConfig,
@@ -44,7 +70,7 @@ pub struct TurbSim {
     pub phase: Phase,
     /// Spin-up statistics rows (TurbStats in CSV order).
     pub spin_rows: Vec<[f64; 14]>,
-    pub grow_rows: Vec<[f64; GROW_COLS]>,
+    pub grow_rows: Vec<GrowRow>,
     /// (t, N, count).
     pub size_rows: Vec<[f64; 3]>,
     /// Time-summed spectrum over the statistics window, and the number of samples.
@@ -218,27 +244,27 @@ impl TurbSim {
         let largest = |k: usize| sizes.get(k).copied().unwrap_or(0) as f64;
         let slip = parts.exchange.mean_slip;
         let particle_px = p.momentum().x;
-        self.grow_rows.push([
+        self.grow_rows.push(GrowRow {
             t,
-            s.energy,
-            s.dissipation,
-            s.re_lambda,
-            s.kmax_eta,
-            self.ns.dt,
-            parts.exchange.n_sub as f64,
-            sizes.len() as f64,
-            (p.len() - in_agg) as f64,
-            in_agg as f64,
-            mean,
-            largest(0),
-            largest(1),
-            largest(2),
-            largest(3),
-            largest(4),
-            slip,
-            fluid_px,
-            particle_px,
-        ]);
+            energy: s.energy,
+            dissipation: s.dissipation,
+            re_lambda: s.re_lambda,
+            kmax_eta: s.kmax_eta,
+            dt: self.ns.dt,
+            n_sub: parts.exchange.n_sub as f64,
+            agglomerates: sizes.len() as f64,
+            lone: (p.len() - in_agg) as f64,
+            in_agglomerates: in_agg as f64,
+            mean_size: mean,
+            largest1: largest(0),
+            largest2: largest(1),
+            largest3: largest(2),
+            largest4: largest(3),
+            largest5: largest(4),
+            mean_slip: slip,
+            fluid_momentum_x: fluid_px,
+            particle_momentum_x: particle_px,
+        });
         let mut count = std::collections::BTreeMap::new();
         for s in &sizes {
             *count.entry(*s).or_insert(0usize) += 1;
@@ -250,7 +276,7 @@ impl TurbSim {
 
     /// Largest agglomerate now (growth phase).
     pub fn largest(&self) -> usize {
-        self.grow_rows.last().map(|r| r[11] as usize).unwrap_or(0)
+        self.grow_rows.last().map(|r| r.largest1 as usize).unwrap_or(0)
     }
 
     /// Run the current phase to its end (or the stop size): step (Δt capped
@@ -290,7 +316,7 @@ impl TurbSim {
         c.scalars.insert("spectrum_samples".into(), self.spectrum_samples as f64);
         c.f64s.insert("spectrum_sum".into(), self.spectrum_sum.clone());
         c.f64s.insert("spin_rows".into(), self.spin_rows.iter().flatten().copied().collect());
-        c.f64s.insert("grow_rows".into(), self.grow_rows.iter().flatten().copied().collect());
+        c.f64s.insert("grow_rows".into(), self.grow_rows.iter().flat_map(|r| r.to_array()).collect());
         c.f64s.insert("size_rows".into(), self.size_rows.iter().flatten().copied().collect());
         if let Some(p) = &self.parts {
             dem::io::save_state(&p.dem, &mut c);
@@ -330,7 +356,7 @@ impl TurbSim {
             v.chunks_exact(K).map(|r| r.try_into().unwrap()).collect()
         }
         sim.spin_rows = rows(c.f64s(&path, "spin_rows", None).map_err(bad)?);
-        sim.grow_rows = rows(c.f64s(&path, "grow_rows", None).map_err(bad)?);
+        sim.grow_rows = rows(c.f64s(&path, "grow_rows", None).map_err(bad)?).into_iter().map(GrowRow::from_array).collect();
         sim.size_rows = rows(c.f64s(&path, "size_rows", None).map_err(bad)?);
         if phase == Phase::Grow {
             let pos = dem::io::unflat(c.f64s(&path, "pos", None).map_err(bad)?);
@@ -361,9 +387,9 @@ impl TurbSim {
             w("spinup_stats.csv", s)?;
         }
         if !self.grow_rows.is_empty() {
-            let mut s = format!("{GROW_HEADER}\n");
+            let mut s = format!("{}\n", GrowRow::COLUMNS.join(","));
             for r in &self.grow_rows {
-                s += &join(r);
+                s += &join(&r.to_array());
             }
             w("grow_stats.csv", s)?;
             let mut s = "t,N,count\n".to_string();

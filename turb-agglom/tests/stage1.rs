@@ -165,7 +165,7 @@ fn resume_continues_bitwise() {
     }
     assert_eq!(a.grow_rows.len(), b.grow_rows.len());
     for (ra, rb) in a.grow_rows.iter().zip(&b.grow_rows) {
-        assert_eq!(ra[..16], rb[..16]);
+        assert_eq!(ra.to_array()[..16], rb.to_array()[..16]);
     }
 }
 
