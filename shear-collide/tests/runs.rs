@@ -148,3 +148,15 @@ fn resume_after_an_interruption_is_bitwise_identical() {
     other.ad = 700.0;
     assert!(Simulation::resume(other).is_err());
 }
+
+#[test]
+fn a_run_config_in_json_takes_the_studys_defaults_and_refuses_unknown_fields() {
+    let c: RunConfig = serde_json::from_str(r#"{"kind": "pair", "agglomerate": "g1.h5", "ad": 333, "da_over_rg0": 0.52, "out": "o"}"#).unwrap();
+    assert_eq!((c.grid, c.t_end, c.diag_every, c.snapshot_every), (128, 30.0, 0.1, 1.0));
+    assert_eq!(c.flow, FlowParams::study());
+    assert_eq!((c.kind, c.case.as_str(), c.x0, c.young), (Kind::Pair, "custom", None, None));
+    let e = serde_json::from_str::<RunConfig>(r#"{"kind": "pair", "agglomerate": "g1.h5", "ad": 333, "out": "o", "gird": 64}"#).unwrap_err();
+    assert!(e.to_string().contains("unknown field `gird`"), "{e}");
+    let e = serde_json::from_str::<RunConfig>(r#"{"kind": "triple", "agglomerate": "g1.h5", "ad": 333, "out": "o"}"#).unwrap_err();
+    assert!(e.to_string().contains("unknown variant `triple`"), "{e}");
+}
