@@ -154,7 +154,7 @@ impl Monitor for Console {
         let secs = self.start.elapsed().as_secs_f64();
         let extra = match s.phase {
             Phase::Grow => format!(", largest agglomerate {}", s.largest()),
-            Phase::Spinup => s.spin_rows.last().map(|r| format!(", Re_λ {:.1}", r[5])).unwrap_or_default(),
+            Phase::Spinup => s.spin_rows.last().map(|r| format!(", Re_λ {:.1}", r.re_lambda)).unwrap_or_default(),
         };
         let msg = format!("t = {t:.3}/{t_end}  Δt {:.2e}  {:.2} steps/s{extra}", s.ns.dt, (s.ns.step - self.step0) as f64 / secs.max(1e-9));
         if let Some(b) = &self.bar {

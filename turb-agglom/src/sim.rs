@@ -18,7 +18,8 @@
 //! ```
 use crate::config::TurbConfig;
 use crate::particles::{seed_particles, ParticleCoupling};
-use crate::spectral::{stats, NsParams, SpectralNs, Viscous, BOX, C64};
+use crate::spectral::stats::{self, TurbStats};
+use crate::spectral::{NsParams, SpectralNs, Viscous, BOX, C64};
 use data_schema::{Checkpoint, Material};
 use dem::agglomerate::agglomerates;
 use dem::coupling::BLOW_UP_SPEED;
@@ -68,8 +69,8 @@ pub struct TurbSim {
     pub ns: SpectralNs,
     pub parts: Option<ParticleCoupling>,
     pub phase: Phase,
-    /// Spin-up statistics rows (TurbStats in CSV order).
-    pub spin_rows: Vec<[f64; 14]>,
+    /// Spin-up statistics rows.
+    pub spin_rows: Vec<TurbStats>,
     pub grow_rows: Vec<GrowRow>,
     /// (t, N, count).
     pub size_rows: Vec<[f64; 3]>,
@@ -212,7 +213,7 @@ impl TurbSim {
         let t = self.ns.time;
         match self.phase {
             Phase::Spinup => {
-                self.spin_rows.push(stats::measure(&mut self.ns).row());
+                self.spin_rows.push(stats::measure(&mut self.ns));
                 if t >= self.cfg.spinup_time - self.cfg.stats_window - 1e-9 {
                     let spec = self.ns.spectrum();
                     if self.spectrum_sum.len() < spec.len() {
@@ -315,7 +316,7 @@ impl TurbSim {
         c.scalars.insert("next_stats".into(), self.callbacks.stats.next_time().expect("a time interval"));
         c.scalars.insert("spectrum_samples".into(), self.spectrum_samples as f64);
         c.f64s.insert("spectrum_sum".into(), self.spectrum_sum.clone());
-        c.f64s.insert("spin_rows".into(), self.spin_rows.iter().flatten().copied().collect());
+        c.f64s.insert("spin_rows".into(), self.spin_rows.iter().flat_map(|r| r.to_array()).collect());
         c.f64s.insert("grow_rows".into(), self.grow_rows.iter().flat_map(|r| r.to_array()).collect());
         c.f64s.insert("size_rows".into(), self.size_rows.iter().flatten().copied().collect());
         if let Some(p) = &self.parts {
@@ -355,7 +356,7 @@ impl TurbSim {
         fn rows<const K: usize>(v: &[f64]) -> Vec<[f64; K]> {
             v.chunks_exact(K).map(|r| r.try_into().unwrap()).collect()
         }
-        sim.spin_rows = rows(c.f64s(&path, "spin_rows", None).map_err(bad)?);
+        sim.spin_rows = rows(c.f64s(&path, "spin_rows", None).map_err(bad)?).into_iter().map(TurbStats::from_array).collect();
         sim.grow_rows = rows(c.f64s(&path, "grow_rows", None).map_err(bad)?).into_iter().map(GrowRow::from_array).collect();
         sim.size_rows = rows(c.f64s(&path, "size_rows", None).map_err(bad)?);
         if phase == Phase::Grow {
@@ -380,9 +381,9 @@ impl TurbSim {
         std::fs::create_dir_all(&self.out).map_err(|e| format!("cannot create {}: {e}", self.out.display()))?;
         let w = |name: &str, text: String| write_text(&self.out.join(name), &text);
         if !self.spin_rows.is_empty() {
-            let mut s = format!("{}\n", stats::CSV_HEADER);
+            let mut s = format!("{}\n", TurbStats::COLUMNS.join(","));
             for r in &self.spin_rows {
-                s += &join(r);
+                s += &join(&r.to_array());
             }
             w("spinup_stats.csv", s)?;
         }
@@ -424,8 +425,8 @@ impl TurbSim {
         }
         write_text(&self.out.join("spectrum.csv"), &s)?;
         let from = self.cfg.spinup_time - self.cfg.stats_window - 1e-9;
-        let window: Vec<&[f64; 14]> = self.spin_rows.iter().filter(|r| r[0] >= from).collect();
-        let names = stats::CSV_HEADER.split(',').collect::<Vec<_>>();
+        let window: Vec<[f64; TurbStats::WIDTH]> = self.spin_rows.iter().filter(|r| r.time >= from).map(|r| r.to_array()).collect();
+        let names = TurbStats::COLUMNS;
         let mut summary = serde_json::Map::new();
         summary.insert("window".into(), serde_json::json!([from.max(0.0), self.cfg.spinup_time]));
         summary.insert("samples".into(), serde_json::json!(window.len()));

@@ -8,48 +8,26 @@
 //! components) comes from the diagonal gradients on the grid.
 use super::ns::SpectralNs;
 
-#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
-pub struct TurbStats {
-    pub time: f64,
-    pub energy: f64,
-    pub dissipation: f64,
-    pub u_rms: f64,
-    pub taylor_microscale: f64,
-    pub re_lambda: f64,
-    pub kolmogorov_length: f64,
-    pub kolmogorov_time: f64,
-    pub kolmogorov_velocity: f64,
-    pub kmax_eta: f64,
-    pub integral_length: f64,
-    pub large_eddy_time: f64,
-    pub skewness: f64,
-    pub dt: f64,
-}
-
-/// The header of [`TurbStats::row`].
-pub const CSV_HEADER: &str = "t,E,epsilon,u_rms,lambda,Re_lambda,eta,tau_eta,u_eta,kmax_eta,L,T_L,skewness,dt";
-
-impl TurbStats {
-    /// The values in the order of [`CSV_HEADER`].
-    pub fn row(&self) -> [f64; 14] {
-        [
-            self.time,
-            self.energy,
-            self.dissipation,
-            self.u_rms,
-            self.taylor_microscale,
-            self.re_lambda,
-            self.kolmogorov_length,
-            self.kolmogorov_time,
-            self.kolmogorov_velocity,
-            self.kmax_eta,
-            self.integral_length,
-            self.large_eddy_time,
-            self.skewness,
-            self.dt,
-        ]
+data_schema::series_row!(
+    /// The fluid statistics at one time; a row of spinup_stats.csv (the
+    /// column names are the CSV header).
+    TurbStats {
+        time => "t",
+        energy => "E",
+        dissipation => "epsilon",
+        u_rms => "u_rms",
+        taylor_microscale => "lambda",
+        re_lambda => "Re_lambda",
+        kolmogorov_length => "eta",
+        kolmogorov_time => "tau_eta",
+        kolmogorov_velocity => "u_eta",
+        kmax_eta => "kmax_eta",
+        integral_length => "L",
+        large_eddy_time => "T_L",
+        skewness => "skewness",
+        dt => "dt",
     }
-}
+);
 
 /// Statistics from the spectrum (energy, ε and the scales).
 pub fn from_spectrum(spec: &[f64], nu: f64, k_max: f64) -> TurbStats {
