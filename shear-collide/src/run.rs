@@ -146,7 +146,8 @@ pub struct Simulation {
 /// ([`dem::schedule`]); [`Simulation::callbacks`] runs the due ones.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Callbacks {
-    /// Fluid and particle speeds at most [`BLOW_UP_SPEED`] (and finite): every step.
+    /// Fluid speeds at most [`BLOW_UP_SPEED`] (and finite): every step (the
+    /// particles are checked against the same bound by the exchange, in the step).
     pub blow_up_check: Schedule,
     /// A row per agglomerate, the pair contacts and the global row: every `diag_every`.
     pub diagnostics: Schedule,
@@ -295,6 +296,8 @@ impl Simulation {
         Ok(())
     }
 
+    /// The blow-up check on the fluid: every velocity component at most
+    /// [`BLOW_UP_SPEED`] in magnitude (a NaN fails it), else the node is named.
     fn check(&self) -> Result<(), RunError> {
         let g = self.flow.g;
         for (c, name) in ["u", "v", "w"].iter().enumerate() {
@@ -331,11 +334,9 @@ impl Simulation {
         let diagnostics = self.callbacks.diagnostics.due(t, step);
         let snapshot = self.callbacks.snapshots.due(t, step);
         self.record(diagnostics, snapshot);
-        if self.callbacks.fields.due(t, step) {
-            for ft in self.callbacks.fields.matched_times(t) {
-                let name = self.write_fields(ft)?;
-                self.record.field_files.push(name);
-            }
+        for ft in self.callbacks.fields.matched_times(t) {
+            let name = self.write_fields(ft)?;
+            self.record.field_files.push(name);
         }
         if self.callbacks.checkpoints.due(t, step) {
             self.write_checkpoint()?;

@@ -135,16 +135,6 @@ impl Exchange {
         (dt / self.dt_c).ceil().max(1.0) as usize
     }
 
-    /// The grid of the exchange.
-    pub fn grid(&self) -> &UniformGrid {
-        &self.spreader.grid
-    }
-
-    /// The blob radius.
-    pub fn blob_radius(&self) -> f64 {
-        self.spreader.radius
-    }
-
     /// The particle concentration `c` on the grid from the last step.
     pub fn concentration(&self) -> &[f64] {
         &self.conc
