@@ -46,6 +46,7 @@ demo: deps
 
 bench: deps
 	$(CARGO) bench -p dem --bench dem_throughput
+	$(CARGO) bench -p dem --bench exchange
 	$(CARGO) bench -p shear-collide --bench flow_step
 	$(CARGO) bench -p turb-agglom --bench spectral_step
 

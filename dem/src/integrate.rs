@@ -69,6 +69,13 @@ struct Held {
     f_held: Vec3,
     beta_r: f64,
     half_vort: Vec3,
+    /// The drag relaxation over one collision sub-step h, `exp(−β h / m_in)`.
+    decay: f64,
+    /// The rotational relaxation over h, `exp(−β_R h / I)`.
+    decay_r: f64,
+    /// The half-kick factors `(h/2) / m_in` and `(h/2) / I`.
+    kick: f64,
+    kick_r: f64,
 }
 
 /// How many particles a rayon task handles (fixed, so results never depend
@@ -122,7 +129,16 @@ impl DemSystem {
     /// by `dt` (0 to evaluate without advancing history).
     pub fn compute_contact_forces(&mut self, dt: f64) {
         self.ensure_scratch();
-        self.pairs.ensure(&self.particles, &self.domain, &self.model);
+        let rebuild = self.pairs.needs_rebuild(&self.particles, &self.domain);
+        self.contact_forces(dt, rebuild);
+    }
+
+    /// [`DemSystem::compute_contact_forces`] with the rebuild decision made
+    /// by the caller (the drift pass of a sub-step checks the displacements).
+    fn contact_forces(&mut self, dt: f64, rebuild: bool) {
+        if rebuild {
+            self.pairs.rebuild(&self.particles, &self.domain, &self.model);
+        }
         let p = &self.particles;
         let model = &self.model;
         let domain = &self.domain;
@@ -189,13 +205,14 @@ impl DemSystem {
             self.compute_contact_forces(0.0);
         }
         let h = dt_p / n_sub as f64;
+        let half = 0.5 * h;
         let p = &self.particles;
         // Hold the fluid coefficients over the particle step.
         self.held.par_chunks_mut(CHUNK).enumerate().for_each(|(c, hs)| {
             for (q, hd) in hs.iter_mut().enumerate() {
                 let i = c * CHUNK + q;
                 let m = p.mass[i];
-                *hd = match fluid {
+                let held = match fluid {
                     None => Held { m_in: m, ..Held::default() },
                     Some((fm, samples)) => {
                         let s = &samples[i];
@@ -204,16 +221,34 @@ impl DemSystem {
                         let beta = fm.drag_coefficient(d, slip, s.void_fraction);
                         let f_held = fm.held_force(d, &p.vel[i], &p.omega[i], s);
                         let u_star = if beta > 0.0 { s.u + f_held / beta } else { s.u };
-                        Held { m_in: fm.inertia_mass(m, d), beta, u_star, f_held, beta_r: fm.torque_coefficient(d), half_vort: s.vorticity * 0.5 }
+                        let (m_in, beta_r) = (fm.inertia_mass(m, d), fm.torque_coefficient(d));
+                        Held {
+                            m_in,
+                            beta,
+                            u_star,
+                            f_held,
+                            beta_r,
+                            half_vort: s.vorticity * 0.5,
+                            decay: (-beta * h / m_in).exp(),
+                            decay_r: (-beta_r * h / p.inertia[i]).exp(),
+                            ..Held::default()
+                        }
                     }
                 };
+                *hd = Held { kick: half / held.m_in, kick_r: half / p.inertia[i], ..held };
             }
         });
         self.v_start.copy_from_slice(&self.particles.vel);
         self.contact_impulse.iter_mut().for_each(|j| *j = Vec3::zeros());
-        for _ in 0..n_sub {
-            self.collision_substep(h);
+        // Velocity Verlet per sub-step: half kick, drag, drift, forces, half
+        // kick. The closing half kick of a sub-step and the opening one of
+        // the next use the same forces, so they run in one pass (applied one
+        // after the other, bitwise as in separate passes).
+        for s in 0..n_sub {
+            let rebuild = self.kick_drift(h, s > 0);
+            self.contact_forces(h, rebuild);
         }
+        self.closing_kick(h);
         self.time += dt_p;
         if let Some(out) = impulse_out {
             let p = &self.particles;
@@ -223,56 +258,64 @@ impl DemSystem {
         }
     }
 
-    fn collision_substep(&mut self, h: f64) {
+    /// The opening half kick (after the previous sub-step's closing one
+    /// when `close`), drag relaxation and drift of one sub-step. Returns
+    /// whether the neighbour list must be rebuilt before the forces.
+    fn kick_drift(&mut self, h: f64, close: bool) -> bool {
         let half = 0.5 * h;
-        {
-            let domain = self.domain;
-            let p = &mut self.particles;
-            let held = &self.held;
-            let fc = &self.contact_force;
-            let tc = &self.contact_torque;
-            let imp = &mut self.contact_impulse;
-            let par = p.len() + self.pairs.pairs.len() >= self.par_min_work;
-            let inertia_all = &p.inertia;
-            let body = |(c, (((xs, vs), ws), js)): (usize, (((&mut [Vec3], &mut [Vec3]), &mut [Vec3]), &mut [Vec3]))| {
-                for q in 0..xs.len() {
-                    let i = c * CHUNK + q;
-                    let hd = &held[i];
-                    let inertia = inertia_all[i];
-                    vs[q] += fc[i] * (half / hd.m_in);
-                    ws[q] += tc[i] * (half / inertia);
-                    js[q] += fc[i] * half;
-                    if hd.beta > 0.0 {
-                        let e = (-hd.beta * h / hd.m_in).exp();
-                        vs[q] = hd.u_star + (vs[q] - hd.u_star) * e;
-                    } else {
-                        vs[q] += hd.f_held * (h / hd.m_in);
-                    }
-                    if hd.beta_r > 0.0 {
-                        let e = (-hd.beta_r * h / inertia).exp();
-                        ws[q] = hd.half_vort + (ws[q] - hd.half_vort) * e;
-                    }
-                    xs[q] = domain.wrap(xs[q] + vs[q] * h);
-                }
-            };
-            if par {
-                p.pos.par_chunks_mut(CHUNK).zip(p.vel.par_chunks_mut(CHUNK)).zip(p.omega.par_chunks_mut(CHUNK)).zip(imp.par_chunks_mut(CHUNK)).enumerate().for_each(body);
-            } else {
-                p.pos.chunks_mut(CHUNK).zip(p.vel.chunks_mut(CHUNK)).zip(p.omega.chunks_mut(CHUNK)).zip(imp.chunks_mut(CHUNK)).enumerate().for_each(body);
-            }
-        }
-        self.compute_contact_forces(h);
+        let domain = self.domain;
         let p = &mut self.particles;
         let held = &self.held;
         let fc = &self.contact_force;
         let tc = &self.contact_torque;
-        let inertia = &p.inertia;
+        let imp = &mut self.contact_impulse;
+        let pairs = &self.pairs;
+        let built = pairs.built_for(p.len());
+        let par = p.len() + pairs.pairs.len() >= self.par_min_work;
+        let body = |(c, (((xs, vs), ws), js)): (usize, (((&mut [Vec3], &mut [Vec3]), &mut [Vec3]), &mut [Vec3]))| {
+            let mut moved = false;
+            for q in 0..xs.len() {
+                let i = c * CHUNK + q;
+                let hd = &held[i];
+                for _ in 0..if close { 2 } else { 1 } {
+                    vs[q] += fc[i] * hd.kick;
+                    ws[q] += tc[i] * hd.kick_r;
+                    js[q] += fc[i] * half;
+                }
+                if hd.beta > 0.0 {
+                    vs[q] = hd.u_star + (vs[q] - hd.u_star) * hd.decay;
+                } else {
+                    vs[q] += hd.f_held * (h / hd.m_in);
+                }
+                if hd.beta_r > 0.0 {
+                    ws[q] = hd.half_vort + (ws[q] - hd.half_vort) * hd.decay_r;
+                }
+                xs[q] = domain.wrap(xs[q] + vs[q] * h);
+                moved = moved || (built && pairs.moved_too_far(i, &xs[q], &domain));
+            }
+            moved
+        };
+        let moved = if par {
+            p.pos.par_chunks_mut(CHUNK).zip(p.vel.par_chunks_mut(CHUNK)).zip(p.omega.par_chunks_mut(CHUNK)).zip(imp.par_chunks_mut(CHUNK)).enumerate().map(body).reduce(|| false, |a, b| a || b)
+        } else {
+            p.pos.chunks_mut(CHUNK).zip(p.vel.chunks_mut(CHUNK)).zip(p.omega.chunks_mut(CHUNK)).zip(imp.chunks_mut(CHUNK)).enumerate().map(body).fold(false, |a, b| a || b)
+        };
+        moved || !built
+    }
+
+    /// The closing half kick of the last sub-step.
+    fn closing_kick(&mut self, h: f64) {
+        let half = 0.5 * h;
+        let p = &mut self.particles;
+        let held = &self.held;
+        let fc = &self.contact_force;
+        let tc = &self.contact_torque;
         let par = p.len() + self.pairs.pairs.len() >= self.par_min_work;
         let body = |(c, ((vs, ws), js)): (usize, ((&mut [Vec3], &mut [Vec3]), &mut [Vec3]))| {
             for q in 0..vs.len() {
                 let i = c * CHUNK + q;
-                vs[q] += fc[i] * (half / held[i].m_in);
-                ws[q] += tc[i] * (half / inertia[i]);
+                vs[q] += fc[i] * held[i].kick;
+                ws[q] += tc[i] * held[i].kick_r;
                 js[q] += fc[i] * half;
             }
         };

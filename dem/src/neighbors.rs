@@ -50,26 +50,28 @@ impl PairList {
     /// Whether a rebuild is due (first use, particle count changed, or a
     /// displacement above skin/2).
     pub fn needs_rebuild(&self, p: &Particles, domain: &Domain) -> bool {
-        if self.ref_pos.len() != p.len() || self.adj_start.len() != p.len() + 1 {
+        if !self.built_for(p.len()) {
             return true;
         }
-        let half2 = 0.25 * self.skin * self.skin;
-        let moved = |(x, x0): (&Vec3, &Vec3)| domain.minimal_image(x - x0).norm_squared() > half2;
+        let moved = |(i, x): (usize, &Vec3)| self.moved_too_far(i, x, domain);
         if p.len() >= PAR_MIN_PARTICLES {
-            p.pos.par_iter().zip(&self.ref_pos).any(moved)
+            p.pos.par_iter().enumerate().any(moved)
         } else {
-            p.pos.iter().zip(&self.ref_pos).any(moved)
+            p.pos.iter().enumerate().any(moved)
         }
     }
 
-    /// Rebuild if due; returns whether it rebuilt.
-    pub fn ensure(&mut self, p: &Particles, domain: &Domain, model: &ContactModel) -> bool {
-        if self.needs_rebuild(p, domain) {
-            self.rebuild(p, domain, model);
-            true
-        } else {
-            false
-        }
+    /// Whether the list was built for `n` particles (else it must be rebuilt).
+    #[inline]
+    pub fn built_for(&self, n: usize) -> bool {
+        self.ref_pos.len() == n && self.adj_start.len() == n + 1
+    }
+
+    /// Whether particle `i`, now at `x`, moved more than skin/2 since the
+    /// last build (call only when [`PairList::built_for`] holds).
+    #[inline]
+    pub fn moved_too_far(&self, i: usize, x: &Vec3, domain: &Domain) -> bool {
+        domain.minimal_image(x - self.ref_pos[i]).norm_squared() > 0.25 * self.skin * self.skin
     }
 
     /// Rebuild from scratch, carrying history over by pair key.

@@ -92,8 +92,11 @@ fn bench_coupled(n: usize, pair: f64) {
     let subs = (c.exchange.n_sub * c.dem.len()) as f64;
     let tm = c.exchange.timing;
     println!(
-        "        particles per step: blob sampling (u, ω, c) {:.4} s, DEM {:.4} s ({:.0} ns per particle sub-step), force spreading {:.4} s",
-        tm.sample / k,
+        "        particles per step: blob sampling {:.4} s (stencils {:.4}, concentration {:.4}, u, ω, c at the particles {:.4}), DEM {:.4} s ({:.0} ns per particle sub-step), force spreading {:.4} s",
+        tm.sample() / k,
+        tm.stencils / k,
+        tm.concentration / k,
+        tm.interpolation / k,
         tm.dem / k,
         tm.dem / k / subs * 1e9,
         tm.spread / k

@@ -45,6 +45,12 @@ impl GridValue for Vec3 {
 }
 
 /// Blob stencils for a set of particle positions, reused across calls.
+///
+/// The stencils are stored in *slots*, in the order the grid passes visit
+/// them: by the x base node (one bin per x node), then by the (y, z) base
+/// node, then by particle index. `order[j]` is the particle of slot `j`.
+/// Each pass then reads the stencil data front to back, and neighbouring
+/// stencils share grid rows in cache.
 #[derive(Clone, Debug)]
 pub struct BlobSpreader {
     pub grid: UniformGrid,
@@ -54,14 +60,61 @@ pub struct BlobSpreader {
     pub cutoff: f64,
     half: [i64; 3],
     stride: usize,
-    // Per-particle stencils (scratch, resized on demand only).
+    // Scratch, resized on demand only.
+    /// Per particle, the node nearest to it.
     base: Vec<[i64; 3]>,
+    /// Per slot, the three 1-D weight rows: `stride` values.
     weights: Vec<f64>,
-    /// 1 / Σ_support f_w (0 when the support is empty: outside the grid).
+    /// Per slot, the grid node of each weight (wrapped on periodic axes; 0
+    /// where the weight is clipped off a bounded axis): `stride` values.
+    nodes: Vec<u32>,
+    /// Per slot and axis, the range `lo..hi` of weight indices whose nodes
+    /// are on the grid (the whole row on a periodic axis).
+    span: Vec<[[u8; 2]; 3]>,
+    /// Per slot, 1 / Σ_support f_w (0 when the support is empty).
     inv_norm: Vec<f64>,
+    /// Slots `bin_start[k]..bin_start[k + 1]` have x base bin k.
     bin_start: Vec<usize>,
-    bin_items: Vec<u32>,
+    /// The particle of each slot. Particles whose x base node is so far
+    /// off a bounded axis that their support misses the grid have none.
+    order: Vec<u32>,
     bin_fill: Vec<usize>,
+    /// Running sums of [`BlobSpreader::interpolate_many`], per slot.
+    sums: Vec<[f64; LANES]>,
+}
+
+/// One particle's stencil: weight rows, node rows and valid ranges per axis.
+#[derive(Clone, Copy)]
+struct Stencil<'a> {
+    w: [&'a [f64]; 3],
+    node: [&'a [u32]; 3],
+    span: [[u8; 2]; 3],
+}
+
+impl Stencil<'_> {
+    /// The weights and nodes of axis `a` that lie on the grid.
+    #[inline]
+    fn row(&self, a: usize) -> (&[f64], &[u32]) {
+        let [lo, hi] = self.span[a];
+        let r = lo as usize..hi as usize;
+        (&self.w[a][r.clone()], &self.node[a][r])
+    }
+
+    /// The first z node when the stencil's z nodes are one run of a grid
+    /// row (they do not wrap); None when they wrap or are empty.
+    #[inline]
+    fn z_run(&self) -> Option<usize> {
+        let (_, zn) = self.row(2);
+        let z0 = *zn.first()? as usize;
+        (*zn.last()? as usize == z0 + zn.len() - 1).then_some(z0)
+    }
+
+    /// (weight index, node) pairs of axis `a` that lie on the grid, in order.
+    #[inline]
+    fn axis(&self, a: usize) -> impl Iterator<Item = (usize, usize)> + '_ {
+        let [lo, hi] = self.span[a];
+        (lo as usize..hi as usize).map(move |k| (k, self.node[a][k] as usize))
+    }
 }
 
 impl BlobSpreader {
@@ -69,13 +122,29 @@ impl BlobSpreader {
         assert!(radius > 0.0 && cutoff > 0.0, "blob radius and cutoff must be positive");
         let half = [0, 1, 2].map(|a| ((cutoff * radius / grid.spacing[a]).ceil() as i64).max(1));
         assert!(half.iter().all(|h| (2 * h + 1) as usize <= MAX_WIDTH), "blob support wider than {MAX_WIDTH} nodes");
+        assert!(grid.n.iter().all(|&n| n <= u32::MAX as usize), "grid axes of at most 2³² nodes");
         for a in 0..3 {
             if grid.periodic[a] {
                 assert!(2 * half[a] < grid.n[a] as i64, "blob support ({} nodes) wider than the periodic axis {a} ({} nodes)", 2 * half[a] + 1, grid.n[a]);
             }
         }
         let stride = (0..3).map(|a| 2 * half[a] as usize + 1).sum();
-        Self { grid, radius, cutoff, half, stride, base: Vec::new(), weights: Vec::new(), inv_norm: Vec::new(), bin_start: Vec::new(), bin_items: Vec::new(), bin_fill: Vec::new() }
+        Self {
+            grid,
+            radius,
+            cutoff,
+            half,
+            stride,
+            base: Vec::new(),
+            weights: Vec::new(),
+            nodes: Vec::new(),
+            span: Vec::new(),
+            inv_norm: Vec::new(),
+            bin_start: Vec::new(),
+            order: Vec::new(),
+            bin_fill: Vec::new(),
+            sums: Vec::new(),
+        }
     }
 
     /// Compute the stencils of the given positions. Returns how many
@@ -86,37 +155,11 @@ impl BlobSpreader {
         let g = self.grid;
         let (half, stride, r2) = (self.half, self.stride, self.radius * self.radius);
         self.base.resize(n, [0; 3]);
-        self.weights.resize(n * stride, 0.0);
-        self.inv_norm.resize(n, 0.0);
-        self.base
-            .par_iter_mut()
-            .zip(self.weights.par_chunks_mut(stride))
-            .zip(self.inv_norm.par_iter_mut())
-            .zip(pos.par_iter())
-            .for_each(|(((b, w), inv), x)| {
-                let mut norm = 1.0;
-                let mut off = 0;
-                for a in 0..3 {
-                    let c = ((x[a] - g.origin[a]) / g.spacing[a]).round() as i64;
-                    b[a] = c;
-                    let mut sum = 0.0;
-                    for (k, d) in (-half[a]..=half[a]).enumerate() {
-                        let i = c + d;
-                        let v = if g.resolve(a, i).is_some() {
-                            let dist = g.coord(a, i) - x[a];
-                            (-dist * dist / r2).exp()
-                        } else {
-                            0.0
-                        };
-                        w[off + k] = v;
-                        sum += v;
-                    }
-                    norm *= sum;
-                    off += 2 * half[a] as usize + 1;
-                }
-                *inv = if norm > 0.0 { 1.0 / norm } else { 0.0 };
-            });
-        // Bin particles by their x base node.
+        self.base.par_iter_mut().zip(pos.par_iter()).for_each(|(b, x)| {
+            *b = [0, 1, 2].map(|a| ((x[a] - g.origin[a]) / g.spacing[a]).round() as i64);
+        });
+        // Bin particles by their x base node, then order each bin by the
+        // (y, z) base node.
         let (nx, hx) = (g.n[0] as i64, half[0]);
         let nbins = if g.periodic[0] { nx } else { nx + 2 * hx } as usize;
         let bin_of = |b: i64| -> Option<usize> {
@@ -138,30 +181,94 @@ impl BlobSpreader {
         for k in 0..nbins {
             self.bin_start[k + 1] += self.bin_start[k];
         }
-        self.bin_items.resize(self.bin_start[nbins], 0);
+        let slots = self.bin_start[nbins];
+        self.order.resize(slots, 0);
         self.bin_fill.clear();
         self.bin_fill.extend_from_slice(&self.bin_start);
         for (i, b) in self.base.iter().enumerate() {
             if let Some(k) = bin_of(b[0]) {
-                self.bin_items[self.bin_fill[k]] = i as u32;
+                self.order[self.bin_fill[k]] = i as u32;
                 self.bin_fill[k] += 1;
             }
         }
-        // Within a bin, order by the (y, z) base node: consecutive stencils
-        // then share grid rows in cache (interpolation runs in this order,
-        // spreading visits each bin in it).
         let base = &self.base;
-        for k in 0..nbins {
-            self.bin_items[self.bin_start[k]..self.bin_start[k + 1]].sort_unstable_by_key(|&p| (base[p as usize][1], base[p as usize][2], p));
-        }
-        self.inv_norm.iter().filter(|&&v| v == 0.0).count()
+        let starts = &self.bin_start;
+        let items = SendPtr(self.order.as_mut_ptr());
+        (0..nbins).into_par_iter().for_each(|k| {
+            // SAFETY: the bins are disjoint ranges of `order`, one task each.
+            let bin = unsafe { std::slice::from_raw_parts_mut(items.get().add(starts[k]), starts[k + 1] - starts[k]) };
+            bin.sort_unstable_by_key(|&p| (base[p as usize][1], base[p as usize][2], p));
+        });
+        // The stencils, slot by slot.
+        self.weights.resize(slots * stride, 0.0);
+        self.nodes.resize(slots * stride, 0);
+        self.span.resize(slots, [[0; 2]; 3]);
+        self.inv_norm.resize(slots, 0.0);
+        self.weights
+            .par_chunks_mut(stride)
+            .zip(self.nodes.par_chunks_mut(stride))
+            .zip(self.span.par_iter_mut())
+            .zip(self.inv_norm.par_iter_mut())
+            .zip(self.order.par_iter())
+            .for_each(|((((w, nd), sp), inv), &p)| {
+                let (x, b) = (pos[p as usize], base[p as usize]);
+                let mut norm = 1.0;
+                let mut off = 0;
+                for a in 0..3 {
+                    let c = b[a];
+                    let na = g.n[a] as i64;
+                    // The first node of the row, wrapped once; the rest follow it.
+                    let mut i = if g.periodic[a] { (c - half[a]).rem_euclid(na) } else { c - half[a] };
+                    let (mut lo, mut hi) = (usize::MAX, 0);
+                    let mut sum = 0.0;
+                    for (k, d) in (-half[a]..=half[a]).enumerate() {
+                        let v = if (0..na).contains(&i) {
+                            let dist = g.coord(a, c + d) - x[a];
+                            nd[off + k] = i as u32;
+                            lo = lo.min(k);
+                            hi = k + 1;
+                            (-dist * dist / r2).exp()
+                        } else {
+                            nd[off + k] = 0;
+                            0.0
+                        };
+                        w[off + k] = v;
+                        sum += v;
+                        i += 1;
+                        if g.periodic[a] && i == na {
+                            i = 0;
+                        }
+                    }
+                    sp[a] = if hi == 0 { [0, 0] } else { [lo as u8, hi as u8] };
+                    norm *= sum;
+                    off += 2 * half[a] as usize + 1;
+                }
+                *inv = if norm > 0.0 { 1.0 / norm } else { 0.0 };
+            });
+        (n - slots) + self.inv_norm.iter().filter(|&&v| v == 0.0).count()
     }
 
-    fn rows(&self, i: usize) -> (&[f64], &[f64], &[f64]) {
-        let w = &self.weights[i * self.stride..(i + 1) * self.stride];
+    #[inline]
+    fn stencil(&self, slot: usize) -> Stencil<'_> {
+        let w = &self.weights[slot * self.stride..(slot + 1) * self.stride];
+        let nd = &self.nodes[slot * self.stride..(slot + 1) * self.stride];
         let lx = 2 * self.half[0] as usize + 1;
         let ly = 2 * self.half[1] as usize + 1;
-        (&w[..lx], &w[lx..lx + ly], &w[lx + ly..])
+        Stencil { w: [&w[..lx], &w[lx..lx + ly], &w[lx + ly..]], node: [&nd[..lx], &nd[lx..lx + ly], &nd[lx + ly..]], span: self.span[slot] }
+    }
+
+    /// The slots of the particles whose x base node is `b` (None: no such bin).
+    #[inline]
+    fn bin(&self, b: i64) -> Option<std::ops::Range<usize>> {
+        let (nx, hx) = (self.grid.n[0] as i64, self.half[0]);
+        let k = if self.grid.periodic[0] {
+            b.rem_euclid(nx) as usize
+        } else if (-hx..nx + hx).contains(&b) {
+            (b + hx) as usize
+        } else {
+            return None;
+        };
+        Some(self.bin_start[k]..self.bin_start[k + 1])
     }
 
     /// Spread one value per particle onto the grid: `out` is overwritten
@@ -173,33 +280,28 @@ impl BlobSpreader {
         assert_eq!(out.len(), g.len(), "output field size");
         let plane = g.n[1] * g.n[2];
         let inv_cell = 1.0 / g.cell_volume();
-        let (hx, hy) = (self.half[0], self.half[1]);
-        let nx = g.n[0] as i64;
+        let hx = self.half[0];
         out.par_chunks_mut(plane).enumerate().for_each(|(ix, slab)| {
             slab.iter_mut().for_each(|v| *v = T::zero());
             for d in -hx..=hx {
                 // Particles whose base node is ix − d reach plane ix with x-weight index d + hx.
-                let b = ix as i64 - d;
-                let bin = if g.periodic[0] {
-                    b.rem_euclid(nx) as usize
-                } else if (-hx..nx + hx).contains(&b) {
-                    (b + hx) as usize
-                } else {
-                    continue;
-                };
-                for &p in &self.bin_items[self.bin_start[bin]..self.bin_start[bin + 1]] {
-                    let p = p as usize;
-                    let (wx, wy, wz) = self.rows(p);
-                    let amp = values[p] * (wx[(d + hx) as usize] * self.inv_norm[p] * inv_cell);
-                    let base = self.base[p];
-                    let (zi, nzw) = self.z_nodes(base[2]);
-                    for (ky, dy) in (-hy..=hy).enumerate() {
-                        let Some(iy) = g.resolve(1, base[1] + dy) else { continue };
-                        let ay = amp * wy[ky];
+                let Some(bin) = self.bin(ix as i64 - d) else { continue };
+                for j in bin {
+                    let st = self.stencil(j);
+                    let amp = values[self.order[j] as usize] * (st.w[0][(d + hx) as usize] * self.inv_norm[j] * inv_cell);
+                    let (wz, zn) = st.row(2);
+                    let z0 = st.z_run();
+                    for (ky, iy) in st.axis(1) {
+                        let ay = amp * st.w[1][ky];
                         let row = &mut slab[iy * g.n[2]..(iy + 1) * g.n[2]];
-                        for kz in 0..nzw {
-                            let (k, iz) = zi[kz];
-                            row[iz] += ay * wz[k];
+                        if let Some(z0) = z0 {
+                            for (r, &wzv) in row[z0..z0 + wz.len()].iter_mut().zip(wz) {
+                                *r += ay * wzv;
+                            }
+                        } else {
+                            for (&wzv, &iz) in wz.iter().zip(zn) {
+                                row[iz as usize] += ay * wzv;
+                            }
                         }
                     }
                 }
@@ -217,40 +319,38 @@ impl BlobSpreader {
         }
         let plane = g.n[1] * g.n[2];
         let inv_cell = 1.0 / g.cell_volume();
-        let (hx, hy) = (self.half[0], self.half[1]);
-        let nx = g.n[0] as i64;
-        let ptrs: [SendPtr; K] = std::array::from_fn(|k| SendPtr(out[k].as_ptr() as *mut f64));
+        let hx = self.half[0];
+        let ptrs: [SendPtr<f64>; K] = std::array::from_fn(|k| SendPtr(out[k].as_ptr() as *mut f64));
         (0..g.n[0]).into_par_iter().for_each(|ix| {
             // SAFETY: each task writes only its own x plane of every output.
-            let slabs: [&mut [f64]; K] = std::array::from_fn(|k| unsafe { std::slice::from_raw_parts_mut(ptrs[k].0.add(ix * plane), plane) });
-            let mut slabs = slabs;
+            let mut slabs: [&mut [f64]; K] = std::array::from_fn(|k| unsafe { std::slice::from_raw_parts_mut(ptrs[k].get().add(ix * plane), plane) });
             for sl in slabs.iter_mut() {
                 sl.iter_mut().for_each(|v| *v = 0.0);
             }
             for d in -hx..=hx {
-                let b = ix as i64 - d;
-                let bin = if g.periodic[0] {
-                    b.rem_euclid(nx) as usize
-                } else if (-hx..nx + hx).contains(&b) {
-                    (b + hx) as usize
-                } else {
-                    continue;
-                };
-                for &p in &self.bin_items[self.bin_start[bin]..self.bin_start[bin + 1]] {
-                    let p = p as usize;
-                    let (wx, wy, wz) = self.rows(p);
-                    let scale = wx[(d + hx) as usize] * self.inv_norm[p] * inv_cell;
+                let Some(bin) = self.bin(ix as i64 - d) else { continue };
+                for j in bin {
+                    let st = self.stencil(j);
+                    let p = self.order[j] as usize;
+                    let scale = st.w[0][(d + hx) as usize] * self.inv_norm[j] * inv_cell;
                     let amp: [f64; K] = std::array::from_fn(|k| values[k][p] * scale);
-                    let base = self.base[p];
-                    let (zi, nzw) = self.z_nodes(base[2]);
-                    for (ky, dy) in (-hy..=hy).enumerate() {
-                        let Some(iy) = g.resolve(1, base[1] + dy) else { continue };
+                    let (wz, zn) = st.row(2);
+                    let z0 = st.z_run();
+                    for (ky, iy) in st.axis(1) {
                         let row0 = iy * g.n[2];
                         // The operation order of `spread`, so the results are bitwise equal.
-                        let ay: [f64; K] = std::array::from_fn(|k| amp[k] * wy[ky]);
-                        for &(kz, iz) in &zi[..nzw] {
+                        let ay: [f64; K] = std::array::from_fn(|k| amp[k] * st.w[1][ky]);
+                        if let Some(z0) = z0 {
                             for k in 0..K {
-                                slabs[k][row0 + iz] += ay[k] * wz[kz];
+                                for (r, &wzv) in slabs[k][row0 + z0..row0 + z0 + wz.len()].iter_mut().zip(wz) {
+                                    *r += ay[k] * wzv;
+                                }
+                            }
+                        } else {
+                            for (&wzv, &iz) in wz.iter().zip(zn) {
+                                for k in 0..K {
+                                    slabs[k][row0 + iz as usize] += ay[k] * wzv;
+                                }
                             }
                         }
                     }
@@ -265,102 +365,139 @@ impl BlobSpreader {
         let g = self.grid;
         assert_eq!(field.len(), g.len(), "field size");
         assert_eq!(out.len(), self.base.len(), "one output per prepared particle");
-        let (hx, hy) = (self.half[0], self.half[1]);
-        out.par_iter_mut().enumerate().for_each(|(p, o)| {
+        if self.order.len() < out.len() {
+            out.iter_mut().for_each(|v| *v = T::zero());
+        }
+        let ptr = SendPtr(out.as_mut_ptr());
+        (0..self.order.len()).into_par_iter().for_each(|j| {
             let mut acc = T::zero();
-            let (wx, wy, wz) = self.rows(p);
-            let base = self.base[p];
-            let (zi, nzw) = self.z_nodes(base[2]);
-            for (kx, dx) in (-hx..=hx).enumerate() {
-                let Some(ix) = g.resolve(0, base[0] + dx) else { continue };
-                for (ky, dy) in (-hy..=hy).enumerate() {
-                    let Some(iy) = g.resolve(1, base[1] + dy) else { continue };
-                    let wxy = wx[kx] * wy[ky];
-                    let row = g.index(ix, iy, 0);
-                    for &(k, iz) in &zi[..nzw] {
-                        acc += field[row + iz] * (wxy * wz[k]);
+            let st = self.stencil(j);
+            for (kx, ix) in st.axis(0) {
+                for (ky, iy) in st.axis(1) {
+                    let wxy = st.w[0][kx] * st.w[1][ky];
+                    let row = &field[g.index(ix, iy, 0)..][..g.n[2]];
+                    for (kz, iz) in st.axis(2) {
+                        acc += row[iz] * (wxy * st.w[2][kz]);
                     }
                 }
             }
-            *o = acc * self.inv_norm[p];
+            // SAFETY: each particle has at most one slot.
+            unsafe { *ptr.get().add(self.order[j] as usize) = acc * self.inv_norm[j] };
         });
     }
 
-    /// Interpolate K scalar fields at once (one pass over the stencils):
-    /// the same result as K calls of [`BlobSpreader::interpolate`].
-    pub fn interpolate_many<const K: usize>(&self, fields: [&[f64]; K], out: [&mut [f64]; K]) {
+    /// Interpolate K scalar fields at once: the same result, bitwise, as K
+    /// calls of [`BlobSpreader::interpolate`].
+    ///
+    /// The grid is swept x-plane by x-plane, like spreading: at each plane
+    /// every particle whose support reaches it adds that plane's terms to
+    /// its running sums (in parallel over the particles). A particle meets
+    /// its planes in increasing x-weight index and sums each plane's terms
+    /// in (y, z) order, so its sums are added in the stencil order of
+    /// `interpolate`. One plane of the K fields is the working set, where
+    /// visiting each particle's whole support in turn would stream every
+    /// node from memory once per particle reaching it.
+    pub fn interpolate_many<const K: usize>(&mut self, fields: [&[f64]; K], out: [&mut [f64]; K]) {
         let g = self.grid;
         let n = self.base.len();
         for k in 0..K {
             assert_eq!(fields[k].len(), g.len(), "field size");
             assert_eq!(out[k].len(), n, "one output per prepared particle");
         }
-        let (hx, hy) = (self.half[0], self.half[1]);
-        const CH: usize = 256;
-        let ptrs: [SendPtr; K] = std::array::from_fn(|k| SendPtr(out[k].as_ptr() as *mut f64));
-        // Particles in the x-binned order of `prepare` (neighbouring
-        // stencils share grid planes in cache); unbinned ones (outside a
-        // bounded axis) have zero weights and interpolate to zero.
-        let binned = self.bin_items.len();
-        for k in 0..K {
-            if binned < n {
-                out[k].iter_mut().for_each(|v| *v = 0.0);
+        assert!(K <= LANES, "at most {LANES} fields at once");
+        const CH: usize = 64;
+        self.sums.clear();
+        self.sums.resize(self.order.len(), [0.0; LANES]);
+        let sums = SendPtr(self.sums.as_mut_ptr());
+        let this = &*self;
+        let (nx, hx) = (g.n[0] as i64, this.half[0]);
+        let plane = g.n[1] * g.n[2];
+        // Sweep positions s; the plane of s is s wrapped (periodic x) or s.
+        // A particle of base node b reaches s with x-weight index s − b + hx.
+        let (sweep, bases) = if g.periodic[0] { (-hx..nx + hx, 0..nx) } else { (0..nx, -hx..nx + hx) };
+        for s in sweep {
+            let ix = s.rem_euclid(nx) as usize;
+            let planes: [&[f64]; K] = std::array::from_fn(|k| &fields[k][ix * plane..(ix + 1) * plane]);
+            let mut bins = [(0usize, 0usize, 0usize); MAX_WIDTH];
+            let mut nb = 0;
+            for kx in 0..=2 * hx {
+                let b = s - kx + hx;
+                if bases.contains(&b) {
+                    let r = this.bin(b).expect("bins cover the swept bases");
+                    bins[nb] = (kx as usize, r.start, r.end);
+                    nb += 1;
+                }
             }
-        }
-        let order = &self.bin_items;
-        (0..binned.div_ceil(CH)).into_par_iter().for_each(|c| {
-            for &p in &order[c * CH..((c + 1) * CH).min(binned)] {
-                let p = p as usize;
-                let mut acc = [0.0; K];
-                let (wx, wy, wz) = self.rows(p);
-                let base = self.base[p];
-                let (zi, nzw) = self.z_nodes(base[2]);
-                for (kx, dx) in (-hx..=hx).enumerate() {
-                    let Some(ix) = g.resolve(0, base[0] + dx) else { continue };
-                    for (ky, dy) in (-hy..=hy).enumerate() {
-                        let Some(iy) = g.resolve(1, base[1] + dy) else { continue };
-                        let wxy = wx[kx] * wy[ky];
-                        let row = g.index(ix, iy, 0);
-                        for &(kz, iz) in &zi[..nzw] {
-                            let w = wxy * wz[kz];
-                            for k in 0..K {
-                                acc[k] += fields[k][row + iz] * w;
+            bins[..nb].par_iter().for_each(|&(kx, lo, hi)| {
+                (lo..hi).into_par_iter().with_min_len(CH).for_each(|j| {
+                    let st = this.stencil(j);
+                    // SAFETY: each slot is in one bin, and each bin is visited once per plane.
+                    let acc = unsafe { &mut *sums.get().add(j) };
+                    let mut a: [f64; K] = std::array::from_fn(|k| acc[k]);
+                    let wx = st.w[0][kx];
+                    let (wz, zn) = st.row(2);
+                    let z_run = st.z_run();
+                    let (wy, yn) = st.row(1);
+                    for (&wyv, &iy) in wy.iter().zip(yn) {
+                        let wxy = wx * wyv;
+                        let r0 = iy as usize * g.n[2];
+                        if let Some(z0) = z_run {
+                            let rows: [&[f64]; K] = std::array::from_fn(|k| &planes[k][r0 + z0..r0 + z0 + zn.len()]);
+                            for (q, &wzv) in wz.iter().enumerate() {
+                                let w = wxy * wzv;
+                                for k in 0..K {
+                                    a[k] += rows[k][q] * w;
+                                }
+                            }
+                        } else {
+                            for (&wzv, &iz) in wz.iter().zip(zn) {
+                                let w = wxy * wzv;
+                                for k in 0..K {
+                                    a[k] += planes[k][r0 + iz as usize] * w;
+                                }
                             }
                         }
                     }
-                }
-                for k in 0..K {
-                    // SAFETY: each particle is in exactly one bin, so each p is written by one task.
-                    unsafe { *ptrs[k].0.add(p) = acc[k] * self.inv_norm[p] };
-                }
-            }
-        });
-    }
-
-    /// The z nodes of a stencil with base node `b`: (weight index, node)
-    /// pairs, resolved once per particle (wrapped, or clipped at bounds).
-    #[inline]
-    fn z_nodes(&self, b: i64) -> ([(usize, usize); MAX_WIDTH], usize) {
-        let hz = self.half[2];
-        let mut out = [(0usize, 0usize); MAX_WIDTH];
-        let mut m = 0;
-        for (k, dz) in (-hz..=hz).enumerate() {
-            if let Some(iz) = self.grid.resolve(2, b + dz) {
-                out[m] = (k, iz);
-                m += 1;
-            }
+                    acc[..K].copy_from_slice(&a);
+                });
+            });
         }
-        (out, m)
+        let this = &*self;
+        for (k, o) in out.into_iter().enumerate() {
+            if this.order.len() < n {
+                o.iter_mut().for_each(|v| *v = 0.0);
+            }
+            let ptr = SendPtr(o.as_mut_ptr());
+            (0..this.order.len()).into_par_iter().for_each(|j| {
+                // SAFETY: each particle has at most one slot.
+                unsafe { *ptr.get().add(this.order[j] as usize) = this.sums[j][k] * this.inv_norm[j] };
+            });
+        }
     }
 }
+
+/// Fields interpolated at once, at most.
+const LANES: usize = 8;
 
 /// Widest stencil along an axis (2·half + 1).
 const MAX_WIDTH: usize = 32;
 
-#[derive(Clone, Copy)]
-struct SendPtr(*mut f64);
-unsafe impl Send for SendPtr {}
-unsafe impl Sync for SendPtr {}
+/// A pointer into an output that parallel tasks write disjoint parts of.
+struct SendPtr<T>(*mut T);
+impl<T> Clone for SendPtr<T> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<T> Copy for SendPtr<T> {}
+impl<T> SendPtr<T> {
+    /// The pointer (a method, so closures capture the whole `SendPtr`).
+    fn get(self) -> *mut T {
+        self.0
+    }
+}
+unsafe impl<T> Send for SendPtr<T> {}
+unsafe impl<T> Sync for SendPtr<T> {}
 
 #[cfg(test)]
 mod tests {

@@ -68,12 +68,23 @@ impl std::fmt::Display for ExchangeError {
 /// Wall time spent in the parts of the exchange, accumulated (for `make bench`).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ExchangeTiming {
-    /// Stencils, concentration, interpolation (steps 1–3).
-    pub sample: f64,
+    /// Blob stencils at the particles (step 1).
+    pub stencils: f64,
+    /// Spreading the particle volumes into the concentration (step 2).
+    pub concentration: f64,
+    /// Interpolating u, ω, c to the particles (step 3).
+    pub interpolation: f64,
     /// The DEM sub-steps (step 4).
     pub dem: f64,
     /// Spreading the reaction (step 5).
     pub spread: f64,
+}
+
+impl ExchangeTiming {
+    /// Steps 1–3: everything that samples the fluid at the particles.
+    pub fn sample(&self) -> f64 {
+        self.stencils + self.concentration + self.interpolation
+    }
 }
 
 /// The exchange's stencils and scratch, reused every step (no allocation in
@@ -163,10 +174,12 @@ impl Exchange {
         if empty > 0 {
             return Err(ExchangeError::LeftGrid { count: empty });
         }
+        let t_st = std::time::Instant::now();
         for (v, r) in self.volume.iter_mut().zip(&dem.particles.radius) {
             *v = 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
         }
         self.spreader.spread(&self.volume, &mut self.conc);
+        let t_c = std::time::Instant::now();
         {
             let [a, b, c, d, e, f, g] = &mut self.at;
             self.spreader.interpolate_many([u[0], u[1], u[2], w[0], w[1], w[2], &self.conc], [a, b, c, d, e, f, g]);
@@ -178,7 +191,9 @@ impl Exchange {
             smp.void_fraction = (1.0 - at[6][i]).max(MIN_VOID_FRACTION);
         }
         let t1 = std::time::Instant::now();
-        self.timing.sample += (t1 - t0).as_secs_f64();
+        self.timing.stencils += (t_st - t0).as_secs_f64();
+        self.timing.concentration += (t_c - t_st).as_secs_f64();
+        self.timing.interpolation += (t1 - t_c).as_secs_f64();
         self.mean_slip = dem.particles.vel.iter().zip(&self.samples).map(|(v, s)| (v - s.u).norm()).sum::<f64>() / n.max(1) as f64;
         self.n_sub = self.substeps(dt);
         self.dt = dt;
