@@ -81,6 +81,8 @@ pub struct BlobSpreader {
     bin_fill: Vec<usize>,
     /// Running sums of [`BlobSpreader::interpolate_many`], per slot.
     sums: Vec<[f64; LANES]>,
+    /// One plane of node sums per thread for [`BlobSpreader::spread_many`].
+    plane_sums: Vec<[f64; 4]>,
 }
 
 /// One particle's stencil: weight rows, node rows and valid ranges per axis.
@@ -144,6 +146,7 @@ impl BlobSpreader {
             order: Vec::new(),
             bin_fill: Vec::new(),
             sums: Vec::new(),
+            plane_sums: Vec::new(),
         }
     }
 
@@ -309,54 +312,76 @@ impl BlobSpreader {
         });
     }
 
-    /// Spread K scalar values per particle onto K grids in one pass over
-    /// the stencils: the same result as K calls of [`BlobSpreader::spread`].
-    pub fn spread_many<const K: usize>(&self, values: [&[f64]; K], out: [&mut [f64]; K]) {
+    /// Spread K ≤ 4 scalar values per particle onto K grids in one pass
+    /// over the stencils: the same result as K calls of
+    /// [`BlobSpreader::spread`]. Each thread accumulates its x planes in a
+    /// plane of 4-vectors (the K values of a node side by side, one vector
+    /// addition per node), then copies the plane out; every node receives
+    /// its additions in the order of `spread`, so the results are bitwise
+    /// equal.
+    pub fn spread_many<const K: usize>(&mut self, values: [&[f64]; K], out: [&mut [f64]; K]) {
         let g = self.grid;
+        assert!(K <= 4, "at most 4 values per particle at once");
         for k in 0..K {
             assert_eq!(values[k].len(), self.base.len(), "one value per prepared particle");
             assert_eq!(out[k].len(), g.len(), "output field size");
         }
         let plane = g.n[1] * g.n[2];
+        let threads = rayon::current_num_threads().min(g.n[0]);
+        if self.plane_sums.len() != threads * plane {
+            self.plane_sums = vec![[0.0; 4]; threads * plane];
+        }
         let inv_cell = 1.0 / g.cell_volume();
         let hx = self.half[0];
         let ptrs: [SendPtr<f64>; K] = std::array::from_fn(|k| SendPtr(out[k].as_ptr() as *mut f64));
-        (0..g.n[0]).into_par_iter().for_each(|ix| {
-            // SAFETY: each task writes only its own x plane of every output.
-            let mut slabs: [&mut [f64]; K] = std::array::from_fn(|k| unsafe { std::slice::from_raw_parts_mut(ptrs[k].get().add(ix * plane), plane) });
-            for sl in slabs.iter_mut() {
-                sl.iter_mut().for_each(|v| *v = 0.0);
-            }
-            for d in -hx..=hx {
-                let Some(bin) = self.bin(ix as i64 - d) else { continue };
-                for j in bin {
-                    let st = self.stencil(j);
-                    let p = self.order[j] as usize;
-                    let scale = st.w[0][(d + hx) as usize] * self.inv_norm[j] * inv_cell;
-                    let amp: [f64; K] = std::array::from_fn(|k| values[k][p] * scale);
-                    let (wz, zn) = st.row(2);
-                    let z0 = st.z_run();
-                    for (ky, iy) in st.axis(1) {
-                        let row0 = iy * g.n[2];
-                        // The operation order of `spread`, so the results are bitwise equal.
-                        let ay: [f64; K] = std::array::from_fn(|k| amp[k] * st.w[1][ky]);
-                        if let Some(z0) = z0 {
-                            for k in 0..K {
-                                for (r, &wzv) in slabs[k][row0 + z0..row0 + z0 + wz.len()].iter_mut().zip(wz) {
-                                    *r += ay[k] * wzv;
+        let mut sums = std::mem::take(&mut self.plane_sums);
+        let this = &*self;
+        sums.par_chunks_mut(plane).enumerate().for_each(|(t, acc)| {
+            for ix in (t..g.n[0]).step_by(threads) {
+                acc.iter_mut().for_each(|v| *v = [0.0; 4]);
+                for d in -hx..=hx {
+                    let Some(bin) = this.bin(ix as i64 - d) else { continue };
+                    for j in bin {
+                        let st = this.stencil(j);
+                        let p = this.order[j] as usize;
+                        let scale = st.w[0][(d + hx) as usize] * this.inv_norm[j] * inv_cell;
+                        let mut amp = [0.0; 4];
+                        for k in 0..K {
+                            amp[k] = values[k][p] * scale;
+                        }
+                        let (wz, zn) = st.row(2);
+                        let z0 = st.z_run();
+                        for (ky, iy) in st.axis(1) {
+                            let row = &mut acc[iy * g.n[2]..(iy + 1) * g.n[2]];
+                            // The operation order of `spread`, so the results are bitwise equal.
+                            let ay: [f64; 4] = std::array::from_fn(|k| amp[k] * st.w[1][ky]);
+                            let add = |node: &mut [f64; 4], wzv: f64| {
+                                for k in 0..4 {
+                                    node[k] += ay[k] * wzv;
                                 }
-                            }
-                        } else {
-                            for (&wzv, &iz) in wz.iter().zip(zn) {
-                                for k in 0..K {
-                                    slabs[k][row0 + iz as usize] += ay[k] * wzv;
+                            };
+                            if let Some(z0) = z0 {
+                                for (node, &wzv) in row[z0..z0 + wz.len()].iter_mut().zip(wz) {
+                                    add(node, wzv);
+                                }
+                            } else {
+                                for (&wzv, &iz) in wz.iter().zip(zn) {
+                                    add(&mut row[iz as usize], wzv);
                                 }
                             }
                         }
                     }
                 }
+                for k in 0..K {
+                    // SAFETY: each x plane belongs to one thread's share.
+                    let slab = unsafe { std::slice::from_raw_parts_mut(ptrs[k].get().add(ix * plane), plane) };
+                    for (o, a) in slab.iter_mut().zip(acc.iter()) {
+                        *o = a[k];
+                    }
+                }
             }
         });
+        self.plane_sums = sums;
     }
 
     /// Interpolate a grid field to the prepared particles with the
