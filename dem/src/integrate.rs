@@ -20,7 +20,7 @@
 //! The momentum the fluid gave each particle over the particle step,
 //! `J = m Δv − Σ F_c h`, is returned so that the stage can spread `−J/Δt_p`
 //! back to the grid: the exchange conserves momentum exactly.
-use crate::contact::{ContactModel, PairForce, PairKinematics};
+use crate::contact::{ContactModel, PairForce, PairKinematics, Wall};
 use crate::domain::Domain;
 use crate::fluid_force::{FluidForceModel, FluidSample};
 use crate::history::PairState;
@@ -49,6 +49,8 @@ pub struct DemSystem {
     /// microseconds, less than handing work to the thread pool costs. The
     /// chunking is the same either way, so the results are identical.
     pub par_min_work: usize,
+    /// Plane walls the particles bounce off (METHODS §4; none by default).
+    pub walls: Vec<Wall>,
     pair_force: Vec<PairForce>,
     // Scratch of the particle step (no allocation inside steps).
     held: Vec<Held>,
@@ -97,6 +99,7 @@ impl DemSystem {
             contact_torque: vec![Vec3::zeros(); n],
             forces_current: false,
             par_min_work: PAR_MIN_WORK,
+            walls: Vec::new(),
             pair_force: Vec::new(),
             held: vec![Held::default(); n],
             v_start: vec![Vec3::zeros(); n],
@@ -166,6 +169,7 @@ impl DemSystem {
         }
         let pf = &self.pair_force;
         let pl = &self.pairs;
+        let walls = &self.walls;
         let body = |(c, (fs, ts)): (usize, (&mut [Vec3], &mut [Vec3]))| {
             for q in 0..fs.len() {
                 let p_idx = c * CHUNK + q;
@@ -180,6 +184,10 @@ impl DemSystem {
                         f += pk.f_i;
                         t += pk.t_i;
                     }
+                }
+                // Only touching walls add (an added zero could flip a −0 and change round-off).
+                for w in walls.iter().filter(|w| w.overlap(&p.pos[p_idx], p.radius[p_idx]) > 0.0) {
+                    f += w.force(&p.pos[p_idx], &p.vel[p_idx], p.radius[p_idx], p.mass[p_idx]);
                 }
                 fs[q] = f;
                 ts[q] = t;

@@ -15,9 +15,9 @@
 //! near t ≈ 5 in ballistic motion ([`default_x0`]). Surface energy from
 //! `Ad = γ/(μ S Rg0)`.
 //!
-//! Particle–wall contacts are not modelled: a particle reaching a wall
-//! stops the run with an error (the study's agglomerates stay near the
-//! centre plane).
+//! Walls (§4): a particle reaching `y = ±2` has an elastic, damped,
+//! non-adhesive contact with it ([`dem::contact::Wall`], the particles'
+//! material); no run stops because a particle touched a wall.
 use crate::flow::{FlowParams, FlowSolver};
 use crate::operators::{vorticity, ShearGrid};
 use rayon::prelude::*;
@@ -223,6 +223,7 @@ impl Simulation {
         let domain = Domain { lo: [-ShearGrid::HALF; 3], hi: [ShearGrid::HALF; 3], periodic: [true, false, true] };
         let model = ContactModel::new(material);
         let mut dem = DemSystem::new(p, model, domain, 0.1 * material.radius());
+        dem.walls = dem::contact::Wall::channel(1, ShearGrid::HALF, &material).to_vec();
         dem.pairs.rebuild(&dem.particles, &dem.domain, &dem.model);
         dem.pairs.import_history(&history).map_err(|pr| RunError::Input(format!("{}: stored contact {pr:?} is not a neighbour pair", cfg.agglomerate.display())))?;
         if cfg.kind == Kind::Pair {

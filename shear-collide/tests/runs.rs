@@ -79,6 +79,27 @@ fn a_32_cubed_pair_run_reaches_contact() {
     assert!(t > 1.0 && t < 10.0, "first contact at t = {t}");
 }
 
+/// A particle thrown at a wall bounces off it (elastic, damped contact)
+/// and the run goes on.
+#[test]
+fn a_particle_reaching_a_wall_bounces_and_the_run_goes_on() {
+    let dir = tmp("wall");
+    let agg = small_agglomerate(&dir, 20);
+    let mut sim = Simulation::new(config(Kind::Single, agg, dir.clone(), 1.0)).unwrap();
+    let r = sim.dem.particles.radius[0];
+    sim.dem.particles.pos[0] = dem::Vec3::new(0.0, 2.0 - r - 0.002, 0.0);
+    sim.dem.particles.vel[0] = dem::Vec3::new(0.0, 1.0, 0.0);
+    sim.dem.forces_current = false;
+    let mut deepest = f64::MIN;
+    for _ in 0..40 {
+        sim.step().expect("a wall contact does not stop the run");
+        deepest = deepest.max(sim.dem.particles.pos[0].y + r - 2.0);
+    }
+    assert!(deepest > 0.0, "the particle reached the wall");
+    assert!(deepest < 0.1 * r, "and did not go through it (overlap {deepest:.2e})");
+    assert!(sim.dem.particles.pos[0].y + r < 2.0 && sim.dem.particles.vel[0].y <= 0.0, "it came off the wall");
+}
+
 #[test]
 fn a_single_run_writes_a_readable_run_file() {
     let dir = tmp("single");

@@ -9,6 +9,7 @@ pub mod damping;
 pub mod jkr;
 pub mod rolling;
 pub mod sliding;
+pub mod wall;
 
 use crate::history::PairState;
 use crate::Vec3;
@@ -17,6 +18,7 @@ pub use damping::Damping;
 pub use jkr::Jkr;
 pub use rolling::Rolling;
 pub use sliding::Tangential;
+pub use wall::Wall;
 
 /// The normal elastic-adhesive sub-model.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
