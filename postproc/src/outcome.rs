@@ -3,10 +3,13 @@
 //! Rules, applied to the last particle snapshot of a run:
 //! - an **agglomerate** is a connected group of ≥ 2 touching particles; a
 //!   particle touching nothing is *lone* and is not an agglomerate;
-//! - pair runs: **merger** = 1 agglomerate, **bounce** = 2 (lone detached
-//!   particles are allowed, however many), **fragmentation** = ≥ 3
-//!   agglomerates (so a satellite of ≥ 2 particles makes it fragmentation);
-//!   0 agglomerates (everything dispersed) is also fragmentation;
+//! - pair runs: **merger** = 1 agglomerate, **bounce** = 2 agglomerates
+//!   and at most [`SATELLITE_LIMIT`] lone particles (the study: "bouncing
+//!   cases if only a single 'satellite' particle is separated from the two
+//!   main agglomerates"), **fragmentation** otherwise: ≥ 3 agglomerates (so
+//!   a satellite of ≥ 2 touching particles is a fragment), 2 with more lone
+//!   particles than the limit, or 0 (everything dispersed). The lone count
+//!   is reported with every outcome;
 //! - single runs: the fragments are the agglomerates; lone particles are
 //!   reported separately.
 //!
@@ -17,6 +20,10 @@
 //! has no meaning (everything is shared); it is reported as not applicable.
 use serde::Serialize;
 use std::collections::BTreeMap;
+
+/// Lone particles a bounce may shed (METHODS §5: the study allows one
+/// "satellite" particle); more make the collision a fragmentation.
+pub const SATELLITE_LIMIT: usize = 1;
 
 /// Outcome of a pair collision.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -109,7 +116,9 @@ pub fn composition(origin: &[u32], members: &[usize]) -> (BTreeMap<u32, usize>, 
 
 /// Classify a state from each particle's origin and agglomerate label
 /// (label < 0: lone; a label held by a single particle also counts as lone).
-pub fn classify(origin: &[u32], labels: &[i64], pair: bool) -> Classification {
+/// A pair run with two agglomerates is a bounce when at most
+/// `satellite_limit` particles are lone ([`SATELLITE_LIMIT`] in the study).
+pub fn classify(origin: &[u32], labels: &[i64], pair: bool, satellite_limit: usize) -> Classification {
     assert_eq!(origin.len(), labels.len(), "origin and label arrays differ in length");
     let mut lone = labels.iter().filter(|&&l| l < 0).count();
     let mut groups = Vec::new();
@@ -125,7 +134,7 @@ pub fn classify(origin: &[u32], labels: &[i64], pair: bool) -> Classification {
     groups.sort_by(|a, b| b.size.cmp(&a.size).then_with(|| a.by_origin.cmp(&b.by_origin)));
     let outcome = pair.then(|| match groups.len() {
         1 => Outcome::Merger,
-        2 => Outcome::Bounce,
+        2 if lone <= satellite_limit => Outcome::Bounce,
         _ => Outcome::Fragmentation,
     });
     let captured = match outcome {
@@ -159,7 +168,7 @@ mod tests {
 
     #[test]
     fn merger_is_one_agglomerate_and_has_no_capture() {
-        let c = classify(&origins(), &[0; 20], true);
+        let c = classify(&origins(), &[0; 20], true, SATELLITE_LIMIT);
         assert_eq!(c.outcome, Some(Outcome::Merger));
         assert_eq!(c.sizes(), vec![20]);
         assert_eq!(c.captured, None);
@@ -178,23 +187,45 @@ mod tests {
                 _ => -1,
             };
         }
-        let c = classify(&origins(), &l, true);
+        let c = classify(&origins(), &l, true, SATELLITE_LIMIT);
         assert_eq!(c.outcome, Some(Outcome::Bounce));
         assert_eq!(c.sizes(), vec![10, 9]);
         assert_eq!(c.lone, 1);
         assert_eq!(c.captured, Some(vec![Captured { origin: 0, count: 1 }, Captured { origin: 1, count: 2 }]));
     }
 
+    /// Two agglomerates of 10 and 10 − k particles, with k lone particles of origin 1.
+    fn two_agglomerates_and_lone(k: usize) -> Vec<i64> {
+        let mut l: Vec<i64> = origins().iter().map(|&o| o as i64).collect();
+        for v in l.iter_mut().rev().take(k) {
+            *v = -1;
+        }
+        l
+    }
+
     #[test]
-    fn one_satellite_particle_is_still_a_bounce() {
+    fn two_agglomerates_bounce_with_no_or_one_lone_particle_and_fragment_with_two() {
+        for (k, expect) in [(0, Outcome::Bounce), (1, Outcome::Bounce), (2, Outcome::Fragmentation), (3, Outcome::Fragmentation)] {
+            let c = classify(&origins(), &two_agglomerates_and_lone(k), true, SATELLITE_LIMIT);
+            assert_eq!(c.outcome, Some(expect), "{k} lone particles");
+            assert_eq!(c.lone, k);
+            assert_eq!(c.sizes(), vec![10, 10 - k]);
+        }
+        // The limit is a parameter: with 2 allowed, two lone particles bounce.
+        assert_eq!(classify(&origins(), &two_agglomerates_and_lone(2), true, 2).outcome, Some(Outcome::Bounce));
+    }
+
+    #[test]
+    fn a_single_particle_label_counts_as_lone() {
         let mut l: Vec<i64> = origins().iter().map(|&o| o as i64).collect();
         l[19] = 7; // a label held by one particle only: lone
-        l[18] = -1;
-        let c = classify(&origins(), &l, true);
+        let c = classify(&origins(), &l, true, SATELLITE_LIMIT);
         assert_eq!(c.outcome, Some(Outcome::Bounce));
-        assert_eq!(c.lone, 2);
-        assert_eq!(c.sizes(), vec![10, 8]);
+        assert_eq!(c.lone, 1);
+        assert_eq!(c.sizes(), vec![10, 9]);
         assert_eq!(c.captured, Some(vec![Captured { origin: 0, count: 0 }, Captured { origin: 1, count: 0 }]));
+        l[18] = -1;
+        assert_eq!(classify(&origins(), &l, true, SATELLITE_LIMIT).outcome, Some(Outcome::Fragmentation));
     }
 
     #[test]
@@ -202,7 +233,7 @@ mod tests {
         let mut l: Vec<i64> = origins().iter().map(|&o| o as i64).collect();
         l[18] = 5;
         l[19] = 5;
-        let c = classify(&origins(), &l, true);
+        let c = classify(&origins(), &l, true, SATELLITE_LIMIT);
         assert_eq!(c.outcome, Some(Outcome::Fragmentation));
         assert_eq!(c.sizes(), vec![10, 8, 2]);
         // The satellite is made of origin 1 and its home is 1: nothing captured.
@@ -212,7 +243,7 @@ mod tests {
     #[test]
     fn single_runs_report_fragments_without_outcome() {
         let l: Vec<i64> = (0..10).map(|i| if i < 6 { 0 } else if i < 9 { 1 } else { -1 }).collect();
-        let c = classify(&[0; 10], &l, false);
+        let c = classify(&[0; 10], &l, false, SATELLITE_LIMIT);
         assert_eq!(c.outcome, None);
         assert_eq!(c.sizes(), vec![6, 3]);
         assert_eq!(c.lone, 1);
@@ -223,7 +254,7 @@ mod tests {
     fn tie_has_no_home_and_captures_nothing() {
         let o = vec![0, 0, 1, 1, 0, 0, 0, 1, 1, 1];
         let l = vec![0, 0, 0, 0, 1, 1, 1, 2, 2, 2];
-        let c = classify(&o, &l, true);
+        let c = classify(&o, &l, true, SATELLITE_LIMIT);
         assert_eq!(c.outcome, Some(Outcome::Fragmentation));
         let tie = c.groups.iter().find(|g| g.size == 4).unwrap();
         assert_eq!(tie.home, None);

@@ -2,7 +2,7 @@
 //! initial size and Rg, final classification, snapshot diagnostics and the
 //! rotation rate; the study's two tables.
 use crate::diag::{self, Rotation};
-use crate::outcome::{classify, composition, members_by_label, Classification};
+use crate::outcome::{classify, composition, members_by_label, Classification, SATELLITE_LIMIT};
 use data_schema::{ParticleSnapshot, RunFile, RunKind};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -79,7 +79,7 @@ impl Run {
     /// Classification of the last snapshot.
     pub fn classify(&self) -> Classification {
         let s = self.last_snapshot();
-        classify(&s.origin, &s.agglomerate, self.is_pair())
+        classify(&s.origin, &s.agglomerate, self.is_pair(), SATELLITE_LIMIT)
     }
 
     /// The snapshot nearest to time `t`.
