@@ -110,6 +110,10 @@ series_row!(
         max_div => "max_div",
         /// Kinetic energy of the particles.
         kinetic_energy => "kinetic_energy",
+        /// Smallest void fraction ε = 1 − c at a particle (METHODS §3).
+        eps_min => "eps_min",
+        /// Mean void fraction at the particles.
+        eps_mean => "eps_mean",
     }
 );
 
@@ -165,6 +169,14 @@ pub struct RunConfigRecord {
     pub t_end: f64,
     /// Young's modulus actually used.
     pub young: f64,
+    /// Blob radius of the coupling in units of Δx (runs written before it
+    /// was recorded used Δx).
+    #[serde(default = "unit")]
+    pub blob_radius: f64,
+}
+
+fn unit() -> f64 {
+    1.0
 }
 
 impl RunConfigRecord {
@@ -364,7 +376,7 @@ mod tests {
 
     #[test]
     fn recorded_configs_compare_as_values_whatever_their_formatting() {
-        let r = RunConfigRecord { agglomerate: "a/G1.h5".into(), ad: 133.0, da_over_rg0: 0.0, x0: 0.12075036270884143, grid: 24, t_end: 6.0, young: 200000.0 };
+        let r = RunConfigRecord { agglomerate: "a/G1.h5".into(), ad: 133.0, da_over_rg0: 0.0, x0: 0.12075036270884143, grid: 24, t_end: 6.0, young: 200000.0, blob_radius: 1.0 };
         let p = Path::new("run.h5");
         assert_eq!(RunConfigRecord::parse(p, &r.to_json()).unwrap(), r);
         // As written by builds before the serde record (format! with spaces, integers without ".0").
@@ -381,7 +393,7 @@ mod tests {
         assert_eq!(AgglomerateRow::from_array(a.to_array()), a);
         assert_eq!(AgglomerateRow::COLUMNS, ["time", "label", "N", "cx", "cy", "cz", "Rg", "coordination", "mean_v", "mean_w"]);
         assert_eq!(PairRow::COLUMNS, ["time", "cross_pairs", "compressive_force"]);
-        assert_eq!(GlobalRow::COLUMNS, ["time", "agglomerates", "max_div", "kinetic_energy"]);
+        assert_eq!(GlobalRow::COLUMNS, ["time", "agglomerates", "max_div", "kinetic_energy", "eps_min", "eps_mean"]);
         assert_eq!("pair".parse::<RunKind>(), Ok(RunKind::Pair));
         assert!("both".parse::<RunKind>().is_err());
     }

@@ -114,6 +114,9 @@ pub struct Stage2 {
     pub field_times: Vec<f64>,
     #[serde(default = "shear_collide::run::defaults::checkpoint_every")]
     pub checkpoint_every: u64,
+    /// Blob radius of the coupling in units of Δx (METHODS §3).
+    #[serde(default = "shear_collide::run::defaults::blob_radius")]
+    pub blob_radius: f64,
 }
 
 /// What the report draws.

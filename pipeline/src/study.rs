@@ -154,6 +154,7 @@ pub fn run_config(study: &Study, c: &Case) -> RunConfig {
         field_times: if s2.field_times.is_empty() { vec![s2.t_end] } else { s2.field_times.clone() },
         out: study.case_dir(c),
         young: None,
+        blob_radius: s2.blob_radius,
     }
 }
 

@@ -83,7 +83,7 @@ fn write_pair(dir: &Path) -> PathBuf {
     s1.agglomerate[53] = -1;
     let snaps = vec![s0, s1];
     let pair: Vec<PairRow> = (0..=8).map(|k| PairRow::from_array([0.25 * k as f64, k as f64, 0.1 * k as f64])).collect();
-    let global = vec![GlobalRow::from_array([0.0, 2.0, 0.0, 1.0]), GlobalRow::from_array([2.0, 2.0, 1e-7, 1.0])];
+    let global = vec![GlobalRow::from_array([0.0, 2.0, 0.0, 1.0, 0.95, 0.97]), GlobalRow::from_array([2.0, 2.0, 1e-7, 1.0, 0.95, 0.97])];
     // A small field file on a 12³ grid over (−2, 2)³.
     let n = 12;
     let (hx, hy) = (4.0 / n as f64, 4.0 / (n - 1) as f64);

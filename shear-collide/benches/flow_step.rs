@@ -62,6 +62,7 @@ fn main() {
                     field_times: vec![],
                     out,
                     young: None,
+                    blob_radius: shear_collide::run::defaults::blob_radius(),
                 };
                 let mut sim = Simulation::new(cfg).expect("bench simulation");
                 sim.step().unwrap();

@@ -49,6 +49,18 @@ enum Cmd {
         #[arg(long)]
         x0: Option<f64>,
     },
+    /// The void fraction ε = 1 − c at the particles of an agglomerate centred in the grid, per blob radius: to choose --blob-radius (METHODS §3 asks for ε > 0.9).
+    VoidFraction {
+        /// Agglomerate file.
+        #[arg(long)]
+        agglomerate: PathBuf,
+        /// Grid nodes per direction.
+        #[arg(long, default_value_t = defaults::grid())]
+        grid: usize,
+        /// Blob radii in units of Δx (comma-separated).
+        #[arg(long, value_delimiter = ',', default_values_t = [1.0, 1.5, 2.0])]
+        blob_radius: Vec<f64>,
+    },
 }
 
 #[derive(Args)]
@@ -74,6 +86,9 @@ struct Common {
     /// Young's modulus override (default: the agglomerate file's).
     #[arg(long)]
     young: Option<f64>,
+    /// Blob radius of the particle–fluid coupling, in units of Δx (METHODS §3).
+    #[arg(long, default_value_t = defaults::blob_radius())]
+    blob_radius: f64,
     /// Time between diagnostics records.
     #[arg(long, default_value_t = defaults::diag_every())]
     diag_every: f64,
@@ -131,6 +146,7 @@ fn config(c: Common, kind: Kind, da: f64, x0: Option<f64>) -> Result<(RunConfig,
         field_times,
         out: c.out,
         young: c.young,
+        blob_radius: c.blob_radius,
     }, control))
 }
 
@@ -143,6 +159,22 @@ fn main() -> ExitCode {
     dem::cpu::require("shear-collide");
     let cli = Cli::parse();
     let cfg = match cli.cmd {
+        Cmd::VoidFraction { agglomerate, grid, blob_radius } => {
+            return match shear_collide::run::void_fraction_of(&agglomerate, grid, &blob_radius) {
+                Ok(rows) => {
+                    println!("{}: ε = 1 − c at the particles, grid {grid}³", agglomerate.display());
+                    println!("blob_radius/Δx  eps_min  eps_mean");
+                    for (r, e) in rows {
+                        println!("{r:>14}  {:.4}   {:.4}", e.min, e.mean);
+                    }
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("shear-collide: {e}");
+                    ExitCode::from(2)
+                }
+            };
+        }
         Cmd::Single(c) => config(c, Kind::Single, 0.0, None),
         Cmd::Pair { common, da_over_rg0, x0 } => config(common, Kind::Pair, da_over_rg0, x0),
         Cmd::Case { id, cases, agglomerates, mut common } => match lookup_case(&cases, &id) {

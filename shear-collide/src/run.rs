@@ -68,6 +68,42 @@ pub mod defaults {
     pub fn case() -> String {
         "custom".into()
     }
+    /// Blob radius R of the coupling in units of the grid spacing Δx
+    /// (METHODS §3).
+    pub fn blob_radius() -> f64 {
+        1.0
+    }
+}
+
+/// The void fraction `ε = 1 − c` at the particles of the agglomerate in
+/// `path`, centred at the origin of the stage-2 grid of `grid`³ nodes, for
+/// each blob radius in `radii` (units of Δx): what `--blob-radius` gives
+/// (METHODS §3 asks for ε > 0.9 at the particles).
+pub fn void_fraction_of(path: &Path, grid: usize, radii: &[f64]) -> Result<Vec<(f64, dem::coupling::VoidFraction)>, RunError> {
+    let g = ShearGrid::cube(grid).map_err(RunError::Input)?;
+    let file = AgglomerateFile::read(path).map_err(|e| RunError::Input(e.to_string()))?;
+    let (one, _) = dem::io::particles_from_file(&file);
+    let c0 = dem::agglomerate::centroid(&one.pos);
+    let pos: Vec<Vec3> = one.pos.iter().map(|x| x - c0).collect();
+    radii
+        .iter()
+        .map(|&r| {
+            check_blob_radius(&g, r)?;
+            let mut ex = Exchange::new(g.uniform_grid(), r * g.hx, pos.len(), 1.0);
+            Ok((r, ex.void_fraction_at(&pos, &one.radius)))
+        })
+        .collect()
+}
+
+/// A blob radius (units of Δx) whose support fits the periodic axes.
+fn check_blob_radius(g: &ShearGrid, r: f64) -> Result<(), RunError> {
+    // The support's half-width in nodes along y (the widest: hy > hx).
+    let width = 2.0 * (dem::coupling::BLOB_CUTOFF * r * g.hx / g.hy.min(g.hx)).ceil() + 1.0;
+    let limit = g.nx.min(g.nz).saturating_sub(1).min(dem::coupling::MAX_STENCIL_WIDTH);
+    if !(r > 0.0) || width > limit as f64 {
+        return Err(RunError::Input(format!("blob radius {r} Δx: must be > 0 with a support ({width} nodes) of at most {limit} nodes")));
+    }
+    Ok(())
 }
 
 /// Everything a run needs, as plain data (serde, unknown fields refused);
@@ -106,6 +142,9 @@ pub struct RunConfig {
     /// Young's modulus override (None: the agglomerate file's).
     #[serde(default)]
     pub young: Option<f64>,
+    /// Blob radius of the coupling in units of Δx (METHODS §3).
+    #[serde(default = "defaults::blob_radius")]
+    pub blob_radius: f64,
 }
 
 /// What went wrong in a run.
@@ -233,7 +272,8 @@ impl Simulation {
                 return Err(RunError::Input(format!("the two copies touch at t = 0 ({cross} contacts): choose a larger --x0")));
             }
         }
-        let exchange = Exchange::new(g.uniform_grid(), g.hx, dem.len(), Exchange::collision_dt(&model, 2.0 * cfg.flow.wall_speed));
+        check_blob_radius(&g, cfg.blob_radius)?;
+        let exchange = Exchange::new(g.uniform_grid(), cfg.blob_radius * g.hx, dem.len(), Exchange::collision_dt(&model, 2.0 * cfg.flow.wall_speed));
         let mut flow = FlowSolver::new(g, cfg.flow);
         flow.set_couette();
         let info = RunInfo {
@@ -247,6 +287,7 @@ impl Simulation {
                 grid: cfg.grid as u32,
                 t_end: cfg.t_end,
                 young: material.young,
+                blob_radius: cfg.blob_radius,
             }
             .to_json(),
             tool: "shear-collide".into(),
@@ -361,6 +402,7 @@ impl Simulation {
             return;
         }
         let t = self.flow.time;
+        let eps = if diagnostics { self.exchange.void_fraction_at(&self.dem.particles.pos, &self.dem.particles.radius) } else { Default::default() };
         let u_p = self.fluid_velocity_at_particles();
         let edges = self.dem.contact_edges();
         let p = &self.dem.particles;
@@ -376,7 +418,7 @@ impl Simulation {
                 self.record.pair.push(PairRow { time: t, cross_pairs: cross as f64, compressive_force: force });
             }
             let flow_div = if self.flow.step > 0 { self.flow.max_divergence() } else { 0.0 };
-            self.record.global.push(GlobalRow { time: t, agglomerates: stats.len() as f64, max_div: flow_div, kinetic_energy: p.kinetic_energy() });
+            self.record.global.push(GlobalRow { time: t, agglomerates: stats.len() as f64, max_div: flow_div, kinetic_energy: p.kinetic_energy(), eps_min: eps.min, eps_mean: eps.mean });
         }
         if snapshot {
             let v3 = |v: &[Vec3]| -> Vec<[f64; 3]> { v.iter().map(|x| [x.x, x.y, x.z]).collect() };

@@ -68,7 +68,7 @@ fn bench_coupled(n: usize, pair: f64) {
     turb_agglom::turbulence::random_field(&mut ns, 1.3, 3.0, 1);
     let material = data_schema::Material { surface_energy: 0.0577, ..data_schema::Material::default() };
     let parts = turb_agglom::particles::seed_particles(46656, &material, 2).expect("seed");
-    let mut c = turb_agglom::particles::ParticleCoupling::new(parts, material, n, 0.0067, true);
+    let mut c = turb_agglom::particles::ParticleCoupling::new(parts, material, n, 0.0067, true, 1.0);
     ns.advance(Some(&mut c)).unwrap();
     let steps = if n >= 128 { 4 } else { 10 };
     ns.profile = Default::default();

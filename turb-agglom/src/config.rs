@@ -68,6 +68,9 @@ pub struct TurbConfig {
     /// Two-way coupling (false: one-way).
     #[serde(default = "d::two_way")]
     pub two_way: bool,
+    /// Blob radius of the particle–fluid coupling in units of Δx (METHODS §3).
+    #[serde(default = "d::blob_radius")]
+    pub blob_radius: f64,
     /// Growth duration after seeding.
     #[serde(default = "d::grow_time")]
     pub grow_time: f64,
@@ -158,6 +161,9 @@ mod d {
     pub fn two_way() -> bool {
         true
     }
+    pub fn blob_radius() -> f64 {
+        1.0
+    }
     pub fn grow_time() -> f64 {
         30.0
     }
@@ -217,6 +223,11 @@ impl TurbConfig {
         }
         if self.stats_window > self.spinup_time {
             return bad("stats_window", format!("longer than the spin-up ({} > {})", self.stats_window, self.spinup_time));
+        }
+        // The blob support (3 radii each side) must fit the periodic box.
+        let width = 2.0 * (dem::coupling::BLOB_CUTOFF * self.blob_radius).ceil() + 1.0;
+        if !(self.blob_radius > 0.0) || width >= self.grid as f64 || width > dem::coupling::MAX_STENCIL_WIDTH as f64 {
+            return bad("blob_radius", format!("expected > 0 with a support ({width} nodes) narrower than the grid ({}) and at most {} nodes, found {}", self.grid, dem::coupling::MAX_STENCIL_WIDTH, self.blob_radius));
         }
         if self.fit_min_size < 2 {
             return bad("fit_min_size", format!("expected ≥ 2, found {}", self.fit_min_size));

@@ -6,7 +6,7 @@
 //! the particles, the DEM over Δt with the fluid forces held, and the
 //! reaction spread back as a body force per unit mass onto the same grid,
 //! which the solver transforms and holds over the step's four stages.
-//! Blob radius R = Δx.
+//! Blob radius `R = blob_radius · Δx` (config `blob_radius`, default 1).
 use crate::spectral::{Coupling, BOX};
 use dem::coupling::Exchange;
 use dem::fluid_force::FluidForceModel;
@@ -24,11 +24,11 @@ pub struct ParticleCoupling {
 }
 
 impl ParticleCoupling {
-    pub fn new(particles: Particles, material: data_schema::Material, grid: usize, nu: f64, two_way: bool) -> Self {
+    pub fn new(particles: Particles, material: data_schema::Material, grid: usize, nu: f64, two_way: bool, blob_radius: f64) -> Self {
         let model = ContactModel::new(material);
         let dem = DemSystem::new(particles, model, Domain::periodic_cube(BOX), 0.5 * material.diameter);
         let g = UniformGrid::periodic_cube(grid, BOX);
-        let exchange = Exchange::new(g, g.spacing[0], dem.len(), Exchange::collision_dt(&model, IMPACT_SPEED));
+        let exchange = Exchange::new(g, blob_radius * g.spacing[0], dem.len(), Exchange::collision_dt(&model, IMPACT_SPEED));
         Self { fluid: FluidForceModel::new(nu * material.density_fluid, material.density_fluid), two_way, exchange, dem }
     }
 

@@ -60,6 +60,9 @@ data_schema::series_row!(
         mean_slip => "mean_slip",
         fluid_momentum_x => "fluid_momentum_x",
         particle_momentum_x => "particle_momentum_x",
+        /// Void fraction ε = 1 − c at the particles in the last step: smallest and mean (METHODS §3).
+        eps_min => "eps_min",
+        eps_mean => "eps_mean",
     }
 );
 
@@ -143,7 +146,7 @@ impl TurbSim {
         let material = Self::material(&cfg);
         material.validate().map_err(|(f, p)| format!("material {f}: {p}"))?;
         let p = seed_particles(cfg.particles, &material, cfg.seed.wrapping_add(17))?;
-        let mut parts = ParticleCoupling::new(p, material, cfg.grid, cfg.nu, cfg.two_way);
+        let mut parts = ParticleCoupling::new(p, material, cfg.grid, cfg.nu, cfg.two_way, cfg.blob_radius);
         let mut u: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; ns.fft.physical_len()]);
         ns.velocity(&mut u);
         let up = parts.velocity_at([&u[0], &u[1], &u[2]]);
@@ -244,6 +247,7 @@ impl TurbSim {
         let mean = if sizes.is_empty() { 0.0 } else { in_agg as f64 / sizes.len() as f64 };
         let largest = |k: usize| sizes.get(k).copied().unwrap_or(0) as f64;
         let slip = parts.exchange.mean_slip;
+        let eps = parts.exchange.void_fraction();
         let particle_px = p.momentum().x;
         self.grow_rows.push(GrowRow {
             t,
@@ -265,6 +269,8 @@ impl TurbSim {
             mean_slip: slip,
             fluid_momentum_x: fluid_px,
             particle_momentum_x: particle_px,
+            eps_min: eps.min,
+            eps_mean: eps.mean,
         });
         let mut count = std::collections::BTreeMap::new();
         for s in &sizes {
@@ -367,7 +373,7 @@ impl TurbSim {
             for x in &pos {
                 p.push(*x, material.radius(), &material, 0);
             }
-            let mut parts = ParticleCoupling::new(p, material, sim.cfg.grid, sim.cfg.nu, sim.cfg.two_way);
+            let mut parts = ParticleCoupling::new(p, material, sim.cfg.grid, sim.cfg.nu, sim.cfg.two_way, sim.cfg.blob_radius);
             dem::io::restore_state(&mut parts.dem, &c, &path)?;
             parts.exchange.impulse = dem::io::unflat(c.f64s(&path, "impulse", Some(3 * n)).map_err(bad)?);
             parts.exchange.n_sub = c.scalar(&path, "n_sub").map_err(bad)? as usize;

@@ -505,7 +505,7 @@ impl BlobSpreader {
 const LANES: usize = 8;
 
 /// Widest stencil along an axis (2·half + 1).
-const MAX_WIDTH: usize = 32;
+pub const MAX_WIDTH: usize = 64;
 
 /// A pointer into an output that parallel tasks write disjoint parts of.
 struct SendPtr<T>(*mut T);

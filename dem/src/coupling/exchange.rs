@@ -106,6 +106,8 @@ pub struct Exchange {
     /// u, ω and c at the particles; the reaction components (scratch).
     at: [Vec<f64>; 7],
     conc: Vec<f64>,
+    /// The concentration of [`Exchange::void_fraction_at`] (allocated on first use).
+    conc_at: Vec<f64>,
 }
 
 impl Exchange {
@@ -126,6 +128,7 @@ impl Exchange {
             volume: vec![0.0; n],
             at: std::array::from_fn(|_| vec![0.0; n]),
             conc: crate::mem::field_vec(grid.len(), 0.0),
+            conc_at: Vec::new(),
         }
     }
 
@@ -217,6 +220,29 @@ impl Exchange {
         self.timing.spread += t0.elapsed().as_secs_f64();
     }
 
+    /// The void fraction at the particles of the last step (min, mean).
+    pub fn void_fraction(&self) -> VoidFraction {
+        VoidFraction::of(&self.samples)
+    }
+
+    /// The void fraction `1 − c` (unfloored) at particles at `pos` of radii
+    /// `radius`, from their own concentration on the unshifted grid (for
+    /// diagnostics and for choosing the blob radius; replaces the stencils
+    /// of the last step, so call it after [`Exchange::spread_reaction`]).
+    pub fn void_fraction_at(&mut self, pos: &[Vec3], radius: &[f64]) -> VoidFraction {
+        self.spreader.prepare(pos);
+        let volume: Vec<f64> = radius.iter().map(|r| 4.0 / 3.0 * std::f64::consts::PI * r * r * r).collect();
+        // Its own grid array: the step's concentration stays for the field output.
+        if self.conc_at.len() != self.conc.len() {
+            self.conc_at = crate::mem::field_vec(self.conc.len(), 0.0);
+        }
+        self.spreader.spread(&volume, &mut self.conc_at);
+        let mut c = vec![0.0; pos.len()];
+        self.spreader.interpolate(&self.conc_at, &mut c);
+        let eps: Vec<FluidSample> = c.iter().map(|c| FluidSample { void_fraction: 1.0 - c, ..FluidSample::default() }).collect();
+        VoidFraction::of(&eps)
+    }
+
     /// A velocity field on the unshifted grid interpolated at `pos` (for
     /// diagnostics and initial conditions; replaces the stencils of the
     /// last step, so call it after [`Exchange::spread_reaction`]).
@@ -225,6 +251,25 @@ impl Exchange {
         let [a, b, c, ..] = &mut self.at;
         self.spreader.interpolate_many(u, [a, b, c]);
         (0..pos.len()).map(|i| Vec3::new(self.at[0][i], self.at[1][i], self.at[2][i])).collect()
+    }
+}
+
+/// The void fraction `ε = 1 − c` at the particles (METHODS §3).
+#[derive(Clone, Copy, Debug, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+pub struct VoidFraction {
+    pub min: f64,
+    pub mean: f64,
+}
+
+impl VoidFraction {
+    /// Minimum and mean over the samples' `void_fraction` (1 for none).
+    pub fn of(samples: &[FluidSample]) -> Self {
+        if samples.is_empty() {
+            return Self { min: 1.0, mean: 1.0 };
+        }
+        let min = samples.iter().map(|s| s.void_fraction).fold(f64::INFINITY, f64::min);
+        let mean = samples.iter().map(|s| s.void_fraction).sum::<f64>() / samples.len() as f64;
+        Self { min, mean }
     }
 }
 
