@@ -34,6 +34,18 @@ pub enum Phase {
 }
 
 data_schema::series_row!(
+    /// One row of sizes.csv (and of the checkpoint's `size_rows`): how many
+    /// agglomerates of one size at one time.
+    SizeRow {
+        t => "t",
+        /// Agglomerate size (particles).
+        n => "N",
+        /// Agglomerates of that size.
+        count => "count",
+    }
+);
+
+data_schema::series_row!(
     /// One row of grow_stats.csv (and of the checkpoint's `grow_rows`).
     GrowRow {
         t => "t",
@@ -60,7 +72,7 @@ data_schema::series_row!(
         mean_slip => "mean_slip",
         fluid_momentum_x => "fluid_momentum_x",
         particle_momentum_x => "particle_momentum_x",
-        /// Void fraction ε = 1 − c at the particles in the last step: smallest and mean (METHODS §3).
+        /// Void fraction ε = 1 − c at the particles in the last step: smallest and mean (METHODS §3; NaN before the first step).
         eps_min => "eps_min",
         eps_mean => "eps_mean",
     }
@@ -76,7 +88,7 @@ pub struct TurbSim {
     pub spin_rows: Vec<TurbStats>,
     pub grow_rows: Vec<GrowRow>,
     /// (t, N, count).
-    pub size_rows: Vec<[f64; 3]>,
+    pub size_rows: Vec<SizeRow>,
     /// Time-summed spectrum over the statistics window, and the number of samples.
     pub spectrum_sum: Vec<f64>,
     pub spectrum_samples: u64,
@@ -277,7 +289,7 @@ impl TurbSim {
             *count.entry(*s).or_insert(0usize) += 1;
         }
         for (nn, c) in count {
-            self.size_rows.push([t, nn as f64, c as f64]);
+            self.size_rows.push(SizeRow { t, n: nn as f64, count: c as f64 });
         }
     }
 
@@ -324,7 +336,7 @@ impl TurbSim {
         c.f64s.insert("spectrum_sum".into(), self.spectrum_sum.clone());
         c.f64s.insert("spin_rows".into(), self.spin_rows.iter().flat_map(|r| r.to_array()).collect());
         c.f64s.insert("grow_rows".into(), self.grow_rows.iter().flat_map(|r| r.to_array()).collect());
-        c.f64s.insert("size_rows".into(), self.size_rows.iter().flatten().copied().collect());
+        c.f64s.insert("size_rows".into(), self.size_rows.iter().flat_map(|r| r.to_array()).collect());
         if let Some(p) = &self.parts {
             dem::io::save_state(&p.dem, &mut c);
             c.f64s.insert("impulse".into(), p.exchange.impulse.iter().flat_map(|x| [x.x, x.y, x.z]).collect());
@@ -364,7 +376,7 @@ impl TurbSim {
         }
         sim.spin_rows = rows(c.f64s(&path, "spin_rows", None).map_err(bad)?).into_iter().map(TurbStats::from_array).collect();
         sim.grow_rows = rows(c.f64s(&path, "grow_rows", None).map_err(bad)?).into_iter().map(GrowRow::from_array).collect();
-        sim.size_rows = rows(c.f64s(&path, "size_rows", None).map_err(bad)?);
+        sim.size_rows = rows(c.f64s(&path, "size_rows", None).map_err(bad)?).into_iter().map(SizeRow::from_array).collect();
         if phase == Phase::Grow {
             let pos = dem::io::unflat(c.f64s(&path, "pos", None).map_err(bad)?);
             let n = pos.len();
@@ -399,9 +411,9 @@ impl TurbSim {
                 s += &join(&r.to_array());
             }
             w("grow_stats.csv", s)?;
-            let mut s = "t,N,count\n".to_string();
+            let mut s = format!("{}\n", SizeRow::COLUMNS.join(","));
             for r in &self.size_rows {
-                s += &join(r);
+                s += &join(&r.to_array());
             }
             w("sizes.csv", s)?;
         }

@@ -220,8 +220,12 @@ impl Exchange {
         self.timing.spread += t0.elapsed().as_secs_f64();
     }
 
-    /// The void fraction at the particles of the last step (min, mean).
+    /// The void fraction at the particles of the last step (min, mean);
+    /// NaN before the first step.
     pub fn void_fraction(&self) -> VoidFraction {
+        if self.n_sub == 0 {
+            return VoidFraction { min: f64::NAN, mean: f64::NAN };
+        }
         VoidFraction::of(&self.samples)
     }
 
