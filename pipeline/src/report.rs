@@ -104,7 +104,8 @@ pub fn postprocess(study: &Study, rep: &Reporter, wall: Option<f64>) -> Result<P
             }
         }
         if let Some(s) = runs::rotation_summary(r, last / 3.0, last) {
-            rotation.push(format!("| {id} | {:.1}–{:.1} | {:.5} ± {:.5} | {:.3} |", s.from, s.to, s.omega_z, s.omega_z_err, s.ratio));
+            let labelled = runs::labelled_rotation(r).map_or("– | –".to_string(), |l| format!("{:.4} ± {:.4} ({} particles) | {:.3}", l.frequency, l.frequency_err, l.particles, l.ratio));
+            rotation.push(format!("| {id} | {:.1}–{:.1} | {:.5} ± {:.5} | {:.3} | {labelled} |", s.from, s.to, s.omega_z, s.omega_z_err, s.ratio));
         }
     }
     let report = write_report(study, &rows, &single, &pair, &o.figs, &o.notes, &laws, &rotation, &missing, wall)?;
@@ -149,7 +150,10 @@ fn write_report(
         let _ = writeln!(md, "- {l}");
     }
     if !rotation.is_empty() {
-        let _ = writeln!(md, "\n### Rotation rate of the largest agglomerate (last two thirds of each run)\n\n| case | t window | Ω_z (mean ± s.e.) | Ω_z / (−S/2) |\n|---|---|---|---|");
+        let _ = writeln!(
+            md,
+            "\n### Rotation rate of the largest agglomerate\n\nTwo measures (METHODS §5): the rigid-body fit `I Ω = L` averaged over the last two thirds of each run, and, as the study measured it, the rotation frequency f of the particles of the first snapshot's largest agglomerate about their centroid over the whole run (unwrapped angle in the x-y plane; the fluid element's f = (S/2)/2π).\n\n| case | t window | Ω_z (mean ± s.e.) | Ω_z / (−S/2) | f (mean ± s.e. over particles) | f / ((S/2)/2π) |\n|---|---|---|---|---|---|"
+        );
         for r in rotation {
             let _ = writeln!(md, "{r}");
         }

@@ -147,6 +147,58 @@ pub fn rigid_rotation(pos: &[[f64; 3]], vel: &[[f64; 3]]) -> Option<Rotation> {
 pub use dem::agglomerate::power_law_fit;
 
 /// Mean and standard error of the mean.
+/// The rotation of labelled particles about their centroid as the study
+/// measured it (METHODS §5): the angle of each particle in the x-y plane
+/// about the group's centroid, unwrapped over the frames, gives its
+/// rotation frequency `f_i = −Θ_i / (2π T)` (Θ_i the total angle over the
+/// time T from the first frame to the last; positive for the clockwise
+/// sense of the shear, Ω = −S/2 e_z, whose fluid elements have
+/// `f = (S/2)/2π`). Returns the mean frequency over the particles, its
+/// standard error, and the number of particles used. Particles closer to
+/// the centroid than a tenth of the group's x-y radius of gyration in some
+/// frame are left out (their angle is ill-defined). The frames must be
+/// close enough in time that no particle turns by π between two of them.
+pub fn rotation_frequency(times: &[f64], frames: &[Vec<[f64; 3]>]) -> Option<(f64, f64, usize)> {
+    if frames.len() < 2 || times.len() != frames.len() {
+        return None;
+    }
+    let n = frames[0].len();
+    if n < 2 || frames.iter().any(|f| f.len() != n) {
+        return None;
+    }
+    let mut total = vec![0.0; n];
+    let mut usable = vec![true; n];
+    let mut last: Vec<f64> = Vec::new();
+    for f in frames {
+        let pos = unwrap(f);
+        let c = centroid(&pos);
+        let r2: Vec<f64> = pos.iter().map(|p| (p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2)).collect();
+        let rg_xy2 = r2.iter().sum::<f64>() / n as f64;
+        let angle: Vec<f64> = pos.iter().map(|p| (p[1] - c[1]).atan2(p[0] - c[0])).collect();
+        for i in 0..n {
+            if r2[i] < 0.01 * rg_xy2 {
+                usable[i] = false;
+            }
+            if let Some(prev) = last.get(i) {
+                let mut d = angle[i] - prev;
+                d -= 2.0 * std::f64::consts::PI * (d / (2.0 * std::f64::consts::PI)).round();
+                total[i] += d;
+            }
+        }
+        last = angle;
+    }
+    let span = times[times.len() - 1] - times[0];
+    if !(span > 0.0) {
+        return None;
+    }
+    let f: Vec<f64> = (0..n).filter(|&i| usable[i]).map(|i| -total[i] / (2.0 * std::f64::consts::PI * span)).collect();
+    if f.len() < 2 {
+        return None;
+    }
+    let (m, e) = mean_and_error(&f);
+    Some((m, e, f.len()))
+}
+
 pub fn mean_and_error(v: &[f64]) -> (f64, f64) {
     let n = v.len() as f64;
     if v.is_empty() {
@@ -184,6 +236,33 @@ mod tests {
         assert!((second_moment(&p, &[1.0, 1.0, 0.0, 2.0]) - 1.0).abs() < 1e-15);
         assert!((second_moment(&p, &[0.0, 0.0, 1.0, 1.0]) - 1.6).abs() < 1e-15);
         assert!((second_moment(&p, &[1.0, 1.0, 0.0, 0.0]) - 0.4).abs() < 1e-15);
+    }
+
+    #[test]
+    fn labelled_particles_give_the_rotation_frequency_of_a_rigid_rotation() {
+        // 50 particles rotating rigidly at Ω = −0.2 e_z about a drifting centre,
+        // sampled every 1.0 for 40 time units (1.3 turns): f = 0.2/2π.
+        let mut rng = 7u64;
+        let mut next = || {
+            rng = rng.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (rng >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let body: Vec<[f64; 3]> = (0..50).map(|_| [0.4 * next(), 0.4 * next(), 0.4 * next()]).collect();
+        let omega = -0.2;
+        let times: Vec<f64> = (0..=40).map(|k| k as f64).collect();
+        let frames: Vec<Vec<[f64; 3]>> = times
+            .iter()
+            .map(|&t| {
+                let (s, c) = (omega * t).sin_cos();
+                body.iter().map(|p| [0.01 * t + c * p[0] - s * p[1], s * p[0] + c * p[1], p[2]]).collect()
+            })
+            .collect();
+        let (f, err, used) = rotation_frequency(&times, &frames).unwrap();
+        assert!((f - 0.2 / (2.0 * std::f64::consts::PI)).abs() < 1e-12, "f = {f}");
+        assert!(err < 1e-12 && used >= 45);
+        // Counter-clockwise rotation gives a negative frequency.
+        let back: Vec<Vec<[f64; 3]>> = frames.iter().map(|f| f.iter().map(|p| [p[0], -p[1], p[2]]).collect()).collect();
+        assert!((rotation_frequency(&times, &back).unwrap().0 + f).abs() < 1e-12);
     }
 
     #[test]

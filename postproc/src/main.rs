@@ -219,9 +219,10 @@ fn run(cli: Cli) -> Result<(), PostError> {
             let last = r.last_snapshot().time;
             let (t0, t1) = (from.unwrap_or(last / 3.0), to.unwrap_or(last));
             let rot = runs::rotation_summary(&r, t0, t1);
+            let labelled = runs::labelled_rotation(&r);
             write(&out.join(format!("{name}_diagnostics.csv")), &csv)?;
             write(&out.join(format!("{name}_timeseries.csv")), &ts)?;
-            write(&out.join(format!("{name}_rotation.json")), &json(&rot))?;
+            write(&out.join(format!("{name}_rotation.json")), &json(&serde_json::json!({ "rigid_body_fit": rot, "labelled_particles": labelled })))?;
             if r.is_pair() {
                 let mut pc = String::from("time,cross_origin_pairs,compressive_force\n");
                 for row in &r.file.pair {
@@ -235,6 +236,12 @@ fn run(cli: Cli) -> Result<(), PostError> {
                     x.from, x.to, x.snapshots, x.omega_z, x.omega_z_err, x.fluid_rate, x.ratio
                 ),
                 None => println!("{name}: no snapshot with an agglomerate of ≥ 3 particles in t = {t0:.2}..{t1:.2}: no rotation rate"),
+            }
+            if let Some(l) = &labelled {
+                println!(
+                    "{name}: rotation of the first snapshot's largest agglomerate's {} particles about their centroid over the run (the study's measure): f = {:.4} ± {:.4}; fluid element (S/2)/2π = {:.4}; ratio {:.3}",
+                    l.particles, l.frequency, l.frequency_err, l.fluid_frequency, l.ratio
+                );
             }
             println!("wrote {0}/{name}_diagnostics.csv, {0}/{name}_timeseries.csv, {0}/{name}_rotation.json", out.display());
         }

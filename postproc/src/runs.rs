@@ -201,6 +201,32 @@ pub fn rotation_summary(run: &Run, from: f64, to: f64) -> Option<RotationSummary
     Some(RotationSummary { from, to, snapshots: w.len(), omega_z: m, omega_z_err: e, fluid_rate: fluid, ratio: m / fluid })
 }
 
+/// The study's rotation measure (METHODS §5): the particles of the
+/// largest agglomerate of the first snapshot, followed over every snapshot.
+#[derive(Clone, Debug, Serialize)]
+pub struct LabelledRotation {
+    /// Rotation frequency (clockwise positive) and its standard error over the particles.
+    pub frequency: f64,
+    pub frequency_err: f64,
+    /// Particles used.
+    pub particles: usize,
+    /// The fluid element's frequency (S/2)/2π.
+    pub fluid_frequency: f64,
+    /// frequency / fluid_frequency.
+    pub ratio: f64,
+}
+
+/// [`diag::rotation_frequency`] of the first snapshot's largest agglomerate over the whole run.
+pub fn labelled_rotation(run: &Run) -> Option<LabelledRotation> {
+    let first = run.file.snapshots.first()?;
+    let members = members_by_label(&first.agglomerate).into_values().max_by_key(|m| m.len())?;
+    let times: Vec<f64> = run.file.snapshots.iter().map(|s| s.time).collect();
+    let frames: Vec<Vec<[f64; 3]>> = run.file.snapshots.iter().map(|s| members.iter().map(|&i| s.position[i]).collect()).collect();
+    let (f, e, used) = diag::rotation_frequency(&times, &frames)?;
+    let fluid = 0.5 * run.file.info.shear_rate / (2.0 * std::f64::consts::PI);
+    Some(LabelledRotation { frequency: f, frequency_err: e, particles: used, fluid_frequency: fluid, ratio: f / fluid })
+}
+
 /// One row of a results table.
 #[derive(Clone, Debug, Serialize)]
 pub struct CaseRow {

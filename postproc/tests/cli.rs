@@ -197,8 +197,10 @@ fn classify_table_diagnostics_fields_and_every_figure() {
     assert_eq!(code, 0, "{stderr}");
     // The blocks rotate rigidly at −S/2: the estimate must say so.
     let rot: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("B.1_rotation.json")).unwrap()).unwrap();
-    assert!((rot["omega_z"].as_f64().unwrap() + 0.25).abs() < 1e-12, "{rot} {stdout}");
-    assert!((rot["ratio"].as_f64().unwrap() - 1.0).abs() < 1e-10);
+    let fit = &rot["rigid_body_fit"];
+    assert!((fit["omega_z"].as_f64().unwrap() + 0.25).abs() < 1e-12, "{rot} {stdout}");
+    assert!((fit["ratio"].as_f64().unwrap() - 1.0).abs() < 1e-10);
+    assert!(rot.get("labelled_particles").is_some(), "{rot}");
     let d = std::fs::read_to_string(out.join("B.1_diagnostics.csv")).unwrap();
     assert_eq!(d.lines().count(), 1 + 2 + 2, "{d}");
 
