@@ -12,9 +12,11 @@
 //! Because the Gaussian factorises, the weights are products of three 1-D
 //! weight rows, and so is the normalisation.
 //!
-//! **Blob radius.** The caller chooses `R`; agglo's stages use `R = Δx`
-//! (the grid spacing), of the order of the grid spacing as §3 asks, with
+//! **Blob radius.** The caller chooses `R`; agglo's stages take it from
+//! their config in units of Δx (`blob_radius`, default 1: `R = Δx`), with
 //! `cutoff = 3` (the truncated tail is below e⁻⁹ ≈ 1.2e-4 of the peak).
+//! The void fraction it gives at an agglomerate's particles, and why the
+//! default is not yet the ε > 0.9 of §3: `docs/blob-radius.md`.
 //!
 //! Interpolation to particles uses the same weights, normalised:
 //! `u(x_n) = Σ_j f_w(g_j − x_n) u_j / Σ_j f_w(g_j − x_n)` (the adjoint of
