@@ -167,15 +167,7 @@ impl BlobSpreader {
         // (y, z) base node.
         let (nx, hx) = (g.n[0] as i64, half[0]);
         let nbins = if g.periodic[0] { nx } else { nx + 2 * hx } as usize;
-        let bin_of = |b: i64| -> Option<usize> {
-            if g.periodic[0] {
-                Some(b.rem_euclid(nx) as usize)
-            } else if (-hx..nx + hx).contains(&b) {
-                Some((b + hx) as usize)
-            } else {
-                None
-            }
-        };
+        let bin_of = |b: i64| x_bin(&g, hx, b);
         self.bin_start.clear();
         self.bin_start.resize(nbins + 1, 0);
         for b in &self.base {
@@ -265,14 +257,7 @@ impl BlobSpreader {
     /// The slots of the particles whose x base node is `b` (None: no such bin).
     #[inline]
     fn bin(&self, b: i64) -> Option<std::ops::Range<usize>> {
-        let (nx, hx) = (self.grid.n[0] as i64, self.half[0]);
-        let k = if self.grid.periodic[0] {
-            b.rem_euclid(nx) as usize
-        } else if (-hx..nx + hx).contains(&b) {
-            (b + hx) as usize
-        } else {
-            return None;
-        };
+        let k = x_bin(&self.grid, self.half[0], b)?;
         Some(self.bin_start[k]..self.bin_start[k + 1])
     }
 
@@ -500,6 +485,21 @@ impl BlobSpreader {
                 unsafe { *ptr.get().add(this.order[j] as usize) = this.sums[j][k] * this.inv_norm[j] };
             });
         }
+    }
+}
+
+/// The bin of x base node `b`: wrapped on a periodic x axis; on a bounded
+/// one, offset by the support half-width `hx` (None beyond it: the
+/// support misses the grid).
+#[inline]
+fn x_bin(g: &UniformGrid, hx: i64, b: i64) -> Option<usize> {
+    let nx = g.n[0] as i64;
+    if g.periodic[0] {
+        Some(b.rem_euclid(nx) as usize)
+    } else if (-hx..nx + hx).contains(&b) {
+        Some((b + hx) as usize)
+    } else {
+        None
     }
 }
 

@@ -243,8 +243,7 @@ impl Exchange {
         self.spreader.spread(&volume, &mut self.conc_at);
         let mut c = vec![0.0; pos.len()];
         self.spreader.interpolate(&self.conc_at, &mut c);
-        let eps: Vec<FluidSample> = c.iter().map(|c| FluidSample { void_fraction: 1.0 - c, ..FluidSample::default() }).collect();
-        VoidFraction::of(&eps)
+        VoidFraction::of_values(c.iter().map(|c| 1.0 - c))
     }
 
     /// A velocity field on the unshifted grid interpolated at `pos` (for
@@ -268,12 +267,21 @@ pub struct VoidFraction {
 impl VoidFraction {
     /// Minimum and mean over the samples' `void_fraction` (1 for none).
     pub fn of(samples: &[FluidSample]) -> Self {
-        if samples.is_empty() {
+        Self::of_values(samples.iter().map(|s| s.void_fraction))
+    }
+
+    /// Minimum and mean of void fractions (1 for none).
+    pub fn of_values(eps: impl Iterator<Item = f64>) -> Self {
+        let (mut min, mut sum, mut n) = (f64::INFINITY, 0.0, 0usize);
+        for e in eps {
+            min = min.min(e);
+            sum += e;
+            n += 1;
+        }
+        if n == 0 {
             return Self { min: 1.0, mean: 1.0 };
         }
-        let min = samples.iter().map(|s| s.void_fraction).fold(f64::INFINITY, f64::min);
-        let mean = samples.iter().map(|s| s.void_fraction).sum::<f64>() / samples.len() as f64;
-        Self { min, mean }
+        Self { min, mean: sum / n as f64 }
     }
 }
 
