@@ -90,6 +90,15 @@ fn a_particle_reaching_a_wall_bounces_and_the_run_goes_on() {
     let r = sim.dem.particles.radius[0];
     sim.dem.particles.pos[0] = dem::Vec3::new(0.0, 2.0 - r - 0.002, 0.0);
     sim.dem.particles.vel[0] = dem::Vec3::new(0.0, 1.0, 0.0);
+    // Taken out of the agglomerate by hand: its bonds are gone too (a live
+    // contact whose particles are suddenly far apart is a state the contact
+    // history refuses).
+    let pairs = &mut sim.dem.pairs;
+    for (k, pr) in pairs.pairs.iter().enumerate() {
+        if pr.contains(&0) {
+            pairs.state[k] = dem::history::PairState::default();
+        }
+    }
     sim.dem.forces_current = false;
     let mut deepest = f64::MIN;
     for _ in 0..40 {
