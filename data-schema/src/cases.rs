@@ -67,6 +67,10 @@ pub struct Case {
     pub ad: f64,
     /// D_a/Rg0 (0 for single cases).
     pub da_over_rg0: f64,
+    /// The D_a/Rg0 at which stage 2's default X0 is computed: the middle
+    /// offset of this agglomerate's pair cases ([`CaseTable::middle_offset`];
+    /// 0 for single cases).
+    pub x0_offset: f64,
 }
 
 impl CaseTable {
@@ -106,9 +110,27 @@ impl CaseTable {
 
     /// All cases in table order: singles, then pairs.
     pub fn cases(&self) -> Vec<Case> {
-        let single = self.single.iter().map(|c| Case { id: c.case.clone(), kind: RunKind::Single, agglomerate: c.agglomerate.clone(), ad: c.ad, da_over_rg0: 0.0 });
-        let pair = self.pair.iter().map(|c| Case { id: c.case.clone(), kind: RunKind::Pair, agglomerate: c.agglomerate.clone(), ad: c.ad, da_over_rg0: c.da_over_rg0 });
+        let single = self.single.iter().map(|c| Case { id: c.case.clone(), kind: RunKind::Single, agglomerate: c.agglomerate.clone(), ad: c.ad, da_over_rg0: 0.0, x0_offset: 0.0 });
+        let pair = self.pair.iter().map(|c| Case {
+            id: c.case.clone(),
+            kind: RunKind::Pair,
+            agglomerate: c.agglomerate.clone(),
+            ad: c.ad,
+            da_over_rg0: c.da_over_rg0,
+            x0_offset: self.middle_offset(&c.agglomerate).unwrap_or(c.da_over_rg0),
+        });
         single.chain(pair).collect()
+    }
+
+    /// The middle of the distinct D_a/Rg0 of an agglomerate's pair cases
+    /// (the lower of the two middle ones for an even count; None without
+    /// pair cases). METHODS.md §4: stage 2's default X0 is one value per
+    /// agglomerate, the one at which this offset first touches at t = 5.
+    pub fn middle_offset(&self, agglomerate: &str) -> Option<f64> {
+        let mut da: Vec<f64> = self.pair.iter().filter(|c| c.agglomerate == agglomerate).map(|c| c.da_over_rg0).collect();
+        da.sort_by(f64::total_cmp);
+        da.dedup();
+        da.get(da.len().saturating_sub(1) / 2).copied()
     }
 
     /// The case with this id.
@@ -130,6 +152,11 @@ mod tests {
         assert_eq!(cases[0].kind, RunKind::Single);
         let b1 = t.case("B.1").unwrap();
         assert_eq!((b1.kind, b1.agglomerate.as_str(), b1.ad, b1.da_over_rg0), (RunKind::Pair, "G1", 333.0, 0.52));
+        // One X0 offset per agglomerate: the middle of its offsets.
+        assert_eq!(b1.x0_offset, 0.78);
+        assert_eq!([t.middle_offset("G1"), t.middle_offset("G2"), t.middle_offset("G3")], [Some(0.78), Some(0.85), Some(0.61)]);
+        assert!(cases.iter().filter(|c| c.agglomerate == "G3" && c.kind == RunKind::Pair).all(|c| c.x0_offset == 0.61));
+        assert_eq!(cases[0].x0_offset, 0.0);
         let p = Path::new("t.json");
         let aggs = r#""agglomerates": {"G1": {"N0": 3, "Rg0_over_d": 1.0}}"#;
         for (text, expect) in [

@@ -103,6 +103,39 @@ pub fn centroid(pos: &[Vec3]) -> Vec3 {
     pos.iter().fold(Vec3::zeros(), |a, x| a + x) / pos.len() as f64
 }
 
+/// The rotation that aligns a set of positions with its principal axes
+/// (METHODS.md §4): the rows are the eigenvectors of the gyration tensor
+/// `(1/N) Σ (x − x̄)(x − x̄)ᵀ` in descending eigenvalue order (longest axis
+/// first, so `Q (x − x̄)` has its largest extent along x), each signed so
+/// that the third moment `Σ ((x − x̄)·e)³` along it is not negative, and the
+/// third row `e₁ × e₂` so that `Q` is a proper rotation. The result does not
+/// depend on the frame the positions are given in (up to the ties of
+/// degenerate axes or vanishing third moments).
+pub fn principal_axes(pos: &[Vec3]) -> nalgebra::Matrix3<f64> {
+    let c = centroid(pos);
+    let mut g = nalgebra::Matrix3::<f64>::zeros();
+    for x in pos {
+        let d = x - c;
+        g += d * d.transpose();
+    }
+    g /= pos.len().max(1) as f64;
+    let eig = nalgebra::SymmetricEigen::new(g);
+    let mut order = [0usize, 1, 2];
+    order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+    let axis = |k: usize| -> Vec3 {
+        let e: Vec3 = eig.eigenvectors.column(order[k]).into_owned();
+        let skew: f64 = pos.iter().map(|x| (x - c).dot(&e).powi(3)).sum();
+        if skew < 0.0 {
+            -e
+        } else {
+            e
+        }
+    };
+    let (e1, e2) = (axis(0), axis(1));
+    let e3 = e1.cross(&e2);
+    nalgebra::Matrix3::from_rows(&[e1.transpose(), e2.transpose(), e3.transpose()])
+}
+
 /// Statistics of every agglomerate, in label order.
 pub fn agglomerates(pos: &[Vec3], edges: &[[u32; 2]], domain: &Domain) -> (Vec<i64>, Vec<AgglomerateStats>) {
     let n = pos.len();
@@ -269,5 +302,32 @@ mod tests {
         // Spacing 0.04: Rg² = (1/5) Σ (k·0.04)², k = −2..2 → 0.04²·2.
         assert!((a.rg - 0.04 * 2f64.sqrt()).abs() < 1e-12);
         assert!((a.coordination - 8.0 / 5.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn principal_axes_do_not_depend_on_the_frame() {
+        // An irregular cluster, and the same cluster rotated and shifted.
+        let pts: Vec<Vec3> = (0..40).map(|k| {
+            let t = k as f64;
+            Vec3::new(3.0 * (0.7 * t).sin() + 0.1 * t, 1.5 * (1.3 * t).cos(), 0.6 * (2.1 * t).sin() + 0.02 * t * t)
+        }).collect();
+        let rot = nalgebra::Rotation3::from_euler_angles(0.4, -1.1, 2.3);
+        let moved: Vec<Vec3> = pts.iter().map(|x| rot * x + Vec3::new(5.0, -2.0, 1.0)).collect();
+        let aligned = |p: &[Vec3]| -> Vec<Vec3> {
+            let q = principal_axes(p);
+            let c = centroid(p);
+            p.iter().map(|x| q * (x - c)).collect()
+        };
+        let (a, b) = (aligned(&pts), aligned(&moved));
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x - y).norm() < 1e-12, "{x:?} vs {y:?}");
+        }
+        // A proper rotation, the gyration tensor diagonal and descending.
+        let q = principal_axes(&pts);
+        assert!((q.determinant() - 1.0).abs() < 1e-12 && (q * q.transpose() - nalgebra::Matrix3::identity()).norm() < 1e-12);
+        let m = |i: usize, j: usize| a.iter().map(|x| x[i] * x[j]).sum::<f64>() / a.len() as f64;
+        assert!(m(0, 0) > m(1, 1) && m(1, 1) > m(2, 2));
+        assert!(m(0, 1).abs() < 1e-12 && m(0, 2).abs() < 1e-12 && m(1, 2).abs() < 1e-12);
+        assert!(a.iter().map(|x| x.x.powi(3)).sum::<f64>() >= 0.0 && a.iter().map(|x| x.y.powi(3)).sum::<f64>() >= 0.0);
     }
 }

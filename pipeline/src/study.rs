@@ -146,6 +146,7 @@ pub fn run_config(study: &Study, c: &Case) -> RunConfig {
         ad: c.ad,
         da_over_rg0: c.da_over_rg0,
         x0: None,
+        x0_offset: Some(c.x0_offset),
         grid: s2.grid,
         flow: FlowParams { nu: s2.nu, dt: s2.dt, ..FlowParams::study() },
         t_end: s2.t_end,

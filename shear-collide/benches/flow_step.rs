@@ -54,6 +54,7 @@ fn main() {
                     ad: 999.0,
                     da_over_rg0: 0.0,
                     x0: None,
+                    x0_offset: None,
                     grid: n,
                     flow: FlowParams::study(),
                     t_end: 1.0,

@@ -45,9 +45,12 @@ enum Cmd {
         /// Vertical offset D_a/Rg0 of each copy from the centre plane.
         #[arg(long)]
         da_over_rg0: f64,
-        /// Half-distance X0 of the copies along x (default: ballistic first contact at t = 5).
+        /// Half-distance X0 of the copies along x (default: the copies at --x0-offset would first touch at t = 5 moving ballistically).
         #[arg(long)]
         x0: Option<f64>,
+        /// D_a/Rg0 at which the default X0 is computed (default: --da-over-rg0; `case` uses the middle offset of the agglomerate's cases, METHODS §4).
+        #[arg(long)]
+        x0_offset: Option<f64>,
     },
     /// The void fraction ε = 1 − c at the particles of an agglomerate centred in the grid, per blob radius: to choose --blob-radius (METHODS §3 asks for ε > 0.9).
     VoidFraction {
@@ -122,7 +125,7 @@ struct Control {
     force: bool,
 }
 
-fn config(c: Common, kind: Kind, da: f64, x0: Option<f64>) -> Result<(RunConfig, Control), String> {
+fn config(c: Common, kind: Kind, da: f64, x0: Option<f64>, x0_offset: Option<f64>) -> Result<(RunConfig, Control), String> {
     if !(c.t_end > 0.0 && c.dt > 0.0 && c.nu > 0.0 && c.diag_every > 0.0 && c.snapshot_every > 0.0) {
         return Err("--t-end, --dt, --nu, --diag-every and --snapshot-every must be > 0".into());
     }
@@ -138,6 +141,7 @@ fn config(c: Common, kind: Kind, da: f64, x0: Option<f64>) -> Result<(RunConfig,
         ad: c.ad.ok_or("--ad is required")?,
         da_over_rg0: da,
         x0,
+        x0_offset,
         grid: c.grid,
         flow: FlowParams { nu: c.nu, dt: c.dt, ..FlowParams::study() },
         t_end: c.t_end,
@@ -175,14 +179,14 @@ fn main() -> ExitCode {
                 }
             };
         }
-        Cmd::Single(c) => config(c, Kind::Single, 0.0, None),
-        Cmd::Pair { common, da_over_rg0, x0 } => config(common, Kind::Pair, da_over_rg0, x0),
+        Cmd::Single(c) => config(c, Kind::Single, 0.0, None, None),
+        Cmd::Pair { common, da_over_rg0, x0, x0_offset } => config(common, Kind::Pair, da_over_rg0, x0, x0_offset),
         Cmd::Case { id, cases, agglomerates, mut common } => match lookup_case(&cases, &id) {
             Ok(c) => {
                 common.agglomerate = Some(agglomerates.join(format!("{}.h5", c.agglomerate)));
                 common.ad = Some(c.ad);
                 common.case = id;
-                config(common, c.kind, c.da_over_rg0, None)
+                config(common, c.kind, c.da_over_rg0, None, Some(c.x0_offset).filter(|_| c.kind == Kind::Pair))
             }
             Err(e) => Err(e),
         },

@@ -11,8 +11,11 @@
 //! origin (single), or two copies at (−X0, +D_a, 0) rotated +45° about z
 //! and (+X0, −D_a, 0) rotated −45° (pair); particles in rigid rotation at
 //! `Ω = −S/2 e_z` about their agglomerate's centroid plus the ambient
-//! velocity at the centroid. The default X0 brings the copies into contact
-//! near t ≈ 5 in ballistic motion ([`default_x0`]). Surface energy from
+//! velocity at the centroid; the agglomerate's principal axes are aligned
+//! with x, y, z (longest along x) before the ±45° turns, which turn its
+//! contact springs too. The default X0 is one value per agglomerate: the
+//! copies at the middle offset of its cases (`x0_offset`) first touch near
+//! t ≈ 5 in ballistic motion ([`pair_x0`]). Surface energy from
 //! `Ad = γ/(μ S Rg0)`.
 //!
 //! Walls (§4): a particle reaching `y = ±2` has an elastic, damped,
@@ -25,6 +28,7 @@ use data_schema::xdmf::{write_grid_fields, Attribute, GridGeometry, Values};
 use data_schema::{AgglomerateFile, AgglomerateRow, Checkpoint, GlobalRow, PairRow, ParticleSnapshot, RunConfigRecord, RunFile, RunInfo};
 use dem::agglomerate::{agglomerates, radius_of_gyration};
 use dem::coupling::{Exchange, BLOW_UP_SPEED};
+use dem::history::PairState;
 use dem::schedule::Schedule;
 use dem::fluid_force::FluidForceModel;
 use dem::{ContactModel, DemSystem, Domain, Particles, Vec3};
@@ -83,8 +87,7 @@ pub fn void_fraction_of(path: &Path, grid: usize, radii: &[f64]) -> Result<Vec<(
     let g = ShearGrid::cube(grid).map_err(RunError::Input)?;
     let file = AgglomerateFile::read(path).map_err(|e| RunError::Input(e.to_string()))?;
     let (one, _) = dem::io::particles_from_file(&file);
-    let c0 = dem::agglomerate::centroid(&one.pos);
-    let pos: Vec<Vec3> = one.pos.iter().map(|x| x - c0).collect();
+    let (pos, _) = centred_on_principal_axes(&one.pos);
     radii
         .iter()
         .map(|&r| {
@@ -93,6 +96,15 @@ pub fn void_fraction_of(path: &Path, grid: usize, radii: &[f64]) -> Result<Vec<(
             Ok((r, ex.void_fraction_at(&pos, &one.radius)))
         })
         .collect()
+}
+
+/// An agglomerate's positions about its centroid in its principal-axes
+/// frame (longest along x; [`dem::agglomerate::principal_axes`]), and the
+/// rotation that took them there.
+fn centred_on_principal_axes(pos: &[Vec3]) -> (Vec<Vec3>, nalgebra::Matrix3<f64>) {
+    let c0 = dem::agglomerate::centroid(pos);
+    let axes = dem::agglomerate::principal_axes(pos);
+    (pos.iter().map(|x| axes * (x - c0)).collect(), axes)
 }
 
 /// A blob radius (units of Δx) whose support fits the periodic axes.
@@ -120,9 +132,15 @@ pub struct RunConfig {
     /// D_a/Rg0 (pairs).
     #[serde(default)]
     pub da_over_rg0: f64,
-    /// Half-distance of the copies along x; None: [`default_x0`].
+    /// Half-distance of the copies along x; None: the default of
+    /// [`pair_x0`] (an explicit value wins).
     #[serde(default)]
     pub x0: Option<f64>,
+    /// The D_a/Rg0 at which the default X0 is computed (METHODS §4: the
+    /// middle offset of the agglomerate's cases, set by `case` and the
+    /// pipeline from the case table); None: this run's `da_over_rg0`.
+    #[serde(default)]
+    pub x0_offset: Option<f64>,
     #[serde(default = "defaults::grid")]
     pub grid: usize,
     #[serde(default)]
@@ -218,14 +236,21 @@ fn rotate_z(v: Vec3, angle: f64) -> Vec3 {
     Vec3::new(c * v.x - s * v.y, s * v.x + c * v.y, v.z)
 }
 
+/// The matrix of [`rotate_z`].
+fn rotation_z(angle: f64) -> nalgebra::Matrix3<f64> {
+    let (s, c) = angle.sin_cos();
+    nalgebra::Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+}
+
 impl Simulation {
     pub fn new(cfg: RunConfig) -> Result<Self, RunError> {
         let g = ShearGrid::cube(cfg.grid).map_err(RunError::Input)?;
         let file = AgglomerateFile::read(&cfg.agglomerate).map_err(|e| RunError::Input(e.to_string()))?;
         let s_rate = cfg.flow.shear_rate();
         let (one, contacts) = dem::io::particles_from_file(&file);
-        let c0 = dem::agglomerate::centroid(&one.pos);
-        let rel: Vec<Vec3> = one.pos.iter().map(|x| x - c0).collect();
+        // The principal axes along x, y, z (METHODS §4), so the set-up does
+        // not depend on the file's frame.
+        let (rel, axes) = centred_on_principal_axes(&one.pos);
         let rg0 = radius_of_gyration(&rel);
         let mu = cfg.flow.nu * file.material.density_fluid;
         let gamma = cfg.ad * mu * s_rate * rg0;
@@ -234,7 +259,10 @@ impl Simulation {
         }
         let material = data_schema::Material { surface_energy: gamma, young: cfg.young.unwrap_or(file.material.young), ..file.material };
         let da = cfg.da_over_rg0 * rg0;
-        let x0 = cfg.x0.unwrap_or_else(|| default_x0(&rel, one.radius[0], da, s_rate));
+        let x0 = match cfg.x0 {
+            Some(x0) => x0,
+            None => pair_x0(&rel, one.radius[0], da, cfg.x0_offset.unwrap_or(cfg.da_over_rg0) * rg0, s_rate),
+        };
         let placements: Vec<(Vec3, f64, u32)> = match cfg.kind {
             Kind::Single => vec![(Vec3::zeros(), 0.0, 0)],
             Kind::Pair => vec![(Vec3::new(-x0, da, 0.0), std::f64::consts::FRAC_PI_4, 0), (Vec3::new(x0, -da, 0.0), -std::f64::consts::FRAC_PI_4, 1)],
@@ -250,7 +278,9 @@ impl Simulation {
                 *p.vel.last_mut().unwrap() = Vec3::new(s_rate * centre.y, 0.0, 0.0) + omega.cross(&d);
                 *p.omega.last_mut().unwrap() = omega;
             }
-            history.extend(contacts.iter().map(|([i, j], st)| ([i + off, j + off], *st)));
+            // The springs turn with the agglomerate.
+            let turn = rotation_z(*angle) * axes;
+            history.extend(contacts.iter().map(|([i, j], st)| ([i + off, j + off], PairState { xi_s: turn * st.xi_s, xi_r: turn * st.xi_r, ..*st })));
         }
         let wall_gap = ShearGrid::HALF - p.pos.iter().zip(&p.radius).map(|(x, r)| x.y.abs() + r).fold(0.0, f64::max);
         if wall_gap <= 0.0 {
@@ -597,21 +627,39 @@ pub fn default_x0(rel: &[Vec3], r: f64, da: f64, s_rate: f64) -> f64 {
     (0..=samples)
         .map(|k| {
             let t = DEFAULT_CONTACT_TIME * k as f64 / samples as f64;
-            let turn = -0.5 * s_rate * t;
-            let a: Vec<Vec3> = rel.iter().map(|d| rotate_z(*d, std::f64::consts::FRAC_PI_4 + turn) + Vec3::new(0.0, da, 0.0)).collect();
-            let b: Vec<Vec3> = rel.iter().map(|d| rotate_z(*d, -std::f64::consts::FRAC_PI_4 + turn) + Vec3::new(0.0, -da, 0.0)).collect();
-            let mut xi: f64 = 0.0;
-            for pa in &a {
-                for pb in &b {
-                    let rho2 = (pa.y - pb.y).powi(2) + (pa.z - pb.z).powi(2);
-                    if rho2 < 4.0 * r * r {
-                        xi = xi.max(0.5 * ((4.0 * r * r - rho2).sqrt() - (pb.x - pa.x)));
-                    }
-                }
-            }
-            xi + s_rate * da * t
+            contact_half_separation(rel, r, da, -0.5 * s_rate * t) + s_rate * da * t
         })
         .fold(0.0, f64::max)
+}
+
+/// The half-separation along x at which the two copies (at ±D_a in y,
+/// turned by ±45° + `turn`) first touch when brought together along x:
+/// the largest over particle pairs (i of the first, j of the second)
+/// closer than 2r across the x axis of `(√(4r² − ρ²) − (d_j − d_i)·e_x)/2`.
+pub fn contact_half_separation(rel: &[Vec3], r: f64, da: f64, turn: f64) -> f64 {
+    let a: Vec<Vec3> = rel.iter().map(|d| rotate_z(*d, std::f64::consts::FRAC_PI_4 + turn) + Vec3::new(0.0, da, 0.0)).collect();
+    let b: Vec<Vec3> = rel.iter().map(|d| rotate_z(*d, -std::f64::consts::FRAC_PI_4 + turn) + Vec3::new(0.0, -da, 0.0)).collect();
+    let mut xi: f64 = 0.0;
+    for pa in &a {
+        for pb in &b {
+            let rho2 = (pa.y - pb.y).powi(2) + (pa.z - pb.z).powi(2);
+            if rho2 < 4.0 * r * r {
+                xi = xi.max(0.5 * ((4.0 * r * r - rho2).sqrt() - (pb.x - pa.x)));
+            }
+        }
+    }
+    xi
+}
+
+/// The pair set-up's X0 when none is given (METHODS §4): one value per
+/// agglomerate, [`default_x0`] at the offset `da_ref` (the middle offset of
+/// the agglomerate's cases), so the middle case first touches at t ≈ 5 in
+/// ballistic motion, the lower offsets later and the higher ones earlier;
+/// but never closer than one particle diameter of contact at t = 0 at this
+/// run's own offset `da` (a higher offset than the middle one could
+/// otherwise start in contact).
+pub fn pair_x0(rel: &[Vec3], r: f64, da: f64, da_ref: f64, s_rate: f64) -> f64 {
+    default_x0(rel, r, da_ref, s_rate).max(contact_half_separation(rel, r, da, 0.0) + 2.0 * r)
 }
 
 /// Live contacts between particles of different origin, and the total

@@ -45,6 +45,7 @@ fn config(kind: Kind, agg: PathBuf, out: PathBuf, t_end: f64) -> RunConfig {
         ad: 500.0,
         da_over_rg0: 0.3,
         x0: None,
+        x0_offset: None,
         grid: 32,
         flow: FlowParams::study(),
         t_end,
@@ -199,4 +200,78 @@ fn a_run_config_in_json_takes_the_studys_defaults_and_refuses_unknown_fields() {
     assert!(e.to_string().contains("unknown field `gird`"), "{e}");
     let e = serde_json::from_str::<RunConfig>(r#"{"kind": "triple", "agglomerate": "g1.h5", "ad": 333, "out": "o"}"#).unwrap_err();
     assert!(e.to_string().contains("unknown variant `triple`"), "{e}");
+}
+
+/// METHODS §4: the pair set-up aligns the agglomerate's principal axes
+/// before the ±45° turns, so an agglomerate file in another frame gives the
+/// same initial particles, springs included.
+#[test]
+fn the_pair_set_up_does_not_depend_on_the_files_frame() {
+    let dir = tmp("frame");
+    let path = small_agglomerate(&dir, 30);
+    let mut file = data_schema::AgglomerateFile::read(&path).unwrap();
+    // Springs that are not zero, so that turning them shows.
+    for (k, c) in file.contacts.iter_mut().enumerate() {
+        let k = k as f64;
+        c.tangential = [1e-4 * (0.3 * k).sin(), 2e-4 * (0.7 * k).cos(), 5e-5];
+        c.rolling = [3e-5, -1e-4 * (1.1 * k).sin(), 1e-4 * (0.2 * k).cos()];
+    }
+    file.write(&path).unwrap();
+    let rot = nalgebra::Rotation3::from_euler_angles(0.9, -0.4, 2.0);
+    let shift = dem::Vec3::new(0.3, -0.1, 0.2);
+    let turned_path = dir.join("turned.h5");
+    let mut turned = file.clone();
+    let turn = |a: [f64; 3]| -> [f64; 3] { (rot * dem::Vec3::from(a)).into() };
+    for x in turned.position.iter_mut() {
+        *x = (rot * dem::Vec3::from(*x) + shift).into();
+    }
+    for c in turned.contacts.iter_mut() {
+        (c.tangential, c.rolling) = (turn(c.tangential), turn(c.rolling));
+    }
+    turned.write(&turned_path).unwrap();
+    let a = Simulation::new(config(Kind::Pair, path, dir.join("a"), 1.0)).unwrap();
+    let b = Simulation::new(config(Kind::Pair, turned_path, dir.join("b"), 1.0)).unwrap();
+    assert!((a.x0 - b.x0).abs() < 1e-12, "X0 {} vs {}", a.x0, b.x0);
+    for (x, y) in a.dem.particles.pos.iter().zip(&b.dem.particles.pos) {
+        assert!((x - y).norm() < 1e-12, "{x:?} vs {y:?}");
+    }
+    for (x, y) in a.dem.particles.vel.iter().zip(&b.dem.particles.vel) {
+        assert!((x - y).norm() < 1e-12);
+    }
+    assert_eq!(a.dem.pairs.pairs, b.dem.pairs.pairs);
+    let alive = a.dem.pairs.state.iter().filter(|s| s.alive).count();
+    assert_eq!(alive, 2 * file.contacts.len());
+    for (s, t) in a.dem.pairs.state.iter().zip(&b.dem.pairs.state) {
+        assert_eq!(s.alive, t.alive);
+        assert!((s.xi_s - t.xi_s).norm() < 1e-15 && (s.xi_r - t.xi_r).norm() < 1e-15, "{:?} vs {:?}", s, t);
+    }
+    // (Had the springs not turned with the positions, the two set-ups would
+    // differ by `rot` in them.)
+}
+
+/// METHODS §4: the default X0 is computed at the agglomerate's middle
+/// offset (`x0_offset`); a larger reference offset gives a larger X0, an
+/// explicit X0 wins, and the copies never touch at t = 0, even at an offset
+/// above the reference one.
+#[test]
+fn the_default_x0_is_one_value_per_agglomerate() {
+    let dir = tmp("x0");
+    let agg = small_agglomerate(&dir, 30);
+    let x0 = |da: f64, x0_offset: Option<f64>, x0: Option<f64>| {
+        let cfg = RunConfig { da_over_rg0: da, x0_offset, x0, ..config(Kind::Pair, agg.clone(), dir.clone(), 1.0) };
+        let sim = Simulation::new(cfg).unwrap();
+        assert_eq!(cross_pairs(&sim.dem).0, 0, "no contact at t = 0 (D_a/Rg0 = {da})");
+        sim.x0
+    };
+    let (low, mid, high) = (x0(0.5, Some(0.5), None), x0(0.5, Some(0.8), None), x0(0.5, Some(1.1), None));
+    println!("X0 at reference offsets 0.5, 0.8, 1.1: {low:.4} {mid:.4} {high:.4}");
+    assert!(low < mid && mid < high);
+    // One value for every offset of the agglomerate's cases ...
+    assert_eq!(x0(0.3, Some(0.8), None), mid);
+    // ... unless a higher offset would start in contact: then one diameter apart.
+    let far = x0(2.0, Some(0.8), None);
+    assert!(far >= mid);
+    // Without a reference offset, the run's own.
+    assert_eq!(x0(0.8, None, None), mid);
+    assert_eq!(x0(0.5, Some(0.8), Some(0.9)), 0.9);
 }
