@@ -57,7 +57,7 @@ fn main() {
                 let mut force: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; grid.len()]);
                 let dt = 3.05e-3;
                 let mut step = |ex: &mut Exchange, dem: &mut DemSystem| {
-                    ex.advance_particles(dem, &fluid, Vec3::new(0.5, 0.5, 0.5) * grid.spacing[0], u, w, dt).expect("exchange");
+                    ex.advance_particles(dem, &fluid, Vec3::new(0.5, 0.5, 0.5) * grid.spacing[0], u, w, Some(u), dt).expect("exchange");
                     let [a, b, c] = &mut force;
                     ex.spread_reaction(material.density_fluid, [a, b, c]);
                 };

@@ -6,8 +6,17 @@
 //!   (Schiller–Naumann), `C_C = ε^(1−ζ)`,
 //!   `ζ = 3.7 − 0.65 exp(−(1.5 − ln Re_p)²/2)` (Di Felice);
 //! - viscous torque `M_F = −π μ d³ (Ω − ω/2)`;
-//! - switchable: added mass (C_A = 1/2), pressure gradient (fluid
-//!   acceleration), Saffman lift, Magnus lift.
+//! - the secondary forces, each a switch and all on by default (the study
+//!   has them on; [`SecondaryForces`]): pressure gradient `m_f Du/Dt` and
+//!   added mass `C_A m_f (Du/Dt − dv/dt)`, `C_A = 1/2`, with the fluid
+//!   acceleration `Du/Dt` the stage's solver supplies at the particle
+//!   ([`FluidSample::accel`]); Saffman lift with Mei's finite-`Re_p`
+//!   correction ([`mei_correction`]); Magnus lift (Rubinow & Keller).
+//!
+//! `m_f = ρf π d³/6` is the displaced fluid mass. The reaction on the fluid
+//! is the impulse of all of them ([`crate::DemSystem::advance`] measures it
+//! as `m Δv` minus the contact impulse, so whatever the fluid does to the
+//! particle it gets back).
 use crate::Vec3;
 use std::f64::consts::PI;
 
@@ -50,6 +59,69 @@ pub fn crowding(void_fraction: f64, re_p: f64) -> f64 {
     void_fraction.powf(1.0 - di_felice_exponent(re_p))
 }
 
+/// Mei's (1992) correction of Saffman's lift for finite `Re_p`: the ratio
+/// of the lift to Saffman's small-`Re_p` value, with `β = Re_ω/(2 Re_p)`,
+/// `Re_ω = ρf |ω| d²/μ`:
+/// `(1 − 0.3314 β^½) e^(−Re_p/10) + 0.3314 β^½` for `Re_p ≤ 40`,
+/// `0.0524 (β Re_p)^½` above (Mei 1992, Int. J. Multiphase Flow 18, 145;
+/// Crowe et al., Multiphase Flows with Droplets and Particles, §4.6).
+/// `Re_p → 0` gives 1 (Saffman's limit).
+pub fn mei_correction(re_p: f64, re_omega: f64) -> f64 {
+    if re_p <= 0.0 {
+        return 1.0;
+    }
+    let beta = 0.5 * re_omega / re_p;
+    if re_p <= 40.0 {
+        let b = 0.3314 * beta.sqrt();
+        (1.0 - b) * (-0.1 * re_p).exp() + b
+    } else {
+        0.0524 * (beta * re_p).sqrt()
+    }
+}
+
+/// Which secondary fluid forces act (METHODS §1.4): all on by default, as
+/// in the study; each can be switched off to measure its effect.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SecondaryForces {
+    pub added_mass: bool,
+    pub pressure_gradient: bool,
+    pub saffman: bool,
+    pub magnus: bool,
+}
+
+impl Default for SecondaryForces {
+    fn default() -> Self {
+        Self::ALL
+    }
+}
+
+impl SecondaryForces {
+    /// All four on (the study's set-up).
+    pub const ALL: Self = Self { added_mass: true, pressure_gradient: true, saffman: true, magnus: true };
+    /// Drag and viscous torque only.
+    pub const NONE: Self = Self { added_mass: false, pressure_gradient: false, saffman: false, magnus: false };
+
+    /// Whether a force needs the fluid acceleration `Du/Dt`.
+    pub fn need_acceleration(&self) -> bool {
+        self.added_mass || self.pressure_gradient
+    }
+
+    /// The names of those on, comma-separated ("none" for none).
+    pub fn describe(&self) -> String {
+        let on: Vec<&str> = [(self.added_mass, "added mass"), (self.pressure_gradient, "pressure gradient"), (self.saffman, "Saffman–Mei lift"), (self.magnus, "Magnus lift")]
+            .iter()
+            .filter(|(b, _)| *b)
+            .map(|(_, n)| *n)
+            .collect();
+        if on.is_empty() {
+            "none".into()
+        } else {
+            on.join(", ")
+        }
+    }
+}
+
 /// Fluid properties and the switches of the secondary forces.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FluidForceModel {
@@ -66,9 +138,25 @@ pub struct FluidForceModel {
 }
 
 impl FluidForceModel {
-    /// Drag and torque only, the study's set-up.
+    /// The study's set-up: drag with the crowding factor, viscous torque and
+    /// all secondary forces.
     pub fn new(viscosity: f64, density: f64) -> Self {
-        Self { viscosity, density, crowding: true, added_mass: false, pressure_gradient: false, saffman: false, magnus: false }
+        Self::with(viscosity, density, SecondaryForces::ALL)
+    }
+
+    /// Drag (with crowding) and viscous torque, and the chosen secondary forces.
+    pub fn with(viscosity: f64, density: f64, f: SecondaryForces) -> Self {
+        Self { viscosity, density, crowding: true, added_mass: f.added_mass, pressure_gradient: f.pressure_gradient, saffman: f.saffman, magnus: f.magnus }
+    }
+
+    /// Drag (with crowding) and viscous torque only.
+    pub fn drag_only(viscosity: f64, density: f64) -> Self {
+        Self::with(viscosity, density, SecondaryForces::NONE)
+    }
+
+    /// The switches of the secondary forces.
+    pub fn secondary(&self) -> SecondaryForces {
+        SecondaryForces { added_mass: self.added_mass, pressure_gradient: self.pressure_gradient, saffman: self.saffman, magnus: self.magnus }
     }
 
     /// Particle Reynolds number `ρf d |w| / μ`.
@@ -100,13 +188,18 @@ impl FluidForceModel {
         PI * self.viscosity * d * d * d
     }
 
-    /// Saffman lift `1.61 d² (ρf μ)^(1/2) |ω|^(−1/2) ((u − v) × ω)`.
+    /// Saffman lift with Mei's correction:
+    /// `1.61 d² (ρf μ)^(1/2) |ω|^(−1/2) ((u − v) × ω) · C_Mei(Re_p, Re_ω)`
+    /// ([`mei_correction`]; Saffman's value is the factor 1). It pushes a
+    /// particle that lags the fluid towards the faster fluid.
     pub fn saffman_lift(&self, d: f64, u_minus_v: &Vec3, vorticity: &Vec3) -> Vec3 {
         let wn = vorticity.norm();
-        if wn == 0.0 {
+        if wn == 0.0 || self.viscosity == 0.0 {
             return Vec3::zeros();
         }
-        1.61 * d * d * (self.density * self.viscosity).sqrt() / wn.sqrt() * u_minus_v.cross(vorticity)
+        let re_p = self.reynolds(d, u_minus_v.norm());
+        let re_w = self.density * wn * d * d / self.viscosity;
+        1.61 * d * d * (self.density * self.viscosity).sqrt() / wn.sqrt() * mei_correction(re_p, re_w) * u_minus_v.cross(vorticity)
     }
 
     /// Magnus lift (Rubinow & Keller) `(π/8) ρf d³ (Ω − ω/2) × (v − u)`.
@@ -187,19 +280,73 @@ mod tests {
 
     #[test]
     fn saffman_lift_moves_a_lagging_particle_towards_faster_fluid() {
-        let fm = FluidForceModel { saffman: true, ..FluidForceModel::new(0.0003, 1.0) };
+        let fm = FluidForceModel { saffman: true, ..FluidForceModel::drag_only(0.0003, 1.0) };
         let (s, y, d) = (0.5, 0.3, 0.04);
-        // Particle at rest in u = (S y, 0, 0): ω = (0, 0, −S).
+        // Particle at rest in u = (S y, 0, 0): ω = (0, 0, −S). Re_p = ρ d S y/μ = 20,
+        // Re_ω = ρ S d²/μ = 8/3, β = Re_ω/(2 Re_p) = 1/15.
         let u_minus_v = Vec3::new(s * y, 0.0, 0.0);
         let f = fm.saffman_lift(d, &u_minus_v, &Vec3::new(0.0, 0.0, -s));
-        let mag = 1.61 * d * d * (1.0f64 * 0.0003).sqrt() / s.sqrt() * (s * y) * s;
-        assert!((f - Vec3::new(0.0, mag, 0.0)).norm() < 1e-15 * mag.max(1e-300) + 1e-20);
+        let b = 0.3314 * (1.0f64 / 15.0).sqrt();
+        let mei = (1.0 - b) * (-2.0f64).exp() + b;
+        let mag = 1.61 * d * d * (1.0f64 * 0.0003).sqrt() / s.sqrt() * (s * y) * s * mei;
+        assert!((f - Vec3::new(0.0, mag, 0.0)).norm() < 1e-14 * mag, "{f:?} vs {mag}");
         assert!(f.y > 0.0);
+        // A particle ahead of the fluid (v > u) is pushed the other way.
+        assert!(fm.saffman_lift(d, &-u_minus_v, &Vec3::new(0.0, 0.0, -s)).y < 0.0);
+    }
+
+    #[test]
+    fn mei_correction_at_hand_computed_points() {
+        // Re_p → 0: Saffman's value.
+        assert_eq!(mei_correction(0.0, 1.0), 1.0);
+        assert!((mei_correction(1e-9, 1e-9) - 1.0).abs() < 1e-6);
+        // Re_p = 1, Re_ω = 1 (β = 1/2): (1 − 0.3314 √½) e^(−0.1) + 0.3314 √½ = 0.927137...
+        let b = 0.3314 * 0.5f64.sqrt();
+        assert!((mei_correction(1.0, 1.0) - ((1.0 - b) * (-0.1f64).exp() + b)).abs() < 1e-15);
+        assert!((mei_correction(1.0, 1.0) - 0.927_137_36).abs() < 1e-8);
+        // Re_p = 100, Re_ω = 20 (β = 0.1): 0.0524 √10.
+        assert!((mei_correction(100.0, 20.0) - 0.0524 * 10f64.sqrt()).abs() < 1e-15);
+        // Re_p = 40 is the low branch, just above it the high one (Mei's fit
+        // jumps there: 0.12119 → 0.10480 at β = 0.1).
+        let b = 0.3314 * 0.1f64.sqrt();
+        assert!((mei_correction(40.0, 8.0) - ((1.0 - b) * (-4.0f64).exp() + b)).abs() < 1e-15);
+        assert!((mei_correction(40.0 + 1e-9, 8.0 + 2e-10) - 0.0524 * (0.1f64 * (40.0 + 1e-9)).sqrt()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_study_set_up_has_every_secondary_force_and_each_is_a_switch() {
+        let fm = FluidForceModel::new(0.0003, 1.0);
+        assert_eq!(fm.secondary(), SecondaryForces::ALL);
+        assert!(fm.added_mass && fm.pressure_gradient && fm.saffman && fm.magnus && fm.crowding);
+        assert_eq!(FluidForceModel::drag_only(0.0003, 1.0).secondary(), SecondaryForces::NONE);
+        let f: SecondaryForces = serde_json::from_str(r#"{"saffman": false}"#).unwrap();
+        assert_eq!(f, SecondaryForces { saffman: false, ..SecondaryForces::ALL });
+        assert!(serde_json::from_str::<SecondaryForces>(r#"{"lift": false}"#).is_err());
+        assert_eq!(SecondaryForces::NONE.describe(), "none");
+        // Each force is added only when its switch is on.
+        let (d, v, om) = (0.04, Vec3::new(0.1, 0.0, 0.0), Vec3::new(0.0, 0.0, 3.0));
+        let s = FluidSample { u: Vec3::new(0.0, 0.05, 0.0), vorticity: Vec3::new(0.0, 0.0, -0.5), void_fraction: 1.0, accel: Vec3::new(0.2, 0.1, -0.3) };
+        let m_f = fm.displaced_mass(d);
+        let parts = [
+            SecondaryForces { pressure_gradient: true, ..SecondaryForces::NONE },
+            SecondaryForces { added_mass: true, ..SecondaryForces::NONE },
+            SecondaryForces { saffman: true, ..SecondaryForces::NONE },
+            SecondaryForces { magnus: true, ..SecondaryForces::NONE },
+        ];
+        let expect = [s.accel * m_f, s.accel * (0.5 * m_f), fm.saffman_lift(d, &(s.u - v), &s.vorticity), fm.magnus_lift(d, &om, &s.vorticity, &(s.u - v))];
+        let mut sum = Vec3::zeros();
+        for (p, e) in parts.iter().zip(&expect) {
+            let f = FluidForceModel::with(0.0003, 1.0, *p).held_force(d, &v, &om, &s);
+            assert!((f - e).norm() <= 1e-15 * e.norm() && e.norm() > 0.0);
+            sum += f;
+        }
+        assert!((fm.held_force(d, &v, &om, &s) - sum).norm() < 1e-15 * sum.norm());
+        assert_eq!(FluidForceModel::drag_only(0.0003, 1.0).held_force(d, &v, &om, &s), Vec3::zeros());
     }
 
     #[test]
     fn magnus_lift_of_a_spinning_particle() {
-        let fm = FluidForceModel { magnus: true, ..FluidForceModel::new(0.0003, 1.0) };
+        let fm = FluidForceModel { magnus: true, ..FluidForceModel::drag_only(0.0003, 1.0) };
         let d = 0.04;
         // Moving +x through still fluid, spinning about +z: lift along +y, (π/8) ρ d³ |Ω| |v|.
         let f = fm.magnus_lift(d, &Vec3::new(0.0, 0.0, 2.0), &Vec3::zeros(), &Vec3::new(-0.1, 0.0, 0.0));
@@ -215,7 +362,7 @@ mod tests {
         let m = data_schema::Material { density_particle: 1.0, ..data_schema::Material::default() };
         let mut p = Particles::default();
         p.push(Vec3::zeros(), m.radius(), &m, 0);
-        let fm = FluidForceModel { added_mass: true, pressure_gradient: true, ..FluidForceModel::new(0.0, 1.0) };
+        let fm = FluidForceModel { added_mass: true, pressure_gradient: true, ..FluidForceModel::drag_only(0.0, 1.0) };
         let a = Vec3::new(0.2, -0.1, 0.05);
         let sample = [crate::FluidSample { accel: a, ..Default::default() }];
         let mut sys = DemSystem::new(p, ContactModel::new(m), Domain::open(), 0.001);

@@ -445,7 +445,7 @@ mod tests {
         let mut p = Particles::default();
         p.push(Vec3::zeros(), m.radius(), &m, 0);
         let mu = 0.0003;
-        let fm = FluidForceModel { crowding: false, ..FluidForceModel::new(mu, 1.0) };
+        let fm = FluidForceModel { crowding: false, ..FluidForceModel::drag_only(mu, 1.0) };
         let u = Vec3::new(1e-6, -2e-6, 0.5e-6); // small slip: Re_p ~ 1e-4, so f − 1 ~ 3e-4
         let samples = [FluidSample { u, ..FluidSample::default() }];
         let mut sys = DemSystem::new(p, ContactModel::new(m), Domain::open(), 0.001);
@@ -468,6 +468,49 @@ mod tests {
         let ratio = (sys.particles.vel[0] - u).norm() / u.norm();
         let expect = (-t / tau0).exp();
         assert!(((ratio - expect) / expect).abs() < 2e-3, "{ratio} vs {expect}");
+    }
+
+    /// With every secondary force on, a particle in quiescent fluid (no
+    /// acceleration, no vorticity, no spin) relaxes with the added-mass time
+    /// `τ = (m + m_f/2)/(3π μ d f)`; the fluid impulse is still `m Δv`.
+    #[test]
+    fn added_mass_lengthens_the_relaxation_time_in_quiescent_fluid() {
+        let m = Material::default();
+        let mut p = Particles::default();
+        p.push(Vec3::zeros(), m.radius(), &m, 0);
+        let v0 = Vec3::new(2e-6, 1e-6, -1e-6);
+        p.vel[0] = v0;
+        let mu = 0.0003;
+        let fm = FluidForceModel { crowding: false, ..FluidForceModel::new(mu, m.density_fluid) };
+        assert!(fm.added_mass && fm.pressure_gradient && fm.saffman && fm.magnus);
+        let samples = [FluidSample::default()];
+        let mut sys = DemSystem::new(p, ContactModel::new(m), Domain::open(), 0.001);
+        let (mass, d) = (m.particle_mass(), m.diameter);
+        let m_f = fm.displaced_mass(d);
+        assert!(m_f > 0.05 * mass, "the added mass matters ({m_f} vs {mass})");
+        let dt = 0.01;
+        let mut j = [Vec3::zeros()];
+        for k in 0..200 {
+            let v = sys.particles.vel[0];
+            let f = fm.drag_factor(d, v.norm(), 1.0);
+            let tau = (mass + 0.5 * m_f) / (3.0 * std::f64::consts::PI * mu * d * f);
+            sys.advance(dt, 4, Some((&fm, &samples)), Some(&mut j));
+            let expect = v * (-dt / tau).exp();
+            assert!((sys.particles.vel[0] - expect).norm() <= 1e-13 * v0.norm(), "step {k}");
+            assert!((j[0] - (sys.particles.vel[0] - v) * mass).norm() <= 1e-15 * v0.norm() * mass);
+        }
+        // Without added mass the same particle relaxes faster, at τ_p = m/(3πμd f).
+        let mut sys2 = DemSystem::new(sys.particles.clone(), ContactModel::new(m), Domain::open(), 0.001);
+        sys2.particles.vel[0] = v0;
+        let plain = FluidForceModel { added_mass: false, ..fm };
+        for _ in 0..200 {
+            sys2.advance(dt, 4, Some((&plain, &samples)), None);
+        }
+        let (with, without) = (sys.particles.vel[0].norm() / v0.norm(), sys2.particles.vel[0].norm() / v0.norm());
+        let tau_p = mass / (3.0 * std::f64::consts::PI * mu * d);
+        let t = 200.0 * dt;
+        assert!(((with.ln() / -t) * (mass + 0.5 * m_f) / mass * tau_p - 1.0).abs() < 1e-3, "rate {with}");
+        assert!(((without.ln() / -t) * tau_p - 1.0).abs() < 1e-3, "rate {without}");
     }
 
     #[test]

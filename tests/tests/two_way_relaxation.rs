@@ -39,7 +39,7 @@ fn cloud_relaxation_conserves_momentum_and_decays_at_the_two_way_rate() {
     let np = p.len();
     let m_p: f64 = p.mass.iter().sum();
     let m_f = rho_f * l * l * l;
-    let fm = FluidForceModel { crowding: false, ..FluidForceModel::new(mu, rho_f) };
+    let fm = FluidForceModel { crowding: false, ..FluidForceModel::drag_only(mu, rho_f) };
     let mut sys = DemSystem::new(p, ContactModel::new(m), Domain::periodic_cube(l), 0.001);
     let mut sp = BlobSpreader::new(grid, grid.spacing[0], 3.0);
     let mut u: Vec<Vec3> = vec![Vec3::zeros(); grid.len()];

@@ -504,7 +504,7 @@ fn x_bin(g: &UniformGrid, hx: i64, b: i64) -> Option<usize> {
 }
 
 /// Fields interpolated at once, at most.
-const LANES: usize = 8;
+const LANES: usize = 10;
 
 /// Widest stencil along an axis (2·half + 1).
 pub const MAX_WIDTH: usize = 64;

@@ -5,8 +5,10 @@
 //! nodes shifted by `s` or not):
 //! 1. blob stencils at the particle positions `x − s` ([`BlobSpreader::prepare`]);
 //! 2. the particle concentration `c` spread from the particle volumes;
-//! 3. `u`, `ω` and `c` interpolated at each particle in one pass, and the
-//!    void fraction `ε = max(1 − c, MIN_VOID_FRACTION)`;
+//! 3. `u`, `ω`, `c` and, when the stage gives it (the pressure-gradient and
+//!    added-mass forces need it), the fluid acceleration `Du/Dt`
+//!    interpolated at each particle in one pass, and the void fraction
+//!    `ε = max(1 − c, MIN_VOID_FRACTION)`;
 //! 4. the DEM advanced over Δt in `⌈Δt/Δt_c⌉` collision sub-steps with the
 //!    fluid forces held ([`DemSystem::advance`]), which returns the impulse
 //!    `J` the fluid gave each particle;
@@ -103,8 +105,8 @@ pub struct Exchange {
     dt: f64,
     shifted: Vec<Vec3>,
     volume: Vec<f64>,
-    /// u, ω and c at the particles; the reaction components (scratch).
-    at: [Vec<f64>; 7],
+    /// u, ω, c and Du/Dt at the particles; the reaction components (scratch).
+    at: [Vec<f64>; 10],
     conc: Vec<f64>,
     /// The concentration of [`Exchange::void_fraction_at`] (allocated on first use).
     conc_at: Vec<f64>,
@@ -159,11 +161,12 @@ impl Exchange {
         &self.samples
     }
 
-    /// Steps 1–4: sample the fluid (`u`, `ω` on the grid whose node `j`
-    /// sits at `j Δx + shift`) at the particles and advance the DEM over
-    /// `dt` with the fluid forces held. Stops (leaving the state advanced)
-    /// when a particle is faster than [`BLOW_UP_SPEED`].
-    pub fn advance_particles(&mut self, dem: &mut DemSystem, fluid: &FluidForceModel, shift: Vec3, u: [&[f64]; 3], w: [&[f64]; 3], dt: f64) -> Result<(), ExchangeError> {
+    /// Steps 1–4: sample the fluid (`u`, `ω` and, if given, `Du/Dt` on the
+    /// grid whose node `j` sits at `j Δx + shift`; without it `Du/Dt = 0`)
+    /// at the particles and advance the DEM over `dt` with the fluid
+    /// forces held. Stops (leaving the state advanced) when a particle is
+    /// faster than [`BLOW_UP_SPEED`].
+    pub fn advance_particles(&mut self, dem: &mut DemSystem, fluid: &FluidForceModel, shift: Vec3, u: [&[f64]; 3], w: [&[f64]; 3], accel: Option<[&[f64]; 3]>, dt: f64) -> Result<(), ExchangeError> {
         let n = dem.len();
         let t0 = std::time::Instant::now();
         let empty = if shift == Vec3::zeros() {
@@ -184,14 +187,18 @@ impl Exchange {
         self.spreader.spread(&self.volume, &mut self.conc);
         let t_c = std::time::Instant::now();
         {
-            let [a, b, c, d, e, f, g] = &mut self.at;
-            self.spreader.interpolate_many([u[0], u[1], u[2], w[0], w[1], w[2], &self.conc], [a, b, c, d, e, f, g]);
+            let [a, b, c, d, e, f, g, h0, h1, h2] = &mut self.at;
+            match accel {
+                Some([a0, a1, a2]) => self.spreader.interpolate_many([u[0], u[1], u[2], w[0], w[1], w[2], &self.conc, a0, a1, a2], [a, b, c, d, e, f, g, h0, h1, h2]),
+                None => self.spreader.interpolate_many([u[0], u[1], u[2], w[0], w[1], w[2], &self.conc], [a, b, c, d, e, f, g]),
+            }
         }
         let at = &self.at;
         for (i, smp) in self.samples.iter_mut().enumerate() {
             smp.u = Vec3::new(at[0][i], at[1][i], at[2][i]);
             smp.vorticity = Vec3::new(at[3][i], at[4][i], at[5][i]);
             smp.void_fraction = (1.0 - at[6][i]).max(MIN_VOID_FRACTION);
+            smp.accel = if accel.is_some() { Vec3::new(at[7][i], at[8][i], at[9][i]) } else { Vec3::zeros() };
         }
         let t1 = std::time::Instant::now();
         self.timing.stencils += (t_st - t0).as_secs_f64();
@@ -302,7 +309,8 @@ mod tests {
 
     /// The exchange conserves momentum: the reaction spread onto the grid
     /// sums to minus the impulse the particles received, and in a periodic
-    /// box with shifted nodes too.
+    /// box with shifted nodes too, with every secondary force on (a
+    /// vorticity and an acceleration field that are not zero).
     #[test]
     fn reaction_on_the_grid_balances_the_particle_impulse() {
         let l = 2.0 * std::f64::consts::PI;
@@ -324,7 +332,7 @@ mod tests {
         let zero = vec![0.0; grid.len()];
         let dt = 0.01;
         let shift = Vec3::new(0.5, 0.25, 0.125) * grid.spacing[0];
-        ex.advance_particles(&mut dem, &fluid, shift, [&u[0], &u[1], &u[2]], [&zero, &zero, &zero], dt).unwrap();
+        ex.advance_particles(&mut dem, &fluid, shift, [&u[0], &u[1], &u[2]], [&u[2], &u[0], &u[1]], Some([&u[1], &u[2], &u[0]]), dt).unwrap();
         assert_eq!(ex.n_sub, ex.substeps(dt));
         let mut f: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; grid.len()]);
         let [a, b, c] = &mut f;
@@ -342,6 +350,7 @@ mod tests {
         assert!((vol - expect).abs() <= 1e-12 * expect);
         for s in ex.samples() {
             assert!(s.void_fraction > 0.9 && s.void_fraction < 1.0);
+            assert!(s.accel.norm() > 0.0 && s.vorticity.norm() > 0.0, "the secondary forces act");
         }
     }
 
@@ -358,10 +367,10 @@ mod tests {
         let mut ex = Exchange::new(grid, 0.5, 1, Exchange::collision_dt(&model, 2.0));
         let z = vec![0.0; grid.len()];
         let fields = [z.as_slice(), &z, &z];
-        assert_eq!(ex.advance_particles(&mut dem, &fluid, Vec3::zeros(), fields, fields, 0.005), Err(ExchangeError::LeftGrid { count: 1 }));
+        assert_eq!(ex.advance_particles(&mut dem, &fluid, Vec3::zeros(), fields, fields, None, 0.005), Err(ExchangeError::LeftGrid { count: 1 }));
         dem.particles.pos[0] = Vec3::zeros();
         dem.particles.vel[0] = Vec3::new(0.0, 0.0, 2.0 * BLOW_UP_SPEED);
-        let e = ex.advance_particles(&mut dem, &fluid, Vec3::zeros(), fields, fields, 1e-6).unwrap_err();
+        let e = ex.advance_particles(&mut dem, &fluid, Vec3::zeros(), fields, fields, None, 1e-6).unwrap_err();
         assert!(matches!(e, ExchangeError::BlowUp { particle: 0, .. }), "{e}");
     }
 }

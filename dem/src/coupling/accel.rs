@@ -1,0 +1,148 @@
+//! The fluid acceleration `Du/Dt = ∂u/∂t + (u·∇)u` on the grid, for the
+//! pressure-gradient and added-mass forces (METHODS.md §1.4), the same for
+//! both stages.
+//!
+//! Each stage supplies `∂u/∂t` from its solver (stage 1: the spectral
+//! difference of the last two steps' velocity; stage 2: the backward
+//! difference `(uⁿ − uⁿ⁻¹)/Δt`); [`add_convective`] adds the convective
+//! term `u_j ∂_j u_i` with second-order centred differences (second-order
+//! one-sided at the ends of a bounded axis, so a linear profile such as
+//! Couette flow is differentiated exactly everywhere).
+use crate::grid::UniformGrid;
+use rayon::prelude::*;
+
+/// `out_i += u_j ∂_j u_i` at every node of `grid` (all arrays in the grid's
+/// layout, x slowest).
+pub fn add_convective(grid: &UniformGrid, u: [&[f64]; 3], out: [&mut [f64]; 3]) {
+    let [nx, ny, nz] = grid.n;
+    let slab = ny * nz;
+    for c in 0..3 {
+        assert_eq!(u[c].len(), grid.len(), "velocity field size");
+        assert_eq!(out[c].len(), grid.len(), "output field size");
+        assert!(grid.n[c] >= 3, "at least 3 nodes along each axis");
+    }
+    // Along an axis of n nodes, node i: (i−, i0, i+) and the weights of a
+    // centred or one-sided second-order first derivative.
+    let stencil = |axis: usize, i: usize| -> ([usize; 3], [f64; 3]) {
+        let n = grid.n[axis];
+        let inv = 1.0 / grid.spacing[axis];
+        if grid.periodic[axis] {
+            ([if i == 0 { n - 1 } else { i - 1 }, i, if i + 1 == n { 0 } else { i + 1 }], [-0.5 * inv, 0.0, 0.5 * inv])
+        } else if i == 0 {
+            ([0, 1, 2], [-1.5 * inv, 2.0 * inv, -0.5 * inv])
+        } else if i == n - 1 {
+            ([n - 3, n - 2, n - 1], [0.5 * inv, -2.0 * inv, 1.5 * inv])
+        } else {
+            ([i - 1, i, i + 1], [-0.5 * inv, 0.0, 0.5 * inv])
+        }
+    };
+    let [o0, o1, o2] = out;
+    o0.par_chunks_mut(slab).zip(o1.par_chunks_mut(slab)).zip(o2.par_chunks_mut(slab)).enumerate().for_each(|(ix, ((a0, a1), a2))| {
+        let (xs, xw) = stencil(0, ix);
+        for iy in 0..ny {
+            let (ys, yw) = stencil(1, iy);
+            for iz in 0..nz {
+                let (zs, zw) = stencil(2, iz);
+                let k = (ix * ny + iy) * nz + iz;
+                let vel = [u[0][k], u[1][k], u[2][k]];
+                let mut conv = [0.0; 3];
+                for (c, f) in u.iter().enumerate() {
+                    let mut d = [0.0; 3];
+                    for q in 0..3 {
+                        d[0] += xw[q] * f[(xs[q] * ny + iy) * nz + iz];
+                        d[1] += yw[q] * f[(ix * ny + ys[q]) * nz + iz];
+                        d[2] += zw[q] * f[(ix * ny + iy) * nz + zs[q]];
+                    }
+                    conv[c] = vel[0] * d[0] + vel[1] * d[1] + vel[2] * d[2];
+                }
+                let j = iy * nz + iz;
+                a0[j] += conv[0];
+                a1[j] += conv[1];
+                a2[j] += conv[2];
+            }
+        }
+    });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `u = (sin x cos y, −cos x sin y, 0.3 sin z)` has
+    /// `(u·∇)u = (½ sin 2x, ½ sin 2y, 0.045 sin 2z)`: the error falls 4× per
+    /// grid doubling (second order).
+    #[test]
+    fn convective_term_of_a_closed_form_field_converges_at_second_order() {
+        let err = |n: usize| {
+            let l = 2.0 * std::f64::consts::PI;
+            let g = UniformGrid::periodic_cube(n, l);
+            let h = g.spacing[0];
+            let at = |f: &dyn Fn(f64, f64, f64) -> f64| -> Vec<f64> {
+                let mut v = vec![0.0; g.len()];
+                for ix in 0..n {
+                    for iy in 0..n {
+                        for iz in 0..n {
+                            v[g.index(ix, iy, iz)] = f(ix as f64 * h, iy as f64 * h, iz as f64 * h);
+                        }
+                    }
+                }
+                v
+            };
+            let u = [at(&|x, y, _| x.sin() * y.cos()), at(&|x, y, _| -x.cos() * y.sin()), at(&|_, _, z| 0.3 * z.sin())];
+            let want = [at(&|x, _, _| 0.5 * (2.0 * x).sin()), at(&|_, y, _| 0.5 * (2.0 * y).sin()), at(&|_, _, z| 0.045 * (2.0 * z).sin())];
+            let mut out: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; g.len()]);
+            let [a, b, c] = &mut out;
+            add_convective(&g, [&u[0], &u[1], &u[2]], [a, b, c]);
+            (0..3).flat_map(|c| out[c].iter().zip(&want[c]).map(|(o, w)| (o - w).abs()).collect::<Vec<_>>()).fold(0.0, f64::max)
+        };
+        let (e16, e32, e64) = (err(16), err(32), err(64));
+        println!("max error 16³ {e16:.3e}, 32³ {e32:.3e}, 64³ {e64:.3e}");
+        assert!(e16 / e32 > 3.7 && e32 / e64 > 3.9, "{e16} {e32} {e64}");
+        assert!(e64 < 2e-3);
+    }
+
+    /// Couette flow `u = (S y, 0, 0)` between walls is steady and has no
+    /// convective acceleration; a bounded y axis differentiates its linear
+    /// profile exactly, wall nodes included. And the output is added to.
+    #[test]
+    fn couette_flow_has_no_convective_acceleration_up_to_the_walls() {
+        let g = UniformGrid { n: [8, 9, 6], origin: [-2.0; 3], spacing: [0.5, 0.5, 4.0 / 6.0], periodic: [true, false, true] };
+        let s = 0.5;
+        let mut u: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; g.len()]);
+        let mut v = vec![0.0; g.len()];
+        for ix in 0..8 {
+            for iy in 0..9 {
+                for iz in 0..6 {
+                    let k = g.index(ix, iy, iz);
+                    u[0][k] = s * g.coord(1, iy as i64);
+                    // A z velocity varying along y only: u_j ∂_j w = v ∂y w = 0 too.
+                    u[2][k] = 0.1 * g.coord(1, iy as i64).powi(2);
+                    v[k] = 1.0;
+                }
+            }
+        }
+        let mut out: [Vec<f64>; 3] = std::array::from_fn(|_| v.clone());
+        let [a, b, c] = &mut out;
+        add_convective(&g, [&u[0], &u[1], &u[2]], [a, b, c]);
+        for c in 0..3 {
+            assert!(out[c].iter().all(|x| (x - 1.0).abs() < 1e-15), "component {c}");
+        }
+        // A flow along y, v = y: u_j ∂_j v = y · 1, exact at the walls too.
+        let mut w: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; g.len()]);
+        for ix in 0..8 {
+            for iy in 0..9 {
+                for iz in 0..6 {
+                    w[1][g.index(ix, iy, iz)] = g.coord(1, iy as i64);
+                }
+            }
+        }
+        let mut out: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; g.len()]);
+        let [a, b, c] = &mut out;
+        add_convective(&g, [&w[0], &w[1], &w[2]], [a, b, c]);
+        for iy in 0..9 {
+            let k = g.index(3, iy, 2);
+            let y = g.coord(1, iy as i64);
+            assert!((out[1][k] - y).abs() < 1e-14, "node {iy}: {} vs {y}", out[1][k]);
+        }
+    }
+}
