@@ -173,10 +173,18 @@ pub struct RunConfigRecord {
     /// was recorded used Δx).
     #[serde(default = "unit")]
     pub blob_radius: f64,
+    /// The secondary fluid forces that acted (runs written before they
+    /// were recorded had none).
+    #[serde(default = "forces_off")]
+    pub secondary_forces: crate::SecondaryForces,
 }
 
 fn unit() -> f64 {
     1.0
+}
+
+fn forces_off() -> crate::SecondaryForces {
+    crate::SecondaryForces::NONE
 }
 
 impl RunConfigRecord {
@@ -376,12 +384,15 @@ mod tests {
 
     #[test]
     fn recorded_configs_compare_as_values_whatever_their_formatting() {
-        let r = RunConfigRecord { agglomerate: "a/G1.h5".into(), ad: 133.0, da_over_rg0: 0.0, x0: 0.12075036270884143, grid: 24, t_end: 6.0, young: 200000.0, blob_radius: 1.0 };
+        let r = RunConfigRecord { agglomerate: "a/G1.h5".into(), ad: 133.0, da_over_rg0: 0.0, x0: 0.12075036270884143, grid: 24, t_end: 6.0, young: 200000.0, blob_radius: 1.0, secondary_forces: crate::SecondaryForces::NONE };
         let p = Path::new("run.h5");
         assert_eq!(RunConfigRecord::parse(p, &r.to_json()).unwrap(), r);
         // As written by builds before the serde record (format! with spaces, integers without ".0").
         let old = r#"{"agglomerate": "a/G1.h5", "ad": 133, "da_over_rg0": 0, "x0": 0.12075036270884143, "grid": 24, "t_end": 6, "young": 200000}"#;
-        assert_eq!(RunConfigRecord::parse(p, old).unwrap(), r);
+        assert_eq!(RunConfigRecord::parse(p, old).unwrap(), r, "older runs had no secondary forces");
+        let on = RunConfigRecord { secondary_forces: crate::SecondaryForces::ALL, ..r.clone() };
+        assert_eq!(RunConfigRecord::parse(p, &on.to_json()).unwrap(), on);
+        assert_ne!(on, r);
         let e = RunConfigRecord::parse(p, r#"{"ad": 1}"#).unwrap_err().to_string();
         assert!(e.contains("run.h5") && e.contains("/run@config") && e.contains("missing field"), "{e}");
     }

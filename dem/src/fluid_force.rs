@@ -79,48 +79,7 @@ pub fn mei_correction(re_p: f64, re_omega: f64) -> f64 {
     }
 }
 
-/// Which secondary fluid forces act (METHODS §1.4): all on by default, as
-/// in the study; each can be switched off to measure its effect.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SecondaryForces {
-    pub added_mass: bool,
-    pub pressure_gradient: bool,
-    pub saffman: bool,
-    pub magnus: bool,
-}
-
-impl Default for SecondaryForces {
-    fn default() -> Self {
-        Self::ALL
-    }
-}
-
-impl SecondaryForces {
-    /// All four on (the study's set-up).
-    pub const ALL: Self = Self { added_mass: true, pressure_gradient: true, saffman: true, magnus: true };
-    /// Drag and viscous torque only.
-    pub const NONE: Self = Self { added_mass: false, pressure_gradient: false, saffman: false, magnus: false };
-
-    /// Whether a force needs the fluid acceleration `Du/Dt`.
-    pub fn need_acceleration(&self) -> bool {
-        self.added_mass || self.pressure_gradient
-    }
-
-    /// The names of those on, comma-separated ("none" for none).
-    pub fn describe(&self) -> String {
-        let on: Vec<&str> = [(self.added_mass, "added mass"), (self.pressure_gradient, "pressure gradient"), (self.saffman, "Saffman–Mei lift"), (self.magnus, "Magnus lift")]
-            .iter()
-            .filter(|(b, _)| *b)
-            .map(|(_, n)| *n)
-            .collect();
-        if on.is_empty() {
-            "none".into()
-        } else {
-            on.join(", ")
-        }
-    }
-}
+pub use data_schema::SecondaryForces;
 
 /// Fluid properties and the switches of the secondary forces.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -117,6 +117,10 @@ pub struct Stage2 {
     /// Blob radius of the coupling in units of Δx (METHODS §3).
     #[serde(default = "shear_collide::run::defaults::blob_radius")]
     pub blob_radius: f64,
+    /// The secondary fluid forces (METHODS §1.4; default: all four, as the
+    /// study), e.g. `{"saffman": false}`.
+    #[serde(default)]
+    pub forces: data_schema::SecondaryForces,
 }
 
 /// What the report draws.

@@ -156,6 +156,7 @@ pub fn run_config(study: &Study, c: &Case) -> RunConfig {
         out: study.case_dir(c),
         young: None,
         blob_radius: s2.blob_radius,
+        forces: s2.forces,
     }
 }
 

@@ -64,6 +64,7 @@ fn main() {
                     out,
                     young: None,
                     blob_radius: shear_collide::run::defaults::blob_radius(),
+                    forces: Default::default(),
                 };
                 let mut sim = Simulation::new(cfg).expect("bench simulation");
                 sim.step().unwrap();

@@ -92,6 +92,9 @@ struct Common {
     /// Blob radius of the particle–fluid coupling, in units of Δx (METHODS §3).
     #[arg(long, default_value_t = defaults::blob_radius())]
     blob_radius: f64,
+    /// Secondary fluid forces (METHODS §1.4): all (the study), none, or a comma-separated list of added_mass, pressure_gradient, saffman, magnus.
+    #[arg(long, default_value = "all", value_parser = data_schema::SecondaryForces::parse_list)]
+    forces: data_schema::SecondaryForces,
     /// Time between diagnostics records.
     #[arg(long, default_value_t = defaults::diag_every())]
     diag_every: f64,
@@ -151,6 +154,7 @@ fn config(c: Common, kind: Kind, da: f64, x0: Option<f64>, x0_offset: Option<f64
         out: c.out,
         young: c.young,
         blob_radius: c.blob_radius,
+        forces: c.forces,
     }, control))
 }
 

@@ -30,7 +30,7 @@ use dem::agglomerate::{agglomerates, radius_of_gyration};
 use dem::coupling::{Exchange, BLOW_UP_SPEED};
 use dem::history::PairState;
 use dem::schedule::Schedule;
-use dem::fluid_force::FluidForceModel;
+use dem::fluid_force::{FluidForceModel, SecondaryForces};
 use dem::{ContactModel, DemSystem, Domain, Particles, Vec3};
 use std::path::{Path, PathBuf};
 
@@ -163,6 +163,9 @@ pub struct RunConfig {
     /// Blob radius of the coupling in units of Δx (METHODS §3).
     #[serde(default = "defaults::blob_radius")]
     pub blob_radius: f64,
+    /// The secondary fluid forces (METHODS §1.4; default: all, as the study).
+    #[serde(default)]
+    pub forces: SecondaryForces,
 }
 
 /// What went wrong in a run.
@@ -194,6 +197,10 @@ pub struct Simulation {
     pub gamma: f64,
     pub exchange: Exchange,
     vort: [Vec<f64>; 3],
+    /// The velocity of the previous step (for `∂u/∂t` in `Du/Dt`).
+    u_prev: [Vec<f64>; 3],
+    /// `Du/Dt` on the grid (when a secondary force needs it).
+    accel: [Vec<f64>; 3],
     pub record: RunFile,
     /// The time loop's callbacks and their schedules.
     pub callbacks: Callbacks,
@@ -318,6 +325,7 @@ impl Simulation {
                 t_end: cfg.t_end,
                 young: material.young,
                 blob_radius: cfg.blob_radius,
+                secondary_forces: cfg.forces,
             }
             .to_json(),
             tool: "shear-collide".into(),
@@ -335,12 +343,15 @@ impl Simulation {
         };
         let len = g.len();
         Ok(Self {
-            fluid_model: FluidForceModel::new(mu, material.density_fluid),
+            fluid_model: FluidForceModel::with(mu, material.density_fluid, cfg.forces),
             rg0,
             x0,
             gamma,
             exchange,
             vort: std::array::from_fn(|_| dem::mem::field_vec(len, 0.0)),
+            // The initial Couette flow is steady: ∂u/∂t = 0 at the first step.
+            u_prev: if cfg.forces.need_acceleration() { flow.u.clone() } else { Default::default() },
+            accel: std::array::from_fn(|_| if cfg.forces.need_acceleration() { dem::mem::field_vec(len, 0.0) } else { Vec::new() }),
             record: RunFile { info, ..RunFile::default() },
             callbacks: Callbacks::new(&cfg),
             cfg,
@@ -349,19 +360,56 @@ impl Simulation {
         })
     }
 
+    /// `Du/Dt` on the grid as the particles saw it at the last step (None
+    /// when no secondary force needs it).
+    pub fn acceleration(&self) -> Option<&[Vec<f64>; 3]> {
+        self.fluid_model.secondary().need_acceleration().then_some(&self.accel)
+    }
+
     /// Collision sub-steps per fluid step.
     pub fn n_sub(&self) -> usize {
         self.exchange.substeps(self.cfg.flow.dt)
     }
 
-    /// One coupled fluid step.
+    /// One coupled fluid step: the fluid at `tⁿ` seen by the particles
+    /// (u, ω and, for the pressure-gradient and added-mass forces,
+    /// `Du/Dt = (uⁿ − uⁿ⁻¹)/Δt + (uⁿ·∇)uⁿ`, the time derivative backward
+    /// and first order, the convective term second-order centred,
+    /// [`dem::coupling::accel`]), the particles' step and their reaction,
+    /// then the fluid step.
     pub fn step(&mut self) -> Result<(), RunError> {
         vorticity(&self.flow.g, &self.flow.u, &mut self.vort);
+        let dt = self.cfg.flow.dt;
+        if self.fluid_model.secondary().need_acceleration() {
+            let inv = 1.0 / dt;
+            for c in 0..3 {
+                let (a, u, p) = (&mut self.accel[c], &self.flow.u[c], &self.u_prev[c]);
+                a.par_chunks_mut(4096).zip(u.par_chunks(4096)).zip(p.par_chunks(4096)).for_each(|((a, u), p)| {
+                    for ((a, u), p) in a.iter_mut().zip(u).zip(p) {
+                        *a = (u - p) * inv;
+                    }
+                });
+            }
+            let [a0, a1, a2] = &mut self.accel;
+            let [u0, u1, u2] = &self.flow.u;
+            dem::coupling::accel::add_convective(&self.flow.g.uniform_grid(), [u0, u1, u2], [a0, a1, a2]);
+        }
         let ([u0, u1, u2], [w0, w1, w2]) = (&self.flow.u, &self.vort);
+        let accel = if self.fluid_model.secondary().need_acceleration() {
+            let [a0, a1, a2] = &self.accel;
+            Some([a0.as_slice(), a1, a2])
+        } else {
+            None
+        };
         let (step, time) = (self.flow.step, self.flow.time);
         self.exchange
-            .advance_particles(&mut self.dem, &self.fluid_model, Vec3::zeros(), [u0, u1, u2], [w0, w1, w2], self.cfg.flow.dt)
+            .advance_particles(&mut self.dem, &self.fluid_model, Vec3::zeros(), [u0, u1, u2], [w0, w1, w2], accel, dt)
             .map_err(|e| RunError::BlowUp(format!("step {step}, t = {time:.4}: {e}")))?;
+        if self.fluid_model.secondary().need_acceleration() {
+            for c in 0..3 {
+                self.u_prev[c].copy_from_slice(&self.flow.u[c]);
+            }
+        }
         let [f0, f1, f2] = &mut self.flow.body_force;
         self.exchange.spread_reaction(self.fluid_model.density, [f0, f1, f2]);
         self.flow.advance();
@@ -546,6 +594,11 @@ impl Simulation {
             c.f64s.insert(format!("u{k}"), self.flow.u[k].clone());
         }
         c.f64s.insert("p".into(), self.flow.p.clone());
+        if self.fluid_model.secondary().need_acceleration() {
+            for k in 0..3 {
+                c.f64s.insert(format!("u_prev{k}"), self.u_prev[k].clone());
+            }
+        }
         dem::io::save_state(&self.dem, &mut c);
         for (k, v) in [
             ("time", self.flow.time),
@@ -590,6 +643,11 @@ impl Simulation {
             sim.flow.u[k].copy_from_slice(c.f64s(&path, &format!("u{k}"), Some(ng)).map_err(bad)?);
         }
         sim.flow.p.copy_from_slice(c.f64s(&path, "p", Some(ng)).map_err(bad)?);
+        if sim.fluid_model.secondary().need_acceleration() {
+            for k in 0..3 {
+                sim.u_prev[k].copy_from_slice(c.f64s(&path, &format!("u_prev{k}"), Some(ng)).map_err(bad)?);
+            }
+        }
         dem::io::restore_state(&mut sim.dem, &c, &path).map_err(RunError::Input)?;
         let sc = |k: &str| c.scalar(&path, k).map_err(bad);
         sim.flow.time = sc("time")?;

@@ -55,6 +55,7 @@ fn config(kind: Kind, agg: PathBuf, out: PathBuf, t_end: f64) -> RunConfig {
         out,
         young: None,
         blob_radius: shear_collide::run::defaults::blob_radius(),
+        forces: Default::default(),
     }
 }
 
@@ -74,10 +75,11 @@ fn a_32_cubed_pair_run_reaches_contact() {
     }
     let t = t_contact.expect("the copies touched before t = 10");
     println!("first cross-origin contact at t = {t:.3} (X0 = {:.3})", sim.x0);
-    // The default X0 aims at ballistic first contact at t = 5; this loose
-    // 40-particle tree stretches in the shear and touches earlier (measured
-    // t = 2.49), the study's G1 at D_a/Rg0 = 0.78 later (t ≈ 7.7 at 32³,
-    // slowed by the hydrodynamic interaction). Not at t = 0, and not never.
+    // The default X0 aims at ballistic first contact at t = 5 (here at the
+    // run's own offset 0.3); this loose 40-particle tree, aligned with its
+    // principal axes and with every secondary force on, touched at
+    // t = 5.94 (measured; before the alignment, at t = 2.49). Not at t = 0,
+    // and not never.
     assert!(t > 1.0 && t < 10.0, "first contact at t = {t}");
 }
 
@@ -274,4 +276,72 @@ fn the_default_x0_is_one_value_per_agglomerate() {
     // Without a reference offset, the run's own.
     assert_eq!(x0(0.8, None, None), mid);
     assert_eq!(x0(0.5, Some(0.8), Some(0.9)), 0.9);
+}
+
+/// METHODS §1.4: the fluid acceleration stage 2 gives the particles,
+/// against a closed form. `u = S y + A sin(κ (y + 2)) e^{−ν κ² t}`, κ = π/2,
+/// is an exact solution between the moving walls (no convective term, the
+/// wave vanishes at y = ±2), with `Du/Dt = −ν κ² A sin(κ (y + 2)) e^{−ν κ² t}`.
+/// At the second step the backward difference `(u¹ − u⁰)/Δt` plus the
+/// convective term must give it, far from the (small) agglomerate, to the
+/// solver's accuracy. Without the explicit filter that holds up to the
+/// walls; with it (q = 0.05, linearly extrapolated ghosts) the five nodes
+/// off each wall that the filter's ghosts reach change by more than the
+/// wave's decay (measured: up to 5 % of Du/Dt there), and Du/Dt shows it.
+/// With the secondary forces off nothing is formed.
+#[test]
+fn fluid_acceleration_of_a_decaying_wave_between_the_walls() {
+    let dir = tmp("accel");
+    let agg = small_agglomerate(&dir, 10);
+    let (a, kappa) = (0.05, std::f64::consts::FRAC_PI_2);
+    // Largest error (inside, and within the filter's reach of five nodes from a wall) and max |Du/Dt|.
+    let run = |filter_q: f64, out: &str| {
+        let mut cfg = config(Kind::Single, agg.clone(), dir.join(out), 1.0);
+        cfg.flow.nu = 0.01;
+        cfg.flow.filter_q = filter_q;
+        let mut sim = Simulation::new(cfg.clone()).unwrap();
+        let g = sim.flow.g;
+        let s_rate = cfg.flow.shear_rate();
+        let nu = cfg.flow.nu;
+        let wave = |y: f64, t: f64| a * (kappa * (y + 2.0)).sin() * (-nu * kappa * kappa * t).exp();
+        for ix in 0..g.nx {
+            for iy in 0..g.ny {
+                for iz in 0..g.nz {
+                    sim.flow.u[0][(ix * g.ny + iy) * g.nz + iz] = s_rate * g.y(iy) + wave(g.y(iy), 0.0);
+                }
+            }
+        }
+        sim.step().unwrap();
+        sim.step().unwrap();
+        let acc = sim.acceleration().expect("on by default");
+        // The backward difference approximates ∂u/∂t at t = Δt/2.
+        let (mut inner, mut wall, mut scale) = (0.0f64, 0.0f64, 0.0f64);
+        for ix in 0..g.nx {
+            for iy in 0..g.ny {
+                for iz in 0..g.nz {
+                    if g.x(ix).abs() < 1.0 && g.z(iz).abs() < 1.0 {
+                        continue; // near the agglomerate its reaction adds to the flow
+                    }
+                    let k = (ix * g.ny + iy) * g.nz + iz;
+                    let want = -nu * kappa * kappa * wave(g.y(iy), 0.5 * cfg.flow.dt);
+                    scale = scale.max(want.abs());
+                    let e = (acc[0][k] - want).abs().max(acc[1][k].abs()).max(acc[2][k].abs());
+                    if iy < 5 || iy + 5 >= g.ny {
+                        wall = wall.max(e);
+                    } else {
+                        inner = inner.max(e);
+                    }
+                }
+            }
+        }
+        (inner, wall, scale)
+    };
+    let (inner, wall, scale) = run(0.0, "a");
+    println!("Du/Dt of the decaying wave at 32³, no filter: max error {inner:.3e} inside, {wall:.3e} within 5 nodes of the walls, of max |Du/Dt| {scale:.3e}");
+    assert!(inner < 0.01 * scale && wall < 0.01 * scale, "{inner} {wall} against {scale}");
+    let (inner, wall, scale) = run(shear_collide::flow::FlowParams::study().filter_q, "b");
+    println!("with the study's filter: max error {inner:.3e} inside, {wall:.3e} within 5 nodes of the walls");
+    assert!(inner < 0.01 * scale, "{inner} against {scale}");
+    let off = Simulation::new(RunConfig { forces: data_schema::SecondaryForces::NONE, ..config(Kind::Single, agg.clone(), dir.join("c"), 1.0) }).unwrap();
+    assert!(off.acceleration().is_none());
 }

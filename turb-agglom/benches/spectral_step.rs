@@ -65,10 +65,11 @@ fn main() {
 fn bench_coupled(n: usize, pair: f64) {
     let p = NsParams { n, nu: 0.0067, dealias: Dealias::PhaseShift, viscous: Viscous::IntegratingFactor, power: 1.0, k_force: 2.5, cfl: 1.0, dt_max: 0.01, dt_fixed: None, seed: 1 };
     let mut ns = SpectralNs::new(p);
+    ns.track_acceleration();
     turb_agglom::turbulence::random_field(&mut ns, 1.3, 3.0, 1);
     let material = data_schema::Material { surface_energy: 0.0577, ..data_schema::Material::default() };
     let parts = turb_agglom::particles::seed_particles(46656, &material, 2).expect("seed");
-    let mut c = turb_agglom::particles::ParticleCoupling::new(parts, material, n, 0.0067, true, 1.0);
+    let mut c = turb_agglom::particles::ParticleCoupling::new(parts, material, n, 0.0067, true, 1.0, data_schema::SecondaryForces::ALL);
     ns.advance(Some(&mut c)).unwrap();
     let steps = if n >= 128 { 4 } else { 10 };
     ns.profile = Default::default();

@@ -71,6 +71,9 @@ pub struct TurbConfig {
     /// Blob radius of the particle–fluid coupling in units of Δx (METHODS §3).
     #[serde(default = "d::blob_radius")]
     pub blob_radius: f64,
+    /// The secondary fluid forces (METHODS §1.4; default: all four, as the study).
+    #[serde(default)]
+    pub forces: data_schema::SecondaryForces,
     /// Growth duration after seeding.
     #[serde(default = "d::grow_time")]
     pub grow_time: f64,

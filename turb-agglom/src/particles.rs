@@ -24,12 +24,12 @@ pub struct ParticleCoupling {
 }
 
 impl ParticleCoupling {
-    pub fn new(particles: Particles, material: data_schema::Material, grid: usize, nu: f64, two_way: bool, blob_radius: f64) -> Self {
+    pub fn new(particles: Particles, material: data_schema::Material, grid: usize, nu: f64, two_way: bool, blob_radius: f64, forces: data_schema::SecondaryForces) -> Self {
         let model = ContactModel::new(material);
         let dem = DemSystem::new(particles, model, Domain::periodic_cube(BOX), 0.5 * material.diameter);
         let g = UniformGrid::periodic_cube(grid, BOX);
         let exchange = Exchange::new(g, blob_radius * g.spacing[0], dem.len(), Exchange::collision_dt(&model, IMPACT_SPEED));
-        Self { fluid: FluidForceModel::new(nu * material.density_fluid, material.density_fluid), two_way, exchange, dem }
+        Self { fluid: FluidForceModel::with(nu * material.density_fluid, material.density_fluid, forces), two_way, exchange, dem }
     }
 
     /// Collision sub-step length.
@@ -44,8 +44,12 @@ impl ParticleCoupling {
 }
 
 impl Coupling for ParticleCoupling {
-    fn sample_and_advance(&mut self, shift: [f64; 3], u: [&[f64]; 3], w: [&[f64]; 3], dt: f64) -> Result<(), String> {
-        self.exchange.advance_particles(&mut self.dem, &self.fluid, Vec3::from(shift), u, w, dt).map_err(|e| e.to_string())
+    fn sample_and_advance(&mut self, shift: [f64; 3], u: [&[f64]; 3], w: [&[f64]; 3], accel: Option<[&[f64]; 3]>, dt: f64) -> Result<(), String> {
+        self.exchange.advance_particles(&mut self.dem, &self.fluid, Vec3::from(shift), u, w, accel, dt).map_err(|e| e.to_string())
+    }
+
+    fn needs_acceleration(&self) -> bool {
+        self.fluid.secondary().need_acceleration()
     }
 
     fn spread(&mut self, out: [&mut [f64]; 3]) -> bool {

@@ -140,9 +140,20 @@ impl TurbSim {
         Material { surface_energy: cfg.surface_energy, ..Material::default() }
     }
 
+    /// The spectral solver of a configuration; it keeps ∂u/∂t from the
+    /// start (spin-up included, so growth's first step has it) when the
+    /// secondary forces need `Du/Dt`.
+    fn solver(cfg: &TurbConfig) -> SpectralNs {
+        let mut ns = SpectralNs::new(Self::params(cfg));
+        if cfg.forces.need_acceleration() {
+            ns.track_acceleration();
+        }
+        ns
+    }
+
     /// A fresh spin-up from the random initial field.
     pub fn new_spinup(cfg: TurbConfig, out: &Path) -> Self {
-        let mut ns = SpectralNs::new(Self::params(&cfg));
+        let mut ns = Self::solver(&cfg);
         crate::turbulence::random_field(&mut ns, cfg.initial_u_rms, cfg.initial_k_peak, cfg.seed);
         Self { out: out.to_path_buf(), ns, parts: None, phase: Phase::Spinup, spin_rows: vec![], grow_rows: vec![], size_rows: vec![], spectrum_sum: vec![], spectrum_samples: 0, grow_t0: 0.0, callbacks: Callbacks::new(&cfg, 0.0), cfg }
     }
@@ -151,14 +162,14 @@ impl TurbSim {
     /// the fluid at their centres (Ω = 0: the viscous torque relaxes it in
     /// 0.3 τ_p).
     pub fn new_grow(cfg: TurbConfig, out: &Path, field: &Path) -> Result<Self, String> {
-        let mut ns = SpectralNs::new(Self::params(&cfg));
+        let mut ns = Self::solver(&cfg);
         let c = Checkpoint::read(field).map_err(err)?;
         load_field(&mut ns, &c, field, &cfg)?;
         let t0 = ns.time;
         let material = Self::material(&cfg);
         material.validate().map_err(|(f, p)| format!("material {f}: {p}"))?;
         let p = seed_particles(cfg.particles, &material, cfg.seed.wrapping_add(17))?;
-        let mut parts = ParticleCoupling::new(p, material, cfg.grid, cfg.nu, cfg.two_way, cfg.blob_radius);
+        let mut parts = ParticleCoupling::new(p, material, cfg.grid, cfg.nu, cfg.two_way, cfg.blob_radius, cfg.forces);
         let mut u: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; ns.fft.physical_len()]);
         ns.velocity(&mut u);
         let up = parts.velocity_at([&u[0], &u[1], &u[2]]);
@@ -385,7 +396,7 @@ impl TurbSim {
             for x in &pos {
                 p.push(*x, material.radius(), &material, 0);
             }
-            let mut parts = ParticleCoupling::new(p, material, sim.cfg.grid, sim.cfg.nu, sim.cfg.two_way, sim.cfg.blob_radius);
+            let mut parts = ParticleCoupling::new(p, material, sim.cfg.grid, sim.cfg.nu, sim.cfg.two_way, sim.cfg.blob_radius, sim.cfg.forces);
             dem::io::restore_state(&mut parts.dem, &c, &path)?;
             parts.exchange.impulse = dem::io::unflat(c.f64s(&path, "impulse", Some(3 * n)).map_err(bad)?);
             parts.exchange.n_sub = c.scalar(&path, "n_sub").map_err(bad)? as usize;
@@ -479,6 +490,13 @@ fn field_into(ns: &SpectralNs, c: &mut Checkpoint, cfg: &TurbConfig) {
     for (k, v) in cfg.field_params().into_iter().chain([("time", ns.time), ("step", ns.step as f64), ("dt", ns.dt), ("seed", cfg.seed as f64)]) {
         c.scalars.insert(k.into(), v);
     }
+    // The last step's start, for ∂u/∂t (when tracked).
+    if let Some(d) = &ns.dudt {
+        for k in 0..3 {
+            c.f64s.insert(format!("u_hat_prev{k}"), d.prev[k].iter().flat_map(|v| [v.re, v.im]).collect());
+        }
+        c.scalars.insert("dt_prev".into(), d.dt_prev);
+    }
 }
 
 fn load_field(ns: &mut SpectralNs, c: &Checkpoint, path: &Path, cfg: &TurbConfig) -> Result<(), String> {
@@ -499,5 +517,16 @@ fn load_field(ns: &mut SpectralNs, c: &Checkpoint, path: &Path, cfg: &TurbConfig
     ns.time = c.scalar(path, "time").map_err(bad)?;
     ns.step = c.scalar(path, "step").map_err(bad)? as u64;
     ns.dt = c.scalar(path, "dt").map_err(bad)?;
+    // ∂u/∂t's last step, when tracked and stored (a field spun up without
+    // it starts with ∂u/∂t = 0).
+    if let (Some(d), Some(dt_prev)) = (&mut ns.dudt, c.scalars.get("dt_prev")) {
+        for k in 0..3 {
+            let v = c.f64s(path, &format!("u_hat_prev{k}"), Some(2 * len)).map_err(bad)?;
+            for (m, z) in d.prev[k].iter_mut().enumerate() {
+                *z = C64::new(v[2 * m], v[2 * m + 1]);
+            }
+        }
+        d.dt_prev = *dt_prev;
+    }
     Ok(())
 }

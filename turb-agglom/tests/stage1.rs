@@ -35,7 +35,9 @@ fn two_way_coupling_conserves_total_momentum() {
         for v in parts_p.vel.iter_mut() {
             *v = Vec3::new(1.0, 0.0, 0.0) + rng.vec(0.5);
         }
-        let mut parts = ParticleCoupling::new(parts_p, material, 16, 0.05, true, 1.0);
+        // Every secondary force on, Du/Dt included.
+        ns.track_acceleration();
+        let mut parts = ParticleCoupling::new(parts_p, material, 16, 0.05, true, 1.0, data_schema::SecondaryForces::ALL);
         let rho_f = material.density_fluid;
         let total = |ns: &SpectralNs, parts: &ParticleCoupling| -> Vec3 { Vec3::from(ns.mean_velocity()) * (rho_f * BOX.powi(3)) + parts.dem.particles.momentum() };
         let scale: f64 = parts.dem.particles.vel.iter().zip(&parts.dem.particles.mass).map(|(v, m)| m * v.norm()).sum();

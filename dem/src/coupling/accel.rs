@@ -14,7 +14,7 @@ use rayon::prelude::*;
 /// `out_i += u_j ∂_j u_i` at every node of `grid` (all arrays in the grid's
 /// layout, x slowest).
 pub fn add_convective(grid: &UniformGrid, u: [&[f64]; 3], out: [&mut [f64]; 3]) {
-    let [nx, ny, nz] = grid.n;
+    let [_, ny, nz] = grid.n;
     let slab = ny * nz;
     for c in 0..3 {
         assert_eq!(u[c].len(), grid.len(), "velocity field size");

@@ -81,8 +81,14 @@ pub const BOX: f64 = 2.0 * std::f64::consts::PI;
 /// RK stage, with u and ω on the grid shifted by `shift` (node j at
 /// `j Δx + shift`).
 pub trait Coupling {
-    /// Sample u and ω at the particles and advance them over `dt`.
-    fn sample_and_advance(&mut self, shift: [f64; 3], u: [&[f64]; 3], w: [&[f64]; 3], dt: f64) -> Result<(), String>;
+    /// Sample u, ω and (when [`Coupling::needs_acceleration`] and the
+    /// solver tracks it, [`SpectralNs::track_acceleration`]) the fluid
+    /// acceleration `Du/Dt` at the particles and advance them over `dt`.
+    fn sample_and_advance(&mut self, shift: [f64; 3], u: [&[f64]; 3], w: [&[f64]; 3], accel: Option<[&[f64]; 3]>, dt: f64) -> Result<(), String>;
+    /// Whether the particles' forces need `Du/Dt` (pressure gradient, added mass).
+    fn needs_acceleration(&self) -> bool {
+        false
+    }
     /// Write the body force per unit mass on the shifted grid into `out`;
     /// false: no force (one-way coupling).
     fn spread(&mut self, out: [&mut [f64]; 3]) -> bool;
@@ -178,6 +184,25 @@ pub struct SpectralNs {
     cfl_rows: Vec<[AtomicU64; 3]>,
     /// Wall time spent per part of the stages (for `make bench`).
     pub profile: StageProfile,
+    /// `∂u/∂t` for the particles' `Du/Dt` (None: not tracked).
+    pub dudt: Option<TimeDerivative>,
+}
+
+/// The time derivative of the velocity at the start of a step, for the
+/// particles' `Du/Dt` (METHODS §1.4): `(ûⁿ − ûⁿ⁻¹)/Δtₙ₋₁` from the last
+/// two steps' coefficients (backward, first order; zero at the first
+/// tracked step), transformed onto the particles' shifted grid at the first
+/// stage, where the convective term `(u·∇)u` is added on the grid
+/// ([`dem::coupling::accel::add_convective`]).
+pub struct TimeDerivative {
+    /// `ûⁿ⁻¹` (the state at the start of the last step).
+    pub prev: [Vec<C64>; 3],
+    /// Δt of the last step (0: no last step yet).
+    pub dt_prev: f64,
+    /// `(ûⁿ − ûⁿ⁻¹)/Δtₙ₋₁` of the current step.
+    rate: [Vec<C64>; 3],
+    /// `Du/Dt` on the shifted grid of the first stage.
+    accel: [Vec<f64>; 3],
 }
 
 /// Accumulated wall time (seconds) of the parts of the RK stages.
@@ -225,6 +250,7 @@ impl SpectralNs {
             dt_cap: f64::INFINITY,
             cfl_rows: (0..p.n).map(|_| Default::default()).collect(),
             profile: StageProfile::default(),
+            dudt: None,
             fft,
         };
         let n = p.n;
@@ -423,6 +449,16 @@ impl SpectralNs {
         }
     }
 
+    /// Keep `∂u/∂t` from now on, so a coupling that asks for it gets
+    /// `Du/Dt` ([`TimeDerivative`]; the first step after this has ∂u/∂t = 0).
+    pub fn track_acceleration(&mut self) {
+        if self.dudt.is_none() {
+            let (ls, lp) = (self.fft.spectral_len(), self.fft.physical_len());
+            let z = || dem::mem::field_vec(ls, C64::default());
+            self.dudt = Some(TimeDerivative { prev: [z(), z(), z()], dt_prev: 0.0, rate: [z(), z(), z()], accel: std::array::from_fn(|_| dem::mem::field_vec(lp, 0.0)) });
+        }
+    }
+
     /// One RK4 step. `coupling` (if any) is called at the first stage.
     pub fn advance(&mut self, coupling: Option<&mut dyn Coupling>) -> Result<(), String> {
         self.advance_capped(f64::INFINITY, coupling)
@@ -432,10 +468,24 @@ impl SpectralNs {
     /// (a run ending at a given time caps the last steps by what is left).
     pub fn advance_capped(&mut self, dt_cap: f64, mut coupling: Option<&mut dyn Coupling>) -> Result<(), String> {
         self.dt_cap = dt_cap;
+        if let Some(d) = &mut self.dudt {
+            let inv = if d.dt_prev > 0.0 { 1.0 / d.dt_prev } else { 0.0 };
+            for c in 0..3 {
+                d.rate[c].par_chunks_mut(4096).zip(d.prev[c].par_chunks_mut(4096)).zip(self.u_hat[c].par_chunks(4096)).for_each(|((r, p), u)| {
+                    for ((r, p), u) in r.iter_mut().zip(p.iter_mut()).zip(u) {
+                        *r = (*u - *p) * inv;
+                        *p = *u;
+                    }
+                });
+            }
+        }
         let shifts = self.shifts();
         for s in 0..4 {
             let c = if s == 0 { coupling.take() } else { None };
             self.stage(s, shifts[s % 2], c)?;
+        }
+        if let Some(d) = &mut self.dudt {
+            d.dt_prev = self.dt;
         }
         self.time += self.dt;
         self.step += 1;
@@ -677,8 +727,15 @@ impl SpectralNs {
         self.dt = self.cfl_dt()?;
         let tp = std::time::Instant::now();
         self.profile.cfl += (tp - t2).as_secs_f64();
+        if cp.needs_acceleration() {
+            self.acceleration_on_grid();
+        }
         let [u0, u1, u2, w0, w1, w2] = &self.phys;
-        cp.sample_and_advance(shift, [u0, u1, u2], [w0, w1, w2], self.dt)?;
+        let accel = match &self.dudt {
+            Some(d) if cp.needs_acceleration() => Some([d.accel[0].as_slice(), &d.accel[1], &d.accel[2]]),
+            _ => None,
+        };
+        cp.sample_and_advance(shift, [u0, u1, u2], [w0, w1, w2], accel, self.dt)?;
         let [f0, f1, f2] = &mut self.fphys;
         if cp.spread([f0, f1, f2]) {
             self.fp_on = true;
@@ -695,6 +752,39 @@ impl SpectralNs {
         });
         self.profile.slabs += t4.elapsed().as_secs_f64();
         Ok(())
+    }
+
+    /// `Du/Dt` on the first stage's shifted grid (phase factors set):
+    /// `∂u/∂t` from [`TimeDerivative`]'s rate through three inverse
+    /// transforms, plus `(u·∇)u` from the grid velocity in `phys`. Nothing
+    /// without [`SpectralNs::track_acceleration`].
+    fn acceleration_on_grid(&mut self) {
+        let Some(d) = &mut self.dudt else { return };
+        let n = self.p.n;
+        {
+            let (phase, line_kept, rate) = (&self.phase, &self.line_kept, &d.rate);
+            let [w0, w1, w2, ..] = &mut self.wk;
+            self.fft.inverse_x_with::<3>([w0, w1, w2], |kz, ky, lines| {
+                if !line_kept[kz * n + ky] {
+                    return false;
+                }
+                let pyz = phase[1][ky] * phase[2][kz];
+                let base = (kz * n + ky) * n;
+                for kx in 0..n {
+                    let ph = phase[0][kx] * pyz;
+                    for c in 0..3 {
+                        lines[c][kx] = rate[c][base + kx] * ph;
+                    }
+                }
+                true
+            });
+        }
+        for c in 0..3 {
+            self.fft.inverse_yz(&self.wk[c], &mut d.accel[c]);
+        }
+        let g = dem::grid::UniformGrid::periodic_cube(n, 2.0 * std::f64::consts::PI);
+        let [a0, a1, a2] = &mut d.accel;
+        dem::coupling::accel::add_convective(&g, [&self.phys[0], &self.phys[1], &self.phys[2]], [a0, a1, a2]);
     }
 
     /// The spectrum of the particles' body force in `fphys` (on the
@@ -828,12 +918,82 @@ mod tests {
     /// through grid fields at its first stage.
     struct Inert;
     impl Coupling for Inert {
-        fn sample_and_advance(&mut self, _: [f64; 3], _: [&[f64]; 3], _: [&[f64]; 3], _: f64) -> Result<(), String> {
+        fn sample_and_advance(&mut self, _: [f64; 3], _: [&[f64]; 3], _: [&[f64]; 3], _: Option<[&[f64]; 3]>, _: f64) -> Result<(), String> {
             Ok(())
         }
         fn spread(&mut self, _: [&mut [f64]; 3]) -> bool {
             false
         }
+    }
+
+    /// Records the largest error of the `Du/Dt` it is given against the
+    /// decaying Taylor–Green vortex `u = F(t) (sin x cos y, −cos x sin y, 0)`,
+    /// `F = e^{−2νt}`, for which `Du/Dt = −2ν u + F² (½ sin 2x, ½ sin 2y, 0)`
+    /// (the convective term is a pure gradient, so the vortex stays exact).
+    struct TaylorGreenCheck {
+        nu: f64,
+        n: usize,
+        t: f64,
+        got: Option<f64>,
+        scale: f64,
+    }
+    impl Coupling for TaylorGreenCheck {
+        fn sample_and_advance(&mut self, shift: [f64; 3], _: [&[f64]; 3], _: [&[f64]; 3], accel: Option<[&[f64]; 3]>, _: f64) -> Result<(), String> {
+            let a = accel.expect("Du/Dt is given when asked for");
+            let (n, h) = (self.n, BOX / self.n as f64);
+            let f = (-2.0 * self.nu * self.t).exp();
+            let (mut err, mut scale) = (0.0f64, 0.0f64);
+            for ix in 0..n {
+                for iy in 0..n {
+                    for iz in 0..n {
+                        let (x, y) = (ix as f64 * h + shift[0], iy as f64 * h + shift[1]);
+                        let u = [f * x.sin() * y.cos(), -f * x.cos() * y.sin(), 0.0];
+                        let want = [-2.0 * self.nu * u[0] + f * f * 0.5 * (2.0 * x).sin(), -2.0 * self.nu * u[1] + f * f * 0.5 * (2.0 * y).sin(), 0.0];
+                        let k = (ix * n + iy) * n + iz;
+                        for c in 0..3 {
+                            err = err.max((a[c][k] - want[c]).abs());
+                            scale = scale.max(want[c].abs());
+                        }
+                    }
+                }
+            }
+            self.got = Some(err);
+            self.scale = scale;
+            Ok(())
+        }
+        fn spread(&mut self, _: [&mut [f64]; 3]) -> bool {
+            false
+        }
+        fn needs_acceleration(&self) -> bool {
+            true
+        }
+    }
+
+    /// METHODS §1.4: the fluid acceleration stage 1 gives the particles, on
+    /// the phase-shifted grid, against the closed form of the decaying
+    /// Taylor–Green vortex: second order in space (the convective term's
+    /// centred differences), the time derivative from the last two steps.
+    #[test]
+    fn fluid_acceleration_of_the_taylor_green_vortex() {
+        let run = |n: usize| {
+            let nu = 0.1;
+            let p = NsParams { n, nu, dealias: Dealias::PhaseShift, viscous: Viscous::IntegratingFactor, power: 0.0, k_force: 1.5, cfl: 0.5, dt_max: 0.005, dt_fixed: Some(0.005), seed: 2 };
+            let mut ns = SpectralNs::new(p);
+            let h = BOX / n as f64;
+            let field = |f: &dyn Fn(f64, f64) -> f64| -> Vec<f64> { (0..n * n * n).map(|k| f((k / (n * n)) as f64 * h, ((k / n) % n) as f64 * h)).collect() };
+            let (u, v, w) = (field(&|x, y| x.sin() * y.cos()), field(&|x, y| -x.cos() * y.sin()), vec![0.0; n * n * n]);
+            ns.set_velocity([&u, &v, &w]);
+            ns.track_acceleration();
+            ns.advance(None).unwrap();
+            let mut check = TaylorGreenCheck { nu, n, t: ns.time, got: None, scale: 0.0 };
+            ns.advance(Some(&mut check)).unwrap();
+            (check.got.unwrap(), check.scale)
+        };
+        let (e16, s16) = run(16);
+        let (e32, _) = run(32);
+        println!("Du/Dt of the Taylor–Green vortex: max error 16³ {e16:.3e}, 32³ {e32:.3e} (max |Du/Dt| {s16:.3})");
+        assert!(e16 / e32 > 3.5, "second order: {e16} → {e32}");
+        assert!(e32 < 0.02 * s16, "{e32} against {s16}");
     }
 
     #[test]
