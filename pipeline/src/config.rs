@@ -114,9 +114,10 @@ pub struct Stage2 {
     pub field_times: Vec<f64>,
     #[serde(default = "shear_collide::run::defaults::checkpoint_every")]
     pub checkpoint_every: u64,
-    /// Blob radius of the coupling in units of Δx (METHODS §3).
-    #[serde(default = "shear_collide::run::defaults::blob_radius")]
-    pub blob_radius: f64,
+    /// Blob radius of the coupling in units of Δx (METHODS §3; default: the
+    /// same length on every grid, 6 Δx at 128³, `shear_collide::run::defaults`).
+    #[serde(default)]
+    pub blob_radius: Option<f64>,
     /// The secondary fluid forces (METHODS §1.4; default: all four, as the
     /// study), e.g. `{"saffman": false}`.
     #[serde(default)]

@@ -63,7 +63,7 @@ fn main() {
                     field_times: vec![],
                     out,
                     young: None,
-                    blob_radius: shear_collide::run::defaults::blob_radius(),
+                    blob_radius: None,
                     forces: Default::default(),
                 };
                 let mut sim = Simulation::new(cfg).expect("bench simulation");

@@ -89,9 +89,9 @@ struct Common {
     /// Young's modulus override (default: the agglomerate file's).
     #[arg(long)]
     young: Option<f64>,
-    /// Blob radius of the particle–fluid coupling, in units of Δx (METHODS §3).
-    #[arg(long, default_value_t = defaults::blob_radius())]
-    blob_radius: f64,
+    /// Blob radius of the particle–fluid coupling, in units of Δx (METHODS §3; default: 6 at 128³, the same length on other grids, so ε > 0.9 at the study's agglomerates).
+    #[arg(long)]
+    blob_radius: Option<f64>,
     /// Secondary fluid forces (METHODS §1.4): all (the study), none, or a comma-separated list of added_mass, pressure_gradient, saffman, magnus.
     #[arg(long, default_value = "all", value_parser = data_schema::SecondaryForces::parse_list)]
     forces: data_schema::SecondaryForces,

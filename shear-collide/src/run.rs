@@ -72,10 +72,17 @@ pub mod defaults {
     pub fn case() -> String {
         "custom".into()
     }
-    /// Blob radius R of the coupling in units of the grid spacing Δx
-    /// (METHODS §3).
-    pub fn blob_radius() -> f64 {
-        1.0
+    /// The default blob radius of the coupling (METHODS §3) as a length:
+    /// 6 Δx of the study's 128³ grid, the smallest multiple of Δx at which
+    /// ε = 1 − c stays above 0.9 at every particle of the study's three
+    /// agglomerates (measured with `void-fraction`: minimum 0.935, 0.942,
+    /// 0.913 for G1–G3 at 128³; 5 Δx leaves G3 at 0.885; docs/blob-radius.md).
+    pub const BLOB_RADIUS: f64 = 6.0 * 4.0 / 128.0;
+
+    /// The default blob radius in units of Δx of a `grid`³ run: the same
+    /// length [`BLOB_RADIUS`] on every grid (6 at 128³, 3 at 64³, 1.5 at 32³).
+    pub fn blob_radius(grid: usize) -> f64 {
+        BLOB_RADIUS * grid as f64 / (2.0 * crate::operators::ShearGrid::HALF)
     }
 }
 
@@ -160,12 +167,21 @@ pub struct RunConfig {
     /// Young's modulus override (None: the agglomerate file's).
     #[serde(default)]
     pub young: Option<f64>,
-    /// Blob radius of the coupling in units of Δx (METHODS §3).
-    #[serde(default = "defaults::blob_radius")]
-    pub blob_radius: f64,
+    /// Blob radius of the coupling in units of Δx (METHODS §3); None:
+    /// [`defaults::blob_radius`] of the grid ([`RunConfig::blob_radius_dx`]).
+    #[serde(default)]
+    pub blob_radius: Option<f64>,
     /// The secondary fluid forces (METHODS §1.4; default: all, as the study).
     #[serde(default)]
     pub forces: SecondaryForces,
+}
+
+impl RunConfig {
+    /// The blob radius in units of Δx: the configured one, or the default
+    /// length of [`defaults::BLOB_RADIUS`] on this grid.
+    pub fn blob_radius_dx(&self) -> f64 {
+        self.blob_radius.unwrap_or_else(|| defaults::blob_radius(self.grid))
+    }
 }
 
 /// What went wrong in a run.
@@ -309,8 +325,9 @@ impl Simulation {
                 return Err(RunError::Input(format!("the two copies touch at t = 0 ({cross} contacts): choose a larger --x0")));
             }
         }
-        check_blob_radius(&g, cfg.blob_radius)?;
-        let exchange = Exchange::new(g.uniform_grid(), cfg.blob_radius * g.hx, dem.len(), Exchange::collision_dt(&model, 2.0 * cfg.flow.wall_speed));
+        let blob_radius = cfg.blob_radius_dx();
+        check_blob_radius(&g, blob_radius)?;
+        let exchange = Exchange::new(g.uniform_grid(), blob_radius * g.hx, dem.len(), Exchange::collision_dt(&model, 2.0 * cfg.flow.wall_speed));
         let mut flow = FlowSolver::new(g, cfg.flow);
         flow.set_couette();
         let info = RunInfo {
@@ -324,7 +341,7 @@ impl Simulation {
                 grid: cfg.grid as u32,
                 t_end: cfg.t_end,
                 young: material.young,
-                blob_radius: cfg.blob_radius,
+                blob_radius,
                 secondary_forces: cfg.forces,
             }
             .to_json(),

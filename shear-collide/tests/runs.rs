@@ -54,7 +54,7 @@ fn config(kind: Kind, agg: PathBuf, out: PathBuf, t_end: f64) -> RunConfig {
         field_times: vec![],
         out,
         young: None,
-        blob_radius: shear_collide::run::defaults::blob_radius(),
+        blob_radius: None,
         forces: Default::default(),
     }
 }
@@ -141,12 +141,13 @@ fn a_single_run_writes_a_readable_run_file() {
     // ε = 1 − c at the particles, recorded with every diagnostics row: at
     // t = 0 the value `void-fraction` gives for the agglomerate, and it is
     // below 1 (the particles' own volume) and above the floor.
-    let at_start = shear_collide::run::void_fraction_of(&dir.join("small.h5"), 32, &[1.0]).unwrap()[0].1;
+    let at_start = shear_collide::run::void_fraction_of(&dir.join("small.h5"), 32, &[1.5]).unwrap()[0].1;
     assert!((r.global[0].eps_min - at_start.min).abs() < 1e-12 && (r.global[0].eps_mean - at_start.mean).abs() < 1e-12);
     for g in &r.global {
         assert!(g.eps_min > 0.05 && g.eps_min <= g.eps_mean && g.eps_mean < 1.0, "{g:?}");
     }
-    assert_eq!(data_schema::RunConfigRecord::parse(&path, &r.info.config).unwrap().blob_radius, 1.0);
+    // The default blob radius: 6 Δx of 128³, 1.5 Δx at 32³.
+    assert_eq!(data_schema::RunConfigRecord::parse(&path, &r.info.config).unwrap().blob_radius, 1.5);
     // The agglomerate starts in rigid rotation at −S/2 and keeps rotating with the flow.
     let s = &r.snapshots[0];
     assert_eq!(s.position.len(), 30);
