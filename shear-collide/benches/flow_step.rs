@@ -46,38 +46,48 @@ fn main() {
                     s.jacobi_sweeps as f64 / (9.0 * (steps + 1) as f64),
                     100.0 * s.extra_sweep_solves as f64 / (9.0 * (steps + 1) as f64)
                 );
-                let out = std::env::temp_dir().join(format!("agglo-bench-run-{}", std::process::id()));
-                let cfg = RunConfig {
-                    case: "bench".into(),
-                    kind: Kind::Single,
-                    agglomerate: agglomerate_file(),
-                    ad: 999.0,
-                    da_over_rg0: 0.0,
-                    x0: None,
-                    x0_offset: None,
-                    grid: n,
-                    flow: FlowParams::study(),
-                    t_end: 1.0,
-                    diag_every: 1.0,
-                    snapshot_every: 1.0,
-                    field_times: vec![],
-                    out,
-                    young: None,
-                    blob_radius: None,
-                    forces: Default::default(),
-                };
-                let mut sim = Simulation::new(cfg).expect("bench simulation");
-                sim.step().unwrap();
-                let t0 = Instant::now();
-                for _ in 0..steps {
+                // Four-way coupled: the blob radius of earlier builds (Δx)
+                // without and with the secondary forces, then the defaults.
+                let variants: [(&str, Option<f64>, data_schema::SecondaryForces); 3] = [
+                    ("R = Δx, drag + torque", Some(1.0), data_schema::SecondaryForces::NONE),
+                    ("R = Δx, all forces   ", Some(1.0), data_schema::SecondaryForces::ALL),
+                    ("defaults             ", None, data_schema::SecondaryForces::ALL),
+                ];
+                for (name, blob_radius, forces) in variants {
+                    let out = std::env::temp_dir().join(format!("agglo-bench-run-{}", std::process::id()));
+                    let cfg = RunConfig {
+                        case: "bench".into(),
+                        kind: Kind::Single,
+                        agglomerate: agglomerate_file(),
+                        ad: 999.0,
+                        da_over_rg0: 0.0,
+                        x0: None,
+                        x0_offset: None,
+                        grid: n,
+                        flow: FlowParams::study(),
+                        t_end: 1.0,
+                        diag_every: 1.0,
+                        snapshot_every: 1.0,
+                        field_times: vec![],
+                        out,
+                        young: None,
+                        blob_radius,
+                        forces,
+                    };
+                    let r = cfg.blob_radius_dx();
+                    let mut sim = Simulation::new(cfg).expect("bench simulation");
                     sim.step().unwrap();
+                    let t0 = Instant::now();
+                    for _ in 0..steps {
+                        sim.step().unwrap();
+                    }
+                    let per = t0.elapsed().as_secs_f64() / steps as f64;
+                    println!(
+                        "  {n}³  threads={threads}  577 particles, {name} (R = {r:.2} Δx)  {per:.4} s/step  ({:.1} min for a 6000-step case; {} collision sub-steps per step)",
+                        per * 6000.0 / 60.0,
+                        sim.n_sub()
+                    );
                 }
-                let per = t0.elapsed().as_secs_f64() / steps as f64;
-                println!(
-                    "  {n}³  threads={threads}  with 577 particles     {per:.4} s/step  ({:.1} min for a 6000-step case; {} collision sub-steps per step)",
-                    per * 6000.0 / 60.0,
-                    sim.n_sub()
-                );
             });
         }
     }

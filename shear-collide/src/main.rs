@@ -224,14 +224,16 @@ fn main() -> ExitCode {
         }
     };
     eprintln!(
-        "shear-collide {}: {} particles, Rg0/d = {:.3}, γ = {:.5}, X0 = {:.3}, grid {}³, {} collision sub-steps per fluid step",
+        "shear-collide {}: {} particles, Rg0/d = {:.3}, γ = {:.5}{}, grid {}³, blob radius {:.3} Δx, {} collision sub-steps per fluid step; secondary forces: {}",
         sim.record.info.kind,
         sim.dem.len(),
         sim.rg0 / sim.dem.model.material.diameter,
         sim.gamma,
-        sim.x0,
+        if sim.cfg.kind == Kind::Pair { format!(", X0 = {:.3}", sim.x0) } else { String::new() },
         sim.cfg.grid,
-        sim.n_sub()
+        sim.cfg.blob_radius_dx(),
+        sim.n_sub(),
+        sim.cfg.forces.describe()
     );
     let t_end = sim.cfg.t_end;
     let start = Instant::now();
