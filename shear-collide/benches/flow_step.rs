@@ -1,6 +1,7 @@
 //! Shear-flow solver throughput: seconds per time step (three RK3 substeps,
 //! 12 exact solves, the filter) at the stated grid sizes, on 1 and 2 threads.
-//! `make bench` runs it; `FLOW_BENCH_N=64,128` chooses the sizes.
+//! `make bench` runs it; `FLOW_BENCH_N=64,128` chooses the sizes,
+//! `FLOW_BENCH_THREADS=1,2` the thread counts, `FLOW_BENCH_STEPS` the timed steps.
 use shear_collide::flow::{FlowParams, FlowSolver};
 use shear_collide::operators::ShearGrid;
 use shear_collide::run::{Kind, RunConfig, Simulation};
@@ -20,9 +21,11 @@ fn agglomerate_file() -> std::path::PathBuf {
 
 fn main() {
     let sizes: Vec<usize> = std::env::var("FLOW_BENCH_N").ok().map(|s| s.split(',').filter_map(|v| v.trim().parse().ok()).collect()).unwrap_or_else(|| vec![64, 128]);
+    let threads: Vec<usize> = std::env::var("FLOW_BENCH_THREADS").ok().map(|s| s.split(',').filter_map(|v| v.trim().parse().ok()).collect()).unwrap_or_else(|| vec![1, 2]);
+    let steps_override: Option<usize> = std::env::var("FLOW_BENCH_STEPS").ok().and_then(|s| s.trim().parse().ok());
     println!("shear-flow solver: seconds per time step (RK3 + CN, 10th-order convection, filter), fluid alone and four-way coupled");
     for &n in &sizes {
-        for threads in [1, 2] {
+        for threads in threads.iter().copied() {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
             pool.install(|| {
                 let g = ShearGrid::cube(n).unwrap();
@@ -34,7 +37,7 @@ fn main() {
                 }
                 s.apply_wall_values();
                 s.advance();
-                let steps = if n >= 128 { 4 } else { 10 };
+                let steps = steps_override.unwrap_or(if n >= 128 { 4 } else { 10 });
                 let t0 = Instant::now();
                 for _ in 0..steps {
                     s.advance();

@@ -398,18 +398,11 @@ impl Simulation {
         vorticity(&self.flow.g, &self.flow.u, &mut self.vort);
         let dt = self.cfg.flow.dt;
         if self.fluid_model.secondary().need_acceleration() {
-            let inv = 1.0 / dt;
-            for c in 0..3 {
-                let (a, u, p) = (&mut self.accel[c], &self.flow.u[c], &self.u_prev[c]);
-                a.par_chunks_mut(4096).zip(u.par_chunks(4096)).zip(p.par_chunks(4096)).for_each(|((a, u), p)| {
-                    for ((a, u), p) in a.iter_mut().zip(u).zip(p) {
-                        *a = (u - p) * inv;
-                    }
-                });
-            }
+            // Du/Dt, and uⁿ kept as the next step's uⁿ⁻¹, in one pass.
             let [a0, a1, a2] = &mut self.accel;
+            let [p0, p1, p2] = &mut self.u_prev;
             let [u0, u1, u2] = &self.flow.u;
-            dem::coupling::accel::add_convective(&self.flow.g.uniform_grid(), [u0, u1, u2], [a0, a1, a2]);
+            dem::coupling::accel::backward_acceleration(&self.flow.g.uniform_grid(), [u0, u1, u2], [p0, p1, p2], 1.0 / dt, [a0, a1, a2]);
         }
         let ([u0, u1, u2], [w0, w1, w2]) = (&self.flow.u, &self.vort);
         let accel = if self.fluid_model.secondary().need_acceleration() {
@@ -422,11 +415,6 @@ impl Simulation {
         self.exchange
             .advance_particles(&mut self.dem, &self.fluid_model, Vec3::zeros(), [u0, u1, u2], [w0, w1, w2], accel, dt)
             .map_err(|e| RunError::BlowUp(format!("step {step}, t = {time:.4}: {e}")))?;
-        if self.fluid_model.secondary().need_acceleration() {
-            for c in 0..3 {
-                self.u_prev[c].copy_from_slice(&self.flow.u[c]);
-            }
-        }
         let [f0, f1, f2] = &mut self.flow.body_force;
         self.exchange.spread_reaction(self.fluid_model.density, [f0, f1, f2]);
         self.flow.advance();

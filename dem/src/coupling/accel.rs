@@ -14,6 +14,17 @@ use rayon::prelude::*;
 /// `out_i += u_j ∂_j u_i` at every node of `grid` (all arrays in the grid's
 /// layout, x slowest).
 pub fn add_convective(grid: &UniformGrid, u: [&[f64]; 3], out: [&mut [f64]; 3]) {
+    convective_pass(grid, u, None, out);
+}
+
+/// `out_i = (u_i − prev_i)/Δt + u_j ∂_j u_i` (with `inv_dt` = 1/Δt), then
+/// `prev = u`, in one pass: the backward-difference `Du/Dt` of stage 2,
+/// leaving `prev` ready for the next step.
+pub fn backward_acceleration(grid: &UniformGrid, u: [&[f64]; 3], prev: [&mut [f64]; 3], inv_dt: f64, out: [&mut [f64]; 3]) {
+    convective_pass(grid, u, Some((prev, inv_dt)), out);
+}
+
+fn convective_pass(grid: &UniformGrid, u: [&[f64]; 3], prev: Option<([&mut [f64]; 3], f64)>, out: [&mut [f64]; 3]) {
     let [_, ny, nz] = grid.n;
     let slab = ny * nz;
     for c in 0..3 {
@@ -37,28 +48,58 @@ pub fn add_convective(grid: &UniformGrid, u: [&[f64]; 3], out: [&mut [f64]; 3]) 
         }
     };
     let [o0, o1, o2] = out;
-    o0.par_chunks_mut(slab).zip(o1.par_chunks_mut(slab)).zip(o2.par_chunks_mut(slab)).enumerate().for_each(|(ix, ((a0, a1), a2))| {
+    let (prev, inv_dt) = match prev {
+        Some(([p0, p1, p2], inv)) => {
+            for p in [&p0, &p1, &p2] {
+                assert_eq!(p.len(), grid.len(), "previous velocity field size");
+            }
+            (Some([p0, p1, p2]), inv)
+        }
+        None => (None, 0.0),
+    };
+    // Per x slab: the previous velocity's slabs, when given.
+    let mut prev_slabs: Vec<Option<[&mut [f64]; 3]>> = match prev {
+        Some([p0, p1, p2]) => p0.chunks_mut(slab).zip(p1.chunks_mut(slab)).zip(p2.chunks_mut(slab)).map(|((a, b), c)| Some([a, b, c])).collect(),
+        None => (0..grid.n[0]).map(|_| None).collect(),
+    };
+    o0.par_chunks_mut(slab).zip(o1.par_chunks_mut(slab)).zip(o2.par_chunks_mut(slab)).zip(prev_slabs.par_iter_mut()).enumerate().for_each(|(ix, (((a0, a1), a2), pv))| {
         let (xs, xw) = stencil(0, ix);
+        // The z stencils of the two end nodes (the rest are centred).
+        let (z_first, z_last) = (stencil(2, 0), stencil(2, nz - 1));
+        let inv_hz = 0.5 / grid.spacing[2];
+        let outs = [a0, a1, a2];
         for iy in 0..ny {
             let (ys, yw) = stencil(1, iy);
-            for iz in 0..nz {
-                let (zs, zw) = stencil(2, iz);
-                let k = (ix * ny + iy) * nz + iz;
-                let vel = [u[0][k], u[1][k], u[2][k]];
-                let mut conv = [0.0; 3];
-                for (c, f) in u.iter().enumerate() {
-                    let mut d = [0.0; 3];
-                    for q in 0..3 {
-                        d[0] += xw[q] * f[(xs[q] * ny + iy) * nz + iz];
-                        d[1] += yw[q] * f[(ix * ny + ys[q]) * nz + iz];
-                        d[2] += zw[q] * f[(ix * ny + iy) * nz + zs[q]];
-                    }
-                    conv[c] = vel[0] * d[0] + vel[1] * d[1] + vel[2] * d[2];
+            // The z line of node (x, y, ·).
+            let line = |x: usize, y: usize| -> std::ops::Range<usize> { (x * ny + y) * nz..(x * ny + y + 1) * nz };
+            let own = line(ix, iy);
+            let vel: [&[f64]; 3] = std::array::from_fn(|c| &u[c][own.clone()]);
+            let j0 = iy * nz;
+            for (c, f) in u.iter().enumerate() {
+                let lx: [&[f64]; 3] = std::array::from_fn(|q| &f[line(xs[q], iy)]);
+                let ly: [&[f64]; 3] = std::array::from_fn(|q| &f[line(ix, ys[q])]);
+                let l0 = &f[own.clone()];
+                let o = &mut outs[c][j0..j0 + nz];
+                for iz in 0..nz {
+                    let dx = xw[0] * lx[0][iz] + xw[1] * lx[1][iz] + xw[2] * lx[2][iz];
+                    let dy = yw[0] * ly[0][iz] + yw[1] * ly[1][iz] + yw[2] * ly[2][iz];
+                    let dz = if iz == 0 || iz == nz - 1 {
+                        let (zs, zw) = if iz == 0 { z_first } else { z_last };
+                        zw[0] * l0[zs[0]] + zw[1] * l0[zs[1]] + zw[2] * l0[zs[2]]
+                    } else {
+                        (l0[iz + 1] - l0[iz - 1]) * inv_hz
+                    };
+                    let conv = vel[0][iz] * dx + vel[1][iz] * dy + vel[2][iz] * dz;
+                    o[iz] = match pv {
+                        Some(p) => (l0[iz] - p[c][j0 + iz]) * inv_dt + conv,
+                        None => o[iz] + conv,
+                    };
                 }
-                let j = iy * nz + iz;
-                a0[j] += conv[0];
-                a1[j] += conv[1];
-                a2[j] += conv[2];
+            }
+            if let Some(p) = pv {
+                for c in 0..3 {
+                    p[c][j0..j0 + nz].copy_from_slice(vel[c]);
+                }
             }
         }
     });
@@ -99,6 +140,32 @@ mod tests {
         println!("max error 16³ {e16:.3e}, 32³ {e32:.3e}, 64³ {e64:.3e}");
         assert!(e16 / e32 > 3.7 && e32 / e64 > 3.9, "{e16} {e32} {e64}");
         assert!(e64 < 2e-3);
+    }
+
+    /// The fused backward form is the difference plus [`add_convective`],
+    /// bitwise, and leaves `prev = u`.
+    #[test]
+    fn backward_acceleration_is_the_difference_plus_the_convective_term() {
+        let g = UniformGrid { n: [6, 7, 5], origin: [0.0; 3], spacing: [0.3, 0.25, 0.4], periodic: [true, false, true] };
+        let f = |c: usize, k: usize| ((k * (c + 2) + 3 * c) % 11) as f64 * 0.1 - 0.4;
+        let u: [Vec<f64>; 3] = std::array::from_fn(|c| (0..g.len()).map(|k| f(c, k)).collect());
+        let p0: [Vec<f64>; 3] = std::array::from_fn(|c| (0..g.len()).map(|k| f(c + 1, k + 5)).collect());
+        let inv_dt = 1.0 / 0.005;
+        let mut want: [Vec<f64>; 3] = std::array::from_fn(|c| u[c].iter().zip(&p0[c]).map(|(a, b)| (a - b) * inv_dt).collect());
+        {
+            let [a, b, c] = &mut want;
+            add_convective(&g, [&u[0], &u[1], &u[2]], [a, b, c]);
+        }
+        let mut prev = p0.clone();
+        let mut got: [Vec<f64>; 3] = std::array::from_fn(|_| vec![7.0; g.len()]);
+        let [a, b, c] = &mut got;
+        let [q0, q1, q2] = &mut prev;
+        backward_acceleration(&g, [&u[0], &u[1], &u[2]], [q0, q1, q2], inv_dt, [a, b, c]);
+        for c in 0..3 {
+            // (u − p)/Δt + conv: the same two terms added once either way.
+            assert!(got[c].iter().zip(&want[c]).all(|(x, y)| x.to_bits() == y.to_bits()), "component {c}");
+            assert_eq!(prev[c], u[c]);
+        }
     }
 
     /// Couette flow `u = (S y, 0, 0)` between walls is steady and has no

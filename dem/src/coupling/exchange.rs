@@ -329,7 +329,6 @@ mod tests {
         let fluid = FluidForceModel::new(0.01, m.density_fluid);
         let mut ex = Exchange::new(grid, grid.spacing[0], dem.len(), Exchange::collision_dt(&model, 2.0));
         let u: Vec<Vec<f64>> = (0..3).map(|c| (0..grid.len()).map(|k| ((k * (c + 3)) % 7) as f64 * 0.1 - 0.3).collect()).collect();
-        let zero = vec![0.0; grid.len()];
         let dt = 0.01;
         let shift = Vec3::new(0.5, 0.25, 0.125) * grid.spacing[0];
         ex.advance_particles(&mut dem, &fluid, shift, [&u[0], &u[1], &u[2]], [&u[2], &u[0], &u[1]], Some([&u[1], &u[2], &u[0]]), dt).unwrap();
