@@ -1,6 +1,7 @@
 //! Stage 3 of agglo (METHODS.md §5): outcome classification, agglomerate
 //! diagnostics, the study's tables, PNG figures and ParaView field output,
 //! all computed from run files (`data-schema`) alone.
+pub mod compare;
 pub mod diag;
 pub mod make;
 pub mod fields;

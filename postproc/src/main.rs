@@ -35,6 +35,20 @@ enum Cmd {
         #[command(flatten)]
         common: Common,
     },
+    /// Computed results beside the study's published ones (METHODS §7): per pair case outcome, sizes, lone and captured counts against the published outcome and sizes; the single cases; case A.4's diagnostics; matching outcomes per agglomerate. CSV, Markdown, JSON
+    Compare {
+        /// The study's results as data (configs/study_reference.json)
+        #[arg(long)]
+        reference: PathBuf,
+        /// Run files (run.h5) or folders holding them
+        #[arg(required = true)]
+        runs: Vec<PathBuf>,
+        /// Output folder for compare_*.csv, compare.md and compare.json
+        #[arg(long, default_value = "results")]
+        out: PathBuf,
+        #[command(flatten)]
+        common: Common,
+    },
     /// The study's two tables (single runs, pair runs) from folders of runs: CSV, Markdown, JSON
     Table {
         #[arg(required = true)]
@@ -185,6 +199,16 @@ fn run(cli: Cli) -> Result<(), PostError> {
             write(&out.join("classify.csv"), &csv)?;
             write(&out.join("classify.json"), &json(&rows))?;
             println!("wrote {}/classify.csv and classify.json", out.display());
+        }
+        Cmd::Compare { reference, runs, out, common } => {
+            let reference = postproc::compare::Reference::read(&reference)?;
+            let rs = load_all(&runs, common.allow_unfinished)?;
+            let c = postproc::compare::compare_runs(&reference, &rs);
+            for (name, text) in [("compare_pairs.csv", c.pairs_csv()), ("compare_singles.csv", c.singles_csv()), ("compare_counts.csv", c.counts_csv()), ("compare_a4.csv", c.a4_csv()), ("compare.md", c.markdown()), ("compare.json", json(&c))] {
+                write(&out.join(name), &text)?;
+            }
+            print!("{}", c.markdown());
+            println!("\nwrote {0}/compare_pairs.csv, compare_singles.csv, compare_counts.csv, compare_a4.csv, compare.md, compare.json", out.display());
         }
         Cmd::Table { runs, out, common } => {
             let rs = load_all(&runs, common.allow_unfinished)?;

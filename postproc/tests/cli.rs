@@ -289,3 +289,37 @@ fn unfinished_and_unreadable_runs_are_refused_with_status_2() {
     assert_eq!(code, 2);
     assert!(stderr.contains("no field snapshots"), "{stderr}");
 }
+
+/// `compare` on constructed runs: the bounced pair B.1 against a reference
+/// that has it as a bounce (match), a reference case without a run, single
+/// runs with and without an entry; a bad reference is refused with status 2.
+#[test]
+fn compare_puts_runs_beside_the_reference() {
+    let root = scratch("compare");
+    let pair = write_pair(&root.join("pair"));
+    write_single(&root.join("s1"), "A.1", 133.0, 2, true);
+    write_single(&root.join("s2"), "A.2", 200.0, 1, true);
+    let reference = root.join("ref.json");
+    std::fs::write(&reference, r#"{"about": "test", "pair_outcomes": {"B.1": ["B", [27, 26]], "B.2": ["M", [656]]}, "single_runs": {"A.1": "breaks up"}}"#).unwrap();
+    let out = root.join("out");
+    let (code, stdout, stderr) = postproc(&["compare", "--reference", reference.to_str().unwrap(), root.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.contains("| B.1 |") && stdout.contains("| B.2 |"), "{stdout}");
+    let csv = std::fs::read_to_string(out.join("compare_pairs.csv")).unwrap();
+    let b1 = csv.lines().find(|l| l.starts_with("B.1,")).unwrap();
+    assert!(b1.contains(",bounce,27 26,1,1,0,bounce,27 26,yes,"), "{b1}");
+    let b2 = csv.lines().find(|l| l.starts_with("B.2,")).unwrap();
+    assert!(b2.contains("no run") && b2.contains("merger,656"), "{b2}");
+    let singles = std::fs::read_to_string(out.join("compare_singles.csv")).unwrap();
+    assert!(singles.contains("A.1,133,2,0,32 32,breaks up") && singles.contains("A.2,200,1,0,64,no reference entry"), "{singles}");
+    let js: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("compare.json")).unwrap()).unwrap();
+    assert_eq!(js["counts"].as_array().unwrap().last().unwrap()["matching"], 1);
+    assert!(out.join("compare.md").exists() && out.join("compare_counts.csv").exists() && out.join("compare_a4.csv").exists());
+    // A bad reference: exit 2, the file and the field named, nothing written.
+    std::fs::write(&reference, r#"{"pair_outcomes": {"B.1": ["Q", [1]]}}"#).unwrap();
+    let out2 = root.join("out2");
+    let (code, _, stderr) = postproc(&["compare", "--reference", reference.to_str().unwrap(), pair.to_str().unwrap(), "--out", out2.to_str().unwrap()]);
+    assert_eq!(code, 2);
+    assert!(stderr.contains("ref.json") && stderr.contains("pair_outcomes.B.1"), "{stderr}");
+    assert!(!out2.exists());
+}
