@@ -31,6 +31,10 @@ pub struct StudyConfig {
     pub stage2: Stage2,
     #[serde(default)]
     pub postproc: Postproc,
+    /// The study's published results (relative to this file; e.g.
+    /// `study_reference.json`): the report compares the runs with them.
+    #[serde(default)]
+    pub reference: Option<PathBuf>,
     /// Output folder (relative to the working directory; `--out` overrides).
     #[serde(default = "default_out")]
     pub out: PathBuf,
@@ -144,6 +148,8 @@ pub struct Study {
     /// Agglomerates the selected cases need, with their sizes.
     pub agglomerates: BTreeMap<String, AgglomerateSpec>,
     pub out: PathBuf,
+    /// The reference file (config `reference`), resolved and checked.
+    pub reference: Option<PathBuf>,
 }
 
 fn err(path: &Path, field: &str, problem: impl std::fmt::Display) -> ConfigError {
@@ -223,7 +229,15 @@ impl Study {
             agglomerates.insert(c.agglomerate.clone(), spec);
         }
         let out = out_override.map(Path::to_path_buf).unwrap_or_else(|| config.out.clone());
-        Ok(Study { path: path.to_path_buf(), config, cases_path, cases, agglomerates, out })
+        let reference = match &config.reference {
+            Some(r) => {
+                let p = base.join(r);
+                postproc::compare::Reference::read(&p).map_err(|e| err(path, "reference", e))?;
+                Some(p)
+            }
+            None => None,
+        };
+        Ok(Study { path: path.to_path_buf(), config, cases_path, cases, agglomerates, out, reference })
     }
 
     pub fn agglomerate_dir(&self) -> PathBuf {

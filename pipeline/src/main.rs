@@ -140,12 +140,14 @@ fn main() -> ExitCode {
             Err(c) => c,
         },
         Cmd::Demo { out, jobs } => {
-            // The embedded config and case table are written next to the outputs.
+            // The embedded config, case table and reference are written next to the outputs.
             if let Err(e) = std::fs::create_dir_all(&out) {
                 return fail(format!("{}: cannot create ({e})", out.display()));
             }
             let cfg = out.join("demo.json");
-            let w = data_schema::atomic::write_text_atomic(&cfg, pipeline::DEMO_CONFIG).and_then(|_| data_schema::atomic::write_text_atomic(&out.join("cases.json"), include_str!("../../configs/cases.json")));
+            let w = data_schema::atomic::write_text_atomic(&cfg, pipeline::DEMO_CONFIG)
+                .and_then(|_| data_schema::atomic::write_text_atomic(&out.join("cases.json"), include_str!("../../configs/cases.json")))
+                .and_then(|_| data_schema::atomic::write_text_atomic(&out.join("study_reference.json"), include_str!("../../configs/study_reference.json")));
             if let Err(e) = w {
                 return fail(format!("{}: {e}", out.display()));
             }

@@ -76,6 +76,8 @@ fn config_errors_exit_2_before_any_work_and_name_the_field() {
         ("odd grid", serde_json::json!({"stage2": {"grid": 17}}), "stage2.grid: expected an even number"),
         ("bad select", serde_json::json!({"select": ["Z.9"]}), "select: \"Z.9\" matches no case"),
         ("mode", serde_json::json!({"stage1": {"mode": "magic"}}), "stage1.mode: expected \"synthetic\" or \"turbulence\""),
+        ("missing reference", serde_json::json!({"reference": "nowhere.json"}), "reference: "),
+        ("forces", serde_json::json!({"stage2": {"forces": {"lift": true}}}), "unknown field `lift`"),
     ];
     for (what, patch, expect) in bad {
         let mut v = tiny(1.0, 100);

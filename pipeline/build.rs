@@ -1,0 +1,27 @@
+//! The git revision of the build, for the report (`AGGLO_GIT_REV`): the
+//! short commit id, "+changes" when the work tree differs from it, or
+//! "unknown" outside a git checkout.
+use std::process::Command;
+
+fn git(args: &[&str]) -> Option<String> {
+    let out = Command::new("git").args(args).output().ok()?;
+    out.status.success().then(|| String::from_utf8_lossy(&out.stdout).trim().to_string())
+}
+
+fn main() {
+    let rev = match git(&["rev-parse", "--short=12", "HEAD"]) {
+        Some(r) => {
+            let dirty = git(&["status", "--porcelain", "--untracked-files=no"]).is_some_and(|s| !s.is_empty());
+            if dirty {
+                format!("{r}+changes")
+            } else {
+                r
+            }
+        }
+        None => "unknown".into(),
+    };
+    println!("cargo:rustc-env=AGGLO_GIT_REV={rev}");
+    for p in ["../.git/HEAD", "../.git/index", "../.git/refs/heads"] {
+        println!("cargo:rerun-if-changed={p}");
+    }
+}
