@@ -96,7 +96,9 @@ pub fn line_panels(path: &Path, title: &str, x_label: &str, panels: &[Panel]) ->
 pub struct PointGroup {
     pub name: String,
     pub points: Vec<(f64, f64)>,
-    /// 0 circle, 1 triangle, 2 cross, 3 square.
+    /// 0 circle, 1 triangle, 2 cross, 3 square; 4–7 the same shapes
+    /// hollow, larger, in the colour of the filled shape's group 0–3 (so a
+    /// filled marker inside a hollow one of its shape means they agree).
     pub marker: usize,
 }
 
@@ -113,10 +115,35 @@ where
     Y: Ranged<ValueType = f64>,
 {
     for (k, g) in groups.iter().enumerate() {
-        let c = palette(k);
         let pts: Vec<(f64, f64)> = g.points.iter().cloned().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
         let m = g.marker;
         let name = g.name.as_str();
+        if m >= 4 {
+            let c = palette(m % 4);
+            let st = c.stroke_width(2);
+            match m % 4 {
+                0 => {
+                    chart.draw_series(pts.iter().map(|&p| Circle::new(p, 11, st)))?.label(name).legend(move |(x, y)| Circle::new((x + 10, y), 7, st));
+                }
+                1 => {
+                    chart.draw_series(pts.iter().map(|&p| TriangleMarker::new(p, 14, st)))?.label(name).legend(move |(x, y)| TriangleMarker::new((x + 10, y), 9, st));
+                }
+                2 => {
+                    chart
+                        .draw_series(pts.iter().map(|&p| EmptyElement::at(p) + Circle::new((0, 0), 11, st) + Cross::new((0, 0), 6, st)))?
+                        .label(name)
+                        .legend(move |(x, y)| Circle::new((x + 10, y), 7, st));
+                }
+                _ => {
+                    chart
+                        .draw_series(pts.iter().map(|&p| EmptyElement::at(p) + Rectangle::new([(-10, -10), (10, 10)], st)))?
+                        .label(name)
+                        .legend(move |(x, y)| Rectangle::new([(x + 3, y - 7), (x + 17, y + 7)], st));
+                }
+            }
+            continue;
+        }
+        let c = palette(k);
         match m % 4 {
             0 => {
                 chart.draw_series(pts.iter().map(|&p| Circle::new(p, 6, c.filled())))?.label(name).legend(move |(x, y)| Circle::new((x + 10, y), 5, c.filled()));

@@ -134,8 +134,18 @@ enum Fig {
     },
     /// Fragments and fragment size vs Ad with fitted power laws (single runs)
     Fragments { #[arg(required = true)] runs: Vec<PathBuf>, #[arg(long, default_value = "results/fragments.png")] out: PathBuf, #[command(flatten)] common: Common },
-    /// Regime map: outcome over Ad × D_a/Rg0 (pair runs)
-    Regime { #[arg(required = true)] runs: Vec<PathBuf>, #[arg(long, default_value = "results/regime.png")] out: PathBuf, #[command(flatten)] common: Common },
+    /// Regime map: outcome over Ad × D_a/Rg0 (pair runs); with --reference the study's outcomes as hollow markers
+    Regime {
+        #[arg(required = true)]
+        runs: Vec<PathBuf>,
+        #[arg(long, default_value = "results/regime.png")]
+        out: PathBuf,
+        /// The study's results (configs/study_reference.json): its outcome of each case drawn hollow
+        #[arg(long)]
+        reference: Option<PathBuf>,
+        #[command(flatten)]
+        common: Common,
+    },
     /// Captured particles vs N0 (pair runs)
     Captured { #[arg(required = true)] runs: Vec<PathBuf>, #[arg(long, default_value = "results/captured.png")] out: PathBuf, #[command(flatten)] common: Common },
 }
@@ -325,9 +335,10 @@ fn figure(fig: Fig) -> Result<(), PostError> {
             }
             done(&out);
         }
-        Fig::Regime { runs, out, common } => {
+        Fig::Regime { runs, out, reference, common } => {
+            let reference = reference.map(|p| postproc::compare::Reference::read(&p)).transpose()?;
             prepare(&out)?;
-            make::fig_regime(&load_all(&runs, common.allow_unfinished)?, &out)?;
+            make::fig_regime(&load_all(&runs, common.allow_unfinished)?, reference.as_ref(), &out)?;
             done(&out);
         }
         Fig::Captured { runs, out, common } => {

@@ -226,13 +226,16 @@ pub fn fig_fragments(runs: &[Run], out: &Path) -> Result<Vec<PowerLaw>, PostErro
     Ok(laws)
 }
 
-/// Regime map: outcome over Ad × D_a/Rg0 for pair runs.
-pub fn fig_regime(runs: &[Run], out: &Path) -> Result<(), PostError> {
+/// Regime map: outcome over Ad × D_a/Rg0 for pair runs (filled); with a
+/// reference, the study's published outcome of each run's case as a hollow
+/// marker of the same shape and colour around it.
+pub fn fig_regime(runs: &[Run], reference: Option<&crate::compare::Reference>, out: &Path) -> Result<(), PostError> {
     let pairs: Vec<&Run> = runs.iter().filter(|r| r.is_pair()).collect();
     if pairs.is_empty() {
         return Err(PostError::Input("no pair runs among the inputs".into()));
     }
-    let groups: Vec<PointGroup> = [Outcome::Merger, Outcome::Bounce, Outcome::Fragmentation]
+    let kinds = [Outcome::Merger, Outcome::Bounce, Outcome::Fragmentation];
+    let mut groups: Vec<PointGroup> = kinds
         .iter()
         .enumerate()
         .map(|(k, o)| PointGroup {
@@ -241,6 +244,15 @@ pub fn fig_regime(runs: &[Run], out: &Path) -> Result<(), PostError> {
             marker: k,
         })
         .collect();
+    if let Some(reference) = reference {
+        let published = |r: &Run| reference.pair_outcomes.get(&r.name()).and_then(|(l, _)| crate::compare::outcome_of_letter(l));
+        for (k, o) in kinds.iter().enumerate() {
+            let points: Vec<(f64, f64)> = pairs.iter().filter(|r| published(r) == Some(*o)).map(|r| (r.file.info.ad, r.file.info.da_over_rg0)).collect();
+            if !points.is_empty() {
+                groups.push(PointGroup { name: format!("{} (study)", o.as_str()), points, marker: 4 + k });
+            }
+        }
+    }
     figures::scatter(out, "Collision outcome: regime map", "Ad", "D_a / Rg0", &groups, &[], true, false).map_err(out_err(out))
 }
 

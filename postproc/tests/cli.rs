@@ -315,6 +315,11 @@ fn compare_puts_runs_beside_the_reference() {
     let js: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("compare.json")).unwrap()).unwrap();
     assert_eq!(js["counts"].as_array().unwrap().last().unwrap()["matching"], 1);
     assert!(out.join("compare.md").exists() && out.join("compare_counts.csv").exists() && out.join("compare_a4.csv").exists());
+    // The regime map with the published outcomes as hollow markers.
+    let png = root.join("regime.png");
+    let (code, _, stderr) = postproc(&["figure", "regime", root.to_str().unwrap(), "--reference", reference.to_str().unwrap(), "--out", png.to_str().unwrap()]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(is_png(&png));
     // A bad reference: exit 2, the file and the field named, nothing written.
     std::fs::write(&reference, r#"{"pair_outcomes": {"B.1": ["Q", [1]]}}"#).unwrap();
     let out2 = root.join("out2");
