@@ -215,8 +215,11 @@ pub struct Simulation {
     vort: [Vec<f64>; 3],
     /// The velocity of the previous step (for `∂u/∂t` in `Du/Dt`).
     u_prev: [Vec<f64>; 3],
-    /// `Du/Dt` on the grid (when a secondary force needs it).
+    /// `Du/Dt` on the grid (when a secondary force needs it), formed on
+    /// the x slabs the particles reach.
     accel: [Vec<f64>; 3],
+    /// Which x slabs those are.
+    accel_slabs: Vec<bool>,
     pub record: RunFile,
     /// The time loop's callbacks and their schedules.
     pub callbacks: Callbacks,
@@ -369,6 +372,7 @@ impl Simulation {
             // The initial Couette flow is steady: ∂u/∂t = 0 at the first step.
             u_prev: if cfg.forces.need_acceleration() { flow.u.clone() } else { Default::default() },
             accel: std::array::from_fn(|_| if cfg.forces.need_acceleration() { dem::mem::field_vec(len, 0.0) } else { Vec::new() }),
+            accel_slabs: Vec::new(),
             record: RunFile { info, ..RunFile::default() },
             callbacks: Callbacks::new(&cfg),
             cfg,
@@ -377,10 +381,15 @@ impl Simulation {
         })
     }
 
-    /// `Du/Dt` on the grid as the particles saw it at the last step (None
-    /// when no secondary force needs it).
+    /// `Du/Dt` on the grid as the particles saw it at the last step, on the
+    /// x slabs their stencils reached (None when no secondary force needs it).
     pub fn acceleration(&self) -> Option<&[Vec<f64>; 3]> {
         self.fluid_model.secondary().need_acceleration().then_some(&self.accel)
+    }
+
+    /// The x slabs on which [`Simulation::acceleration`] was formed.
+    pub fn acceleration_slabs(&self) -> &[bool] {
+        &self.accel_slabs
     }
 
     /// Collision sub-steps per fluid step.
@@ -398,11 +407,17 @@ impl Simulation {
         vorticity(&self.flow.g, &self.flow.u, &mut self.vort);
         let dt = self.cfg.flow.dt;
         if self.fluid_model.secondary().need_acceleration() {
-            // Du/Dt, and uⁿ kept as the next step's uⁿ⁻¹, in one pass.
+            // Du/Dt on the x slabs the particles' stencils reach (the
+            // support plus two nodes), and uⁿ kept as the next step's uⁿ⁻¹
+            // everywhere, in one pass.
+            let grid = self.flow.g.uniform_grid();
+            let reach = (dem::coupling::BLOB_CUTOFF * self.cfg.blob_radius_dx() + 2.0) * grid.spacing[0];
+            self.accel_slabs.resize(grid.n[0], false);
+            dem::coupling::accel::slabs_reached(&grid, self.dem.particles.pos.iter().map(|x| x.x), reach, &mut self.accel_slabs);
             let [a0, a1, a2] = &mut self.accel;
             let [p0, p1, p2] = &mut self.u_prev;
             let [u0, u1, u2] = &self.flow.u;
-            dem::coupling::accel::backward_acceleration(&self.flow.g.uniform_grid(), [u0, u1, u2], [p0, p1, p2], 1.0 / dt, [a0, a1, a2]);
+            dem::coupling::accel::backward_acceleration(&grid, [u0, u1, u2], [p0, p1, p2], 1.0 / dt, Some(&self.accel_slabs), [a0, a1, a2]);
         }
         let ([u0, u1, u2], [w0, w1, w2]) = (&self.flow.u, &self.vort);
         let accel = if self.fluid_model.secondary().need_acceleration() {

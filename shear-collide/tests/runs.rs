@@ -284,8 +284,9 @@ fn the_default_x0_is_one_value_per_agglomerate() {
 /// is an exact solution between the moving walls (no convective term, the
 /// wave vanishes at y = ±2), with `Du/Dt = −ν κ² A sin(κ (y + 2)) e^{−ν κ² t}`.
 /// At the second step the backward difference `(u¹ − u⁰)/Δt` plus the
-/// convective term must give it, far from the (small) agglomerate, to the
-/// solver's accuracy. Without the explicit filter that holds up to the
+/// convective term must give it, on the x slabs the particles reach (where
+/// it is formed) but away from the (small) agglomerate, to the solver's
+/// accuracy. Without the explicit filter that holds up to the
 /// walls; with it (q = 0.05, linearly extrapolated ghosts) the five nodes
 /// off each wall that the filter's ghosts reach change by more than the
 /// wave's decay (measured: up to 5 % of Du/Dt there), and Du/Dt shows it.
@@ -315,13 +316,15 @@ fn fluid_acceleration_of_a_decaying_wave_between_the_walls() {
         sim.step().unwrap();
         sim.step().unwrap();
         let acc = sim.acceleration().expect("on by default");
+        let slabs = sim.acceleration_slabs().to_vec();
+        assert!(slabs.iter().any(|&b| b) && !slabs.iter().all(|&b| b), "formed where the particles reach, not everywhere");
         // The backward difference approximates ∂u/∂t at t = Δt/2.
         let (mut inner, mut wall, mut scale) = (0.0f64, 0.0f64, 0.0f64);
         for ix in 0..g.nx {
             for iy in 0..g.ny {
                 for iz in 0..g.nz {
-                    if g.x(ix).abs() < 1.0 && g.z(iz).abs() < 1.0 {
-                        continue; // near the agglomerate its reaction adds to the flow
+                    if !slabs[ix] || (g.x(ix).abs() < 1.0 && g.z(iz).abs() < 1.0) {
+                        continue; // not formed there, or near the agglomerate, whose reaction adds to the flow
                     }
                     let k = (ix * g.ny + iy) * g.nz + iz;
                     let want = -nu * kappa * kappa * wave(g.y(iy), 0.5 * cfg.flow.dt);

@@ -14,17 +14,43 @@ use rayon::prelude::*;
 /// `out_i += u_j ∂_j u_i` at every node of `grid` (all arrays in the grid's
 /// layout, x slowest).
 pub fn add_convective(grid: &UniformGrid, u: [&[f64]; 3], out: [&mut [f64]; 3]) {
-    convective_pass(grid, u, None, out);
+    convective_pass(grid, u, None, None, out);
 }
 
 /// `out_i = (u_i − prev_i)/Δt + u_j ∂_j u_i` (with `inv_dt` = 1/Δt), then
 /// `prev = u`, in one pass: the backward-difference `Du/Dt` of stage 2,
-/// leaving `prev` ready for the next step.
-pub fn backward_acceleration(grid: &UniformGrid, u: [&[f64]; 3], prev: [&mut [f64]; 3], inv_dt: f64, out: [&mut [f64]; 3]) {
-    convective_pass(grid, u, Some((prev, inv_dt)), out);
+/// leaving `prev` ready for the next step. With `slabs`, `out` is formed
+/// only on the x slabs marked true (those the particles' stencils reach;
+/// [`slabs_reached`]) and left as it was elsewhere; `prev` is updated on
+/// every slab.
+pub fn backward_acceleration(grid: &UniformGrid, u: [&[f64]; 3], prev: [&mut [f64]; 3], inv_dt: f64, slabs: Option<&[bool]>, out: [&mut [f64]; 3]) {
+    convective_pass(grid, u, Some((prev, inv_dt)), slabs, out);
 }
 
-fn convective_pass(grid: &UniformGrid, u: [&[f64]; 3], prev: Option<([&mut [f64]; 3], f64)>, out: [&mut [f64]; 3]) {
+/// Marks in `need` (one flag per x slab of `grid`) the slabs within
+/// `reach` along x of any of the positions `x` (node `i` at
+/// `origin + i Δx`, wrapped on a periodic x axis).
+pub fn slabs_reached(grid: &UniformGrid, x: impl Iterator<Item = f64>, reach: f64, need: &mut [bool]) {
+    let n = grid.n[0] as i64;
+    assert_eq!(need.len(), n as usize, "one flag per x slab");
+    need.iter_mut().for_each(|v| *v = false);
+    let h = grid.spacing[0];
+    for x in x {
+        let lo = ((x - reach - grid.origin[0]) / h).floor() as i64;
+        let hi = ((x + reach - grid.origin[0]) / h).ceil() as i64;
+        if hi - lo + 1 >= n {
+            need.iter_mut().for_each(|v| *v = true);
+            return;
+        }
+        for i in lo..=hi {
+            if let Some(k) = grid.resolve(0, i) {
+                need[k] = true;
+            }
+        }
+    }
+}
+
+fn convective_pass(grid: &UniformGrid, u: [&[f64]; 3], prev: Option<([&mut [f64]; 3], f64)>, slabs: Option<&[bool]>, out: [&mut [f64]; 3]) {
     let [_, ny, nz] = grid.n;
     let slab = ny * nz;
     for c in 0..3 {
@@ -63,6 +89,15 @@ fn convective_pass(grid: &UniformGrid, u: [&[f64]; 3], prev: Option<([&mut [f64]
         None => (0..grid.n[0]).map(|_| None).collect(),
     };
     o0.par_chunks_mut(slab).zip(o1.par_chunks_mut(slab)).zip(o2.par_chunks_mut(slab)).zip(prev_slabs.par_iter_mut()).enumerate().for_each(|(ix, (((a0, a1), a2), pv))| {
+        if slabs.is_some_and(|need| !need[ix]) {
+            // Not reached: only the previous velocity moves on.
+            if let Some(p) = pv {
+                for c in 0..3 {
+                    p[c].copy_from_slice(&u[c][ix * slab..(ix + 1) * slab]);
+                }
+            }
+            return;
+        }
         let (xs, xw) = stencil(0, ix);
         // The z stencils of the two end nodes (the rest are centred).
         let (z_first, z_last) = (stencil(2, 0), stencil(2, nz - 1));
@@ -160,10 +195,31 @@ mod tests {
         let mut got: [Vec<f64>; 3] = std::array::from_fn(|_| vec![7.0; g.len()]);
         let [a, b, c] = &mut got;
         let [q0, q1, q2] = &mut prev;
-        backward_acceleration(&g, [&u[0], &u[1], &u[2]], [q0, q1, q2], inv_dt, [a, b, c]);
+        backward_acceleration(&g, [&u[0], &u[1], &u[2]], [q0, q1, q2], inv_dt, None, [a, b, c]);
         for c in 0..3 {
             // (u − p)/Δt + conv: the same two terms added once either way.
             assert!(got[c].iter().zip(&want[c]).all(|(x, y)| x.to_bits() == y.to_bits()), "component {c}");
+            assert_eq!(prev[c], u[c]);
+        }
+        // Restricted to the slabs within reach of one position: the same
+        // values there, the output untouched elsewhere, prev updated everywhere.
+        let mut need = vec![false; 6];
+        slabs_reached(&g, [0.1].into_iter(), 0.3, &mut need);
+        assert_eq!(need, [true, true, true, false, false, true], "x = 0.1 ± 0.3 at Δx = 0.3: nodes −1 (wrapped: 5) to 2, rounded outwards");
+        let mut prev = p0.clone();
+        let mut part: [Vec<f64>; 3] = std::array::from_fn(|_| vec![7.0; g.len()]);
+        let [a, b, c] = &mut part;
+        let [q0, q1, q2] = &mut prev;
+        backward_acceleration(&g, [&u[0], &u[1], &u[2]], [q0, q1, q2], inv_dt, Some(&need), [a, b, c]);
+        let slab = 7 * 5;
+        for c in 0..3 {
+            for (k, (x, y)) in part[c].iter().zip(&got[c]).enumerate() {
+                if need[k / slab] {
+                    assert_eq!(x.to_bits(), y.to_bits());
+                } else {
+                    assert_eq!(*x, 7.0);
+                }
+            }
             assert_eq!(prev[c], u[c]);
         }
     }
