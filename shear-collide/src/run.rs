@@ -116,13 +116,7 @@ fn centred_on_principal_axes(pos: &[Vec3]) -> (Vec<Vec3>, nalgebra::Matrix3<f64>
 
 /// A blob radius (units of Δx) whose support fits the periodic axes.
 fn check_blob_radius(g: &ShearGrid, r: f64) -> Result<(), RunError> {
-    // The support's half-width in nodes along y (the widest: hy > hx).
-    let width = 2.0 * (dem::coupling::BLOB_CUTOFF * r * g.hx / g.hy.min(g.hx)).ceil() + 1.0;
-    let limit = g.nx.min(g.nz).saturating_sub(1).min(dem::coupling::MAX_STENCIL_WIDTH);
-    if !(r > 0.0) || width > limit as f64 {
-        return Err(RunError::Input(format!("blob radius {r} Δx: must be > 0 with a support ({width} nodes) of at most {limit} nodes")));
-    }
-    Ok(())
+    dem::coupling::BlobSpreader::check(&g.uniform_grid(), r * g.hx, dem::coupling::BLOB_CUTOFF).map_err(|e| RunError::Input(format!("blob radius {r} Δx at {}³: {e}", g.nx)))
 }
 
 /// Everything a run needs, as plain data (serde, unknown fields refused);

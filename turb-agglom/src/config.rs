@@ -227,10 +227,10 @@ impl TurbConfig {
         if self.stats_window > self.spinup_time {
             return bad("stats_window", format!("longer than the spin-up ({} > {})", self.stats_window, self.spinup_time));
         }
-        // The blob support (3 radii each side) must fit the periodic box.
-        let width = 2.0 * (dem::coupling::BLOB_CUTOFF * self.blob_radius).ceil() + 1.0;
-        if !(self.blob_radius > 0.0) || width >= self.grid as f64 || width > dem::coupling::MAX_STENCIL_WIDTH as f64 {
-            return bad("blob_radius", format!("expected > 0 with a support ({width} nodes) narrower than the grid ({}) and at most {} nodes, found {}", self.grid, dem::coupling::MAX_STENCIL_WIDTH, self.blob_radius));
+        // The blob support must fit the periodic box.
+        let g = dem::grid::UniformGrid::periodic_cube(self.grid, crate::spectral::BOX);
+        if let Err(e) = dem::coupling::BlobSpreader::check(&g, self.blob_radius * g.spacing[0], dem::coupling::BLOB_CUTOFF) {
+            return bad("blob_radius", format!("{} Δx: {e}", self.blob_radius));
         }
         if self.fit_min_size < 2 {
             return bad("fit_min_size", format!("expected ≥ 2, found {}", self.fit_min_size));

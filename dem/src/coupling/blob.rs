@@ -122,16 +122,40 @@ impl Stencil<'_> {
 }
 
 impl BlobSpreader {
-    pub fn new(grid: UniformGrid, radius: f64, cutoff: f64) -> Self {
-        assert!(radius > 0.0 && cutoff > 0.0, "blob radius and cutoff must be positive");
-        let half = [0, 1, 2].map(|a| ((cutoff * radius / grid.spacing[a]).ceil() as i64).max(1));
-        assert!(half.iter().all(|h| (2 * h + 1) as usize <= MAX_WIDTH), "blob support wider than {MAX_WIDTH} nodes");
-        assert!(grid.n.iter().all(|&n| n <= u32::MAX as usize), "grid axes of at most 2³² nodes");
+    /// The support's half-width in nodes along each axis.
+    fn half_widths(grid: &UniformGrid, radius: f64, cutoff: f64) -> [i64; 3] {
+        [0, 1, 2].map(|a| ((cutoff * radius / grid.spacing[a]).ceil() as i64).max(1))
+    }
+
+    /// Whether a blob of `radius` (support `cutoff` radii each side) fits
+    /// `grid`: positive, at most [`MAX_WIDTH`] nodes wide along every axis,
+    /// and no wider than a periodic axis. The one check of the blob
+    /// radius for both stages' configs; the error says which limit.
+    pub fn check(grid: &UniformGrid, radius: f64, cutoff: f64) -> Result<(), String> {
+        if !(radius > 0.0 && radius.is_finite() && cutoff > 0.0) {
+            return Err(format!("the blob radius must be a positive number, found {radius}"));
+        }
+        if grid.n.iter().any(|&n| n > u32::MAX as usize) {
+            return Err("grid axes of at most 2³² nodes".into());
+        }
+        let half = Self::half_widths(grid, radius, cutoff);
         for a in 0..3 {
-            if grid.periodic[a] {
-                assert!(2 * half[a] < grid.n[a] as i64, "blob support ({} nodes) wider than the periodic axis {a} ({} nodes)", 2 * half[a] + 1, grid.n[a]);
+            let width = 2 * half[a] + 1;
+            if width as usize > MAX_WIDTH {
+                return Err(format!("its support ({cutoff} radii each side) is {width} nodes wide along axis {a}, more than the {MAX_WIDTH} a stencil holds"));
+            }
+            if grid.periodic[a] && width > grid.n[a] as i64 {
+                return Err(format!("its support ({cutoff} radii each side) is {width} nodes wide along axis {a}, wider than that periodic axis ({} nodes)", grid.n[a]));
             }
         }
+        Ok(())
+    }
+
+    pub fn new(grid: UniformGrid, radius: f64, cutoff: f64) -> Self {
+        if let Err(e) = Self::check(&grid, radius, cutoff) {
+            panic!("{e}");
+        }
+        let half = Self::half_widths(&grid, radius, cutoff);
         let stride = (0..3).map(|a| 2 * half[a] as usize + 1).sum();
         Self {
             grid,
@@ -638,4 +662,21 @@ mod tests {
         sp.spread_many([&v[0], &v[1]], [&mut a, &mut b]);
         assert_eq!([a, b].to_vec(), one, "bitwise the same");
     }
+
+    #[test]
+    fn the_blob_check_names_each_limit() {
+        let g = UniformGrid { n: [16, 8, 16], origin: [0.0; 3], spacing: [1.0; 3], periodic: [true, false, true] };
+        assert!(BlobSpreader::check(&g, 1.0, 3.0).is_ok());
+        assert!(BlobSpreader::check(&g, -1.0, 3.0).unwrap_err().contains("positive"));
+        assert!(BlobSpreader::check(&g, f64::NAN, 3.0).unwrap_err().contains("positive"));
+        // 2·⌈3·2.5⌉ + 1 = 17 nodes: wider than the periodic x axis of 16 (the bounded y axis of 8 clips).
+        let e = BlobSpreader::check(&g, 2.5, 3.0).unwrap_err();
+        assert!(e.contains("17 nodes") && e.contains("axis 0") && e.contains("periodic"), "{e}");
+        // 2·⌈3·2.3⌉ + 1 = 15 nodes fit.
+        assert!(BlobSpreader::check(&g, 2.3, 3.0).is_ok());
+        let wide = UniformGrid { n: [256, 8, 256], ..g };
+        let e = BlobSpreader::check(&wide, 11.0, 3.0).unwrap_err();
+        assert!(e.contains("67 nodes") && e.contains(&format!("{MAX_WIDTH}")), "{e}");
+    }
+
 }
