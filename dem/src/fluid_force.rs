@@ -90,10 +90,8 @@ pub struct FluidForceModel {
     pub density: f64,
     /// Apply the Di Felice crowding factor (else C_C = 1).
     pub crowding: bool,
-    pub added_mass: bool,
-    pub pressure_gradient: bool,
-    pub saffman: bool,
-    pub magnus: bool,
+    /// The secondary forces that act.
+    pub forces: SecondaryForces,
 }
 
 impl FluidForceModel {
@@ -105,17 +103,12 @@ impl FluidForceModel {
 
     /// Drag (with crowding) and viscous torque, and the chosen secondary forces.
     pub fn with(viscosity: f64, density: f64, f: SecondaryForces) -> Self {
-        Self { viscosity, density, crowding: true, added_mass: f.added_mass, pressure_gradient: f.pressure_gradient, saffman: f.saffman, magnus: f.magnus }
+        Self { viscosity, density, crowding: true, forces: f }
     }
 
     /// Drag (with crowding) and viscous torque only.
     pub fn drag_only(viscosity: f64, density: f64) -> Self {
         Self::with(viscosity, density, SecondaryForces::NONE)
-    }
-
-    /// The switches of the secondary forces.
-    pub fn secondary(&self) -> SecondaryForces {
-        SecondaryForces { added_mass: self.added_mass, pressure_gradient: self.pressure_gradient, saffman: self.saffman, magnus: self.magnus }
     }
 
     /// Particle Reynolds number `ρf d |w| / μ`.
@@ -179,17 +172,17 @@ impl FluidForceModel {
     pub fn held_force(&self, d: f64, vel: &Vec3, omega: &Vec3, s: &FluidSample) -> Vec3 {
         let mut f = Vec3::zeros();
         let m_f = self.displaced_mass(d);
-        if self.pressure_gradient {
+        if self.forces.pressure_gradient {
             f += s.accel * m_f;
         }
-        if self.added_mass {
+        if self.forces.added_mass {
             f += s.accel * (0.5 * m_f);
         }
         let u_minus_v = s.u - vel;
-        if self.saffman {
+        if self.forces.saffman {
             f += self.saffman_lift(d, &u_minus_v, &s.vorticity);
         }
-        if self.magnus {
+        if self.forces.magnus {
             f += self.magnus_lift(d, omega, &s.vorticity, &u_minus_v);
         }
         f
@@ -198,7 +191,7 @@ impl FluidForceModel {
     /// Inertia for the translational update: `m + C_A m_f` with added mass.
     #[inline]
     pub fn inertia_mass(&self, m: f64, d: f64) -> f64 {
-        if self.added_mass {
+        if self.forces.added_mass {
             m + 0.5 * self.displaced_mass(d)
         } else {
             m
@@ -239,7 +232,7 @@ mod tests {
 
     #[test]
     fn saffman_lift_moves_a_lagging_particle_towards_faster_fluid() {
-        let fm = FluidForceModel { saffman: true, ..FluidForceModel::drag_only(0.0003, 1.0) };
+        let fm = FluidForceModel::with(0.0003, 1.0, SecondaryForces { saffman: true, ..SecondaryForces::NONE });
         let (s, y, d) = (0.5, 0.3, 0.04);
         // Particle at rest in u = (S y, 0, 0): ω = (0, 0, −S). Re_p = ρ d S y/μ = 20,
         // Re_ω = ρ S d²/μ = 8/3, β = Re_ω/(2 Re_p) = 1/15.
@@ -275,9 +268,9 @@ mod tests {
     #[test]
     fn the_study_set_up_has_every_secondary_force_and_each_is_a_switch() {
         let fm = FluidForceModel::new(0.0003, 1.0);
-        assert_eq!(fm.secondary(), SecondaryForces::ALL);
-        assert!(fm.added_mass && fm.pressure_gradient && fm.saffman && fm.magnus && fm.crowding);
-        assert_eq!(FluidForceModel::drag_only(0.0003, 1.0).secondary(), SecondaryForces::NONE);
+        assert_eq!(fm.forces, SecondaryForces::ALL);
+        assert!(fm.crowding);
+        assert_eq!(FluidForceModel::drag_only(0.0003, 1.0).forces, SecondaryForces::NONE);
         let f: SecondaryForces = serde_json::from_str(r#"{"saffman": false}"#).unwrap();
         assert_eq!(f, SecondaryForces { saffman: false, ..SecondaryForces::ALL });
         assert!(serde_json::from_str::<SecondaryForces>(r#"{"lift": false}"#).is_err());
@@ -305,7 +298,7 @@ mod tests {
 
     #[test]
     fn magnus_lift_of_a_spinning_particle() {
-        let fm = FluidForceModel { magnus: true, ..FluidForceModel::drag_only(0.0003, 1.0) };
+        let fm = FluidForceModel::with(0.0003, 1.0, SecondaryForces { magnus: true, ..SecondaryForces::NONE });
         let d = 0.04;
         // Moving +x through still fluid, spinning about +z: lift along +y, (π/8) ρ d³ |Ω| |v|.
         let f = fm.magnus_lift(d, &Vec3::new(0.0, 0.0, 2.0), &Vec3::zeros(), &Vec3::new(-0.1, 0.0, 0.0));
@@ -321,7 +314,7 @@ mod tests {
         let m = data_schema::Material { density_particle: 1.0, ..data_schema::Material::default() };
         let mut p = Particles::default();
         p.push(Vec3::zeros(), m.radius(), &m, 0);
-        let fm = FluidForceModel { added_mass: true, pressure_gradient: true, ..FluidForceModel::drag_only(0.0, 1.0) };
+        let fm = FluidForceModel::with(0.0, 1.0, SecondaryForces { added_mass: true, pressure_gradient: true, ..SecondaryForces::NONE });
         let a = Vec3::new(0.2, -0.1, 0.05);
         let sample = [crate::FluidSample { accel: a, ..Default::default() }];
         let mut sys = DemSystem::new(p, ContactModel::new(m), Domain::open(), 0.001);

@@ -482,7 +482,7 @@ mod tests {
         p.vel[0] = v0;
         let mu = 0.0003;
         let fm = FluidForceModel { crowding: false, ..FluidForceModel::new(mu, m.density_fluid) };
-        assert!(fm.added_mass && fm.pressure_gradient && fm.saffman && fm.magnus);
+        assert_eq!(fm.forces, crate::fluid_force::SecondaryForces::ALL);
         let samples = [FluidSample::default()];
         let mut sys = DemSystem::new(p, ContactModel::new(m), Domain::open(), 0.001);
         let (mass, d) = (m.particle_mass(), m.diameter);
@@ -502,7 +502,7 @@ mod tests {
         // Without added mass the same particle relaxes faster, at τ_p = m/(3πμd f).
         let mut sys2 = DemSystem::new(sys.particles.clone(), ContactModel::new(m), Domain::open(), 0.001);
         sys2.particles.vel[0] = v0;
-        let plain = FluidForceModel { added_mass: false, ..fm };
+        let plain = FluidForceModel { forces: crate::fluid_force::SecondaryForces { added_mass: false, ..fm.forces }, ..fm };
         for _ in 0..200 {
             sys2.advance(dt, 4, Some((&plain, &samples)), None);
         }

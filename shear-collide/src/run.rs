@@ -378,7 +378,7 @@ impl Simulation {
     /// `Du/Dt` on the grid as the particles saw it at the last step, on the
     /// x slabs their stencils reached (None when no secondary force needs it).
     pub fn acceleration(&self) -> Option<&[Vec<f64>; 3]> {
-        self.fluid_model.secondary().need_acceleration().then_some(&self.accel)
+        self.fluid_model.forces.need_acceleration().then_some(&self.accel)
     }
 
     /// The x slabs on which [`Simulation::acceleration`] was formed.
@@ -400,7 +400,7 @@ impl Simulation {
     pub fn step(&mut self) -> Result<(), RunError> {
         vorticity(&self.flow.g, &self.flow.u, &mut self.vort);
         let dt = self.cfg.flow.dt;
-        if self.fluid_model.secondary().need_acceleration() {
+        if self.fluid_model.forces.need_acceleration() {
             // Du/Dt on the x slabs the particles' stencils reach (the
             // support plus two nodes), and uⁿ kept as the next step's uⁿ⁻¹
             // everywhere, in one pass.
@@ -414,7 +414,7 @@ impl Simulation {
             dem::coupling::accel::backward_acceleration(&grid, [u0, u1, u2], [p0, p1, p2], 1.0 / dt, Some(&self.accel_slabs), [a0, a1, a2]);
         }
         let ([u0, u1, u2], [w0, w1, w2]) = (&self.flow.u, &self.vort);
-        let accel = if self.fluid_model.secondary().need_acceleration() {
+        let accel = if self.fluid_model.forces.need_acceleration() {
             let [a0, a1, a2] = &self.accel;
             Some([a0.as_slice(), a1, a2])
         } else {
@@ -608,7 +608,7 @@ impl Simulation {
             c.f64s.insert(format!("u{k}"), self.flow.u[k].clone());
         }
         c.f64s.insert("p".into(), self.flow.p.clone());
-        if self.fluid_model.secondary().need_acceleration() {
+        if self.fluid_model.forces.need_acceleration() {
             for k in 0..3 {
                 c.f64s.insert(format!("u_prev{k}"), self.u_prev[k].clone());
             }
@@ -657,7 +657,7 @@ impl Simulation {
             sim.flow.u[k].copy_from_slice(c.f64s(&path, &format!("u{k}"), Some(ng)).map_err(bad)?);
         }
         sim.flow.p.copy_from_slice(c.f64s(&path, "p", Some(ng)).map_err(bad)?);
-        if sim.fluid_model.secondary().need_acceleration() {
+        if sim.fluid_model.forces.need_acceleration() {
             for k in 0..3 {
                 sim.u_prev[k].copy_from_slice(c.f64s(&path, &format!("u_prev{k}"), Some(ng)).map_err(bad)?);
             }

@@ -49,7 +49,7 @@ impl Coupling for ParticleCoupling {
     }
 
     fn needs_acceleration(&self) -> bool {
-        self.fluid.secondary().need_acceleration()
+        self.fluid.forces.need_acceleration()
     }
 
     fn spread(&mut self, out: [&mut [f64]; 3]) -> bool {
