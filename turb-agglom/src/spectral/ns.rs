@@ -191,16 +191,15 @@ pub struct SpectralNs {
 /// The time derivative of the velocity at the start of a step, for the
 /// particles' `Du/Dt` (METHODS §1.4): `(ûⁿ − ûⁿ⁻¹)/Δtₙ₋₁` from the last
 /// two steps' coefficients (backward, first order; zero at the first
-/// tracked step), transformed onto the particles' shifted grid at the first
-/// stage, where the convective term `(u·∇)u` is added on the grid
-/// ([`dem::coupling::accel::add_convective`]).
+/// tracked step), formed while it is transformed onto the particles'
+/// shifted grid at the first stage, where the convective term `(u·∇)u` is
+/// added on the grid ([`dem::coupling::accel::add_convective`]).
 pub struct TimeDerivative {
-    /// `ûⁿ⁻¹` (the state at the start of the last step).
+    /// `ûⁿ⁻¹` during a step's first stage (the state at the start of the
+    /// last step), `ûⁿ` after it.
     pub prev: [Vec<C64>; 3],
     /// Δt of the last step (0: no last step yet).
     pub dt_prev: f64,
-    /// `(ûⁿ − ûⁿ⁻¹)/Δtₙ₋₁` of the current step.
-    rate: [Vec<C64>; 3],
     /// `Du/Dt` on the shifted grid of the first stage.
     accel: [Vec<f64>; 3],
 }
@@ -455,7 +454,7 @@ impl SpectralNs {
         if self.dudt.is_none() {
             let (ls, lp) = (self.fft.spectral_len(), self.fft.physical_len());
             let z = || dem::mem::field_vec(ls, C64::default());
-            self.dudt = Some(TimeDerivative { prev: [z(), z(), z()], dt_prev: 0.0, rate: [z(), z(), z()], accel: std::array::from_fn(|_| dem::mem::field_vec(lp, 0.0)) });
+            self.dudt = Some(TimeDerivative { prev: [z(), z(), z()], dt_prev: 0.0, accel: std::array::from_fn(|_| dem::mem::field_vec(lp, 0.0)) });
         }
     }
 
@@ -468,21 +467,18 @@ impl SpectralNs {
     /// (a run ending at a given time caps the last steps by what is left).
     pub fn advance_capped(&mut self, dt_cap: f64, mut coupling: Option<&mut dyn Coupling>) -> Result<(), String> {
         self.dt_cap = dt_cap;
-        if let Some(d) = &mut self.dudt {
-            let inv = if d.dt_prev > 0.0 { 1.0 / d.dt_prev } else { 0.0 };
-            for c in 0..3 {
-                d.rate[c].par_chunks_mut(4096).zip(d.prev[c].par_chunks_mut(4096)).zip(self.u_hat[c].par_chunks(4096)).for_each(|((r, p), u)| {
-                    for ((r, p), u) in r.iter_mut().zip(p.iter_mut()).zip(u) {
-                        *r = (*u - *p) * inv;
-                        *p = *u;
-                    }
-                });
-            }
-        }
         let shifts = self.shifts();
         for s in 0..4 {
             let c = if s == 0 { coupling.take() } else { None };
             self.stage(s, shifts[s % 2], c)?;
+            if s == 0 {
+                // The first stage used ûⁿ⁻¹ (û stays ûⁿ until the last stage).
+                if let Some(d) = &mut self.dudt {
+                    for (p, u) in d.prev.iter_mut().zip(&self.u_hat) {
+                        p.copy_from_slice(u);
+                    }
+                }
+            }
         }
         if let Some(d) = &mut self.dudt {
             d.dt_prev = self.dt;
@@ -755,14 +751,15 @@ impl SpectralNs {
     }
 
     /// `Du/Dt` on the first stage's shifted grid (phase factors set):
-    /// `∂u/∂t` from [`TimeDerivative`]'s rate through three inverse
-    /// transforms, plus `(u·∇)u` from the grid velocity in `phys`. Nothing
-    /// without [`SpectralNs::track_acceleration`].
+    /// `∂u/∂t = (ûⁿ − ûⁿ⁻¹)/Δtₙ₋₁` ([`TimeDerivative`]) through three
+    /// inverse transforms, plus `(u·∇)u` from the grid velocity in `phys`.
+    /// Nothing without [`SpectralNs::track_acceleration`].
     fn acceleration_on_grid(&mut self) {
         let Some(d) = &mut self.dudt else { return };
         let n = self.p.n;
         {
-            let (phase, line_kept, rate) = (&self.phase, &self.line_kept, &d.rate);
+            let (phase, line_kept, prev, u_hat) = (&self.phase, &self.line_kept, &d.prev, &self.u_hat);
+            let inv = if d.dt_prev > 0.0 { 1.0 / d.dt_prev } else { 0.0 };
             let [w0, w1, w2, ..] = &mut self.wk;
             self.fft.inverse_x_with::<3>([w0, w1, w2], |kz, ky, lines| {
                 if !line_kept[kz * n + ky] {
@@ -773,7 +770,7 @@ impl SpectralNs {
                 for kx in 0..n {
                     let ph = phase[0][kx] * pyz;
                     for c in 0..3 {
-                        lines[c][kx] = rate[c][base + kx] * ph;
+                        lines[c][kx] = (u_hat[c][base + kx] - prev[c][base + kx]) * inv * ph;
                     }
                 }
                 true
