@@ -73,22 +73,9 @@ fn convective_pass(grid: &UniformGrid, u: [&[f64]; 3], prev: Option<([&mut [f64]
             ([i - 1, i, i + 1], [-0.5 * inv, 0.0, 0.5 * inv])
         }
     };
-    let [o0, o1, o2] = out;
-    let (prev, inv_dt) = match prev {
-        Some(([p0, p1, p2], inv)) => {
-            for p in [&p0, &p1, &p2] {
-                assert_eq!(p.len(), grid.len(), "previous velocity field size");
-            }
-            (Some([p0, p1, p2]), inv)
-        }
-        None => (None, 0.0),
-    };
-    // Per x slab: the previous velocity's slabs, when given.
-    let mut prev_slabs: Vec<Option<[&mut [f64]; 3]>> = match prev {
-        Some([p0, p1, p2]) => p0.chunks_mut(slab).zip(p1.chunks_mut(slab)).zip(p2.chunks_mut(slab)).map(|((a, b), c)| Some([a, b, c])).collect(),
-        None => (0..grid.n[0]).map(|_| None).collect(),
-    };
-    o0.par_chunks_mut(slab).zip(o1.par_chunks_mut(slab)).zip(o2.par_chunks_mut(slab)).zip(prev_slabs.par_iter_mut()).enumerate().for_each(|(ix, (((a0, a1), a2), pv))| {
+    let inv_dt = prev.as_ref().map_or(0.0, |p| p.1);
+    // One x slab: the output's slabs `outs` and, when given, the previous velocity's `pv`.
+    let body = |ix: usize, outs: [&mut [f64]; 3], mut pv: Option<[&mut [f64]; 3]>| {
         if slabs.is_some_and(|need| !need[ix]) {
             // Not reached: only the previous velocity moves on.
             if let Some(p) = pv {
@@ -102,7 +89,6 @@ fn convective_pass(grid: &UniformGrid, u: [&[f64]; 3], prev: Option<([&mut [f64]
         // The z stencils of the two end nodes (the rest are centred).
         let (z_first, z_last) = (stencil(2, 0), stencil(2, nz - 1));
         let inv_hz = 0.5 / grid.spacing[2];
-        let outs = [a0, a1, a2];
         for iy in 0..ny {
             let (ys, yw) = stencil(1, iy);
             // The z line of node (x, y, ·).
@@ -125,19 +111,31 @@ fn convective_pass(grid: &UniformGrid, u: [&[f64]; 3], prev: Option<([&mut [f64]
                         (l0[iz + 1] - l0[iz - 1]) * inv_hz
                     };
                     let conv = vel[0][iz] * dx + vel[1][iz] * dy + vel[2][iz] * dz;
-                    o[iz] = match pv {
+                    o[iz] = match &pv {
                         Some(p) => (l0[iz] - p[c][j0 + iz]) * inv_dt + conv,
                         None => o[iz] + conv,
                     };
                 }
             }
-            if let Some(p) = pv {
+            if let Some(p) = &mut pv {
                 for c in 0..3 {
                     p[c][j0..j0 + nz].copy_from_slice(vel[c]);
                 }
             }
         }
-    });
+    };
+    let [o0, o1, o2] = out;
+    let outs = o0.par_chunks_mut(slab).zip(o1.par_chunks_mut(slab)).zip(o2.par_chunks_mut(slab));
+    match prev {
+        Some(([p0, p1, p2], _)) => {
+            for p in [&p0, &p1, &p2] {
+                assert_eq!(p.len(), grid.len(), "previous velocity field size");
+            }
+            let prevs = p0.par_chunks_mut(slab).zip(p1.par_chunks_mut(slab)).zip(p2.par_chunks_mut(slab));
+            outs.zip(prevs).enumerate().for_each(|(ix, (((a0, a1), a2), ((q0, q1), q2)))| body(ix, [a0, a1, a2], Some([q0, q1, q2])));
+        }
+        None => outs.enumerate().for_each(|(ix, ((a0, a1), a2))| body(ix, [a0, a1, a2], None)),
+    }
 }
 
 #[cfg(test)]
