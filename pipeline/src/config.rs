@@ -148,8 +148,8 @@ pub struct Study {
     /// Agglomerates the selected cases need, with their sizes.
     pub agglomerates: BTreeMap<String, AgglomerateSpec>,
     pub out: PathBuf,
-    /// The reference file (config `reference`), resolved and checked.
-    pub reference: Option<PathBuf>,
+    /// The reference (config `reference`): its resolved path and content.
+    pub reference: Option<(PathBuf, postproc::compare::Reference)>,
 }
 
 fn err(path: &Path, field: &str, problem: impl std::fmt::Display) -> ConfigError {
@@ -232,8 +232,8 @@ impl Study {
         let reference = match &config.reference {
             Some(r) => {
                 let p = base.join(r);
-                postproc::compare::Reference::read(&p).map_err(|e| err(path, "reference", e))?;
-                Some(p)
+                let reference = postproc::compare::Reference::read(&p).map_err(|e| err(path, "reference", e))?;
+                Some((p, reference))
             }
             None => None,
         };

@@ -61,13 +61,10 @@ pub fn postprocess(study: &Study, rep: &Reporter, wall: Option<f64>) -> Result<P
         }
         Err(e) => o.notes.push(format!("fractal fit: {e}")),
     }
-    let reference = match &study.reference {
-        Some(p) => Some(postproc::compare::Reference::read(p).map_err(|e| e.to_string())?),
-        None => None,
-    };
+    let reference = study.reference.as_ref().map(|(_, r)| r);
     if runs.iter().any(|r| r.is_pair()) {
         let title = if reference.is_some() { "Regime map (filled: computed; hollow: the study's outcome of the same case)" } else { "Regime map" };
-        o.attempt(title.into(), res.join("regime.png"), make::fig_regime(&runs, reference.as_ref(), &res.join("regime.png")));
+        o.attempt(title.into(), res.join("regime.png"), make::fig_regime(&runs, reference, &res.join("regime.png")));
         o.attempt("Captured particles".into(), res.join("captured.png"), make::fig_captured(&runs, &res.join("captured.png")));
     }
     if runs.iter().filter(|r| !r.is_pair()).count() >= 2 {
@@ -114,16 +111,15 @@ pub fn postprocess(study: &Study, rep: &Reporter, wall: Option<f64>) -> Result<P
         }
     }
     // The comparison with the study's published results.
-    let comparison = match (&study.reference, &reference) {
-        (Some(path), Some(reference)) => {
+    let comparison = match &study.reference {
+        Some((path, reference)) => {
             let c = postproc::compare::compare_runs(reference, &runs);
-            for (name, text) in [("compare_pairs.csv", c.pairs_csv()), ("compare_singles.csv", c.singles_csv()), ("compare_counts.csv", c.counts_csv()), ("compare_a4.csv", c.a4_csv()), ("compare.md", c.markdown())] {
-                w(name, &text)?;
+            for (name, text) in &c.files() {
+                w(name, text)?;
             }
-            w("compare.json", &(serde_json::to_string_pretty(&c).unwrap() + "\n"))?;
             Some((path.clone(), c.markdown()))
         }
-        _ => None,
+        None => None,
     };
     let report = write_report(study, &rows, &single, &pair, &o.figs, &o.notes, &laws, &rotation, &missing, wall, comparison)?;
     Ok(report)

@@ -377,6 +377,20 @@ impl Comparison {
         csv(&A4_HEAD, &self.a4_rows())
     }
 
+    /// Every output file of a comparison: (name, content) of
+    /// `compare_pairs.csv`, `compare_singles.csv`, `compare_counts.csv`,
+    /// `compare_a4.csv`, `compare.md`, `compare.json`.
+    pub fn files(&self) -> [(&'static str, String); 6] {
+        [
+            ("compare_pairs.csv", self.pairs_csv()),
+            ("compare_singles.csv", self.singles_csv()),
+            ("compare_counts.csv", self.counts_csv()),
+            ("compare_a4.csv", self.a4_csv()),
+            ("compare.md", self.markdown()),
+            ("compare.json", serde_json::to_string_pretty(self).expect("plain data serialises") + "\n"),
+        ]
+    }
+
     /// All tables as Markdown.
     pub fn markdown(&self) -> String {
         let mut md = format!(

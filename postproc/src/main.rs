@@ -214,11 +214,12 @@ fn run(cli: Cli) -> Result<(), PostError> {
             let reference = postproc::compare::Reference::read(&reference)?;
             let rs = load_all(&runs, common.allow_unfinished)?;
             let c = postproc::compare::compare_runs(&reference, &rs);
-            for (name, text) in [("compare_pairs.csv", c.pairs_csv()), ("compare_singles.csv", c.singles_csv()), ("compare_counts.csv", c.counts_csv()), ("compare_a4.csv", c.a4_csv()), ("compare.md", c.markdown()), ("compare.json", json(&c))] {
-                write(&out.join(name), &text)?;
+            let files = c.files();
+            for (name, text) in &files {
+                write(&out.join(name), text)?;
             }
             print!("{}", c.markdown());
-            println!("\nwrote {0}/compare_pairs.csv, compare_singles.csv, compare_counts.csv, compare_a4.csv, compare.md, compare.json", out.display());
+            println!("\nwrote {}/{}", out.display(), files.iter().map(|f| f.0).collect::<Vec<_>>().join(", "));
         }
         Cmd::Table { runs, out, common } => {
             let rs = load_all(&runs, common.allow_unfinished)?;
