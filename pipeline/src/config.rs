@@ -52,6 +52,11 @@ pub struct Stage1 {
     pub mode: Stage1Mode,
     /// Fractal dimension of the synthetic agglomerates.
     pub df: f64,
+    /// Mean coordination number of the synthetic agglomerates (closed
+    /// loops; ≤ 2 builds single-contact trees). Default: the study's 3.9
+    /// (METHODS §2).
+    #[serde(default = "default_coordination")]
+    pub coordination: f64,
     /// Random seed.
     pub seed: u64,
     /// Replace the table's N0 and Rg0/d of some agglomerates (reduced runs).
@@ -62,6 +67,11 @@ pub struct Stage1 {
     /// study's agglomerates and their N0.
     #[serde(default)]
     pub turbulence: turb_agglom::config::TurbConfig,
+}
+
+/// The study's mean coordination number (METHODS §2).
+pub fn default_coordination() -> f64 {
+    3.9
 }
 
 /// Where stage 1's agglomerates come from (`stage1.mode`).
@@ -188,6 +198,9 @@ impl Study {
         }
         if !(s1.df > 1.0 && s1.df <= 3.0) {
             return Err(err(path, "stage1.df", format!("expected 1 < d_f ≤ 3, found {}", s1.df)));
+        }
+        if !(s1.coordination > 0.0 && s1.coordination < 6.0) {
+            return Err(err(path, "stage1.coordination", format!("expected 0 < C < 6 (≤ 2: single-contact trees), found {}", s1.coordination)));
         }
         let s2 = &config.stage2;
         if s2.grid < 12 || s2.grid % 2 != 0 || s2.grid > 512 {

@@ -42,7 +42,7 @@ impl Default for Reporter {
 }
 
 /// Stage 1 with synthetic agglomerates: one file per agglomerate the cases
-/// need; an existing file with the right N is kept.
+/// need; an existing file made by the same request (its provenance) is kept.
 pub fn stage1(study: &Study, rep: &Reporter) -> Result<(), String> {
     let dir = study.agglomerate_dir();
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: cannot create ({e})", dir.display()))?;
@@ -52,21 +52,29 @@ pub fn stage1(study: &Study, rep: &Reporter) -> Result<(), String> {
     }
     for (name, spec) in &study.agglomerates {
         let path = dir.join(format!("{name}.h5"));
+        let config = serde_json::json!({ "pipeline": study.config.name, "agglomerate": name, "N0": spec.n0, "Rg0_over_d": spec.rg0_over_d, "df": s1.df, "coordination": s1.coordination, "seed": s1.seed }).to_string();
         if let Ok(f) = AgglomerateFile::read(&path) {
-            if f.len() == spec.n0 {
-                rep.say(&format!("stage 1: {} exists (N = {}), kept", path.display(), f.len()));
+            if f.len() == spec.n0 && f.provenance.config == config {
+                rep.say(&format!("stage 1: {} exists (N = {}, same request), kept", path.display(), f.len()));
                 continue;
             }
         }
         let material = Material::default();
         let t0 = Instant::now();
-        let synth = turb_agglom::synth::SynthSpec::with_rg_over_d(spec.n0, s1.df, spec.rg0_over_d, s1.seed, &material);
-        let pos = turb_agglom::synth::generate(&synth).map_err(|e| format!("stage 1: {name} (N0 = {}, Rg0/d = {}, d_f = {}): {e}", spec.n0, spec.rg0_over_d, s1.df))?;
+        let synth = turb_agglom::synth::SynthSpec::with_rg_over_d(spec.n0, s1.df, spec.rg0_over_d, s1.seed, &material).with_coordination(s1.coordination);
+        let pos = turb_agglom::synth::generate(&synth)
+            .map_err(|e| format!("stage 1: {name} (N0 = {}, Rg0/d = {}, d_f = {}, coordination {}): {e}", spec.n0, spec.rg0_over_d, s1.df, s1.coordination))?;
         let contacts = turb_agglom::synth::contacts(&pos, material.radius());
-        let config = serde_json::json!({ "pipeline": study.config.name, "agglomerate": name, "N0": spec.n0, "Rg0_over_d": spec.rg0_over_d, "df": s1.df, "seed": s1.seed }).to_string();
         let prov = Provenance { tool: "pipeline (turb-agglom synth)".into(), version: env!("CARGO_PKG_VERSION").into(), config, sim_time: 0.0 };
         turb_agglom::export::write_at_rest(&path, &pos, &contacts, &material, prov).map_err(|e| e.to_string())?;
-        rep.say(&format!("stage 1: wrote {} (N = {}, Rg0/d = {}, {:.2} s)", path.display(), pos.len(), spec.rg0_over_d, t0.elapsed().as_secs_f64()));
+        rep.say(&format!(
+            "stage 1: wrote {} (N = {}, Rg0/d = {}, coordination {:.3}, {:.2} s)",
+            path.display(),
+            pos.len(),
+            spec.rg0_over_d,
+            2.0 * contacts.len() as f64 / pos.len() as f64,
+            t0.elapsed().as_secs_f64()
+        ));
     }
     Ok(())
 }

@@ -78,6 +78,7 @@ fn config_errors_exit_2_before_any_work_and_name_the_field() {
         ("mode", serde_json::json!({"stage1": {"mode": "magic"}}), "stage1.mode: expected \"synthetic\" or \"turbulence\""),
         ("missing reference", serde_json::json!({"reference": "nowhere.json"}), "reference: "),
         ("forces", serde_json::json!({"stage2": {"forces": {"lift": true}}}), "unknown field `lift`"),
+        ("coordination", serde_json::json!({"stage1": {"coordination": 6.5}}), "stage1.coordination: expected 0 < C < 6"),
     ];
     for (what, patch, expect) in bad {
         let mut v = tiny(1.0, 100);
@@ -226,4 +227,30 @@ fn turbulence_mode_grows_the_agglomerates_then_runs_the_cases() {
     let r = pipeline(&["run", "--config", cfg.to_str().unwrap(), "--out", d.join("bad").to_str().unwrap()]);
     assert_eq!(r.status.code(), Some(2));
     assert!(text(&r).contains("stage1.turbulence.grid"), "{}", text(&r));
+}
+
+#[test]
+fn synthetic_agglomerates_have_the_studys_coordination_and_follow_the_config() {
+    let d = scratch("coordination");
+    let out = d.join("out");
+    let o = out.to_str().unwrap();
+    let coordination = |p: &Path| {
+        let f = data_schema::AgglomerateFile::read(p).unwrap();
+        2.0 * f.contacts.len() as f64 / f.len() as f64
+    };
+    let g1 = out.join("agglomerates").join("G1.h5");
+    // Default: METHODS §2's 3.9.
+    let cfg = write_config(&d, &tiny(1.0, 100));
+    let r = pipeline(&["stage1", "--config", cfg.to_str().unwrap(), "--out", o]);
+    assert!(r.status.success(), "{}", text(&r));
+    assert!((coordination(&g1) - 3.9).abs() <= turb_agglom::synth::COORDINATION_TOLERANCE, "{}", coordination(&g1));
+    // The same request keeps the file; another coordination rebuilds it.
+    let r = pipeline(&["stage1", "--config", cfg.to_str().unwrap(), "--out", o]);
+    assert!(text(&r).contains("same request), kept"), "{}", text(&r));
+    let mut v = tiny(1.0, 100);
+    v["stage1"]["coordination"] = serde_json::json!(2.0);
+    let cfg = write_config(&d, &v);
+    let r = pipeline(&["stage1", "--config", cfg.to_str().unwrap(), "--out", o]);
+    assert!(text(&r).contains("stage 1: wrote") && text(&r).contains("G1.h5"), "{}", text(&r));
+    assert!((coordination(&g1) - 2.0 * 29.0 / 30.0).abs() < 1e-12, "a tree of N0 = 30: {}", coordination(&g1));
 }

@@ -240,6 +240,11 @@ struct SynthArgs {
     /// Random seed (same seed, same file).
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Mean coordination number (2 × contacts / N) to build with closed
+    /// loops; 2 or less builds a single-contact tree. The study's grown
+    /// agglomerates have 3.9.
+    #[arg(long, default_value_t = 2.0)]
+    coordination: f64,
     /// Surface energy γ of the material (sets the equilibrium contact overlap).
     #[arg(long, default_value_t = data_schema::material::defaults::surface_energy())]
     gamma: f64,
@@ -260,12 +265,13 @@ fn synth(a: &SynthArgs) -> Result<(), (u8, String)> {
         (None, Some(g)) if g > 0.0 => SynthSpec::with_rg_over_d(a.n, a.df, g, a.seed, &material),
         (None, Some(g)) => return Err((2, format!("--rg-over-d must be > 0, found {g}"))),
         (None, None) => unreachable!("clap requires one of --kf, --rg-over-d"),
-    };
+    }
+    .with_coordination(a.coordination);
     let kf = spec.kf;
     let t0 = Instant::now();
     let pos = generate(&spec).map_err(|e| {
         let code = if matches!(e, turb_agglom::synth::SynthError::Parameter(_)) { 2 } else { 1 };
-        (code, format!("N = {}, d_f = {}, k_f = {kf:.4}: {e}", a.n, a.df))
+        (code, format!("N = {}, d_f = {}, k_f = {kf:.4}, coordination {}: {e}", a.n, a.df, a.coordination))
     })?;
     let secs = t0.elapsed().as_secs_f64();
     let cts = contacts(&pos, r);

@@ -22,6 +22,14 @@ fn help_and_exit_codes() {
     let (code, text) = run(&["synth", "--n", "40", "--df", "2", "--kf", "1.3", "--out", o]);
     assert_eq!(code, 0, "{text}");
     assert!(data_schema::AgglomerateFile::read(&out).is_ok());
+    // Closed loops: the coordination asked for, or exit 1 naming the limit, or 2 for a bad value.
+    let (code, text) = run(&["synth", "--n", "328", "--df", "2.12", "--rg-over-d", "4.81", "--coordination", "3.9", "--out", o]);
+    assert_eq!(code, 0, "{text}");
+    assert_eq!(data_schema::AgglomerateFile::read(&out).unwrap().contacts.len(), 640, "round(3.9 × 328 / 2) contacts: {text}");
+    let (code, text) = run(&["synth", "--n", "328", "--df", "1.8", "--kf", "1.3", "--coordination", "5.5", "--out", o]);
+    assert_eq!(code, 1, "{text}");
+    assert!(text.contains("lower the coordination"), "{text}");
+    assert_eq!(run(&["synth", "--n", "328", "--df", "1.8", "--kf", "1.3", "--coordination", "7", "--out", o]).0, 2);
     // Stage 1: bad overrides are refused before any work (status 2).
     let dir = std::env::temp_dir().join(format!("agglo-turb-cli-{}", std::process::id()));
     let d = dir.to_str().unwrap();
