@@ -8,6 +8,7 @@
 //! /run                      @case @kind ("single" | "pair") @config (JSON) @tool @version (strings)
 //!                           @ad @gamma @da_over_rg0 @x0 @nu @dt @t_end @shear_rate (f64), @grid (u32)
 //!                           @particle_radius (f64, v2)
+//!                           @relaxation (JSON, optional: what the relaxation at the case's material did before t = 0)
 //! /timeseries/agglomerates  (M, 10) f64: time, label, N, cx, cy, cz, Rg, coordination, mean|v|, mean|w|
 //!                           @columns (the names, comma-separated)
 //! /timeseries/pair          (T, 3) f64: time, cross-origin touching pairs, compressive force between origins
@@ -177,6 +178,10 @@ pub struct RunConfigRecord {
     /// were recorded had none).
     #[serde(default = "forces_off")]
     pub secondary_forces: crate::SecondaryForces,
+    /// Whether the agglomerate was relaxed at the case's material before
+    /// t = 0 (METHODS §4; runs written before it was recorded were not).
+    #[serde(default)]
+    pub relaxed: bool,
 }
 
 fn unit() -> f64 {
@@ -220,6 +225,9 @@ pub struct RunInfo {
     pub grid: u32,
     /// Particle radius (None in version-1 files).
     pub particle_radius: Option<f64>,
+    /// The relaxation before t = 0 as JSON (steps, Rg and coordination
+    /// before and after; None when the run did not relax).
+    pub relaxation: Option<String>,
 }
 
 /// One particle snapshot.
@@ -276,6 +284,9 @@ impl RunFile {
             write_attr_u32(&r, "grid", i.grid).map_err(werr(path, "/run@grid"))?;
             if let Some(rp) = i.particle_radius {
                 write_attr_f64(&r, "particle_radius", rp).map_err(werr(path, "/run@particle_radius"))?;
+            }
+            if let Some(rx) = &i.relaxation {
+                write_attr_str(&r, "relaxation", rx).map_err(werr(path, "/run@relaxation"))?;
             }
             let ts = create_group(&f, "timeseries").map_err(werr(path, "/timeseries"))?;
             macro_rules! series {
@@ -343,6 +354,7 @@ impl RunFile {
             shear_rate: x("shear_rate")?,
             grid: read_attr_u32(&r, path, "/run", "grid")?,
             particle_radius: if v2 { Some(x("particle_radius")?) } else { None },
+            relaxation: if r.attr("relaxation").is_ok() { Some(s("relaxation")?) } else { None },
         };
         let agglomerates: Vec<[f64; AgglomerateRow::WIDTH]> = read_rows(&f, path, "/timeseries/agglomerates", None)?;
         check_finite(path, "/timeseries/agglomerates", &agglomerates)?;
@@ -384,12 +396,12 @@ mod tests {
 
     #[test]
     fn recorded_configs_compare_as_values_whatever_their_formatting() {
-        let r = RunConfigRecord { agglomerate: "a/G1.h5".into(), ad: 133.0, da_over_rg0: 0.0, x0: 0.12075036270884143, grid: 24, t_end: 6.0, young: 200000.0, blob_radius: 1.0, secondary_forces: crate::SecondaryForces::NONE };
+        let r = RunConfigRecord { agglomerate: "a/G1.h5".into(), ad: 133.0, da_over_rg0: 0.0, x0: 0.12075036270884143, grid: 24, t_end: 6.0, young: 200000.0, blob_radius: 1.0, secondary_forces: crate::SecondaryForces::NONE, relaxed: false };
         let p = Path::new("run.h5");
         assert_eq!(RunConfigRecord::parse(p, &r.to_json()).unwrap(), r);
         // As written by builds before the serde record (format! with spaces, integers without ".0").
         let old = r#"{"agglomerate": "a/G1.h5", "ad": 133, "da_over_rg0": 0, "x0": 0.12075036270884143, "grid": 24, "t_end": 6, "young": 200000}"#;
-        assert_eq!(RunConfigRecord::parse(p, old).unwrap(), r, "older runs had no secondary forces");
+        assert_eq!(RunConfigRecord::parse(p, old).unwrap(), r, "older runs had no secondary forces and no relaxation");
         let on = RunConfigRecord { secondary_forces: crate::SecondaryForces::ALL, ..r.clone() };
         assert_eq!(RunConfigRecord::parse(p, &on.to_json()).unwrap(), on);
         assert_ne!(on, r);

@@ -12,6 +12,8 @@
 //!   rebuilds;
 //! - [`integrate`]: the particle/collision multi-time-step integrator;
 //! - [`agglomerate`]: union-find labelling, N, centroid, Rg, coordination;
+//! - [`relax`]: an agglomerate brought to rest at a case's material before
+//!   `t = 0` (METHODS §4);
 //! - [`grid`] and [`coupling`]: blob spreading and interpolation on a
 //!   [`grid::UniformGrid`] with periodic and wall-clipped axes, and the
 //!   particle–fluid exchange of one fluid step that both stages use
@@ -39,6 +41,7 @@ pub mod io;
 pub mod mem;
 pub mod neighbors;
 pub mod particles;
+pub mod relax;
 pub mod rng;
 pub mod schedule;
 

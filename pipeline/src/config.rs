@@ -136,6 +136,10 @@ pub struct Stage2 {
     /// study), e.g. `{"saffman": false}`.
     #[serde(default)]
     pub forces: data_schema::SecondaryForces,
+    /// Relax each agglomerate at its case's material before t = 0 (METHODS
+    /// §4; default true).
+    #[serde(default = "shear_collide::run::defaults::relax")]
+    pub relax: bool,
 }
 
 /// What the report draws.

@@ -165,6 +165,7 @@ pub fn run_config(study: &Study, c: &Case) -> RunConfig {
         young: None,
         blob_radius: s2.blob_radius,
         forces: s2.forces,
+        relax: s2.relax,
     }
 }
 

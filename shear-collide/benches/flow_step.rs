@@ -76,6 +76,7 @@ fn main() {
                         young: None,
                         blob_radius,
                         forces,
+                        relax: true,
                     };
                     let r = cfg.blob_radius_dx();
                     let mut sim = Simulation::new(cfg).expect("bench simulation");

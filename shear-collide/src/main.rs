@@ -95,6 +95,9 @@ struct Common {
     /// Secondary fluid forces (METHODS §1.4): all (the study), none, or a comma-separated list of added_mass, pressure_gradient, saffman, magnus.
     #[arg(long, default_value = "all", value_parser = data_schema::SecondaryForces::parse_list)]
     forces: data_schema::SecondaryForces,
+    /// Skip the relaxation at the case's material before t = 0 (METHODS §4; to compare with unrelaxed starts).
+    #[arg(long)]
+    no_relax: bool,
     /// Time between diagnostics records.
     #[arg(long, default_value_t = defaults::diag_every())]
     diag_every: f64,
@@ -155,6 +158,7 @@ fn config(c: Common, kind: Kind, da: f64, x0: Option<f64>, x0_offset: Option<f64
         young: c.young,
         blob_radius: c.blob_radius,
         forces: c.forces,
+        relax: !c.no_relax,
     }, control))
 }
 
@@ -223,6 +227,19 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    match sim.relaxation() {
+        Some(r) => eprintln!(
+            "shear-collide: relaxed at the case's γ{}: {} DEM steps, Rg/d {:.4} → {:.4}, coordination {:.3} → {:.3}, largest displacement {:.2e} d",
+            if r.converged { "" } else { " (NOT converged: step limit reached)" },
+            r.steps,
+            r.rg_before / sim.dem.model.material.diameter,
+            r.rg_after / sim.dem.model.material.diameter,
+            r.coordination_before,
+            r.coordination_after,
+            r.max_displacement / sim.dem.model.material.diameter
+        ),
+        None => eprintln!("shear-collide: not relaxed before t = 0 (--no-relax)"),
+    }
     eprintln!(
         "shear-collide {}: {} particles, Rg0/d = {:.3}, γ = {:.5}{}, grid {}³, blob radius {:.3} Δx, {} collision sub-steps per fluid step; secondary forces: {}",
         sim.record.info.kind,

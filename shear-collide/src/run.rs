@@ -79,6 +79,11 @@ pub mod defaults {
     /// 0.913 for G1–G3 at 128³; 5 Δx leaves G3 at 0.885; docs/blob-radius.md).
     pub const BLOB_RADIUS: f64 = 6.0 * 4.0 / 128.0;
 
+    /// Relax before t = 0 (METHODS §4).
+    pub fn relax() -> bool {
+        true
+    }
+
     /// The default blob radius in units of Δx of a `grid`³ run: the same
     /// length [`BLOB_RADIUS`] on every grid (6 at 128³, 3 at 64³, 1.5 at 32³).
     pub fn blob_radius(grid: usize) -> f64 {
@@ -168,6 +173,10 @@ pub struct RunConfig {
     /// The secondary fluid forces (METHODS §1.4; default: all, as the study).
     #[serde(default)]
     pub forces: SecondaryForces,
+    /// Relax the agglomerate at the case's material before t = 0 (METHODS
+    /// §4; default on, [`dem::relax`]).
+    #[serde(default = "defaults::relax")]
+    pub relax: bool,
 }
 
 impl RunConfig {
@@ -267,17 +276,33 @@ impl Simulation {
         let g = ShearGrid::cube(cfg.grid).map_err(RunError::Input)?;
         let file = AgglomerateFile::read(&cfg.agglomerate).map_err(|e| RunError::Input(e.to_string()))?;
         let s_rate = cfg.flow.shear_rate();
-        let (one, contacts) = dem::io::particles_from_file(&file);
-        // The principal axes along x, y, z (METHODS §4), so the set-up does
-        // not depend on the file's frame.
-        let (rel, axes) = centred_on_principal_axes(&one.pos);
-        let rg0 = radius_of_gyration(&rel);
+        let (mut one, mut contacts) = dem::io::particles_from_file(&file);
+        // Rg0 as the file has it: Ad = γ/(μ S Rg0) sets γ.
+        let rg0 = radius_of_gyration(&one.pos);
         let mu = cfg.flow.nu * file.material.density_fluid;
         let gamma = cfg.ad * mu * s_rate * rg0;
         if !(cfg.ad > 0.0) {
             return Err(RunError::Input(format!("Ad must be > 0, found {}", cfg.ad)));
         }
         let material = data_schema::Material { surface_energy: gamma, young: cfg.young.unwrap_or(file.material.young), ..file.material };
+        let model = ContactModel::new(material);
+        let collision_dt = Exchange::collision_dt(&model, 2.0 * cfg.flow.wall_speed);
+        // The principal axes along x, y, z (METHODS §4), so the set-up does
+        // not depend on the file's frame; the springs turn with the positions.
+        let (rel, axes) = centred_on_principal_axes(&one.pos);
+        one.pos = rel;
+        for (_, st) in contacts.iter_mut() {
+            (st.xi_s, st.xi_r) = (axes * st.xi_s, axes * st.xi_r);
+        }
+        // Equilibrium at the case's γ and E before t = 0 (METHODS §4), in
+        // that frame.
+        let relaxation = if cfg.relax {
+            let r = dem::relax::relax(&mut one, &mut contacts, &model, collision_dt, &dem::relax::RelaxOptions::default()).map_err(|e| RunError::Input(format!("{}: {e}", cfg.agglomerate.display())))?;
+            Some(r)
+        } else {
+            None
+        };
+        let rel = one.pos.clone();
         let da = cfg.da_over_rg0 * rg0;
         let x0 = match cfg.x0 {
             Some(x0) => x0,
@@ -299,7 +324,7 @@ impl Simulation {
                 *p.omega.last_mut().unwrap() = omega;
             }
             // The springs turn with the agglomerate.
-            let turn = rotation_z(*angle) * axes;
+            let turn = rotation_z(*angle);
             history.extend(contacts.iter().map(|([i, j], st)| ([i + off, j + off], PairState { xi_s: turn * st.xi_s, xi_r: turn * st.xi_r, ..*st })));
         }
         let wall_gap = ShearGrid::HALF - p.pos.iter().zip(&p.radius).map(|(x, r)| x.y.abs() + r).fold(0.0, f64::max);
@@ -310,7 +335,6 @@ impl Simulation {
             return Err(RunError::Input(format!("X0 = {x0:.3} places particles outside the periodic box (−2, 2); choose a smaller --x0")));
         }
         let domain = Domain { lo: [-ShearGrid::HALF; 3], hi: [ShearGrid::HALF; 3], periodic: [true, false, true] };
-        let model = ContactModel::new(material);
         let mut dem = DemSystem::new(p, model, domain, 0.1 * material.radius());
         dem.walls = dem::contact::Wall::channel(1, ShearGrid::HALF, &material).to_vec();
         dem.pairs.rebuild(&dem.particles, &dem.domain, &dem.model);
@@ -324,7 +348,7 @@ impl Simulation {
         }
         let blob_radius = cfg.blob_radius_dx();
         check_blob_radius(&g, blob_radius)?;
-        let exchange = Exchange::new(g.uniform_grid(), blob_radius * g.hx, dem.len(), Exchange::collision_dt(&model, 2.0 * cfg.flow.wall_speed));
+        let exchange = Exchange::new(g.uniform_grid(), blob_radius * g.hx, dem.len(), collision_dt);
         let mut flow = FlowSolver::new(g, cfg.flow);
         flow.set_couette();
         let info = RunInfo {
@@ -340,6 +364,7 @@ impl Simulation {
                 young: material.young,
                 blob_radius,
                 secondary_forces: cfg.forces,
+                relaxed: cfg.relax,
             }
             .to_json(),
             tool: "shear-collide".into(),
@@ -354,6 +379,7 @@ impl Simulation {
             shear_rate: s_rate,
             grid: cfg.grid as u32,
             particle_radius: Some(material.radius()),
+            relaxation: relaxation.map(|r| serde_json::to_string(&r).expect("a report serialises")),
         };
         let len = g.len();
         Ok(Self {
@@ -379,6 +405,11 @@ impl Simulation {
     /// x slabs their stencils reached (None when no secondary force needs it).
     pub fn acceleration(&self) -> Option<&[Vec<f64>; 3]> {
         self.fluid_model.forces.need_acceleration().then_some(&self.accel)
+    }
+
+    /// What the relaxation before t = 0 did (None: not relaxed).
+    pub fn relaxation(&self) -> Option<dem::relax::RelaxReport> {
+        self.record.info.relaxation.as_deref().and_then(|j| serde_json::from_str(j).ok())
     }
 
     /// The x slabs on which [`Simulation::acceleration`] was formed.

@@ -56,6 +56,7 @@ fn config(kind: Kind, agg: PathBuf, out: PathBuf, t_end: f64) -> RunConfig {
         young: None,
         blob_radius: None,
         forces: Default::default(),
+        relax: true,
     }
 }
 
@@ -136,13 +137,19 @@ fn a_single_run_writes_a_readable_run_file() {
     assert!((r.snapshots[1].time - 0.5).abs() < 1e-12);
     assert_eq!(r.snapshots[1].slip.len(), 30);
     assert_eq!(r.info.particle_radius, Some(0.02));
+    let relax: dem::relax::RelaxReport = serde_json::from_str(r.info.relaxation.as_deref().expect("the relaxation is recorded")).unwrap();
+    assert!(relax.converged && relax.steps > 0, "{relax:?}");
     assert_eq!(r.field_files, vec!["fields_t0000.500.xmf".to_string()]);
     assert!(dir.join("fields_t0000.500.h5").exists());
     // ε = 1 − c at the particles, recorded with every diagnostics row: at
-    // t = 0 the value `void-fraction` gives for the agglomerate, and it is
-    // below 1 (the particles' own volume) and above the floor.
+    // t = 0 the value `void-fraction` gives for the agglomerate as in its
+    // file (so here unrelaxed), and it is below 1 (the particles' own
+    // volume) and above the floor.
     let at_start = shear_collide::run::void_fraction_of(&dir.join("small.h5"), 32, &[1.5]).unwrap()[0].1;
-    assert!((r.global[0].eps_min - at_start.min).abs() < 1e-12 && (r.global[0].eps_mean - at_start.mean).abs() < 1e-12);
+    let mut unrelaxed = Simulation::new(RunConfig { relax: false, t_end: 0.005, ..config(Kind::Single, dir.join("small.h5"), dir.join("unrelaxed"), 0.005) }).unwrap();
+    unrelaxed.run(0, |_| {}).unwrap();
+    let g0 = &unrelaxed.record.global[0];
+    assert!((g0.eps_min - at_start.min).abs() < 1e-12 && (g0.eps_mean - at_start.mean).abs() < 1e-12, "{g0:?} vs {at_start:?}");
     for g in &r.global {
         assert!(g.eps_min > 0.05 && g.eps_min <= g.eps_mean && g.eps_mean < 1.0, "{g:?}");
     }
@@ -232,8 +239,11 @@ fn the_pair_set_up_does_not_depend_on_the_files_frame() {
         (c.tangential, c.rolling) = (turn(c.tangential), turn(c.rolling));
     }
     turned.write(&turned_path).unwrap();
-    let a = Simulation::new(config(Kind::Pair, path, dir.join("a"), 1.0)).unwrap();
-    let b = Simulation::new(config(Kind::Pair, turned_path, dir.join("b"), 1.0)).unwrap();
+    // The set-up itself, to round-off (without the relaxation, whose
+    // minimiser amplifies round-off: see below).
+    let unrelaxed = |p: &PathBuf, out: &str| Simulation::new(RunConfig { relax: false, ..config(Kind::Pair, p.clone(), dir.join(out), 1.0) }).unwrap();
+    let a = unrelaxed(&path, "a");
+    let b = unrelaxed(&turned_path, "b");
     assert!((a.x0 - b.x0).abs() < 1e-12, "X0 {} vs {}", a.x0, b.x0);
     for (x, y) in a.dem.particles.pos.iter().zip(&b.dem.particles.pos) {
         assert!((x - y).norm() < 1e-12, "{x:?} vs {y:?}");
@@ -250,6 +260,16 @@ fn the_pair_set_up_does_not_depend_on_the_files_frame() {
     }
     // (Had the springs not turned with the positions, the two set-ups would
     // differ by `rot` in them.)
+    // Relaxed in the principal-axes frame: the same agglomerate up to what
+    // the minimiser makes of round-off differences in its input (its
+    // velocity resets branch on the sign of F·v), far below the
+    // relaxation's own displacement.
+    let a = Simulation::new(config(Kind::Pair, path, dir.join("ra"), 1.0)).unwrap();
+    let b = Simulation::new(config(Kind::Pair, turned_path, dir.join("rb"), 1.0)).unwrap();
+    let moved = a.relaxation().unwrap().max_displacement;
+    let diff = a.dem.particles.pos.iter().zip(&b.dem.particles.pos).map(|(x, y)| (x - y).norm()).fold(0.0, f64::max);
+    println!("relaxed set-ups differ by {diff:.2e} (relaxation moved {moved:.2e})");
+    assert!(diff < 1e-3 * moved, "relaxed set-ups differ by {diff}, relaxation moved {moved}");
 }
 
 /// METHODS §4: the default X0 is computed at the agglomerate's middle
@@ -348,4 +368,33 @@ fn fluid_acceleration_of_a_decaying_wave_between_the_walls() {
     assert!(inner < 0.01 * scale, "{inner} against {scale}");
     let off = Simulation::new(RunConfig { forces: data_schema::SecondaryForces::NONE, ..config(Kind::Single, agg.clone(), dir.join("c"), 1.0) }).unwrap();
     assert!(off.acceleration().is_none());
+}
+
+#[test]
+fn the_agglomerate_is_relaxed_at_the_cases_material_and_the_run_file_says_so() {
+    // The file's agglomerate sits at the default γ's equilibrium; the case's
+    // Ad gives another γ, so relaxation moves it (METHODS §4).
+    let dir = tmp("relax");
+    let agg = small_agglomerate(&dir, 40);
+    let sim = Simulation::new(config(Kind::Single, agg.clone(), dir.join("on"), 1.0)).unwrap();
+    let r = sim.relaxation().expect("relaxed by default");
+    assert!(r.converged, "{r:?}");
+    assert!(r.steps > 0 && r.max_displacement > 0.0, "{r:?}");
+    assert!(sim.gamma != Material::default().surface_energy);
+    assert!(((r.rg_after - r.rg_before) / r.rg_before).abs() < 0.01, "a small change in Rg: {r:?}");
+    assert_eq!(r.coordination_before, r.coordination_after, "a tree keeps its contacts: {r:?}");
+    // Every contact at the case's JKR equilibrium distance: the agglomerate is a tree, so
+    // relaxed means each contact relaxed alone.
+    let d_eq = dem::cluster::contact_distance(&sim.dem.model.material);
+    let p = &sim.dem.particles;
+    for ([i, j], _) in sim.dem.live_contacts() {
+        let d = (p.pos[i as usize] - p.pos[j as usize]).norm();
+        assert!(((d - d_eq) / d_eq).abs() < 1e-4, "contact ({i}, {j}) at {d}, equilibrium {d_eq}");
+    }
+    let cfg = serde_json::from_str::<serde_json::Value>(&sim.record.info.config).unwrap();
+    assert_eq!(cfg["relaxed"], true);
+    // Switched off: the file's positions, recorded as such.
+    let off = Simulation::new(RunConfig { relax: false, ..config(Kind::Single, agg, dir.join("off"), 1.0) }).unwrap();
+    assert!(off.relaxation().is_none() && off.record.info.relaxation.is_none());
+    assert_eq!(serde_json::from_str::<serde_json::Value>(&off.record.info.config).unwrap()["relaxed"], false);
 }
