@@ -85,7 +85,8 @@ pub fn stage1(study: &Study, rep: &Reporter) -> Result<(), String> {
 /// copied to `OUT/agglomerates/NAME.h5`.
 fn stage1_turbulence(study: &Study, rep: &Reporter) -> Result<(), String> {
     let mut cfg = study.config.stage1.turbulence.clone();
-    cfg.export = study.agglomerates.iter().map(|(name, spec)| turb_agglom::config::ExportTarget::by_size(name, spec.n0)).collect();
+    // By joint closeness in (N0, Rg0/d) (METHODS §2).
+    cfg.export = study.agglomerates.iter().map(|(name, spec)| turb_agglom::config::ExportTarget::by_size_and_rg(name, spec.n0, spec.rg0_over_d)).collect();
     let out = study.stage1_dir();
     let mut mon = PipelineMonitor { rep, last: Instant::now() };
     let done = std::fs::read_to_string(out.join("grow.json")).ok().and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok()).is_some_and(|v| v["config"] == serde_json::to_value(&cfg).unwrap());

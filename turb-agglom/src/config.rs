@@ -97,8 +97,14 @@ pub struct TurbConfig {
 #[serde(deny_unknown_fields)]
 pub struct ExportTarget {
     pub name: String,
+    /// The target N: the agglomerate closest to it is exported.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub size: Option<usize>,
+    /// With `size`, the target Rg/d: then the agglomerate closest jointly in
+    /// (N, Rg/d) is exported (METHODS §2; [`crate::export::target_distance`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rg_over_d: Option<f64>,
+    /// The k-th largest agglomerate instead.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rank: Option<usize>,
 }
@@ -106,11 +112,15 @@ pub struct ExportTarget {
 impl ExportTarget {
     /// The agglomerate closest to `n` particles.
     pub fn by_size(name: &str, n: usize) -> Self {
-        Self { name: name.into(), size: Some(n), rank: None }
+        Self { name: name.into(), size: Some(n), rg_over_d: None, rank: None }
+    }
+    /// The agglomerate closest jointly to `n` particles and `rg_over_d`.
+    pub fn by_size_and_rg(name: &str, n: usize, rg_over_d: f64) -> Self {
+        Self { name: name.into(), size: Some(n), rg_over_d: Some(rg_over_d), rank: None }
     }
     /// The `k`-th largest agglomerate (1 = the largest).
     pub fn by_rank(name: &str, k: usize) -> Self {
-        Self { name: name.into(), size: None, rank: Some(k) }
+        Self { name: name.into(), size: None, rg_over_d: None, rank: Some(k) }
     }
 }
 
@@ -174,7 +184,8 @@ mod d {
         5
     }
     pub fn export() -> Vec<ExportTarget> {
-        [("G1", 328), ("G2", 269), ("G3", 577)].iter().map(|(n, s)| ExportTarget::by_size(n, *s)).collect()
+        // The study's three (METHODS §2), by joint closeness in (N, Rg/d).
+        [("G1", 328, 4.81), ("G2", 269, 4.40), ("G3", 577, 6.17)].iter().map(|(n, s, g)| ExportTarget::by_size_and_rg(n, *s, *g)).collect()
     }
     pub fn checkpoint_every() -> u64 {
         200
@@ -243,6 +254,11 @@ impl TurbConfig {
                 (Some(n), None) if n >= 2 => {}
                 (None, Some(r)) if r >= 1 => {}
                 _ => return bad(&format!("export[{k}]"), format!("expected either \"size\" ≥ 2 or \"rank\" ≥ 1, found size {:?}, rank {:?}", e.size, e.rank)),
+            }
+            match (e.rg_over_d, e.size) {
+                (Some(g), Some(_)) if !(g > 0.0 && g.is_finite()) => return bad(&format!("export[{k}].rg_over_d"), format!("expected a positive number, found {g}")),
+                (Some(_), None) => return bad(&format!("export[{k}].rg_over_d"), "needs \"size\" (it refines a target size)".into()),
+                _ => {}
             }
         }
         if self.checkpoint_every == 0 {

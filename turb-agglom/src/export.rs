@@ -49,19 +49,31 @@ pub fn fractal_fit(aggs: &[Grown], r: f64, min_size: usize) -> Option<(f64, f64,
     dem::agglomerate::power_law_fit(&x, &y)
 }
 
-/// Pick the agglomerate of each target (`aggs` largest first): ranks
-/// first (rank k is `aggs[k − 1]`), then, for each target size in order,
-/// the not yet chosen agglomerate closest in N (ties: the larger).
-/// Returns indices into `aggs`.
-pub fn pick(aggs: &[Grown], targets: &[crate::config::ExportTarget]) -> Vec<Option<usize>> {
+/// How far an agglomerate of `n` particles and `rg_over_d` lies from a
+/// size target: the relative differences in N and (when the target has
+/// one) in Rg/d, combined in quadrature,
+/// `√(((N − N_t)/N_t)² + ((Rg/d − g_t)/g_t)²)`. None for rank targets.
+pub fn target_distance(n: usize, rg_over_d: f64, t: &crate::config::ExportTarget) -> Option<f64> {
+    let size = t.size? as f64;
+    let dn = (n as f64 - size) / size;
+    let dg = t.rg_over_d.map_or(0.0, |g| (rg_over_d - g) / g);
+    Some(dn.hypot(dg))
+}
+
+/// Pick the agglomerate of each target (`aggs` largest first, particle
+/// diameter `d`): ranks first (rank k is `aggs[k − 1]`), then, for each
+/// size target in order, the not yet chosen agglomerate nearest by
+/// [`target_distance`] (ties: the larger). Returns indices into `aggs`.
+pub fn pick(aggs: &[Grown], targets: &[crate::config::ExportTarget], d: f64) -> Vec<Option<usize>> {
     let mut used = vec![false; aggs.len()];
     let mut out: Vec<Option<usize>> = targets.iter().map(|t| t.rank.map(|r| r - 1).filter(|&k| k < aggs.len())).collect();
     for k in out.iter().flatten() {
         used[*k] = true;
     }
     for (t, o) in targets.iter().zip(out.iter_mut()) {
-        if let Some(size) = t.size {
-            *o = (0..aggs.len()).filter(|&k| !used[k]).min_by_key(|&k| (aggs[k].n.abs_diff(size), usize::MAX - aggs[k].n));
+        if t.size.is_some() {
+            let dist = |k: usize| target_distance(aggs[k].n, aggs[k].rg / d, t).expect("a size target");
+            *o = (0..aggs.len()).filter(|&k| !used[k]).min_by(|&a, &b| dist(a).total_cmp(&dist(b)).then(aggs[b].n.cmp(&aggs[a].n)));
             if let Some(k) = *o {
                 used[k] = true;
             }
@@ -72,11 +84,11 @@ pub fn pick(aggs: &[Grown], targets: &[crate::config::ExportTarget]) -> Vec<Opti
 
 /// Write one grown agglomerate: members recentred on their centroid
 /// (unwrapped), at rest, with their live contacts and spring histories
-/// (indices renumbered).
-pub fn write_grown(path: &Path, sys: &dem::DemSystem, a: &Grown, provenance: Provenance) -> Result<(), SchemaError> {
+/// (indices renumbered). Returns the number of contacts written.
+pub fn write_grown(path: &Path, sys: &dem::DemSystem, a: &Grown, provenance: Provenance) -> Result<usize, SchemaError> {
     let c = dem::agglomerate::centroid(&a.positions);
     let index: std::collections::HashMap<usize, u32> = a.members.iter().enumerate().map(|(k, &i)| (i, k as u32)).collect();
-    let contacts = sys
+    let contacts: Vec<ContactRecord> = sys
         .live_contacts()
         .into_iter()
         .filter_map(|([i, j], s)| {
@@ -86,6 +98,7 @@ pub fn write_grown(path: &Path, sys: &dem::DemSystem, a: &Grown, provenance: Pro
         })
         .collect();
     let n = a.n;
+    let count = contacts.len();
     let file = AgglomerateFile {
         position: a.positions.iter().map(|x| (x - c).into()).collect(),
         velocity: vec![[0.0; 3]; n],
@@ -96,5 +109,34 @@ pub fn write_grown(path: &Path, sys: &dem::DemSystem, a: &Grown, provenance: Pro
         material: sys.model.material,
         provenance,
     };
-    file.write(path)
+    file.write(path)?;
+    Ok(count)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::ExportTarget;
+
+    fn agg(n: usize, rg: f64) -> Grown {
+        Grown { n, rg, members: vec![0], positions: Vec::new() }
+    }
+
+    #[test]
+    fn export_by_joint_closeness_in_n_and_rg() {
+        // Largest first; d = 1 so rg is Rg/d.
+        let aggs = [agg(330, 6.0), agg(300, 4.9), agg(270, 4.4), agg(200, 4.0)];
+        // N alone picks 330 for 328; jointly with Rg/d 4.81 the compact 300.
+        assert_eq!(pick(&aggs, &[ExportTarget::by_size("G1", 328)], 1.0), vec![Some(0)]);
+        assert_eq!(pick(&aggs, &[ExportTarget::by_size_and_rg("G1", 328, 4.81)], 1.0), vec![Some(1)]);
+        let t = ExportTarget::by_size_and_rg("G1", 328, 4.81);
+        let d = target_distance(300, 4.9, &t).unwrap();
+        assert!((d - ((28.0f64 / 328.0).powi(2) + (0.09f64 / 4.81).powi(2)).sqrt()).abs() < 1e-15);
+        // Targets in order, each agglomerate once; ranks first.
+        let ts = [ExportTarget::by_size_and_rg("G1", 328, 4.81), ExportTarget::by_size_and_rg("G2", 269, 4.40), ExportTarget::by_rank("big", 1)];
+        assert_eq!(pick(&aggs, &ts, 1.0), vec![Some(1), Some(2), Some(0)]);
+        // Ties go to the larger.
+        assert_eq!(pick(&[agg(12, 2.0), agg(8, 2.0)], &[ExportTarget::by_size("x", 10)], 1.0), vec![Some(0)]);
+        assert_eq!(target_distance(10, 1.0, &ExportTarget::by_rank("r", 1)), None);
+    }
 }

@@ -81,8 +81,9 @@ struct ExportArgs {
     /// Growth state (final_state.h5 or checkpoint.h5 of a growth).
     #[arg(long)]
     state: PathBuf,
-    /// Targets NAME=SIZE or NAME=#RANK (replaces the config's export list),
-    /// e.g. G1=328,G3=577 or largest=#1.
+    /// Targets NAME=SIZE, NAME=SIZE:RG_OVER_D (closest jointly in N and
+    /// Rg/d) or NAME=#RANK (replaces the config's export list), e.g.
+    /// G1=328:4.81,G3=577:6.17 or largest=#1.
     #[arg(long, value_delimiter = ',')]
     targets: Vec<String>,
     /// Output folder for the table, the fit and agglomerates/.
@@ -204,17 +205,18 @@ fn stage1_cmd(cmd: &Cmd) -> Result<(), (u8, String)> {
                     .map(|t| {
                         let (name, size) = t.split_once('=').ok_or((2, format!("--targets: expected NAME=SIZE, found {t:?}")))?;
                         let num = |v: &str| v.parse::<usize>().map_err(|_| (2, format!("--targets: {t:?}: expected a whole number")));
-                        Ok(match size.strip_prefix('#') {
-                            Some(r) => ExportTarget::by_rank(name, num(r)?),
-                            None => ExportTarget::by_size(name, num(size)?),
+                        Ok(match (size.strip_prefix('#'), size.split_once(':')) {
+                            (Some(r), _) => ExportTarget::by_rank(name, num(r)?),
+                            (None, Some((n, g))) => ExportTarget::by_size_and_rg(name, num(n)?, g.parse::<f64>().map_err(|_| (2, format!("--targets: {t:?}: expected Rg/d as a number after ':'")))?),
+                            (None, None) => ExportTarget::by_size(name, num(size)?),
                         })
                     })
                     .collect::<Result<_, (u8, String)>>()?;
                 c.validate().map_err(|(f, p)| (2, format!("{f}: {p}")))?;
             }
             let s = stage1::export_from_state(&c, &e.out, &e.state).map_err(code)?;
-            for (name, n, rgd, path) in &s.exported {
-                eprintln!("exported {name}: N = {n}, Rg/d = {rgd:.3} → {}", path.display());
+            for x in &s.exported {
+                eprintln!("{}", x.describe(c.export.iter().find(|t| t.name == x.name)));
             }
         }
         _ => unreachable!(),

@@ -3,7 +3,7 @@
 //! agglomerate files. Each phase resumes from `checkpoint.h5` and is
 //! skipped when its result exists for the same configuration.
 use crate::config::TurbConfig;
-use crate::export::{fractal_fit, grown, pick, write_grown};
+use crate::export::{fractal_fit, grown, pick, target_distance, write_grown};
 use crate::sim::{write_text, Phase, TurbSim};
 use data_schema::{Checkpoint, Provenance};
 use std::path::{Path, PathBuf};
@@ -120,7 +120,31 @@ pub struct GrowSummary {
     pub d_f: Option<f64>,
     pub k_f: Option<f64>,
     pub fit_count: usize,
-    pub exported: Vec<(String, usize, f64, PathBuf)>,
+    pub exported: Vec<Exported>,
+}
+
+/// One exported agglomerate.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct Exported {
+    pub name: String,
+    pub n: usize,
+    pub rg_over_d: f64,
+    /// Mean coordination, 2 × contacts / N.
+    pub coordination: f64,
+    /// Distance to its size target ([`crate::export::target_distance`]; None for rank targets).
+    pub distance: Option<f64>,
+    pub path: PathBuf,
+}
+
+impl Exported {
+    /// One line: N, Rg/d, coordination and distance to the target.
+    pub fn describe(&self, target: Option<&crate::config::ExportTarget>) -> String {
+        let to = match (target, self.distance) {
+            (Some(t), Some(d)) => format!(", distance {d:.3} to the target (N = {}{})", t.size.unwrap_or(0), t.rg_over_d.map(|g| format!(", Rg/d = {g}")).unwrap_or_default()),
+            _ => String::new(),
+        };
+        format!("exported {}: N = {}, Rg/d = {:.3}, coordination {:.2}{to} → {}", self.name, self.n, self.rg_over_d, self.coordination, self.path.display())
+    }
 }
 
 /// Grow agglomerates from the spun-up field, then fit and export.
@@ -176,8 +200,8 @@ pub fn grow(cfg: &TurbConfig, out: &Path, field: &Path, resume: bool, mon: &mut 
         summary.d_f.map(|v| format!("{v:.3}")).unwrap_or("n/a".into()),
         summary.k_f.map(|v| format!("{v:.3}")).unwrap_or("n/a".into())
     ));
-    for (name, n, rgd, path) in &summary.exported {
-        mon.log(&format!("  exported {name}: N = {n}, Rg/d = {rgd:.3} → {}", path.display()));
+    for e in &summary.exported {
+        mon.log(&format!("  {}", e.describe(cfg.export.iter().find(|t| t.name == e.name))));
     }
     Ok(summary)
 }
@@ -207,14 +231,16 @@ fn finish(cfg: &TurbConfig, sim: &TurbSim, out: &Path) -> Result<GrowSummary, St
     let dir = out.join("agglomerates");
     std::fs::create_dir_all(&dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
     let mut exported = Vec::new();
-    for (e, chosen) in cfg.export.iter().zip(pick(&aggs, &cfg.export)) {
+    let d = sys.model.material.diameter;
+    for (e, chosen) in cfg.export.iter().zip(pick(&aggs, &cfg.export, d)) {
         let Some(k) = chosen else { continue };
         let a = &aggs[k];
         let path = dir.join(format!("{}.h5", e.name));
-        let config = serde_json::json!({ "stage1": cfg, "target_size": e.size, "target_rank": e.rank, "Rg_over_d": a.rg / sys.model.material.diameter, "time": sim.ns.time }).to_string();
+        let distance = target_distance(a.n, a.rg / d, e);
+        let config = serde_json::json!({ "stage1": cfg, "target_size": e.size, "target_rg_over_d": e.rg_over_d, "target_rank": e.rank, "Rg_over_d": a.rg / d, "distance": distance, "time": sim.ns.time }).to_string();
         let prov = Provenance { tool: "turb-agglom".into(), version: env!("CARGO_PKG_VERSION").into(), config, sim_time: sim.ns.time };
-        write_grown(&path, sys, a, prov).map_err(|e| e.to_string())?;
-        exported.push((e.name.clone(), a.n, a.rg / sys.model.material.diameter, path));
+        let contacts = write_grown(&path, sys, a, prov).map_err(|e| e.to_string())?;
+        exported.push(Exported { name: e.name.clone(), n: a.n, rg_over_d: a.rg / d, coordination: 2.0 * contacts as f64 / a.n as f64, distance, path });
     }
     let summary = GrowSummary {
         config: cfg.clone(),

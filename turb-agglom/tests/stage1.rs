@@ -112,9 +112,14 @@ fn a_32_cubed_run_forms_and_exports_agglomerates() {
     let o = Command::new(bin()).args(["spinup", "--config"]).arg(&cfg).arg("--out").arg(&out).output().unwrap();
     assert!(o.status.success() && String::from_utf8_lossy(&o.stderr).contains("kept"));
     // Export again from the saved state, with other targets.
-    let o = Command::new(bin()).args(["export", "--config"]).arg(&cfg).arg("--state").arg(out.join("final_state.h5")).args(["--targets", "x=3"]).arg("--out").arg(dir.join("again")).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = Command::new(bin()).args(["export", "--config"]).arg(&cfg).arg("--state").arg(out.join("final_state.h5")).args(["--targets", "x=3,y=4:1.0"]).arg("--out").arg(dir.join("again")).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
     assert_eq!(AgglomerateFile::read(&dir.join("again/agglomerates/x.h5")).unwrap().len(), 3);
+    // Each export printed with N, Rg/d, coordination and its distance to the target.
+    assert!(err.lines().any(|l| l.starts_with("exported y: N = ") && l.contains("coordination") && l.contains("to the target (N = 4, Rg/d = 1)")), "{err}");
+    let grow: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("again/grow.json")).unwrap()).unwrap();
+    assert!(grow["exported"][1]["distance"].as_f64().unwrap() >= 0.0 && grow["exported"][1]["coordination"].as_f64().unwrap() >= 1.0, "{grow}");
 }
 
 #[test]
@@ -180,6 +185,8 @@ fn bad_configs_are_refused_with_the_field_named() {
         (r#"{"viscosity": 0.01}"#, "unknown field `viscosity`"),
         (r#"{"export": [{"name": "a/b", "size": 3}]}"#, "export[0].name"),
         (r#"{"export": [{"name": "a", "size": 3, "rank": 1}]}"#, "export[0]: expected either"),
+        (r#"{"export": [{"name": "a", "rank": 1, "rg_over_d": 2.0}]}"#, "export[0].rg_over_d: needs \"size\""),
+        (r#"{"export": [{"name": "a", "size": 3, "rg_over_d": -2.0}]}"#, "export[0].rg_over_d: expected a positive number"),
         (r#"{"dealias": "none"}"#, "unknown variant `none`, expected `two_thirds` or `phase_shift`"),
     ] {
         let p = dir.join("c.json");
