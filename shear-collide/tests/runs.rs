@@ -398,3 +398,33 @@ fn the_agglomerate_is_relaxed_at_the_cases_material_and_the_run_file_says_so() {
     assert!(off.relaxation().is_none() && off.record.info.relaxation.is_none());
     assert_eq!(serde_json::from_str::<serde_json::Value>(&off.record.info.config).unwrap()["relaxed"], false);
 }
+
+/// Issue #20 item 5: a whole run gives the same files on one and two
+/// threads — the fluid solver's slabs, the exchange's particle chunks and
+/// (with its serial threshold lowered to 0) the DEM's parallel path.
+#[test]
+fn a_whole_pair_run_gives_the_same_files_on_one_and_two_threads() {
+    let dir = tmp("threads");
+    let agg = small_agglomerate(&dir, 40);
+    let files: Vec<Vec<Vec<u8>>> = [1, 2]
+        .iter()
+        .map(|&t| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap();
+            let out = dir.join(format!("t{t}"));
+            std::fs::create_dir_all(&out).unwrap();
+            pool.install(|| {
+                let mut cfg = config(Kind::Pair, agg.clone(), out.clone(), 0.5);
+                cfg.grid = 24;
+                cfg.field_times = vec![0.5];
+                let mut sim = Simulation::new(cfg).unwrap();
+                sim.dem.par_min_work = 0;
+                sim.run(50, |_| {}).unwrap();
+                sim.write_run_file().unwrap();
+            });
+            ["run.h5", "checkpoint.h5", "fields_t0000.500.h5", "fields_t0000.500.xmf"].iter().map(|f| std::fs::read(out.join(f)).unwrap()).collect()
+        })
+        .collect();
+    for (k, name) in ["run.h5", "checkpoint.h5", "fields_t0000.500.h5", "fields_t0000.500.xmf"].iter().enumerate() {
+        assert!(files[0][k] == files[1][k], "{name} differs between 1 and 2 threads");
+    }
+}

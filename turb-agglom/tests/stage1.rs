@@ -201,3 +201,53 @@ fn bad_configs_are_refused_with_the_field_named() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("no spun-up field"));
 }
+
+/// Issue #20 item 5: a whole stage-1 run (spin-up, growth, export) writes
+/// the same files on one and two threads; 9000 particles exceed the DEM's
+/// serial threshold, so its parallel path runs too. grow.json names its
+/// output folder, so it is compared with the folder names replaced.
+#[test]
+fn a_whole_run_writes_the_same_files_on_one_and_two_threads() {
+    let dirs: Vec<PathBuf> = [1, 2]
+        .iter()
+        .map(|t| {
+            let d = tmp(&format!("threads{t}"));
+            let o = Command::new(bin())
+                .args(["run", "--grid", "32", "--particles", "9000", "--spinup-time", "0.5", "--grow-time", "0.3", "--out"])
+                .arg(&d)
+                .env("RAYON_NUM_THREADS", t.to_string())
+                .output()
+                .unwrap();
+            assert!(o.status.success(), "{t} threads: {}", String::from_utf8_lossy(&o.stderr));
+            d
+        })
+        .collect();
+    let list = |d: &Path| {
+        let mut v: Vec<PathBuf> = Vec::new();
+        let mut stack = vec![d.to_path_buf()];
+        while let Some(p) = stack.pop() {
+            for e in std::fs::read_dir(&p).unwrap() {
+                let e = e.unwrap().path();
+                if e.is_dir() {
+                    stack.push(e);
+                } else {
+                    v.push(e.strip_prefix(d).unwrap().to_path_buf());
+                }
+            }
+        }
+        v.sort();
+        v
+    };
+    let names = list(&dirs[0]);
+    assert_eq!(names, list(&dirs[1]));
+    assert!(names.len() > 10 && names.iter().any(|n| n.ends_with("final_state.h5")), "{names:?}");
+    for n in &names {
+        let (a, b) = (std::fs::read(dirs[0].join(n)).unwrap(), std::fs::read(dirs[1].join(n)).unwrap());
+        if n.ends_with("grow.json") {
+            let (a, b) = (String::from_utf8(a).unwrap(), String::from_utf8(b).unwrap());
+            assert_eq!(a.replace(dirs[0].to_str().unwrap(), "OUT"), b.replace(dirs[1].to_str().unwrap(), "OUT"), "{n:?}");
+        } else {
+            assert!(a == b, "{n:?} differs between 1 and 2 threads");
+        }
+    }
+}
