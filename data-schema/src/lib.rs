@@ -13,6 +13,7 @@ pub mod checkpoint;
 pub mod error;
 pub mod forces;
 pub mod h5util;
+pub mod lock;
 pub mod material;
 pub mod run;
 pub mod xdmf;

@@ -146,7 +146,7 @@ fn write_report(
 ) -> Result<PathBuf, String> {
     let mut md = String::new();
     let _ = writeln!(md, "# agglo study report: {}\n", study.config.name);
-    let _ = writeln!(md, "agglo {}, git revision {}; report written {}.\n", env!("CARGO_PKG_VERSION"), env!("AGGLO_GIT_REV"), utc_now());
+    let _ = writeln!(md, "agglo {}, git revision {}; report written {}.\n", env!("CARGO_PKG_VERSION"), env!("AGGLO_GIT_REV"), data_schema::lock::utc_now());
     let _ = writeln!(md, "Config `{}`; case table `{}`; {} case(s) selected, {} finished.", study.path.display(), study.cases_path.display(), study.cases.len(), rows.len());
     if let Some(w) = wall {
         let _ = writeln!(md, "Wall time of this invocation: {w:.1} s.");
@@ -200,23 +200,6 @@ fn write_report(
     let html_path = study.out.join("report.html");
     data_schema::atomic::write_text_atomic(&html_path, &markdown_to_html(&md, &study.config.name)).map_err(|e| format!("{}: {e}", html_path.display()))?;
     Ok(html_path)
-}
-
-/// The current UTC date and time as `YYYY-MM-DD HH:MM UTC` (civil date
-/// from days since 1970-01-01, Hinnant's algorithm).
-fn utc_now() -> String {
-    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs() as i64).unwrap_or(0);
-    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + if m <= 2 { 1 } else { 0 };
-    format!("{y:04}-{m:02}-{d:02} {:02}:{:02} UTC", rem / 3600, (rem % 3600) / 60)
 }
 
 fn esc(s: &str) -> String {

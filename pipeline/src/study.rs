@@ -183,17 +183,40 @@ pub enum CaseResult {
 /// after each step.
 pub fn run_case(study: &Study, c: &Case, force: bool, mut progress: impl FnMut(f64, f64)) -> CaseResult {
     let dir = study.case_dir(c);
+    if let Err(e) = std::fs::create_dir_all(&dir) {
+        return CaseResult::Failed(format!("{}: cannot create ({e})", dir.display()));
+    }
+    // One process per case folder: another pipeline (or array task) on the
+    // same case is refused with the holder named.
+    let lock = match data_schema::lock::FolderLock::acquire(&dir, &format!("pipeline case {}", c.id)) {
+        Ok(l) => l,
+        Err(e) => return CaseResult::Failed(e),
+    };
+    if let Some(n) = &lock.note {
+        eprintln!("pipeline: {n}");
+    }
     let state = case_state(study, c);
     if state == CaseState::Finished && !force {
         return CaseResult::Skipped;
     }
-    if force && dir.exists() {
-        if let Err(e) = std::fs::remove_dir_all(&dir) {
+    if force {
+        // Clear everything but the lock.
+        let cleared = std::fs::read_dir(&dir).and_then(|entries| {
+            for e in entries {
+                let p = e?.path();
+                if p != lock.path() {
+                    if p.is_dir() {
+                        std::fs::remove_dir_all(&p)?;
+                    } else {
+                        std::fs::remove_file(&p)?;
+                    }
+                }
+            }
+            Ok(())
+        });
+        if let Err(e) = cleared {
             return CaseResult::Failed(format!("{}: cannot clear ({e})", dir.display()));
         }
-    }
-    if let Err(e) = std::fs::create_dir_all(&dir) {
-        return CaseResult::Failed(format!("{}: cannot create ({e})", dir.display()));
     }
     let cfg = run_config(study, c);
     let resumed = !force && state == CaseState::Interrupted;

@@ -254,3 +254,27 @@ fn synthetic_agglomerates_have_the_studys_coordination_and_follow_the_config() {
     assert!(text(&r).contains("stage 1: wrote") && text(&r).contains("G1.h5"), "{}", text(&r));
     assert!((coordination(&g1) - 2.0 * 29.0 / 30.0).abs() < 1e-12, "a tree of N0 = 30: {}", coordination(&g1));
 }
+
+#[test]
+fn a_case_held_by_another_process_is_refused_and_the_others_run() {
+    let d = scratch("lock");
+    let out = d.join("out");
+    let cfg = write_config(&d, &tiny(0.5, 100));
+    let case = out.join("cases").join("A.1");
+    std::fs::create_dir_all(&case).unwrap();
+    let mut holder = Command::new("sleep").arg("60").spawn().unwrap();
+    let h = data_schema::lock::Holder { pid: holder.id(), host: data_schema::lock::host_name(), started: "2026-12-18 11:00 UTC".into(), what: "pipeline case A.1".into() };
+    std::fs::write(case.join(data_schema::lock::LOCK_FILE), serde_json::to_string(&h).unwrap()).unwrap();
+    let r = pipeline(&["run", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let t = text(&r);
+    holder.kill().unwrap();
+    holder.wait().unwrap();
+    assert_eq!(r.status.code(), Some(1), "{t}");
+    assert!(t.contains("case A.1: FAILED") && t.contains(&format!("in use by pipeline case A.1 (pid {}", holder.id())), "{t}");
+    assert!(t.contains("case B.2: done"), "the other case ran: {t}");
+    assert!(!case.join("run.h5").exists(), "nothing written into the held case");
+    // The holder gone, the next run takes the stale lock over and runs the case.
+    let r = pipeline(&["run", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(r.status.success(), "{}", text(&r));
+    assert!(text(&r).contains("took over the lock") && case.join("run.h5").exists(), "{}", text(&r));
+}

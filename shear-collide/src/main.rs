@@ -206,6 +206,23 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    // One process per output folder (refused, naming the holder, exit 2).
+    if let Err(e) = ensure_dir(&cfg.out) {
+        eprintln!("shear-collide: {e}");
+        return ExitCode::from(1);
+    }
+    let _lock = match data_schema::lock::FolderLock::acquire(&cfg.out, &format!("shear-collide {} {}", cfg.kind, cfg.case)) {
+        Ok(l) => {
+            if let Some(n) = &l.note {
+                eprintln!("shear-collide: {n}");
+            }
+            l
+        }
+        Err(e) => {
+            eprintln!("shear-collide: {e}");
+            return ExitCode::from(2);
+        }
+    };
     let existing = cfg.out.join("run.h5");
     if !control.resume && !control.force && (existing.exists() || cfg.out.join("checkpoint.h5").exists()) {
         eprintln!(
@@ -215,10 +232,6 @@ fn main() -> ExitCode {
         return ExitCode::from(2);
     }
     let checkpoint_every = control.checkpoint_every;
-    if let Err(e) = ensure_dir(&cfg.out) {
-        eprintln!("shear-collide: {e}");
-        return ExitCode::from(1);
-    }
     let made = if control.resume { Simulation::resume(cfg) } else { Simulation::new(cfg) };
     let mut sim = match made {
         Ok(s) => s,

@@ -39,3 +39,26 @@ fn bad_arguments_exit_with_status_2_and_say_why() {
     let (code, text) = run(&["single", "--ad", "300", "--agglomerate", "x.h5", "--grid", "15", "--out", out]);
     assert_eq!(code, 2, "{text}");
 }
+
+#[test]
+fn a_second_process_on_the_same_output_folder_is_refused_with_the_holder_named() {
+    let dir = std::env::temp_dir().join(format!("agglo-cli-lock-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    // A live holder on this host.
+    let mut holder = Command::new("sleep").arg("30").spawn().unwrap();
+    let h = data_schema::lock::Holder { pid: holder.id(), host: data_schema::lock::host_name(), started: "2026-12-18 11:00 UTC".into(), what: "shear-collide single A.4".into() };
+    std::fs::write(dir.join(data_schema::lock::LOCK_FILE), serde_json::to_string(&h).unwrap()).unwrap();
+    let out = dir.to_str().unwrap();
+    let (code, text) = run(&["single", "--ad", "300", "--agglomerate", "/nonexistent.h5", "--grid", "16", "--out", out]);
+    assert_eq!(code, 2, "{text}");
+    assert!(text.contains(&format!("pid {}", holder.id())) && text.contains("started 2026-12-18 11:00 UTC") && text.contains("in use by shear-collide single A.4"), "{text}");
+    assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1, "nothing written beside the lock");
+    // The holder dies: its lock is stale, taken over with a message (the run then fails on the missing file, status 2).
+    holder.kill().unwrap();
+    holder.wait().unwrap();
+    let (code, text) = run(&["single", "--ad", "300", "--agglomerate", "/nonexistent.h5", "--grid", "16", "--out", out]);
+    assert_eq!(code, 2, "{text}");
+    assert!(text.contains("took over the lock of shear-collide single A.4") && text.contains("file does not exist"), "{text}");
+    assert!(!dir.join(data_schema::lock::LOCK_FILE).exists(), "released at exit");
+}

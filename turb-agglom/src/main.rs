@@ -174,6 +174,16 @@ impl Monitor for Console {
     }
 }
 
+/// One process per output folder (refused, naming the holder, exit 2).
+fn lock(out: &std::path::Path, what: &str) -> Result<data_schema::lock::FolderLock, (u8, String)> {
+    std::fs::create_dir_all(out).map_err(|e| (1, format!("cannot create {}: {e}", out.display())))?;
+    let l = data_schema::lock::FolderLock::acquire(out, what).map_err(|e| (2, e))?;
+    if let Some(n) = &l.note {
+        eprintln!("turb-agglom: {n}");
+    }
+    Ok(l)
+}
+
 fn stage1_cmd(cmd: &Cmd) -> Result<(), (u8, String)> {
     let mut con = Console::new();
     let code = |e: turb_agglom::stage1::Stage1Error| (e.exit_code(), e.to_string());
@@ -181,6 +191,7 @@ fn stage1_cmd(cmd: &Cmd) -> Result<(), (u8, String)> {
     match cmd {
         Cmd::Spinup(a) => {
             let c = config_for(a)?;
+            let _lock = lock(&a.out, "turb-agglom spinup")?;
             stage1::spinup(&c, &a.out, a.resume, &mut con).map_err(code)?;
         }
         Cmd::Grow(g) => {
@@ -189,10 +200,12 @@ fn stage1_cmd(cmd: &Cmd) -> Result<(), (u8, String)> {
             if !field.exists() {
                 return Err((2, format!("{}: no spun-up field; run `turb-agglom spinup` first or pass --field", field.display())));
             }
+            let _lock = lock(&g.common.out, "turb-agglom grow")?;
             stage1::grow(&c, &g.common.out, &field, g.common.resume, &mut con).map_err(code)?;
         }
         Cmd::Run(a) => {
             let c = config_for(a)?;
+            let _lock = lock(&a.out, "turb-agglom run")?;
             let field = stage1::spinup(&c, &a.out, a.resume, &mut con).map_err(code)?;
             stage1::grow(&c, &a.out, &field, a.resume, &mut con).map_err(code)?;
         }

@@ -38,3 +38,19 @@ fn help_and_exit_codes() {
     assert!(text.contains("grid: expected an even number"), "{text}");
     assert!(!dir.exists(), "nothing written");
 }
+
+#[test]
+fn a_stage1_folder_in_use_is_refused_with_the_holder_named() {
+    let dir = std::env::temp_dir().join(format!("agglo-turb-lock-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut holder = Command::new("sleep").arg("30").spawn().unwrap();
+    let h = data_schema::lock::Holder { pid: holder.id(), host: data_schema::lock::host_name(), started: "2026-12-18 11:00 UTC".into(), what: "turb-agglom run".into() };
+    std::fs::write(dir.join(data_schema::lock::LOCK_FILE), serde_json::to_string(&h).unwrap()).unwrap();
+    let (code, text) = run(&["run", "--grid", "16", "--out", dir.to_str().unwrap()]);
+    holder.kill().unwrap();
+    holder.wait().unwrap();
+    assert_eq!(code, 2, "{text}");
+    assert!(text.contains(&format!("in use by turb-agglom run (pid {}", holder.id())), "{text}");
+    assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1, "nothing written beside the lock");
+}
