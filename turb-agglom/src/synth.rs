@@ -706,8 +706,8 @@ fn join(a: &[Vec3], b: &[Vec3], target: usize, spec: &SynthSpec, rng: &mut Rng) 
         recentre(&mut out);
         out
     };
-    // The best placement with more than one contact short of the target, and
-    // how many placements were examined for closure.
+    // The placement with the most contacts found so far (short of the
+    // target), and how many overlap-free placements were examined for closure.
     let mut best: Option<(Vec<Vec3>, usize)> = None;
     let mut examined = 0;
     for &(i, j, lo, hi) in order {
