@@ -68,6 +68,7 @@ pub fn read_rows<T: H5Type + Copy + Default, const C: usize>(
         };
         return Err(SchemaError::new(path, name, format!("wrong shape: expected {want}, found {shape:?}")));
     }
+    check_storage::<T>(&ds, path, name)?;
     let raw: Vec<T> = ds.read_raw().map_err(|e| SchemaError::new(path, name, format!("cannot read ({e})")))?;
     Ok(raw
         .chunks_exact(C)
@@ -87,7 +88,21 @@ pub fn read_vec<T: H5Type + Copy>(file: &File, path: &Path, name: &str, n: Optio
         let want = n.map_or("(n,)".to_string(), |n| format!("({n},)"));
         return Err(SchemaError::new(path, name, format!("wrong shape: expected {want}, found {shape:?}")));
     }
+    check_storage::<T>(&ds, path, name)?;
     ds.read_raw().map_err(|e| SchemaError::new(path, name, format!("cannot read ({e})")))
+}
+
+/// A dataset's shape must fit the bytes stored for it (agglo writes
+/// uncompressed datasets): a damaged dimension would otherwise make the
+/// read allocate whatever it claims (issue #20).
+fn check_storage<T>(ds: &Dataset, path: &Path, name: &str) -> Result<(), SchemaError> {
+    let shape = ds.shape();
+    let need = shape.iter().try_fold(std::mem::size_of::<T>() as u64, |acc, &d| acc.checked_mul(d as u64));
+    let stored = ds.storage_size();
+    match need {
+        Some(need) if need <= stored => Ok(()),
+        _ => Err(SchemaError::new(path, name, format!("damaged: shape {shape:?} needs more than the {stored} bytes stored for it"))),
+    }
 }
 
 /// Reject NaN or infinite entries, naming the first bad row.
@@ -127,11 +142,16 @@ pub fn write_attr_str(loc: &Location, name: &str, v: &str) -> hdf5::Result<()> {
 }
 
 fn attr(loc: &Location, path: &Path, at: &str, name: &str) -> Result<hdf5::Attribute, SchemaError> {
-    let names = loc.attr_names().unwrap_or_default();
-    if !names.iter().any(|n| n == name) {
-        return Err(SchemaError::new(path, format!("{at}@{name}"), "missing attribute"));
-    }
-    loc.attr(name).map_err(|e| SchemaError::new(path, format!("{at}@{name}"), format!("cannot open attribute ({e})")))
+    // Opened by name, not found by listing the names: HDF5's attribute
+    // iteration crashes on some damaged attribute tables (issue #20).
+    loc.attr(name).map_err(|e| {
+        let e = e.to_string();
+        if e.contains("can't locate attribute") || e.contains("not found") || e.contains("doesn't exist") {
+            SchemaError::new(path, format!("{at}@{name}"), "missing attribute")
+        } else {
+            SchemaError::new(path, format!("{at}@{name}"), format!("cannot open attribute ({e})"))
+        }
+    })
 }
 
 /// Check the root `@schema` and `@schema_version` attributes of a file.

@@ -220,7 +220,7 @@ impl Study {
         }
         let base = path.parent().unwrap_or(Path::new("."));
         let cases_path = base.join(&config.cases);
-        let (all, table_aggs) = read_cases(&cases_path)?;
+        let (all, table_aggs) = read_cases(&cases_path).map_err(|e| err(path, "cases", e.0))?;
         for p in &config.select {
             if !all.iter().any(|c| matches(p, &c.id)) {
                 return Err(err(path, "select", format!("\"{p}\" matches no case of {}", cases_path.display())));
