@@ -6,8 +6,13 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-fn bin() -> &'static str {
-    env!("CARGO_BIN_EXE_shear-collide")
+/// The binary, without HDF5's file locking: the test process writes the
+/// inputs through the same library, and another test's writes may still
+/// hold a lock when a child opens a file (as in the pipeline's tests).
+fn shear_collide() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_shear-collide"));
+    c.env("HDF5_USE_FILE_LOCKING", "FALSE");
+    c
 }
 
 fn tmp(name: &str) -> PathBuf {
@@ -73,7 +78,7 @@ fn damaged_agglomerate_files_are_read_or_refused_naming_the_file() {
     let mut t = Tally::default();
     for k in 0..120 {
         std::fs::write(&bad, damage(&bytes, k)).unwrap();
-        let out = Command::new(bin()).args(["void-fraction", "--agglomerate", bad.to_str().unwrap(), "--grid", "16", "--blob-radius", "1"]).output().unwrap();
+        let out = shear_collide().args(["void-fraction", "--agglomerate", bad.to_str().unwrap(), "--grid", "16", "--blob-radius", "1"]).output().unwrap();
         check(&out, &bad, &format!("damage {k}"), &[0], &mut t);
     }
     println!("agglomerate file: 120 damaged copies ({} bytes): {} still valid, {} refused with status 2", bytes.len(), t.read, t.refused);
@@ -91,10 +96,10 @@ fn damaged_run_files_and_checkpoints_are_refused_on_resume_naming_the_file() {
     };
     // A run and its last checkpoint; resuming reads both (and, undamaged,
     // succeeds: the control).
-    let o = Command::new(bin()).args(args(&run_dir)).output().unwrap();
+    let o = shear_collide().args(args(&run_dir)).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let (ckpt, run) = (std::fs::read(run_dir.join("checkpoint.h5")).unwrap(), std::fs::read(run_dir.join("run.h5")).unwrap());
-    let o = Command::new(bin()).args(args(&run_dir)).arg("--resume").output().unwrap();
+    let o = shear_collide().args(args(&run_dir)).arg("--resume").output().unwrap();
     assert!(o.status.success(), "undamaged resume: {}", String::from_utf8_lossy(&o.stderr));
     let mut tallies = Vec::new();
     for (name, bytes) in [("checkpoint.h5", &ckpt), ("run.h5", &run)] {
@@ -106,7 +111,7 @@ fn damaged_run_files_and_checkpoints_are_refused_on_resume_naming_the_file() {
             std::fs::write(d.join("run.h5"), &run).unwrap();
             let bad = d.join(name);
             std::fs::write(&bad, damage(bytes, k)).unwrap();
-            let out = Command::new(bin()).args(args(&d)).arg("--resume").output().unwrap();
+            let out = shear_collide().args(args(&d)).arg("--resume").output().unwrap();
             // Read: the run continues to its end (0), or a value it could not
             // check made it blow up (1, with the blow-up diagnostic).
             check(&out, &bad, &format!("{name}, damage {k}"), &[0, 1], &mut t);
