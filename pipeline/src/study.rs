@@ -52,9 +52,10 @@ pub fn stage1(study: &Study, rep: &Reporter) -> Result<(), String> {
     }
     for (name, spec) in &study.agglomerates {
         let path = dir.join(format!("{name}.h5"));
-        let config = serde_json::json!({ "pipeline": study.config.name, "agglomerate": name, "N0": spec.n0, "Rg0_over_d": spec.rg0_over_d, "df": s1.df, "coordination": s1.coordination, "seed": s1.seed }).to_string();
+        let request = serde_json::json!({ "pipeline": study.config.name, "agglomerate": name, "N0": spec.n0, "Rg0_over_d": spec.rg0_over_d, "df": s1.df, "coordination": s1.coordination, "seed": s1.seed });
         if let Ok(f) = AgglomerateFile::read(&path) {
-            if f.len() == spec.n0 && f.provenance.config == config {
+            // Compared as JSON values, not as text.
+            if f.len() == spec.n0 && serde_json::from_str::<serde_json::Value>(&f.provenance.config).is_ok_and(|v| v == request) {
                 rep.say(&format!("stage 1: {} exists (N = {}, same request), kept", path.display(), f.len()));
                 continue;
             }
@@ -65,7 +66,7 @@ pub fn stage1(study: &Study, rep: &Reporter) -> Result<(), String> {
         let pos = turb_agglom::synth::generate(&synth)
             .map_err(|e| format!("stage 1: {name} (N0 = {}, Rg0/d = {}, d_f = {}, coordination {}): {e}", spec.n0, spec.rg0_over_d, s1.df, s1.coordination))?;
         let contacts = turb_agglom::synth::contacts(&pos, material.radius());
-        let prov = Provenance { tool: "pipeline (turb-agglom synth)".into(), version: env!("CARGO_PKG_VERSION").into(), config, sim_time: 0.0 };
+        let prov = Provenance { tool: "pipeline (turb-agglom synth)".into(), version: env!("CARGO_PKG_VERSION").into(), config: request.to_string(), sim_time: 0.0 };
         turb_agglom::export::write_at_rest(&path, &pos, &contacts, &material, prov).map_err(|e| e.to_string())?;
         rep.say(&format!(
             "stage 1: wrote {} (N = {}, Rg0/d = {}, coordination {:.3}, {:.2} s)",

@@ -219,16 +219,17 @@ pub fn generate(spec: &SynthSpec) -> Result<Vec<Vec3>, SynthError> {
     // than wanted (monomers nested against several particles), build again
     // with joins aiming at fewer.
     let wanted = spec.target_contacts();
+    // Within tolerance: |2 contacts/N − 2 wanted/N| ≤ COORDINATION_TOLERANCE.
+    let close_enough = |contacts: usize| 2.0 * contacts.abs_diff(wanted) as f64 / n as f64 <= COORDINATION_TOLERANCE;
     let mut target = join_target(spec);
     let mut expected = target as f64;
     let mut best: Option<Cluster> = None;
     for _ in 0..5 {
         let c = build(spec, target, expected)?;
-        let off = c.contacts.abs_diff(wanted);
-        let done = 2.0 * off as f64 / n as f64 <= COORDINATION_TOLERANCE;
+        let done = close_enough(c.contacts);
         let over = c.contacts > wanted;
-        let per_join = c.join_contacts.checked_div(c.joins).map(|_| c.join_contacts as f64 / c.joins as f64);
-        if best.as_ref().is_none_or(|b| off < b.contacts.abs_diff(wanted)) {
+        let per_join = (c.joins > 0).then(|| c.join_contacts as f64 / c.joins as f64);
+        if best.as_ref().is_none_or(|b| c.contacts.abs_diff(wanted) < b.contacts.abs_diff(wanted)) {
             best = Some(c);
         }
         if done {
@@ -244,13 +245,12 @@ pub fn generate(spec: &SynthSpec) -> Result<Vec<Vec3>, SynthError> {
         }
     }
     let best = best.expect("built once");
-    let reached = 2.0 * best.contacts as f64 / n as f64;
-    if (reached - 2.0 * wanted as f64 / n as f64).abs() <= COORDINATION_TOLERANCE {
+    if close_enough(best.contacts) {
         Ok(best.p)
     } else {
         Err(SynthError::Coordination {
             wanted: coordination,
-            reached,
+            reached: 2.0 * best.contacts as f64 / n as f64,
             detail: format!("{} of {wanted} contacts; {} joins closed {} contacts", best.contacts, best.joins, best.join_contacts),
         })
     }
