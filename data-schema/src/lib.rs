@@ -16,6 +16,7 @@ pub mod h5util;
 pub mod lock;
 pub mod material;
 pub mod run;
+pub mod stop;
 pub mod xdmf;
 
 pub use agglomerate::{AgglomerateFile, ContactRecord, Provenance, AGGLOMERATE_SCHEMA, AGGLOMERATE_SCHEMA_VERSION};

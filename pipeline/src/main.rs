@@ -1,7 +1,10 @@
 //! `pipeline`: the whole study from one config (METHODS.md §0).
 //!
 //! Exit status: 0 success; 2 bad config or arguments (before any work);
-//! 1 a stage failed (the others still ran; rerunning resumes).
+//! 1 a stage failed (the others still ran; rerunning resumes); 75 stopped
+//! by SIGTERM/SIGINT: the running cases wrote their checkpoints, no other
+//! case started, and rerunning the same command continues; 130/143
+//! stopped at once by a second signal ([`data_schema::stop`]).
 use clap::{Parser, Subcommand};
 use pipeline::config::Study;
 use pipeline::study::{self, CaseResult, Reporter};
@@ -95,6 +98,12 @@ enum Cmd {
         cpus: u32,
         #[arg(long, default_value = "8G")]
         mem: String,
+        /// Seconds before the time limit at which a run checkpoints and its job is requeued.
+        #[arg(long, default_value_t = 300)]
+        warn_seconds: u32,
+        /// Requeues per job before giving up (a job that makes no progress stops).
+        #[arg(long, default_value_t = 10)]
+        max_requeues: u32,
     },
 }
 
@@ -110,15 +119,35 @@ fn fail(msg: impl std::fmt::Display) -> ExitCode {
     ExitCode::from(1)
 }
 
+/// A stop on a signal: what was kept, how to continue, exit 75.
+fn interrupted(rep: &Reporter, what: &str, t0: Instant) -> ExitCode {
+    let signal = data_schema::stop::requested().map(|s| s.to_string()).unwrap_or_else(|| "a signal".into());
+    rep.say(&format!(
+        "pipeline: stopped by {signal} after {:.1} s ({what}); continue with:\n  {}",
+        t0.elapsed().as_secs_f64(),
+        data_schema::stop::resume_command(None)
+    ));
+    ExitCode::from(data_schema::stop::INTERRUPTED)
+}
+
 fn whole(study: &Study, jobs: usize, force: bool) -> ExitCode {
     let rep = Reporter::new();
     let t0 = Instant::now();
     rep.say(&format!("study \"{}\": {} case(s), {} steps each at {}³, output {}", study.config.name, study.cases.len(), study.steps_per_case(), study.config.stage2.grid, study.out.display()));
     if let Err(e) = study::stage1(study, &rep) {
+        if data_schema::stop::requested().is_some() {
+            return interrupted(&rep, &e, t0);
+        }
         return fail(e);
     }
     let all: Vec<usize> = (0..study.cases.len()).collect();
     let results = study::run_cases(study, &all, jobs, force, &rep);
+    if data_schema::stop::requested().is_some() {
+        let stopped: Vec<&str> = results.iter().filter(|(_, r)| matches!(r, CaseResult::Interrupted(_))).map(|(i, _)| study.cases[*i].id.as_str()).collect();
+        let waiting = results.iter().filter(|(_, r)| matches!(r, CaseResult::NotStarted)).count();
+        let what = format!("checkpoints written for {}; {waiting} case(s) not started; no report", if stopped.is_empty() { "none".to_string() } else { stopped.join(", ") });
+        return interrupted(&rep, &what, t0);
+    }
     let failed: Vec<String> = results.iter().filter_map(|(i, r)| matches!(r, CaseResult::Failed(_)).then(|| study.cases[*i].id.clone())).collect();
     match report::postprocess(study, &rep, Some(t0.elapsed().as_secs_f64())) {
         Ok(p) => println!("report: {} (also report.md); results in {}", p.display(), study.results_dir().display()),
@@ -134,6 +163,10 @@ fn whole(study: &Study, jobs: usize, force: bool) -> ExitCode {
 fn main() -> ExitCode {
     dem::cpu::require("pipeline");
     let cli = Cli::parse();
+    if let Err(e) = data_schema::stop::install() {
+        eprintln!("pipeline: cannot install the SIGTERM/SIGINT handlers ({e})");
+        return ExitCode::from(1);
+    }
     match cli.cmd {
         Cmd::Run { target, jobs, force } => match load(&target) {
             Ok(s) => whole(&s, jobs, force),
@@ -160,10 +193,14 @@ fn main() -> ExitCode {
             }
         }
         Cmd::Stage1 { target } => match load(&target) {
-            Ok(s) => match study::stage1(&s, &Reporter::new()) {
-                Ok(()) => ExitCode::SUCCESS,
-                Err(e) => fail(e),
-            },
+            Ok(s) => {
+                let (rep, t0) = (Reporter::new(), Instant::now());
+                match study::stage1(&s, &rep) {
+                    Ok(()) => ExitCode::SUCCESS,
+                    Err(e) if data_schema::stop::requested().is_some() => interrupted(&rep, &e, t0),
+                    Err(e) => fail(e),
+                }
+            }
             Err(c) => c,
         },
         Cmd::Case { target, index, force } => {
@@ -179,8 +216,11 @@ fn main() -> ExitCode {
             if !missing.is_empty() {
                 return fail(format!("agglomerate file(s) {missing:?} missing in {}: run `pipeline stage1` first", s.agglomerate_dir().display()));
             }
-            match study::run_cases(&s, &[index], 1, force, &Reporter::new()).pop() {
+            let (rep, t0) = (Reporter::new(), Instant::now());
+            match study::run_cases(&s, &[index], 1, force, &rep).pop() {
                 Some((_, CaseResult::Failed(e))) => fail(e),
+                Some((_, CaseResult::Interrupted(_))) => interrupted(&rep, &format!("case {} checkpointed", s.cases[index].id), t0),
+                Some((_, CaseResult::NotStarted)) => interrupted(&rep, "before the case started", t0),
                 _ => ExitCode::SUCCESS,
             }
         }
@@ -226,10 +266,10 @@ fn main() -> ExitCode {
             }
             Err(c) => c,
         },
-        Cmd::Slurm { target, scripts, partition, time, cpus, mem } => match load(&target) {
+        Cmd::Slurm { target, scripts, partition, time, cpus, mem, warn_seconds, max_requeues } => match load(&target) {
             Ok(s) => {
                 let exe = std::env::current_exe().unwrap_or_else(|_| Path::new("pipeline").to_path_buf());
-                match slurm::write_scripts(&s, &scripts, &exe, &slurm::SlurmOptions { partition, time, cpus, mem }) {
+                match slurm::write_scripts(&s, &scripts, &exe, &slurm::SlurmOptions { partition, time, cpus, mem, warn_seconds, max_requeues }) {
                     Ok(files) => {
                         for f in files {
                             println!("wrote {}", f.display());

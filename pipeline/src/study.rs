@@ -177,6 +177,10 @@ pub enum CaseResult {
     Skipped,
     Done { seconds: f64, steps: u64, resumed: bool },
     Failed(String),
+    /// Stopped by a signal with its checkpoint written (rerunning resumes).
+    Interrupted(String),
+    /// Not started: a stop was requested before its turn.
+    NotStarted,
 }
 
 /// Run one case to its end: skip it when finished (unless `force`), resume
@@ -237,12 +241,15 @@ pub fn run_case(study: &Study, c: &Case, force: bool, mut progress: impl FnMut(f
     let _ = data_schema::atomic::write_text_atomic(&dir.join("timing.json"), &(timing.to_string() + "\n"));
     match (r, written) {
         (Ok(()), Ok(_)) => CaseResult::Done { seconds, steps, resumed },
+        (Err(shear_collide::run::RunError::Interrupted { signal, time, step }), _) => CaseResult::Interrupted(format!("stopped by {signal} after {seconds:.1} s, checkpoint at t = {time:.4} (step {step})")),
         (Err(e), _) => CaseResult::Failed(format!("{}: {e} (rerun resumes from the last checkpoint)", c.id)),
         (Ok(()), Err(e)) => CaseResult::Failed(format!("{}: {e}", c.id)),
     }
 }
 
-/// Run the selected cases (`indices` into `study.cases`) with `jobs` side by side.
+/// Run the selected cases (`indices` into `study.cases`) with `jobs` side
+/// by side. After a stop request ([`data_schema::stop`]) the running cases
+/// write their checkpoints and stop, and no further case starts.
 pub fn run_cases(study: &Study, indices: &[usize], jobs: usize, force: bool, rep: &Reporter) -> Vec<(usize, CaseResult)> {
     let todo: Vec<usize> = indices.to_vec();
     let overall = rep.multi.add(ProgressBar::new(todo.len() as u64));
@@ -255,6 +262,10 @@ pub fn run_cases(study: &Study, indices: &[usize], jobs: usize, force: bool, rep
             scope.spawn(|| loop {
                 let k = next.fetch_add(1, Ordering::SeqCst);
                 let Some(&i) = todo.get(k) else { break };
+                if data_schema::stop::requested().is_some() {
+                    results.lock().unwrap().push((i, CaseResult::NotStarted));
+                    continue;
+                }
                 let c = &study.cases[i];
                 let bar = rep.multi.add(ProgressBar::new(1000));
                 bar.set_style(ProgressStyle::with_template("  {prefix:8} {bar:30} {msg}").unwrap());
@@ -277,6 +288,8 @@ pub fn run_cases(study: &Study, indices: &[usize], jobs: usize, force: bool, rep
                     CaseResult::Skipped => rep.say(&format!("case {}: finished earlier, skipped", c.id)),
                     CaseResult::Done { seconds, steps, resumed } => rep.say(&format!("case {}: done, {steps} steps in {seconds:.1} s{}", c.id, if *resumed { " (resumed)" } else { "" })),
                     CaseResult::Failed(e) => rep.say(&format!("case {}: FAILED: {e}", c.id)),
+                    CaseResult::Interrupted(e) => rep.say(&format!("case {}: {e}", c.id)),
+                    CaseResult::NotStarted => {}
                 }
                 overall.inc(1);
                 overall.set_message(format!("{:.0} s", start.elapsed().as_secs_f64()));

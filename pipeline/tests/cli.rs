@@ -143,6 +143,29 @@ fn finished_cases_are_skipped_and_an_interrupted_run_resumes_to_the_same_result(
         assert!(read_run(&a, case) == read_run(&b, case), "{case}: resumed run differs from the uninterrupted one");
     }
     assert_eq!(std::fs::read_to_string(a.join("results/pair_runs.csv")).unwrap(), std::fs::read_to_string(b.join("results/pair_runs.csv")).unwrap());
+    // SIGTERM (#20 item 1), two cases side by side: the running cases write
+    // their checkpoints, nothing else starts, exit 75 with the command that
+    // continues; rerunning it gives the uninterrupted results.
+    let c3 = d.join("c");
+    let child = Command::new(env!("CARGO_BIN_EXE_pipeline")).args(["run", "-j", "2", "--config", c, "--out", c3.to_str().unwrap()]).env("HDF5_USE_FILE_LOCKING", "FALSE").stderr(std::process::Stdio::piped()).spawn().unwrap();
+    let ckpt = c3.join("cases").join("B.2").join("checkpoint.h5");
+    let t0 = Instant::now();
+    while !ckpt.exists() && t0.elapsed() < Duration::from_secs(120) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    // SAFETY: kill(2) on our own child's pid.
+    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGTERM) }, 0);
+    let o = child.wait_with_output().unwrap();
+    let t = text(&o);
+    assert_eq!(o.status.code(), Some(75), "{t}");
+    assert!(t.contains("case B.2: stopped by SIGTERM after") && t.contains("pipeline: stopped by SIGTERM") && t.contains("continue with:") && t.contains(" run -j 2 --config "), "{t}");
+    assert!(!c3.join("report.md").exists(), "no report from an interrupted study");
+    assert!(!RunFile::read(&c3.join("cases/B.2/run.h5")).unwrap().finished);
+    let r = pipeline(&["run", "-j", "2", "--config", c, "--out", c3.to_str().unwrap()]);
+    assert_eq!(r.status.code(), Some(0), "{}", text(&r));
+    for case in ["A.1", "B.2"] {
+        assert!(read_run(&a, case) == read_run(&c3, case), "{case}: the run resumed after SIGTERM differs from the uninterrupted one");
+    }
 }
 
 #[test]
@@ -192,6 +215,85 @@ fn slurm_scripts_are_valid_and_their_tasks_reproduce_pipeline_run() {
     // Task k ran case k: the run file of array task 1 is case B.2.
     assert_eq!(read_run(&cluster, "B.2").info.case, "B.2");
     assert_eq!(read_run(&cluster, "B.2").info.kind, data_schema::RunKind::Pair);
+}
+
+/// Issue #20 item 2: a task warned before its time limit (Slurm's USR1 to
+/// the batch shell) stops its run at a checkpoint and requeues its own job;
+/// the requeued task finishes with the run an uninterrupted task gives.
+/// Slurm is not here: `scontrol` is a stand-in that records its arguments,
+/// and the script is run by bash with the variables Slurm would set.
+#[test]
+fn a_warned_slurm_task_checkpoints_requeues_itself_and_finishes_as_if_uninterrupted() {
+    let d = scratch("requeue");
+    let cfg = write_config(&d, &tiny(2.0, 40));
+    let c = cfg.to_str().unwrap();
+    let (local, cluster, scripts, bin) = (d.join("local"), d.join("cluster"), d.join("scripts"), d.join("bin"));
+    let r = pipeline(&["slurm", "--config", c, "--out", cluster.to_str().unwrap(), "--scripts", scripts.to_str().unwrap(), "--warn-seconds", "120", "--max-requeues", "3"]);
+    assert_eq!(r.status.code(), Some(0), "{}", text(&r));
+    for s in ["stage1.sbatch", "cases.sbatch", "postproc.sbatch"] {
+        let t = std::fs::read_to_string(scripts.join(s)).unwrap();
+        assert!(t.contains("#SBATCH --signal=B:USR1@120\n#SBATCH --requeue\n#SBATCH --open-mode=append\n") && t.contains("\nagglo_run "), "{s}: {t}");
+    }
+    std::fs::create_dir_all(&bin).unwrap();
+    let log = d.join("scontrol.log");
+    std::fs::write(bin.join("scontrol"), format!("#!/bin/sh\necho \"$@\" >> '{}'\n", log.display())).unwrap();
+    std::process::Command::new("chmod").arg("+x").arg(bin.join("scontrol")).status().unwrap();
+    let path = format!("{}:{}", bin.display(), std::env::var("PATH").unwrap());
+    let st = Command::new("bash").arg(scripts.join("stage1.sbatch")).env("HDF5_USE_FILE_LOCKING", "FALSE").output().unwrap();
+    assert!(st.status.success(), "{}", text(&st));
+    let task = |restarts: u32| {
+        Command::new("bash")
+            .arg(scripts.join("cases.sbatch"))
+            .env("HDF5_USE_FILE_LOCKING", "FALSE")
+            .env("PATH", &path)
+            .env("SLURM_ARRAY_TASK_ID", "1")
+            .env("SLURM_JOB_ID", "4242")
+            .env("SLURM_RESTART_COUNT", restarts.to_string())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let ckpt = cluster.join("cases/B.2/checkpoint.h5");
+    let modified = || std::fs::metadata(&ckpt).and_then(|m| m.modified()).ok();
+    // Warn the task once its run has written a checkpoint of its own.
+    let warn = |restarts: u32| {
+        let before = modified();
+        let child = task(restarts);
+        let t0 = Instant::now();
+        while modified() == before {
+            assert!(t0.elapsed() < Duration::from_secs(120), "no checkpoint appeared");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let t1 = Instant::now();
+        // SAFETY: kill(2) on our own child's pid (the batch shell).
+        assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGUSR1) }, 0);
+        let o = child.wait_with_output().unwrap();
+        println!("warned task (restart {restarts}): exit {:?} {:.1} ms after USR1", o.status.code(), 1e3 * t1.elapsed().as_secs_f64());
+        assert!(!RunFile::read(&cluster.join("cases/B.2/run.h5")).unwrap().finished, "the case finished before the warning: the test needs a longer run");
+        o
+    };
+    // Out of requeues (3 of 3): the checkpoint is written, the job is not requeued, exit 75.
+    let o = warn(3);
+    let t = text(&o);
+    assert_eq!(o.status.code(), Some(75), "{t}");
+    assert!(t.contains("agglo: time limit near") && t.contains("case B.2: stopped by SIGTERM") && t.contains("not requeued"), "{t}");
+    assert!(!log.exists(), "requeued beyond --max-requeues");
+    // Within the limit: the resumed run is warned again, and requeues its job.
+    let o = warn(0);
+    let t = text(&o);
+    assert_eq!(o.status.code(), Some(0), "{t}");
+    assert!(t.contains("case B.2 (pair, G1, Ad = 666, D_a/Rg0 = 0.52): resuming") && t.contains("job 4242 requeued"), "{t}");
+    assert_eq!(std::fs::read_to_string(&log).unwrap(), "requeue 4242\n");
+    // The requeued job runs the script again and finishes the case.
+    let o = task(1).wait_with_output().unwrap();
+    assert!(o.status.success() && text(&o).contains("(resumed)"), "{}", text(&o));
+    // An uninterrupted task gives the same run.
+    for args in [&["stage1", "--config", c, "--out", local.to_str().unwrap()][..], &["case", "--config", c, "--out", local.to_str().unwrap(), "--index", "1"]] {
+        let r = pipeline(args);
+        assert_eq!(r.status.code(), Some(0), "{}", text(&r));
+    }
+    assert!(read_run(&local, "B.2") == read_run(&cluster, "B.2"), "the twice-interrupted, requeued task's run differs from an uninterrupted one");
 }
 
 #[test]

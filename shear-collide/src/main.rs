@@ -3,7 +3,9 @@
 //! coupled (METHODS.md §3, §4).
 //!
 //! Exit status: 0 success, 1 failure during the run (blow-up, I/O),
-//! 2 bad arguments or input files.
+//! 2 bad arguments or input files, 75 stopped by SIGTERM/SIGINT after
+//! writing the checkpoint (rerun with `--resume`), 130/143 stopped at once
+//! by a second signal ([`data_schema::stop`]).
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use shear_collide::flow::FlowParams;
@@ -170,6 +172,10 @@ fn lookup_case(path: &std::path::Path, id: &str) -> Result<data_schema::Case, St
 fn main() -> ExitCode {
     dem::cpu::require("shear-collide");
     let cli = Cli::parse();
+    if let Err(e) = data_schema::stop::install() {
+        eprintln!("shear-collide: cannot install the SIGTERM/SIGINT handlers ({e})");
+        return ExitCode::from(1);
+    }
     let cfg = match cli.cmd {
         Cmd::VoidFraction { agglomerate, grid, blob_radius } => {
             return match shear_collide::run::void_fraction_of(&agglomerate, grid, &blob_radius) {
@@ -296,6 +302,11 @@ fn main() -> ExitCode {
         (Ok(()), Ok(p)) => {
             eprintln!("wrote {} ({} steps in {:.1} s)", p.display(), sim.flow.step, start.elapsed().as_secs_f64());
             ExitCode::SUCCESS
+        }
+        (Err(e @ RunError::Interrupted { .. }), _) => {
+            eprintln!("shear-collide: {e} ({:.1} s after the start)", start.elapsed().as_secs_f64());
+            eprintln!("shear-collide: checkpoint {}; continue with:\n  {}", sim.checkpoint_path().display(), data_schema::stop::resume_command(Some("--resume")));
+            ExitCode::from(e.exit_code())
         }
         (Err(e), w) => {
             eprintln!("shear-collide: {e}");

@@ -193,6 +193,21 @@ pub enum RunError {
     Input(String),
     BlowUp(String),
     Io(String),
+    /// Stopped by a signal after writing the checkpoint and the run file
+    /// ([`data_schema::stop`]); rerunning with resume continues.
+    Interrupted { signal: data_schema::stop::Signal, time: f64, step: u64 },
+}
+
+impl RunError {
+    /// The process exit status for this error: 2 bad input, 1 failure,
+    /// [`data_schema::stop::INTERRUPTED`] for a clean stop on a signal.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            RunError::Input(_) => 2,
+            RunError::BlowUp(_) | RunError::Io(_) => 1,
+            RunError::Interrupted { .. } => data_schema::stop::INTERRUPTED,
+        }
+    }
 }
 
 impl std::fmt::Display for RunError {
@@ -201,6 +216,7 @@ impl std::fmt::Display for RunError {
             RunError::Input(s) => write!(f, "{s}"),
             RunError::BlowUp(s) => write!(f, "the run blew up: {s}"),
             RunError::Io(s) => write!(f, "{s}"),
+            RunError::Interrupted { signal, time, step } => write!(f, "stopped by {signal} at t = {time:.4} (step {step}); the checkpoint and the run file were written"),
         }
     }
 }
@@ -603,7 +619,10 @@ impl Simulation {
 
     /// Run to the end time: step, then the due callbacks, then `progress`;
     /// a checkpoint every `checkpoint_every` steps (0: never). A fresh run
-    /// runs its callbacks at t = 0 first; a resumed one continues.
+    /// runs its callbacks at t = 0 first; a resumed one continues. After
+    /// each step a stop request ([`data_schema::stop`]: SIGTERM, SIGINT)
+    /// writes the checkpoint and the run file and returns
+    /// [`RunError::Interrupted`].
     pub fn run(&mut self, checkpoint_every: u64, mut progress: impl FnMut(&Simulation)) -> Result<(), RunError> {
         self.callbacks.checkpoints = Schedule::every_steps(checkpoint_every);
         if self.flow.step == 0 {
@@ -614,6 +633,10 @@ impl Simulation {
             self.step()?;
             self.callbacks()?;
             progress(self);
+            if let Some(signal) = data_schema::stop::requested() {
+                self.write_checkpoint()?;
+                return Err(RunError::Interrupted { signal, time: self.flow.time, step: self.flow.step });
+            }
         }
         // The last state is always recorded (classification reads it), even
         // when t_end is not a multiple of the output intervals.

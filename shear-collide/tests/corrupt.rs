@@ -3,36 +3,12 @@
 //! `shear-collide`: it either reads what is still a valid file (a flipped
 //! byte in unused space or in a value) or exits with status 2 naming the
 //! file, and writes nothing beside what it was given.
+mod common;
+use common::{agglomerate, shear_collide};
 use std::path::{Path, PathBuf};
-use std::process::Command;
-
-/// The binary, without HDF5's file locking: the test process writes the
-/// inputs through the same library, and another test's writes may still
-/// hold a lock when a child opens a file (as in the pipeline's tests).
-fn shear_collide() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_shear-collide"));
-    c.env("HDF5_USE_FILE_LOCKING", "FALSE");
-    c
-}
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("agglo-corrupt-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-/// A small agglomerate file (a random-attachment tree of 30 particles).
-fn agglomerate(dir: &Path) -> PathBuf {
-    let m = data_schema::Material::default();
-    let c = dem::cluster::random_attachment(30, &m, 5);
-    let mut sys = dem::DemSystem::new(c, dem::ContactModel::new(m), dem::Domain::open(), 0.004);
-    sys.pairs.rebuild(&sys.particles, &sys.domain, &sys.model);
-    sys.compute_contact_forces(0.0);
-    let prov = data_schema::Provenance { tool: "test".into(), version: "0".into(), config: "{}".into(), sim_time: 0.0 };
-    let path = dir.join("g.h5");
-    dem::io::system_to_file(&sys, prov).write(&path).unwrap();
-    path
+    common::tmp("corrupt", name)
 }
 
 /// Seeded damage: a truncation (even k) or 1–8 flipped bytes (odd k).

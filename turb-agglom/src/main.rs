@@ -2,7 +2,10 @@
 //! fractal-agglomerate generator.
 //!
 //! Exit status: 0 success, 1 failure (a run that blew up, a request that
-//! cannot be built, I/O), 2 bad arguments, configs or input files.
+//! cannot be built, I/O), 2 bad arguments, configs or input files, 75
+//! stopped by SIGTERM/SIGINT after writing the checkpoint (rerun with
+//! `--resume`), 130/143 stopped at once by a second signal
+//! ([`data_schema::stop`]).
 use clap::{Args, Parser, Subcommand};
 use data_schema::{Material, Provenance};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -313,6 +316,10 @@ fn synth(a: &SynthArgs) -> Result<(), (u8, String)> {
 fn main() -> ExitCode {
     dem::cpu::require("turb-agglom");
     let cli = Cli::parse();
+    if let Err(e) = data_schema::stop::install() {
+        eprintln!("turb-agglom: cannot install the SIGTERM/SIGINT handlers ({e})");
+        return ExitCode::from(1);
+    }
     match cli.cmd {
         Cmd::Synth(a) => match synth(&a) {
             Ok(()) => ExitCode::SUCCESS,
@@ -329,6 +336,9 @@ fn main() -> ExitCode {
             Ok(()) => ExitCode::SUCCESS,
             Err((code, msg)) => {
                 eprintln!("turb-agglom: {msg}");
+                if code == data_schema::stop::INTERRUPTED {
+                    eprintln!("turb-agglom: continue with:\n  {}", data_schema::stop::resume_command(Some("--resume")));
+                }
                 ExitCode::from(code)
             }
         },

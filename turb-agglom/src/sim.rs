@@ -98,6 +98,24 @@ pub struct TurbSim {
     pub callbacks: Callbacks,
 }
 
+/// Why [`TurbSim::run`] stopped before the end of its phase.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RunStop {
+    /// A blow-up or an I/O error (the message names the last good checkpoint).
+    Failed(String),
+    /// A signal: the checkpoint and the tables were written at `time`, `step`.
+    Interrupted { signal: data_schema::stop::Signal, time: f64, step: u64 },
+}
+
+impl std::fmt::Display for RunStop {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RunStop::Failed(s) => write!(f, "{s}"),
+            RunStop::Interrupted { signal, time, step } => write!(f, "stopped by {signal} at t = {time:.4} (step {step}); the checkpoint and the tables were written"),
+        }
+    }
+}
+
 /// The callbacks of stage 1's time loop, each on its schedule ([`dem::schedule`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Callbacks {
@@ -310,8 +328,11 @@ impl TurbSim {
     }
 
     /// Run the current phase to its end (or the stop size): step (Δt capped
-    /// so as not to overshoot the end), the due callbacks, `progress`.
-    pub fn run(&mut self, mut progress: impl FnMut(&TurbSim)) -> Result<(), String> {
+    /// so as not to overshoot the end), the due callbacks, `progress`. After
+    /// each step a stop request ([`data_schema::stop`]: SIGTERM, SIGINT)
+    /// writes the checkpoint and the tables and returns
+    /// [`RunStop::Interrupted`].
+    pub fn run(&mut self, mut progress: impl FnMut(&TurbSim)) -> Result<(), RunStop> {
         if self.ns.step == 0 || (self.phase == Phase::Grow && self.grow_rows.is_empty()) {
             if self.callbacks.stats.due(self.ns.time, self.ns.step) {
                 self.observe();
@@ -325,9 +346,13 @@ impl TurbSim {
             let left = t_end - self.ns.time;
             let r = self.step(left.max(1e-6)).and_then(|()| self.callbacks());
             if let Err(e) = r {
-                return Err(format!("{e}\nThe last good checkpoint is {}; resume with --resume once the cause is fixed (e.g. a smaller cfl).", self.checkpoint_path().display()));
+                return Err(RunStop::Failed(format!("{e}\nThe last good checkpoint is {}; resume with --resume once the cause is fixed (e.g. a smaller cfl).", self.checkpoint_path().display())));
             }
             progress(self);
+            if let Some(signal) = data_schema::stop::requested() {
+                self.write_checkpoint().map_err(RunStop::Failed)?;
+                return Err(RunStop::Interrupted { signal, time: self.ns.time, step: self.ns.step });
+            }
         }
         Ok(())
     }

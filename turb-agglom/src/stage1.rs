@@ -4,21 +4,33 @@
 //! skipped when its result exists for the same configuration.
 use crate::config::TurbConfig;
 use crate::export::{fractal_fit, grown, pick, target_distance, write_grown};
-use crate::sim::{write_text, Phase, TurbSim};
+use crate::sim::{write_text, Phase, RunStop, TurbSim};
 use data_schema::{Checkpoint, Provenance};
 use std::path::{Path, PathBuf};
 
-/// How a phase failed: bad input (exit 2) or a failed run / I/O (exit 1).
+/// How a phase failed: bad input (exit 2), a failed run / I/O (exit 1), or
+/// a clean stop on a signal with the checkpoint written (exit
+/// [`data_schema::stop::INTERRUPTED`]).
 #[derive(Debug)]
 pub enum Stage1Error {
     Input(String),
     Run(String),
+    Interrupted(String),
+}
+
+impl From<RunStop> for Stage1Error {
+    fn from(s: RunStop) -> Self {
+        match s {
+            RunStop::Failed(m) => Stage1Error::Run(m),
+            i @ RunStop::Interrupted { .. } => Stage1Error::Interrupted(i.to_string()),
+        }
+    }
 }
 
 impl std::fmt::Display for Stage1Error {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            Stage1Error::Input(s) | Stage1Error::Run(s) => write!(f, "{s}"),
+            Stage1Error::Input(s) | Stage1Error::Run(s) | Stage1Error::Interrupted(s) => write!(f, "{s}"),
         }
     }
 }
@@ -28,6 +40,7 @@ impl Stage1Error {
         match self {
             Stage1Error::Input(_) => 2,
             Stage1Error::Run(_) => 1,
+            Stage1Error::Interrupted(_) => data_schema::stop::INTERRUPTED,
         }
     }
 }
@@ -85,7 +98,7 @@ pub fn spinup(cfg: &TurbConfig, out: &Path, resume: bool, mon: &mut dyn Monitor)
     mon.phase_start(&sim, "spin-up");
     let r = sim.run(|s| mon.progress(s));
     mon.phase_end();
-    r.map_err(Stage1Error::Run)?;
+    r?;
     sim.write_checkpoint().map_err(Stage1Error::Run)?;
     let summary = sim.finish_spinup().map_err(Stage1Error::Run)?;
     let g = |k: &str| summary[k]["mean"].as_f64().unwrap_or(f64::NAN);
@@ -184,7 +197,7 @@ pub fn grow(cfg: &TurbConfig, out: &Path, field: &Path, resume: bool, mon: &mut 
     mon.phase_end();
     if let Err(e) = r {
         let _ = sim.write_tables();
-        return Err(Stage1Error::Run(e));
+        return Err(e.into());
     }
     sim.write_checkpoint().map_err(Stage1Error::Run)?;
     std::fs::copy(sim.checkpoint_path(), out.join("final_state.h5")).map_err(|e| Stage1Error::Run(format!("cannot copy the final state: {e}")))?;

@@ -222,32 +222,96 @@ fn a_whole_run_writes_the_same_files_on_one_and_two_threads() {
             d
         })
         .collect();
-    let list = |d: &Path| {
-        let mut v: Vec<PathBuf> = Vec::new();
-        let mut stack = vec![d.to_path_buf()];
-        while let Some(p) = stack.pop() {
-            for e in std::fs::read_dir(&p).unwrap() {
-                let e = e.unwrap().path();
-                if e.is_dir() {
-                    stack.push(e);
-                } else {
-                    v.push(e.strip_prefix(d).unwrap().to_path_buf());
-                }
+    assert_same_files(&dirs[0], &dirs[1], "between 1 and 2 threads");
+}
+
+/// The files under `d`, relative to it, sorted.
+fn files_under(d: &Path) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = Vec::new();
+    let mut stack = vec![d.to_path_buf()];
+    while let Some(p) = stack.pop() {
+        for e in std::fs::read_dir(&p).unwrap() {
+            let e = e.unwrap().path();
+            if e.is_dir() {
+                stack.push(e);
+            } else {
+                v.push(e.strip_prefix(d).unwrap().to_path_buf());
             }
         }
-        v.sort();
-        v
-    };
-    let names = list(&dirs[0]);
-    assert_eq!(names, list(&dirs[1]));
+    }
+    v.sort();
+    v
+}
+
+/// Two stage-1 output folders hold the same files, byte for byte (grow.json
+/// names its folder, so it is compared with the folder names replaced).
+fn assert_same_files(a_dir: &Path, b_dir: &Path, what: &str) {
+    let names = files_under(a_dir);
+    assert_eq!(names, files_under(b_dir), "{what}");
     assert!(names.len() > 10 && names.iter().any(|n| n.ends_with("final_state.h5")), "{names:?}");
     for n in &names {
-        let (a, b) = (std::fs::read(dirs[0].join(n)).unwrap(), std::fs::read(dirs[1].join(n)).unwrap());
+        let (a, b) = (std::fs::read(a_dir.join(n)).unwrap(), std::fs::read(b_dir.join(n)).unwrap());
         if n.ends_with("grow.json") {
             let (a, b) = (String::from_utf8(a).unwrap(), String::from_utf8(b).unwrap());
-            assert_eq!(a.replace(dirs[0].to_str().unwrap(), "OUT"), b.replace(dirs[1].to_str().unwrap(), "OUT"), "{n:?}");
+            assert_eq!(a.replace(a_dir.to_str().unwrap(), "OUT"), b.replace(b_dir.to_str().unwrap(), "OUT"), "{n:?} {what}");
         } else {
-            assert!(a == b, "{n:?} differs between 1 and 2 threads");
+            assert!(a == b, "{n:?} differs {what}");
         }
     }
+}
+
+/// Issue #20 item 1 for stage 1: SIGTERM in the spin-up and again in the
+/// growth stops each at a checkpoint (exit 75, the command that continues
+/// named); `run --resume` after each gives the files of an uninterrupted run.
+#[test]
+fn signals_in_the_spin_up_and_the_growth_stop_at_checkpoints_and_the_resumed_run_writes_the_same_files() {
+    let dir = tmp("signals");
+    let mut c = small_config();
+    c.grid = 16;
+    c.particles = 1500;
+    c.spinup_time = 1.0;
+    c.stats_window = 0.5;
+    c.grow_time = 1.5;
+    c.checkpoint_every = 10;
+    let cfg = write_config(&dir, &c);
+    let run = |out: &Path, resume: bool| {
+        let mut cmd = Command::new(bin());
+        cmd.args(["run", "--config"]).arg(&cfg).arg("--out").arg(out);
+        if resume {
+            cmd.arg("--resume");
+        }
+        cmd
+    };
+    let a = dir.join("a");
+    let o = run(&a, false).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let b = dir.join("b");
+    let ckpt = b.join("checkpoint.h5");
+    let modified = || std::fs::metadata(&ckpt).and_then(|m| m.modified()).ok();
+    for (phase, resume) in [("spin-up", false), ("growth", true)] {
+        // The spin-up's first checkpoint; in the growth, the first after the spun-up field.
+        let field = || std::fs::metadata(b.join("turbulence.h5")).and_then(|m| m.modified()).ok();
+        let ready = || match (modified(), phase) {
+            (Some(_), "spin-up") => true,
+            (Some(m), _) => field().is_some_and(|f| m > f),
+            (None, _) => false,
+        };
+        let child = run(&b, resume).stderr(std::process::Stdio::piped()).spawn().unwrap();
+        let t0 = std::time::Instant::now();
+        while !ready() {
+            assert!(t0.elapsed().as_secs() < 120, "{phase}: no checkpoint appeared");
+            std::thread::sleep(std::time::Duration::from_millis(2));
+        }
+        // SAFETY: kill(2) on our own child's pid.
+        assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGTERM) }, 0);
+        let o = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(75), "{phase}: {err}");
+        assert!(err.contains("stopped by SIGTERM at t = ") && err.contains("continue with:") && err.contains("--resume"), "{phase}: {err}");
+        assert_eq!(b.join("turbulence.h5").exists(), phase == "growth", "{phase}: the signal arrived in the other phase");
+        assert!(!b.join("grow.json").exists(), "{phase}: the growth finished before the signal");
+    }
+    let o = run(&b, true).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_same_files(&a, &b, "after two interruptions");
 }
