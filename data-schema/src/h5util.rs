@@ -95,7 +95,7 @@ pub fn read_vec<T: H5Type + Copy>(file: &File, path: &Path, name: &str, n: Optio
 /// A dataset's shape must fit the bytes stored for it (agglo writes
 /// uncompressed datasets): a damaged dimension would otherwise make the
 /// read allocate whatever it claims (issue #20).
-fn check_storage<T>(ds: &Dataset, path: &Path, name: &str) -> Result<(), SchemaError> {
+pub(crate) fn check_storage<T>(ds: &Dataset, path: &Path, name: &str) -> Result<(), SchemaError> {
     let shape = ds.shape();
     let need = shape.iter().try_fold(std::mem::size_of::<T>() as u64, |acc, &d| acc.checked_mul(d as u64));
     let stored = ds.storage_size();

@@ -172,6 +172,7 @@ pub fn read_grid_field(h5: &Path, name: &str) -> Result<(GridGeometry, Option<f6
         return Err(SchemaError::new(h5, format!("/{name}"), format!("expected shape (nz, ny, nx) or (nz, ny, nx, 3), found {shape:?}")));
     }
     let (nz, ny, nx) = (shape[0], shape[1], shape[2]);
+    crate::h5util::check_storage::<f64>(&ds, h5, name)?;
     let raw: Vec<f64> = ds.read_raw().map_err(|e| SchemaError::new(h5, format!("/{name}"), format!("cannot read ({e})")))?;
     if let Some(k) = raw.iter().position(|v| !v.is_finite()) {
         return Err(SchemaError::new(h5, format!("/{name}"), format!("non-finite value at flat index {k}")));

@@ -42,3 +42,20 @@ impl Rng {
         ((self.uniform() * n as f64) as usize).min(n - 1)
     }
 }
+
+/// Seeded damage of a file's bytes, for the corruption tests of the readers
+/// (issue #20): damage `k` is a truncation (even k) or 1–8 flipped bytes
+/// (odd k), the same for the same `k`.
+pub fn damage(bytes: &[u8], k: u64) -> Vec<u8> {
+    let mut rng = Rng::new(1000 + k);
+    if k % 2 == 0 {
+        bytes[..rng.below(bytes.len())].to_vec()
+    } else {
+        let mut b = bytes.to_vec();
+        for _ in 0..1 + rng.below(8) {
+            let at = rng.below(b.len());
+            b[at] ^= 1 + rng.below(255) as u8;
+        }
+        b
+    }
+}

@@ -328,3 +328,33 @@ fn compare_puts_runs_beside_the_reference() {
     assert!(stderr.contains("ref.json") && stderr.contains("pair_outcomes.B.1"), "{stderr}");
     assert!(!out2.exists());
 }
+
+/// Issue #20 item 4 for the grid-field reader: seeded truncations and byte
+/// flips of a field file never crash `postproc fields`; it either reads a
+/// file that is still valid (status 0) or exits 2 naming the file, and then
+/// writes nothing.
+#[test]
+fn damaged_field_files_are_read_or_refused_naming_the_file() {
+    let root = scratch("damaged-fields");
+    let run = write_pair(&root.join("pair"));
+    let field = root.join("pair/fields_t0002.000.h5");
+    let good = std::fs::read(&field).unwrap();
+    let (mut read, mut refused) = (0, 0);
+    for k in 0..60u64 {
+        let bad = dem::rng::damage(&good, k);
+        std::fs::write(&field, &bad).unwrap();
+        let out = root.join(format!("out{k}"));
+        let (code, _, stderr) = postproc(&["fields", run.to_str().unwrap(), "--time", "2", "--out", out.to_str().unwrap()]);
+        match code {
+            0 => read += 1,
+            2 => {
+                assert!(stderr.contains(field.to_str().unwrap()), "damage {k}: exit 2 without the file named: {stderr}");
+                assert!(!out.exists() || std::fs::read_dir(&out).unwrap().next().is_none(), "damage {k}: refused but wrote into {}", out.display());
+                refused += 1;
+            }
+            c => panic!("damage {k}: status {c} (a crash or a panic): {stderr}"),
+        }
+    }
+    println!("damaged field files: {read} read, {refused} refused");
+    assert!(refused > 20, "most damage must be detected ({refused} of 60 refused)");
+}

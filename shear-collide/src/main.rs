@@ -276,18 +276,23 @@ fn main() -> ExitCode {
     let bar = if std::io::stderr().is_terminal() {
         let b = ProgressBar::new(((t_end / sim.cfg.flow.dt).round()) as u64);
         b.set_style(ProgressStyle::with_template("{bar:40} t = {msg} [{elapsed_precise} < {eta_precise}, {per_sec}]").unwrap());
+        // A resumed run starts where it stopped (rate and ETA from this process's steps).
+        b.set_position(sim.flow.step);
+        b.reset_eta();
         Some(b)
     } else {
         None
     };
     let mut last_log = Instant::now();
+    let step0 = sim.flow.step;
     let result = sim.run(checkpoint_every, |s| {
         let t = s.flow.time;
         if let Some(b) = &bar {
             b.set_position(s.flow.step);
             b.set_message(format!("{t:.3}/{t_end}"));
         } else if last_log.elapsed().as_secs_f64() > 10.0 {
-            let rate = s.flow.step as f64 / start.elapsed().as_secs_f64();
+            // Steps of this process (a resumed run starts past 0).
+            let rate = (s.flow.step - step0) as f64 / start.elapsed().as_secs_f64();
             let eta = (t_end - t) / s.cfg.flow.dt / rate.max(1e-12);
             eprintln!("  t = {t:.3}/{t_end}  step {}  {rate:.2} steps/s  ETA {eta:.0} s", s.flow.step);
             last_log = Instant::now();

@@ -11,21 +11,6 @@ fn tmp(name: &str) -> PathBuf {
     common::tmp("corrupt", name)
 }
 
-/// Seeded damage: a truncation (even k) or 1–8 flipped bytes (odd k).
-fn damage(bytes: &[u8], k: u64) -> Vec<u8> {
-    let mut rng = dem::rng::Rng::new(1000 + k);
-    if k % 2 == 0 {
-        bytes[..rng.below(bytes.len())].to_vec()
-    } else {
-        let mut b = bytes.to_vec();
-        for _ in 0..1 + rng.below(8) {
-            let at = rng.below(b.len());
-            b[at] ^= 1 + rng.below(255) as u8;
-        }
-        b
-    }
-}
-
 /// Tally of the outcomes.
 #[derive(Default, Debug)]
 struct Tally {
@@ -53,7 +38,7 @@ fn damaged_agglomerate_files_are_read_or_refused_naming_the_file() {
     let bad = dir.join("bad.h5");
     let mut t = Tally::default();
     for k in 0..120 {
-        std::fs::write(&bad, damage(&bytes, k)).unwrap();
+        std::fs::write(&bad, dem::rng::damage(&bytes, k)).unwrap();
         let out = shear_collide().args(["void-fraction", "--agglomerate", bad.to_str().unwrap(), "--grid", "16", "--blob-radius", "1"]).output().unwrap();
         check(&out, &bad, &format!("damage {k}"), &[0], &mut t);
     }
@@ -86,7 +71,7 @@ fn damaged_run_files_and_checkpoints_are_refused_on_resume_naming_the_file() {
             std::fs::write(d.join("checkpoint.h5"), &ckpt).unwrap();
             std::fs::write(d.join("run.h5"), &run).unwrap();
             let bad = d.join(name);
-            std::fs::write(&bad, damage(bytes, k)).unwrap();
+            std::fs::write(&bad, dem::rng::damage(bytes, k)).unwrap();
             let out = shear_collide().args(args(&d)).arg("--resume").output().unwrap();
             // Read: the run continues to its end (0), or a value it could not
             // check made it blow up (1, with the blow-up diagnostic).
