@@ -50,15 +50,21 @@ fn default_out() -> PathBuf {
 pub struct Stage1 {
     /// Where the agglomerates come from.
     pub mode: Stage1Mode,
-    /// Fractal dimension of the synthetic agglomerates.
-    pub df: f64,
+    /// Fractal dimension of the synthetic agglomerates (mode "synthetic").
+    #[serde(default)]
+    pub df: Option<f64>,
     /// Mean coordination number of the synthetic agglomerates (closed
     /// loops; ≤ 2 builds single-contact trees). Default: the study's 3.9
     /// (METHODS §2).
     #[serde(default = "default_coordination")]
     pub coordination: f64,
-    /// Random seed.
-    pub seed: u64,
+    /// Random seed of the synthetic agglomerates (mode "synthetic").
+    #[serde(default)]
+    pub seed: Option<u64>,
+    /// Agglomerate files by name (mode "files"; relative to this config):
+    /// every agglomerate the selected cases use, e.g. `{"G1": "G1.h5"}`.
+    #[serde(default)]
+    pub files: BTreeMap<String, PathBuf>,
     /// Replace the table's N0 and Rg0/d of some agglomerates (reduced runs).
     #[serde(default)]
     pub sizes: BTreeMap<String, AgglomerateSpec>,
@@ -81,8 +87,11 @@ pub enum Stage1Mode {
     /// Tunable fractal agglomerates with the table's N0 and Rg0/d (`turb-agglom synth`).
     Synthetic,
     /// Grown in forced turbulence by turb-agglom; each study agglomerate is
-    /// the grown one closest to its N0.
+    /// the grown one closest to its (N0, Rg0/d).
     Turbulence,
+    /// Agglomerate files given in `stage1.files` (grown earlier, shipped,
+    /// or the user's own), copied into the output folder.
+    Files,
 }
 
 impl TryFrom<String> for Stage1Mode {
@@ -91,7 +100,8 @@ impl TryFrom<String> for Stage1Mode {
         match s.as_str() {
             "synthetic" => Ok(Stage1Mode::Synthetic),
             "turbulence" => Ok(Stage1Mode::Turbulence),
-            m => Err(format!("expected \"synthetic\" or \"turbulence\", found \"{m}\"")),
+            "files" => Ok(Stage1Mode::Files),
+            m => Err(format!("expected \"synthetic\", \"turbulence\" or \"files\", found \"{m}\"")),
         }
     }
 }
@@ -101,6 +111,7 @@ impl From<Stage1Mode> for &'static str {
         match m {
             Stage1Mode::Synthetic => "synthetic",
             Stage1Mode::Turbulence => "turbulence",
+            Stage1Mode::Files => "files",
         }
     }
 }
@@ -200,8 +211,18 @@ impl Study {
         if s1.mode == Stage1Mode::Turbulence {
             s1.turbulence.validate().map_err(|(f, p)| err(path, &format!("stage1.turbulence.{f}"), p))?;
         }
-        if !(s1.df > 1.0 && s1.df <= 3.0) {
-            return Err(err(path, "stage1.df", format!("expected 1 < d_f ≤ 3, found {}", s1.df)));
+        if s1.mode == Stage1Mode::Synthetic {
+            for (field, present) in [("df", s1.df.is_some()), ("seed", s1.seed.is_some())] {
+                if !present {
+                    return Err(err(path, "stage1", format!("missing field `{field}` (mode \"synthetic\" needs it)")));
+                }
+            }
+        }
+        if let Some(df) = s1.df.filter(|df| !(*df > 1.0 && *df <= 3.0)) {
+            return Err(err(path, "stage1.df", format!("expected 1 < d_f ≤ 3, found {df}")));
+        }
+        if s1.mode != Stage1Mode::Files && !s1.files.is_empty() {
+            return Err(err(path, "stage1.files", format!("only used by mode \"files\" (the mode is \"{}\")", <&str>::from(s1.mode))));
         }
         if !(s1.coordination > 0.0 && s1.coordination < 6.0) {
             return Err(err(path, "stage1.coordination", format!("expected 0 < C < 6 (≤ 2: single-contact trees), found {}", s1.coordination)));
@@ -245,6 +266,15 @@ impl Study {
             let spec = s1.sizes.get(&c.agglomerate).copied().unwrap_or(table_aggs[&c.agglomerate]);
             agglomerates.insert(c.agglomerate.clone(), spec);
         }
+        if s1.mode == Stage1Mode::Files {
+            // Every file the cases need is there and readable, before any work.
+            for g in agglomerates.keys() {
+                let Some(f) = s1.files.get(g) else {
+                    return Err(err(path, "stage1.files", format!("no file for {g} (the selected cases use {})", agglomerates.keys().cloned().collect::<Vec<_>>().join(", "))));
+                };
+                data_schema::AgglomerateFile::read(&base.join(f)).map_err(|e| err(path, &format!("stage1.files.{g}"), e))?;
+            }
+        }
         let out = out_override.map(Path::to_path_buf).unwrap_or_else(|| config.out.clone());
         let reference = match &config.reference {
             Some(r) => {
@@ -259,6 +289,12 @@ impl Study {
 
     pub fn agglomerate_dir(&self) -> PathBuf {
         self.out.join("agglomerates")
+    }
+
+    /// The agglomerate file of `name` in mode "files" (resolved against the config's folder).
+    pub fn agglomerate_source(&self, name: &str) -> Option<PathBuf> {
+        let base = self.path.parent().unwrap_or(Path::new("."));
+        self.config.stage1.files.get(name).map(|f| base.join(f))
     }
 
     /// Stage 1's own output (mode "turbulence").

@@ -47,12 +47,15 @@ pub fn stage1(study: &Study, rep: &Reporter) -> Result<(), String> {
     let dir = study.agglomerate_dir();
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: cannot create ({e})", dir.display()))?;
     let s1 = &study.config.stage1;
-    if s1.mode == crate::config::Stage1Mode::Turbulence {
-        return stage1_turbulence(study, rep);
+    match s1.mode {
+        crate::config::Stage1Mode::Turbulence => return stage1_turbulence(study, rep),
+        crate::config::Stage1Mode::Files => return stage1_files(study, rep),
+        crate::config::Stage1Mode::Synthetic => {}
     }
+    let (df, seed) = (s1.df.expect("validated: synthetic mode has df"), s1.seed.expect("validated: synthetic mode has seed"));
     for (name, spec) in &study.agglomerates {
         let path = dir.join(format!("{name}.h5"));
-        let request = serde_json::json!({ "pipeline": study.config.name, "agglomerate": name, "N0": spec.n0, "Rg0_over_d": spec.rg0_over_d, "df": s1.df, "coordination": s1.coordination, "seed": s1.seed });
+        let request = serde_json::json!({ "pipeline": study.config.name, "agglomerate": name, "N0": spec.n0, "Rg0_over_d": spec.rg0_over_d, "df": df, "coordination": s1.coordination, "seed": seed });
         if let Ok(f) = AgglomerateFile::read(&path) {
             // Compared as JSON values, not as text.
             if f.len() == spec.n0 && serde_json::from_str::<serde_json::Value>(&f.provenance.config).is_ok_and(|v| v == request) {
@@ -62,9 +65,9 @@ pub fn stage1(study: &Study, rep: &Reporter) -> Result<(), String> {
         }
         let material = Material::default();
         let t0 = Instant::now();
-        let synth = turb_agglom::synth::SynthSpec::with_rg_over_d(spec.n0, s1.df, spec.rg0_over_d, s1.seed, &material).with_coordination(s1.coordination);
+        let synth = turb_agglom::synth::SynthSpec::with_rg_over_d(spec.n0, df, spec.rg0_over_d, seed, &material).with_coordination(s1.coordination);
         let pos = turb_agglom::synth::generate(&synth)
-            .map_err(|e| format!("stage 1: {name} (N0 = {}, Rg0/d = {}, d_f = {}, coordination {}): {e}", spec.n0, spec.rg0_over_d, s1.df, s1.coordination))?;
+            .map_err(|e| format!("stage 1: {name} (N0 = {}, Rg0/d = {}, d_f = {}, coordination {}): {e}", spec.n0, spec.rg0_over_d, df, s1.coordination))?;
         let contacts = turb_agglom::synth::contacts(&pos, material.radius());
         let prov = Provenance { tool: "pipeline (turb-agglom synth)".into(), version: env!("CARGO_PKG_VERSION").into(), config: request.to_string(), sim_time: 0.0 };
         turb_agglom::export::write_at_rest(&path, &pos, &contacts, &material, prov).map_err(|e| e.to_string())?;
@@ -76,6 +79,30 @@ pub fn stage1(study: &Study, rep: &Reporter) -> Result<(), String> {
             2.0 * contacts.len() as f64 / pos.len() as f64,
             t0.elapsed().as_secs_f64()
         ));
+    }
+    Ok(())
+}
+
+/// Stage 1 from given files (mode "files"): each copied into
+/// `OUT/agglomerates/NAME.h5` (kept when the copy there is identical), with
+/// its N, Rg/d and coordination beside the case table's N0 and Rg0/d.
+fn stage1_files(study: &Study, rep: &Reporter) -> Result<(), String> {
+    for (name, spec) in &study.agglomerates {
+        let from = study.agglomerate_source(name).expect("validated: every agglomerate has a file");
+        let to = study.agglomerate_dir().join(format!("{name}.h5"));
+        let bytes = std::fs::read(&from).map_err(|e| format!("stage 1: {}: cannot read ({e})", from.display()))?;
+        let f = AgglomerateFile::read(&from).map_err(|e| format!("stage 1: {e}"))?;
+        let d = f.material.diameter;
+        let pos: Vec<dem::Vec3> = f.position.iter().map(|p| dem::Vec3::from(*p)).collect();
+        let rg = dem::agglomerate::radius_of_gyration(&pos) / d;
+        let what = format!("N = {}, Rg/d = {rg:.3}, coordination {:.2} (the table: N0 = {}, Rg0/d = {})", f.len(), 2.0 * f.contacts.len() as f64 / f.len() as f64, spec.n0, spec.rg0_over_d);
+        if std::fs::read(&to).is_ok_and(|b| b == bytes) {
+            rep.say(&format!("stage 1: {} is {} already ({what}), kept", to.display(), from.display()));
+            continue;
+        }
+        let tmp = data_schema::atomic::atomic_path(&to);
+        std::fs::write(&tmp, &bytes).and_then(|_| data_schema::atomic::commit_atomic(&tmp, &to)).map_err(|e| format!("stage 1: {}: cannot write ({e})", to.display()))?;
+        rep.say(&format!("stage 1: {name} = {} ({what}) → {}", from.display(), to.display()));
     }
     Ok(())
 }

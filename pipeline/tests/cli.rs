@@ -75,7 +75,7 @@ fn config_errors_exit_2_before_any_work_and_name_the_field() {
         ("unknown top-level field", serde_json::json!({"stage3": {}}), "unknown field `stage3`"),
         ("odd grid", serde_json::json!({"stage2": {"grid": 17}}), "stage2.grid: expected an even number"),
         ("bad select", serde_json::json!({"select": ["Z.9"]}), "select: \"Z.9\" matches no case"),
-        ("mode", serde_json::json!({"stage1": {"mode": "magic"}}), "stage1.mode: expected \"synthetic\" or \"turbulence\""),
+        ("mode", serde_json::json!({"stage1": {"mode": "magic"}}), "stage1.mode: expected \"synthetic\", \"turbulence\" or \"files\""),
         ("missing reference", serde_json::json!({"reference": "nowhere.json"}), "reference: "),
         ("forces", serde_json::json!({"stage2": {"forces": {"lift": true}}}), "unknown field `lift`"),
         ("coordination", serde_json::json!({"stage1": {"coordination": 6.5}}), "stage1.coordination: expected 0 < C < 6"),
@@ -379,4 +379,53 @@ fn a_case_held_by_another_process_is_refused_and_the_others_run() {
     let r = pipeline(&["run", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(r.status.success(), "{}", text(&r));
     assert!(text(&r).contains("took over the lock") && case.join("run.h5").exists(), "{}", text(&r));
+}
+
+/// Mode "files": the given agglomerate files are checked before any work
+/// (a missing entry or a bad file exits 2 naming the field), copied into
+/// the output folder, kept when identical, and the cases run on them.
+#[test]
+fn files_mode_uses_the_given_agglomerate_files() {
+    let d = scratch("files");
+    // An agglomerate made by the synthetic mode, used as "the user's file".
+    let made = d.join("made");
+    let cfg = write_config(&d, &tiny(0.5, 100));
+    let r = pipeline(&["stage1", "--config", cfg.to_str().unwrap(), "--out", made.to_str().unwrap()]);
+    assert_eq!(r.status.code(), Some(0), "{}", text(&r));
+    std::fs::copy(made.join("agglomerates/G1.h5"), d.join("mine.h5")).unwrap();
+    let files = |f: serde_json::Value| {
+        let mut v = tiny(0.5, 100);
+        v["stage1"] = serde_json::json!({ "mode": "files", "files": f });
+        write_config(&d, &v)
+    };
+    let out = d.join("out");
+    let o = out.to_str().unwrap();
+    // Refused before any work: no entry for G1, a missing file, a file that is not an agglomerate.
+    std::fs::write(d.join("junk.h5"), b"not hdf5").unwrap();
+    for (f, expect) in [
+        (serde_json::json!({}), "stage1.files: no file for G1"),
+        (serde_json::json!({ "G1": "nowhere.h5" }), "stage1.files.G1: "),
+        (serde_json::json!({ "G1": "junk.h5" }), "junk.h5"),
+    ] {
+        let r = pipeline(&["run", "--config", files(f).to_str().unwrap(), "--out", o]);
+        let t = text(&r);
+        assert_eq!(r.status.code(), Some(2), "{t}");
+        assert!(t.contains(expect) && t.contains("study.json"), "expected \"{expect}\" in: {t}");
+        assert!(!out.exists(), "work started despite a bad config");
+    }
+    let mut v = tiny(0.5, 100);
+    v["stage1"]["files"] = serde_json::json!({ "G1": "mine.h5" });
+    let r = pipeline(&["run", "--config", write_config(&d, &v).to_str().unwrap(), "--out", o]);
+    assert_eq!(r.status.code(), Some(2));
+    assert!(text(&r).contains("stage1.files: only used by mode \"files\""), "{}", text(&r));
+    // The run: copied, then the cases on it; a second stage 1 keeps the copy.
+    let cfg = files(serde_json::json!({ "G1": "mine.h5" }));
+    let r = pipeline(&["run", "--config", cfg.to_str().unwrap(), "--out", o]);
+    let t = text(&r);
+    assert_eq!(r.status.code(), Some(0), "{t}");
+    assert!(t.contains("stage 1: G1 = ") && t.contains("mine.h5 (N = 30, Rg/d = 2.000, coordination") && t.contains("(the table: N0 = 328, Rg0/d = 4.81)"), "{t}");
+    assert_eq!(std::fs::read(out.join("agglomerates/G1.h5")).unwrap(), std::fs::read(d.join("mine.h5")).unwrap());
+    assert!(RunFile::read(&out.join("cases/B.2/run.h5")).unwrap().finished);
+    let r = pipeline(&["stage1", "--config", cfg.to_str().unwrap(), "--out", o]);
+    assert!(text(&r).contains("already") && text(&r).contains("kept"), "{}", text(&r));
 }
