@@ -61,10 +61,22 @@ pub struct TurbConfig {
     /// Number of particles.
     #[serde(default = "d::particles")]
     pub particles: usize,
-    /// Surface energy γ of the particles (the rest of the material is
-    /// `data_schema::Material`'s default: d = 0.04, ρp/ρf = 10, ...).
+    /// Surface energy γ of the particles (d = 0.04 and ρp/ρf = 10 are the
+    /// study's; the fields below default to `data_schema::Material`'s).
     #[serde(default = "d::surface_energy")]
     pub surface_energy: f64,
+    /// Young's modulus E during growth (METHODS §1.3; not stated by the study).
+    #[serde(default = "data_schema::material::defaults::young")]
+    pub young: f64,
+    /// Sliding friction coefficient μ_f during growth (not stated by the study).
+    #[serde(default = "data_schema::material::defaults::friction")]
+    pub friction: f64,
+    /// Critical rolling angle θ_crit during growth (rad; not stated by the study).
+    #[serde(default = "data_schema::material::defaults::theta_crit")]
+    pub theta_crit: f64,
+    /// Tsuji normal damping coefficient α during growth (not stated by the study).
+    #[serde(default = "data_schema::material::defaults::damping")]
+    pub damping: f64,
     /// Two-way coupling (false: one-way).
     #[serde(default = "d::two_way")]
     pub two_way: bool,
@@ -243,6 +255,7 @@ impl TurbConfig {
         if let Err(e) = dem::coupling::BlobSpreader::check(&g, self.blob_radius * g.spacing[0], dem::coupling::BLOB_CUTOFF) {
             return bad("blob_radius", format!("{} Δx: {e}", self.blob_radius));
         }
+        crate::sim::TurbSim::material(self).validate()?;
         if self.fit_min_size < 2 {
             return bad("fit_min_size", format!("expected ≥ 2, found {}", self.fit_min_size));
         }

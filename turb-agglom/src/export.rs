@@ -30,13 +30,36 @@ pub struct Grown {
     pub members: Vec<usize>,
     /// Unwrapped positions of the members.
     pub positions: Vec<Vec3>,
+    /// Contacts between the members (mean coordination 2 contacts / n).
+    pub contacts: usize,
+}
+
+impl Grown {
+    /// Mean coordination number, 2 × contacts / N.
+    pub fn coordination(&self) -> f64 {
+        2.0 * self.contacts as f64 / self.n as f64
+    }
 }
 
 /// The agglomerates (≥ 2 touching particles, METHODS.md §1.6) of a DEM
 /// state, largest first.
 pub fn grown(sys: &dem::DemSystem) -> Vec<Grown> {
-    let (_, stats) = dem::agglomerate::agglomerates(&sys.particles.pos, &sys.contact_edges(), &sys.domain);
-    let mut out: Vec<Grown> = stats.into_iter().map(|s| Grown { n: s.n, rg: s.rg, members: s.members, positions: s.unwrapped }).collect();
+    let edges = sys.contact_edges();
+    let (_, stats) = dem::agglomerate::agglomerates(&sys.particles.pos, &edges, &sys.domain);
+    // Each contact lies inside one agglomerate (they are the contact graph's components).
+    let mut of = vec![usize::MAX; sys.particles.len()];
+    for (k, s) in stats.iter().enumerate() {
+        for &i in &s.members {
+            of[i] = k;
+        }
+    }
+    let mut contacts = vec![0usize; stats.len()];
+    for [i, _] in &edges {
+        if let Some(c) = contacts.get_mut(of[*i as usize]) {
+            *c += 1;
+        }
+    }
+    let mut out: Vec<Grown> = stats.into_iter().zip(contacts).map(|(s, c)| Grown { n: s.n, rg: s.rg, members: s.members, positions: s.unwrapped, contacts: c }).collect();
     out.sort_by(|a, b| b.n.cmp(&a.n).then(a.members[0].cmp(&b.members[0])));
     out
 }
@@ -119,7 +142,7 @@ mod tests {
     use crate::config::ExportTarget;
 
     fn agg(n: usize, rg: f64) -> Grown {
-        Grown { n, rg, members: vec![0], positions: Vec::new() }
+        Grown { n, rg, members: vec![0], positions: Vec::new(), contacts: n - 1 }
     }
 
     #[test]

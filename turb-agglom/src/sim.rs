@@ -155,7 +155,7 @@ impl TurbSim {
 
     /// The particle material.
     pub fn material(cfg: &TurbConfig) -> Material {
-        Material { surface_energy: cfg.surface_energy, ..Material::default() }
+        Material { surface_energy: cfg.surface_energy, young: cfg.young, friction: cfg.friction, theta_crit: cfg.theta_crit, damping: cfg.damping, ..Material::default() }
     }
 
     /// The spectral solver of a configuration; it keeps ∂u/∂t from the

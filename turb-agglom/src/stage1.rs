@@ -176,12 +176,15 @@ pub fn grow(cfg: &TurbConfig, out: &Path, field: &Path, resume: bool, mon: &mut 
     let tau_p = m.density_particle * m.diameter * m.diameter / (18.0 * mu);
     let parts = sim.parts.as_ref().expect("growth has particles");
     mon.log(&format!(
-        "growth: {} particles, d = {}, ρp/ρf = {}, γ = {}, E = {:.3e}; τ_p = {:.4}, St_K = τ_p/τ_η = {:.3}, d/η = {:.3}, Ad = γ/(ρp u_η² r) = {:.3}; {}-way coupling; collision sub-step {:.3e}; from t = {:.3} for {}{}",
+        "growth: {} particles, d = {}, ρp/ρf = {}, γ = {}, E = {:.3e}, μ_f = {}, θ_crit = {}, α = {}; τ_p = {:.4}, St_K = τ_p/τ_η = {:.3}, d/η = {:.3}, Ad = γ/(ρp u_η² r) = {:.3}; {}-way coupling; collision sub-step {:.3e}; from t = {:.3} for {}{}",
         parts.dem.len(),
         m.diameter,
         m.density_particle / m.density_fluid,
         m.surface_energy,
         m.young,
+        m.friction,
+        m.theta_crit,
+        m.damping,
         tau_p,
         tau_p / st.kolmogorov_time,
         m.diameter / st.kolmogorov_length,
@@ -225,19 +228,28 @@ fn finish(cfg: &TurbConfig, sim: &TurbSim, out: &Path) -> Result<GrowSummary, St
     let sys = &parts.dem;
     let r = sys.model.material.radius();
     let aggs = grown(sys);
-    let mut table = "N,Rg_over_r\n".to_string();
+    let mut table = "N,Rg_over_r,coordination\n".to_string();
     for a in aggs.iter().filter(|a| a.n >= cfg.fit_min_size) {
-        table += &format!("{},{}\n", a.n, a.rg / r);
+        table += &format!("{},{},{}\n", a.n, a.rg / r, a.coordination());
     }
     write_text(&out.join("fractal.csv"), &table)?;
     let fit = fractal_fit(&aggs, r, cfg.fit_min_size);
     let count = aggs.iter().filter(|a| a.n >= cfg.fit_min_size).count();
+    // METHODS §2 also asks for the fit over N ≥ 20, and the calibration
+    // (#17) for the mean coordination of the large agglomerates.
+    let fit20 = fractal_fit(&aggs, r, 20);
+    let mean_coordination = |min: usize| {
+        let c: Vec<f64> = aggs.iter().filter(|a| a.n >= min).map(|a| a.coordination()).collect();
+        serde_json::json!({ "min_size": min, "agglomerates": c.len(), "mean": (!c.is_empty()).then(|| c.iter().sum::<f64>() / c.len() as f64) })
+    };
     write_text(
         &out.join("fractal_fit.json"),
         &serde_json::to_string_pretty(&serde_json::json!({
             "law": "N = k_f (Rg/r)^d_f, least squares in log-log",
             "time": sim.ns.time, "min_size": cfg.fit_min_size, "agglomerates": count,
-            "d_f": fit.map(|f| f.0), "k_f": fit.map(|f| f.1)
+            "d_f": fit.map(|f| f.0), "k_f": fit.map(|f| f.1),
+            "n_ge_20": { "agglomerates": fit20.map_or(0, |f| f.2), "d_f": fit20.map(|f| f.0), "k_f": fit20.map(|f| f.1) },
+            "coordination": [mean_coordination(20), mean_coordination(100)]
         }))
         .unwrap(),
     )?;

@@ -107,7 +107,12 @@ fn a_32_cubed_run_forms_and_exports_agglomerates() {
     }
     // The fractal table has the columns postproc reads.
     let table = std::fs::read_to_string(out.join("fractal.csv")).unwrap();
-    assert!(table.starts_with("N,Rg_over_r\n") && table.lines().count() > 2, "{table}");
+    assert!(table.starts_with("N,Rg_over_r,coordination\n") && table.lines().count() > 2, "{table}");
+    // Every agglomerate is connected: coordination ≥ 2 (N − 1)/N.
+    for l in table.lines().skip(1) {
+        let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+        assert!(v[2] >= 2.0 * (v[0] - 1.0) / v[0] - 1e-12, "{l}");
+    }
     // A second run keeps the spun-up field.
     let o = Command::new(bin()).args(["spinup", "--config"]).arg(&cfg).arg("--out").arg(&out).output().unwrap();
     assert!(o.status.success() && String::from_utf8_lossy(&o.stderr).contains("kept"));
@@ -188,6 +193,8 @@ fn bad_configs_are_refused_with_the_field_named() {
         (r#"{"export": [{"name": "a", "rank": 1, "rg_over_d": 2.0}]}"#, "export[0].rg_over_d: needs \"size\""),
         (r#"{"export": [{"name": "a", "size": 3, "rg_over_d": -2.0}]}"#, "export[0].rg_over_d: expected a positive number"),
         (r#"{"dealias": "none"}"#, "unknown variant `none`, expected `two_thirds` or `phase_shift`"),
+        (r#"{"theta_crit": -0.01}"#, "theta_crit: must be >= 0, found -0.01"),
+        (r#"{"young": 0}"#, "young: must be > 0, found 0"),
     ] {
         let p = dir.join("c.json");
         std::fs::write(&p, text).unwrap();
