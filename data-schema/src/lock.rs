@@ -57,6 +57,17 @@ impl FolderLock {
                 Ok(mut f) => {
                     let text = serde_json::to_string(&me).expect("a holder serialises") + "\n";
                     f.write_all(text.as_bytes()).and_then(|_| f.sync_all()).map_err(|e| format!("{}: cannot write the lock ({e})", path.display()))?;
+                    // Holding the folder, any temporary of another process
+                    // is the remains of a write that was cut off.
+                    let stale = crate::atomic::remove_stale_temporaries(dir);
+                    if !stale.is_empty() {
+                        let names: Vec<String> = stale.iter().filter_map(|p| p.file_name()).map(|n| n.to_string_lossy().into_owned()).collect();
+                        let msg = format!("{}: removed {} unfinished temporary file(s) of an interrupted write: {}", dir.display(), names.len(), names.join(", "));
+                        note = Some(match note {
+                            Some(n) => format!("{n}; {msg}"),
+                            None => msg,
+                        });
+                    }
                     return Ok(FolderLock { path, note });
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
@@ -160,5 +171,11 @@ mod tests {
         std::fs::write(d.join(LOCK_FILE), "{\"pid\": 1").unwrap();
         let l = FolderLock::acquire(&d, "test").unwrap();
         assert!(l.note.as_deref().unwrap().contains("unreadable"), "{:?}", l.note);
+        drop(l);
+        // A write of a process that was stopped at once left a temporary: removed on the way in.
+        std::fs::write(d.join("checkpoint.h5.tmp-4000001"), b"half").unwrap();
+        let l = FolderLock::acquire(&d, "test").unwrap();
+        assert!(l.note.as_deref().unwrap().contains("removed 1 unfinished temporary file(s) of an interrupted write: checkpoint.h5.tmp-4000001"), "{:?}", l.note);
+        assert!(!d.join("checkpoint.h5.tmp-4000001").exists());
     }
 }

@@ -109,4 +109,7 @@ fn a_second_signal_stops_at_once_and_the_last_checkpoint_stays_good() {
     assert!(c.scalars["step"] >= 20.0);
     resume(&agg, &out, "32");
     assert!(run_file(&out) == reference, "the run resumed after an immediate stop differs from the uninterrupted one");
+    // A write the second signal cut off left a temporary at most; the resumed run removed it.
+    let left: Vec<_> = std::fs::read_dir(&out).unwrap().flatten().map(|e| e.file_name().to_string_lossy().into_owned()).filter(|n| n.contains(".tmp-")).collect();
+    assert!(left.is_empty(), "temporaries left: {left:?}");
 }
