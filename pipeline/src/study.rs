@@ -341,10 +341,12 @@ pub fn probe_step_time(study: &Study, steps: u64) -> Result<f64, String> {
     cfg.field_times = vec![];
     std::fs::create_dir_all(&tmp).map_err(|e| e.to_string())?;
     let mut sim = Simulation::new(cfg).map_err(|e| e.to_string())?;
-    sim.step().map_err(|e| e.to_string())?; // warm-up
+    // Each step with the run's blow-up check (a probe that blows up says so).
+    let step = |sim: &mut Simulation| sim.step().and_then(|()| sim.check()).map_err(|e| e.to_string());
+    step(&mut sim)?; // warm-up
     let t0 = Instant::now();
     for _ in 1..steps {
-        sim.step().map_err(|e| e.to_string())?;
+        step(&mut sim)?;
     }
     let _ = std::fs::remove_dir_all(&tmp);
     Ok(t0.elapsed().as_secs_f64() / (steps - 1).max(1) as f64)

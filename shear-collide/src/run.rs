@@ -479,7 +479,7 @@ impl Simulation {
 
     /// The blow-up check on the fluid: every velocity component at most
     /// [`BLOW_UP_SPEED`] in magnitude (a NaN fails it), else the node is named.
-    fn check(&self) -> Result<(), RunError> {
+    pub fn check(&self) -> Result<(), RunError> {
         let g = self.flow.g;
         for (c, name) in ["u", "v", "w"].iter().enumerate() {
             // `!(|v| ≤ 100)` also catches NaN; scan in parallel, locate only on failure.

@@ -110,6 +110,8 @@ pub struct Exchange {
     conc: Vec<f64>,
     /// The concentration of [`Exchange::void_fraction_at`] (allocated on first use).
     conc_at: Vec<f64>,
+    /// Its particle volumes and concentrations at the particles.
+    at_scratch: [Vec<f64>; 2],
 }
 
 impl Exchange {
@@ -131,6 +133,7 @@ impl Exchange {
             at: std::array::from_fn(|_| vec![0.0; n]),
             conc: crate::mem::field_vec(grid.len(), 0.0),
             conc_at: Vec::new(),
+            at_scratch: [Vec::new(), Vec::new()],
         }
     }
 
@@ -181,9 +184,7 @@ impl Exchange {
             return Err(ExchangeError::LeftGrid { count: empty });
         }
         let t_st = std::time::Instant::now();
-        for (v, r) in self.volume.iter_mut().zip(&dem.particles.radius) {
-            *v = 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
-        }
+        particle_volumes(&dem.particles.radius, &mut self.volume);
         self.spreader.spread(&self.volume, &mut self.conc);
         let t_c = std::time::Instant::now();
         {
@@ -242,15 +243,20 @@ impl Exchange {
     /// of the last step, so call it after [`Exchange::spread_reaction`]).
     pub fn void_fraction_at(&mut self, pos: &[Vec3], radius: &[f64]) -> VoidFraction {
         self.spreader.prepare(pos);
-        let volume: Vec<f64> = radius.iter().map(|r| 4.0 / 3.0 * std::f64::consts::PI * r * r * r).collect();
-        // Its own grid array: the step's concentration stays for the field output.
+        // Its own scratch (allocated on first use, grown for a larger set):
+        // the step's concentration stays for the field output.
+        let n = pos.len();
+        let [volume, c] = &mut self.at_scratch;
+        particle_volumes(radius, volume);
+        if c.len() < n {
+            c.resize(n, 0.0);
+        }
         if self.conc_at.len() != self.conc.len() {
             self.conc_at = crate::mem::field_vec(self.conc.len(), 0.0);
         }
-        self.spreader.spread(&volume, &mut self.conc_at);
-        let mut c = vec![0.0; pos.len()];
-        self.spreader.interpolate(&self.conc_at, &mut c);
-        VoidFraction::of_values(c.iter().map(|c| 1.0 - c))
+        self.spreader.spread(&volume[..n], &mut self.conc_at);
+        self.spreader.interpolate(&self.conc_at, &mut c[..n]);
+        VoidFraction::of_values(c[..n].iter().map(|c| 1.0 - c))
     }
 
     /// A velocity field on the unshifted grid interpolated at `pos` (for
@@ -261,6 +267,16 @@ impl Exchange {
         let [a, b, c, ..] = &mut self.at;
         self.spreader.interpolate_many(u, [a, b, c]);
         (0..pos.len()).map(|i| Vec3::new(self.at[0][i], self.at[1][i], self.at[2][i])).collect()
+    }
+}
+
+/// Particle volumes `4/3 π r³` into `out` (grown to `radius.len()` when shorter).
+fn particle_volumes(radius: &[f64], out: &mut Vec<f64>) {
+    if out.len() < radius.len() {
+        out.resize(radius.len(), 0.0);
+    }
+    for (v, r) in out.iter_mut().zip(radius) {
+        *v = 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
     }
 }
 
