@@ -62,6 +62,17 @@ pub fn install() -> std::io::Result<()> {
     r.clone().map_err(std::io::Error::other)
 }
 
+/// SIGPIPE to its default action, as in other command-line tools: output
+/// piped into a reader that quits early (`pipeline list | head`) ends the
+/// process quietly instead of panicking on the failed write (Rust ignores
+/// SIGPIPE by default). Every agglo binary calls this first.
+pub fn default_sigpipe() {
+    // SAFETY: setting a signal's disposition to SIG_DFL before any threads start.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 /// The signal that asked the run to stop, if one did.
 pub fn requested() -> Option<Signal> {
     flag().load(Ordering::SeqCst).then(|| Signal(which().load(Ordering::SeqCst) as i32))

@@ -161,6 +161,7 @@ fn whole(study: &Study, jobs: usize, force: bool) -> ExitCode {
 }
 
 fn main() -> ExitCode {
+    data_schema::stop::default_sigpipe();
     dem::cpu::require("pipeline");
     let cli = Cli::parse();
     if let Err(e) = data_schema::stop::install() {

@@ -429,3 +429,18 @@ fn files_mode_uses_the_given_agglomerate_files() {
     let r = pipeline(&["stage1", "--config", cfg.to_str().unwrap(), "--out", o]);
     assert!(text(&r).contains("already") && text(&r).contains("kept"), "{}", text(&r));
 }
+
+/// Output into a pipe its reader has closed (`pipeline list | head -0`)
+/// ends the process by SIGPIPE, as other tools, not with a panic message.
+#[test]
+fn a_closed_output_pipe_ends_the_process_quietly() {
+    use std::os::unix::process::ExitStatusExt;
+    let d = scratch("sigpipe");
+    let cfg = write_config(&d, &tiny(1.0, 100));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_pipeline")).args(["list", "--config", cfg.to_str().unwrap()]).stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped()).spawn().unwrap();
+    drop(child.stdout.take());
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(o.status.signal(), Some(libc::SIGPIPE), "{:?} {err}", o.status);
+}

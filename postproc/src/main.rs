@@ -352,6 +352,7 @@ fn figure(fig: Fig) -> Result<(), PostError> {
 }
 
 fn main() {
+    data_schema::stop::default_sigpipe();
     dem::cpu::require("postproc");
     let cli = Cli::parse();
     if let Err(e) = run(cli) {

@@ -170,6 +170,7 @@ fn lookup_case(path: &std::path::Path, id: &str) -> Result<data_schema::Case, St
 }
 
 fn main() -> ExitCode {
+    data_schema::stop::default_sigpipe();
     dem::cpu::require("shear-collide");
     let cli = Cli::parse();
     if let Err(e) = data_schema::stop::install() {

@@ -314,6 +314,7 @@ fn synth(a: &SynthArgs) -> Result<(), (u8, String)> {
 }
 
 fn main() -> ExitCode {
+    data_schema::stop::default_sigpipe();
     dem::cpu::require("turb-agglom");
     let cli = Cli::parse();
     if let Err(e) = data_schema::stop::install() {
