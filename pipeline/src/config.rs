@@ -151,6 +151,10 @@ pub struct Stage2 {
     /// §4; default true).
     #[serde(default = "shear_collide::run::defaults::relax")]
     pub relax: bool,
+    /// Young's modulus E of the particles in every case (default: the
+    /// agglomerate file's; METHODS §1.3 asks for the outcomes at E/4 and 4E).
+    #[serde(default)]
+    pub young: Option<f64>,
 }
 
 /// What the report draws.
@@ -235,6 +239,9 @@ impl Study {
             if !(v > 0.0 && v.is_finite()) {
                 return Err(err(path, name, format!("expected a positive number, found {v}")));
             }
+        }
+        if let Some(e) = s2.young.filter(|e| !(*e > 0.0 && e.is_finite())) {
+            return Err(err(path, "stage2.young", format!("expected a positive number, found {e}")));
         }
         if let Some(t) = s2.field_times.iter().find(|t| !(**t >= 0.0 && **t <= s2.t_end)) {
             return Err(err(path, "stage2.field_times", format!("{t} is outside 0..t_end = {}", s2.t_end)));

@@ -191,7 +191,7 @@ pub fn run_config(study: &Study, c: &Case) -> RunConfig {
         snapshot_every: s2.snapshot_every,
         field_times: if s2.field_times.is_empty() { vec![s2.t_end] } else { s2.field_times.clone() },
         out: study.case_dir(c),
-        young: None,
+        young: s2.young,
         blob_radius: s2.blob_radius,
         forces: s2.forces,
         relax: s2.relax,

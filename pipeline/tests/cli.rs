@@ -79,6 +79,7 @@ fn config_errors_exit_2_before_any_work_and_name_the_field() {
         ("missing reference", serde_json::json!({"reference": "nowhere.json"}), "reference: "),
         ("forces", serde_json::json!({"stage2": {"forces": {"lift": true}}}), "unknown field `lift`"),
         ("coordination", serde_json::json!({"stage1": {"coordination": 6.5}}), "stage1.coordination: expected 0 < C < 6"),
+        ("young", serde_json::json!({"stage2": {"young": -5e4}}), "stage2.young: expected a positive number, found -50000"),
     ];
     for (what, patch, expect) in bad {
         let mut v = tiny(1.0, 100);
@@ -443,4 +444,21 @@ fn a_closed_output_pipe_ends_the_process_quietly() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!err.contains("panicked"), "{err}");
     assert_eq!(o.status.signal(), Some(libc::SIGPIPE), "{:?} {err}", o.status);
+}
+
+/// `stage2.young` sets E in every case (METHODS §1.3's E/4 and 4E runs) and
+/// the run file records it.
+#[test]
+fn stage2_young_sets_every_cases_modulus() {
+    let d = scratch("young");
+    let mut v = tiny(0.1, 100);
+    v["select"] = serde_json::json!(["A.1"]);
+    v["stage2"]["young"] = serde_json::json!(5e4);
+    let cfg = write_config(&d, &v);
+    let out = d.join("out");
+    let r = pipeline(&["run", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(r.status.code(), Some(0), "{}", text(&r));
+    let path = out.join("cases/A.1/run.h5");
+    let run = RunFile::read(&path).unwrap();
+    assert_eq!(data_schema::RunConfigRecord::parse(&path, &run.info.config).unwrap().young, 5e4);
 }
