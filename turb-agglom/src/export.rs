@@ -69,6 +69,10 @@ pub fn grown(sys: &dem::DemSystem) -> Vec<Grown> {
 /// None with fewer than two distinct sizes.
 pub fn fractal_fit(aggs: &[Grown], r: f64, min_size: usize) -> Option<(f64, f64, usize)> {
     let (x, y): (Vec<f64>, Vec<f64>) = aggs.iter().filter(|a| a.n >= min_size).map(|a| (a.rg / r, a.n as f64)).unzip();
+    // One size only (e.g. all pairs): no dimension to fit, whatever the Rg scatter.
+    if y.iter().all(|&n| n == y[0]) {
+        return None;
+    }
     dem::agglomerate::power_law_fit(&x, &y)
 }
 
@@ -140,6 +144,16 @@ pub fn write_grown(path: &Path, sys: &dem::DemSystem, a: &Grown, provenance: Pro
 mod tests {
     use super::*;
     use crate::config::ExportTarget;
+
+    #[test]
+    fn one_size_has_no_fractal_fit() {
+        let pairs = [agg(2, 0.021), agg(2, 0.0205), agg(2, 0.0208)];
+        assert_eq!(fractal_fit(&pairs, 0.02, 2), None);
+        assert_eq!(fractal_fit(&[], 0.02, 2), None);
+        // Two sizes on N = 2 (Rg/r)^2 give d_f = 2, k_f = 2.
+        let (df, kf, n) = fractal_fit(&[agg(2, 0.02), agg(8, 0.04)], 0.02, 2).unwrap();
+        assert!((df - 2.0).abs() < 1e-12 && (kf - 2.0).abs() < 1e-12 && n == 2, "{df} {kf} {n}");
+    }
 
     fn agg(n: usize, rg: f64) -> Grown {
         Grown { n, rg, members: vec![0], positions: Vec::new(), contacts: n - 1 }
