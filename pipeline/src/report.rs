@@ -127,7 +127,9 @@ pub fn postprocess(study: &Study, rep: &Reporter, wall: Option<f64>) -> Result<P
 
 fn timing(study: &Study, id: &str) -> Option<f64> {
     let t = std::fs::read_to_string(study.out.join("cases").join(id).join("timing.json")).ok()?;
-    serde_json::from_str::<serde_json::Value>(&t).ok()?.get("wall_seconds")?.as_f64()
+    // The total over the processes that ran the case (older files: this one's).
+    let v = serde_json::from_str::<serde_json::Value>(&t).ok()?;
+    v.get("total_wall_seconds").or_else(|| v.get("wall_seconds"))?.as_f64()
 }
 
 #[allow(clippy::too_many_arguments)]

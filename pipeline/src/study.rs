@@ -264,8 +264,14 @@ pub fn run_case(study: &Study, c: &Case, force: bool, mut progress: impl FnMut(f
     let written = sim.write_run_file();
     let seconds = t0.elapsed().as_secs_f64();
     let steps = sim.flow.step - first;
-    let timing = serde_json::json!({ "case": c.id, "wall_seconds": seconds, "steps": steps, "resumed": resumed, "seconds_per_step": seconds / steps.max(1) as f64 });
-    let _ = data_schema::atomic::write_text_atomic(&dir.join("timing.json"), &(timing.to_string() + "\n"));
+    // Across interruptions: the earlier processes' totals (those that
+    // stopped cleanly wrote theirs) plus this one's.
+    let timing_path = dir.join("timing.json");
+    let earlier = if resumed { std::fs::read_to_string(&timing_path).ok().and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok()) } else { None };
+    let prior = |total: &str, single: &str| earlier.as_ref().and_then(|v| v.get(total).or_else(|| v.get(single))).and_then(|x| x.as_f64()).unwrap_or(0.0);
+    let (total_seconds, total_steps) = (prior("total_wall_seconds", "wall_seconds") + seconds, prior("total_steps", "steps") + steps as f64);
+    let timing = serde_json::json!({ "case": c.id, "wall_seconds": seconds, "steps": steps, "resumed": resumed, "seconds_per_step": seconds / steps.max(1) as f64, "total_wall_seconds": total_seconds, "total_steps": total_steps });
+    let _ = data_schema::atomic::write_text_atomic(&timing_path, &(timing.to_string() + "\n"));
     match (r, written) {
         (Ok(()), Ok(_)) => CaseResult::Done { seconds, steps, resumed },
         (Err(shear_collide::run::RunError::Interrupted { signal, time, step }), _) => CaseResult::Interrupted(format!("stopped by {signal} after {seconds:.1} s, checkpoint at t = {time:.4} (step {step})")),

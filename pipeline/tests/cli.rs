@@ -167,6 +167,10 @@ fn finished_cases_are_skipped_and_an_interrupted_run_resumes_to_the_same_result(
     for case in ["A.1", "B.2"] {
         assert!(read_run(&a, case) == read_run(&c3, case), "{case}: the run resumed after SIGTERM differs from the uninterrupted one");
     }
+    // The wall time adds up over the two processes: all 400 steps counted.
+    let timing: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(c3.join("cases/B.2/timing.json")).unwrap()).unwrap();
+    assert!(timing["resumed"].as_bool().unwrap() && timing["total_steps"].as_f64() == Some(400.0) && timing["steps"].as_f64().unwrap() < 400.0, "{timing}");
+    assert!(timing["total_wall_seconds"].as_f64().unwrap() > timing["wall_seconds"].as_f64().unwrap(), "{timing}");
 }
 
 #[test]
