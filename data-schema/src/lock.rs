@@ -45,6 +45,14 @@ fn alive(pid: u32) -> bool {
     Path::new(&format!("/proc/{pid}")).exists()
 }
 
+/// The process holding `dir` now, if any: a live holder on this host, or
+/// any holder on another (which cannot be checked from here). A stale or
+/// unreadable lock holds nothing.
+pub fn holder(dir: &Path) -> Option<Holder> {
+    let h: Holder = serde_json::from_str(&std::fs::read_to_string(dir.join(LOCK_FILE)).ok()?).ok()?;
+    (h.host != host_name() || alive(h.pid)).then_some(h)
+}
+
 impl FolderLock {
     /// Lock `dir` (which must exist) for `what` (e.g. "shear-collide case B.7").
     /// Refused, naming the holder, while a live process holds it.
@@ -150,13 +158,16 @@ mod tests {
         let mut child = std::process::Command::new("sleep").arg("30").spawn().unwrap();
         let h = Holder { pid: child.id(), host: host_name(), started: "2026-12-18 10:00 UTC".into(), what: "shear-collide case B.7".into() };
         std::fs::write(d.join(LOCK_FILE), serde_json::to_string(&h).unwrap()).unwrap();
+        assert_eq!(holder(&d), Some(h.clone()));
         let e = FolderLock::acquire(&d, "test").unwrap_err();
         assert!(e.contains(&format!("pid {}", child.id())) && e.contains(&host_name()) && e.contains("2026-12-18 10:00 UTC") && e.contains("shear-collide case B.7"), "{e}");
         // Its process ends: the lock is stale and is taken over, with a message.
         child.kill().unwrap();
         child.wait().unwrap();
+        assert_eq!(holder(&d), None, "a dead holder holds nothing");
         let l = FolderLock::acquire(&d, "test").unwrap();
         assert!(l.note.as_deref().unwrap().contains("no longer running"), "{:?}", l.note);
+        assert_eq!(holder(&d).map(|h| h.pid), Some(std::process::id()));
         let now: Holder = serde_json::from_str(&std::fs::read_to_string(l.path()).unwrap()).unwrap();
         assert_eq!(now.pid, std::process::id());
         drop(l);

@@ -238,7 +238,13 @@ fn main() -> ExitCode {
         Cmd::List { target } => match load(&target) {
             Ok(s) => {
                 for (k, c) in s.cases.iter().enumerate() {
-                    println!("{k:3} {:6} {:6} {} Ad = {:<6} D_a/Rg0 = {:<5} {:?}", c.id, c.kind, c.agglomerate, c.ad, c.da_over_rg0, study::case_state(&s, c));
+                    let state = study::case_state(&s, c);
+                    let running = data_schema::lock::holder(&s.case_dir(c)).map(|h| format!(", running: {h}")).unwrap_or_default();
+                    let at = match (state, study::case_progress(&s, c)) {
+                        (study::CaseState::Interrupted, Some(t)) => format!(" at t = {t:.2} of {}{running}", s.config.stage2.t_end),
+                        _ => running,
+                    };
+                    println!("{k:3} {:6} {:6} {} Ad = {:<6} D_a/Rg0 = {:<5} {state:?}{at}", c.id, c.kind, c.agglomerate, c.ad, c.da_over_rg0);
                 }
                 ExitCode::SUCCESS
             }

@@ -173,6 +173,12 @@ pub fn case_state(study: &Study, c: &Case) -> CaseState {
     }
 }
 
+/// How far an interrupted case got: the time of its last diagnostics row
+/// (what its run file holds; the checkpoint may be a little later).
+pub fn case_progress(study: &Study, c: &Case) -> Option<f64> {
+    RunFile::read(&study.case_dir(c).join("run.h5")).ok()?.global.last().map(|r| r.time)
+}
+
 /// The stage-2 configuration of a case.
 pub fn run_config(study: &Study, c: &Case) -> RunConfig {
     let s2 = &study.config.stage2;

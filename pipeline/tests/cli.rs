@@ -162,6 +162,11 @@ fn finished_cases_are_skipped_and_an_interrupted_run_resumes_to_the_same_result(
     assert!(t.contains("case B.2: stopped by SIGTERM after") && t.contains("pipeline: stopped by SIGTERM") && t.contains("continue with:") && t.contains(" run -j 2 --config "), "{t}");
     assert!(!c3.join("report.md").exists(), "no report from an interrupted study");
     assert!(!RunFile::read(&c3.join("cases/B.2/run.h5")).unwrap().finished);
+    // `pipeline list` says how far it got (and that nobody runs it now).
+    let l = pipeline(&["list", "--config", c, "--out", c3.to_str().unwrap()]);
+    let lt = text(&l);
+    let b2 = lt.lines().find(|l| l.contains("B.2")).unwrap();
+    assert!(b2.contains("Interrupted at t = ") && b2.ends_with("of 2") && !b2.contains("running"), "{lt}");
     let r = pipeline(&["run", "-j", "2", "--config", c, "--out", c3.to_str().unwrap()]);
     assert_eq!(r.status.code(), Some(0), "{}", text(&r));
     for case in ["A.1", "B.2"] {
@@ -374,8 +379,11 @@ fn a_case_held_by_another_process_is_refused_and_the_others_run() {
     std::fs::write(case.join(data_schema::lock::LOCK_FILE), serde_json::to_string(&h).unwrap()).unwrap();
     let r = pipeline(&["run", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     let t = text(&r);
+    // `pipeline list` names who runs it.
+    let l = text(&pipeline(&["list", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]));
     holder.kill().unwrap();
     holder.wait().unwrap();
+    assert!(l.lines().any(|x| x.contains("A.1") && x.contains(&format!("running: pipeline case A.1 (pid {}", holder.id()))), "{l}");
     assert_eq!(r.status.code(), Some(1), "{t}");
     assert!(t.contains("case A.1: FAILED") && t.contains(&format!("in use by pipeline case A.1 (pid {}", holder.id())), "{t}");
     assert!(t.contains("case B.2: done"), "the other case ran: {t}");
