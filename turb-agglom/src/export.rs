@@ -30,36 +30,15 @@ pub struct Grown {
     pub members: Vec<usize>,
     /// Unwrapped positions of the members.
     pub positions: Vec<Vec3>,
-    /// Contacts between the members (mean coordination 2 contacts / n).
-    pub contacts: usize,
-}
-
-impl Grown {
     /// Mean coordination number, 2 × contacts / N.
-    pub fn coordination(&self) -> f64 {
-        2.0 * self.contacts as f64 / self.n as f64
-    }
+    pub coordination: f64,
 }
 
 /// The agglomerates (≥ 2 touching particles, METHODS.md §1.6) of a DEM
 /// state, largest first.
 pub fn grown(sys: &dem::DemSystem) -> Vec<Grown> {
-    let edges = sys.contact_edges();
-    let (_, stats) = dem::agglomerate::agglomerates(&sys.particles.pos, &edges, &sys.domain);
-    // Each contact lies inside one agglomerate (they are the contact graph's components).
-    let mut of = vec![usize::MAX; sys.particles.len()];
-    for (k, s) in stats.iter().enumerate() {
-        for &i in &s.members {
-            of[i] = k;
-        }
-    }
-    let mut contacts = vec![0usize; stats.len()];
-    for [i, _] in &edges {
-        if let Some(c) = contacts.get_mut(of[*i as usize]) {
-            *c += 1;
-        }
-    }
-    let mut out: Vec<Grown> = stats.into_iter().zip(contacts).map(|(s, c)| Grown { n: s.n, rg: s.rg, members: s.members, positions: s.unwrapped, contacts: c }).collect();
+    let (_, stats) = dem::agglomerate::agglomerates(&sys.particles.pos, &sys.contact_edges(), &sys.domain);
+    let mut out: Vec<Grown> = stats.into_iter().map(|s| Grown { n: s.n, rg: s.rg, members: s.members, positions: s.unwrapped, coordination: s.coordination }).collect();
     out.sort_by(|a, b| b.n.cmp(&a.n).then(a.members[0].cmp(&b.members[0])));
     out
 }
@@ -68,12 +47,45 @@ pub fn grown(sys: &dem::DemSystem) -> Vec<Grown> {
 /// agglomerates with at least `min_size` particles: (d_f, k_f, count), or
 /// None with fewer than two distinct sizes.
 pub fn fractal_fit(aggs: &[Grown], r: f64, min_size: usize) -> Option<(f64, f64, usize)> {
-    let (x, y): (Vec<f64>, Vec<f64>) = aggs.iter().filter(|a| a.n >= min_size).map(|a| (a.rg / r, a.n as f64)).unzip();
+    fit_sizes(aggs.iter().map(|a| (a.n, a.rg)), r, min_size)
+}
+
+/// [`fractal_fit`] of (N, Rg) pairs.
+pub fn fit_sizes(aggs: impl Iterator<Item = (usize, f64)>, r: f64, min_size: usize) -> Option<(f64, f64, usize)> {
+    let (x, y): (Vec<f64>, Vec<f64>) = aggs.filter(|a| a.0 >= min_size).map(|(n, rg)| (rg / r, n as f64)).unzip();
     // One size only (e.g. all pairs): no dimension to fit, whatever the Rg scatter.
     if y.iter().all(|&n| n == y[0]) {
         return None;
     }
     dem::agglomerate::power_law_fit(&x, &y)
+}
+
+/// What the calibration of stage 1 compares with the study's population
+/// (METHODS §2): the fractal fit over N ≥ `min_size` and over N ≥ 20, and
+/// the mean coordination over N ≥ 20 and N ≥ 100 (count, mean; NaN for
+/// none).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Population {
+    pub fit: Option<(f64, f64, usize)>,
+    pub fit_20: Option<(f64, f64, usize)>,
+    pub coordination_20: (usize, f64),
+    pub coordination_100: (usize, f64),
+}
+
+impl Population {
+    /// Of agglomerates given as (N, Rg, coordination), particle radius `r`.
+    pub fn of(aggs: &[(usize, f64, f64)], r: f64, min_size: usize) -> Self {
+        let mean = |min: usize| {
+            let c: Vec<f64> = aggs.iter().filter(|a| a.0 >= min).map(|a| a.2).collect();
+            (c.len(), if c.is_empty() { f64::NAN } else { c.iter().sum::<f64>() / c.len() as f64 })
+        };
+        Self {
+            fit: fit_sizes(aggs.iter().map(|a| (a.0, a.1)), r, min_size),
+            fit_20: fit_sizes(aggs.iter().map(|a| (a.0, a.1)), r, 20),
+            coordination_20: mean(20),
+            coordination_100: mean(100),
+        }
+    }
 }
 
 /// How far an agglomerate of `n` particles and `rg_over_d` lies from a
@@ -153,10 +165,15 @@ mod tests {
         // Two sizes on N = 2 (Rg/r)^2 give d_f = 2, k_f = 2.
         let (df, kf, n) = fractal_fit(&[agg(2, 0.02), agg(8, 0.04)], 0.02, 2).unwrap();
         assert!((df - 2.0).abs() < 1e-12 && (kf - 2.0).abs() < 1e-12 && n == 2, "{df} {kf} {n}");
+        // The population summary: fits and mean coordinations by size.
+        let p = Population::of(&[(2, 0.02, 1.0), (8, 0.04, 1.75), (30, 0.08, 3.0), (120, 0.16, 3.5)], 0.02, 2);
+        assert_eq!(p.fit_20.map(|f| f.2), Some(2));
+        assert_eq!((p.coordination_20, p.coordination_100), ((2, 3.25), (1, 3.5)));
+        assert!(Population::of(&[(2, 0.02, 1.0)], 0.02, 2).coordination_20.1.is_nan());
     }
 
     fn agg(n: usize, rg: f64) -> Grown {
-        Grown { n, rg, members: vec![0], positions: Vec::new(), contacts: n - 1 }
+        Grown { n, rg, members: vec![0], positions: Vec::new(), coordination: 2.0 * (n - 1) as f64 / n as f64 }
     }
 
     #[test]

@@ -11,8 +11,9 @@
 //! turbulence_u.h5/.xmf   its physical velocity (ParaView)
 //! grow_stats.csv         fluid statistics and agglomerate counts over the growth
 //! sizes.csv              t, N, number of agglomerates of N particles
-//! fractal.csv            N, Rg_over_r of every agglomerate with N ≥ fit_min_size at the end
-//! fractal_fit.json       N = k_f (Rg/r)^d_f, least squares in log–log
+//! fractal_stats.csv      the fractal fits (N ≥ fit_min_size, N ≥ 20) and mean coordinations over the growth
+//! fractal.csv            N, Rg_over_r, coordination of every agglomerate with N ≥ fit_min_size at the end
+//! fractal_fit.json       N = k_f (Rg/r)^d_f, least squares in log–log, at the end
 //! agglomerates/NAME.h5   exported agglomerates (agglomerate files)
 //! checkpoint.h5          the latest state (spin-up or growth); --resume continues
 //! ```
@@ -78,6 +79,28 @@ data_schema::series_row!(
     }
 );
 
+data_schema::series_row!(
+    /// One row of fractal_stats.csv (and of the checkpoint's
+    /// `fractal_rows`): the population the calibration compares with the
+    /// study's (METHODS §2, [`crate::export::Population`]), at each
+    /// statistics time of the growth, so a stop time can be chosen from one
+    /// run. NaN where there is nothing to fit or average.
+    FractalRow {
+        t => "t",
+        /// N = k_f (Rg/r)^d_f over N ≥ fit_min_size: d_f, k_f, agglomerates fitted.
+        d_f => "d_f",
+        k_f => "k_f",
+        fitted => "fitted",
+        /// The same over N ≥ 20.
+        d_f_20 => "d_f_N20",
+        k_f_20 => "k_f_N20",
+        fitted_20 => "fitted_N20",
+        /// Mean coordination over N ≥ 20 and N ≥ 100.
+        coordination_20 => "coordination_N20",
+        coordination_100 => "coordination_N100",
+    }
+);
+
 pub struct TurbSim {
     pub cfg: TurbConfig,
     pub out: PathBuf,
@@ -87,6 +110,7 @@ pub struct TurbSim {
     /// Spin-up statistics rows.
     pub spin_rows: Vec<TurbStats>,
     pub grow_rows: Vec<GrowRow>,
+    pub fractal_rows: Vec<FractalRow>,
     /// (t, N, count).
     pub size_rows: Vec<SizeRow>,
     /// Time-summed spectrum over the statistics window, and the number of samples.
@@ -173,7 +197,7 @@ impl TurbSim {
     pub fn new_spinup(cfg: TurbConfig, out: &Path) -> Self {
         let mut ns = Self::solver(&cfg);
         crate::turbulence::random_field(&mut ns, cfg.initial_u_rms, cfg.initial_k_peak, cfg.seed);
-        Self { out: out.to_path_buf(), ns, parts: None, phase: Phase::Spinup, spin_rows: vec![], grow_rows: vec![], size_rows: vec![], spectrum_sum: vec![], spectrum_samples: 0, grow_t0: 0.0, callbacks: Callbacks::new(&cfg, 0.0), cfg }
+        Self { out: out.to_path_buf(), ns, parts: None, phase: Phase::Spinup, spin_rows: vec![], grow_rows: vec![], fractal_rows: vec![], size_rows: vec![], spectrum_sum: vec![], spectrum_samples: 0, grow_t0: 0.0, callbacks: Callbacks::new(&cfg, 0.0), cfg }
     }
 
     /// Start the growth from a spun-up field: seed the particles, moving with
@@ -199,6 +223,7 @@ impl TurbSim {
             phase: Phase::Grow,
             spin_rows: vec![],
             grow_rows: vec![],
+            fractal_rows: vec![],
             size_rows: vec![],
             spectrum_sum: vec![],
             spectrum_samples: 0,
@@ -282,6 +307,14 @@ impl TurbSim {
         let p = &parts.dem.particles;
         let edges = parts.dem.contact_edges();
         let (_, aggs) = agglomerates(&p.pos, &edges, &parts.dem.domain);
+        // In the order of export::grown (largest first, then by first member),
+        // so the last row's sums are fractal_fit.json's, bit for bit.
+        let mut order: Vec<&dem::agglomerate::AgglomerateStats> = aggs.iter().collect();
+        order.sort_by(|a, b| b.n.cmp(&a.n).then(a.members[0].cmp(&b.members[0])));
+        let pop = crate::export::Population::of(&order.iter().map(|a| (a.n, a.rg, a.coordination)).collect::<Vec<_>>(), parts.dem.model.material.radius(), self.cfg.fit_min_size);
+        let fit = |f: Option<(f64, f64, usize)>| f.map_or([f64::NAN; 3], |(d, k, n)| [d, k, n as f64]);
+        let ([d_f, k_f, fitted], [d_f_20, k_f_20, fitted_20]) = (fit(pop.fit), fit(pop.fit_20));
+        self.fractal_rows.push(FractalRow { t, d_f, k_f, fitted, d_f_20, k_f_20, fitted_20, coordination_20: pop.coordination_20.1, coordination_100: pop.coordination_100.1 });
         let mut sizes: Vec<usize> = aggs.iter().map(|a| a.n).collect();
         sizes.sort_unstable_by(|a, b| b.cmp(a));
         let in_agg: usize = sizes.iter().sum();
@@ -373,6 +406,7 @@ impl TurbSim {
         c.f64s.insert("spin_rows".into(), self.spin_rows.iter().flat_map(|r| r.to_array()).collect());
         c.f64s.insert("grow_rows".into(), self.grow_rows.iter().flat_map(|r| r.to_array()).collect());
         c.f64s.insert("size_rows".into(), self.size_rows.iter().flat_map(|r| r.to_array()).collect());
+        c.f64s.insert("fractal_rows".into(), self.fractal_rows.iter().flat_map(|r| r.to_array()).collect());
         if let Some(p) = &self.parts {
             dem::io::save_state(&p.dem, &mut c);
             c.f64s.insert("impulse".into(), p.exchange.impulse.iter().flat_map(|x| [x.x, x.y, x.z]).collect());
@@ -413,6 +447,13 @@ impl TurbSim {
         sim.spin_rows = rows(c.f64s(&path, "spin_rows", None).map_err(bad)?).into_iter().map(TurbStats::from_array).collect();
         sim.grow_rows = rows(c.f64s(&path, "grow_rows", None).map_err(bad)?).into_iter().map(GrowRow::from_array).collect();
         sim.size_rows = rows(c.f64s(&path, "size_rows", None).map_err(bad)?).into_iter().map(SizeRow::from_array).collect();
+        // Absent from checkpoints of earlier builds: the series then starts at the resume.
+        if let Some(v) = c.f64s.get("fractal_rows") {
+            if v.len() % FractalRow::COLUMNS.len() != 0 {
+                return Err(format!("{}: fractal_rows: {} values, not a whole number of {}-value rows", path.display(), v.len(), FractalRow::COLUMNS.len()));
+            }
+            sim.fractal_rows = rows(v).into_iter().map(FractalRow::from_array).collect();
+        }
         if phase == Phase::Grow {
             let pos = dem::io::unflat(c.f64s(&path, "pos", None).map_err(bad)?);
             let n = pos.len();
@@ -452,6 +493,11 @@ impl TurbSim {
                 s += &join(&r.to_array());
             }
             w("sizes.csv", s)?;
+            let mut s = format!("{}\n", FractalRow::COLUMNS.join(","));
+            for r in &self.fractal_rows {
+                s += &join(&r.to_array());
+            }
+            w("fractal_stats.csv", s)?;
         }
         Ok(())
     }

@@ -3,7 +3,7 @@
 //! agglomerate files. Each phase resumes from `checkpoint.h5` and is
 //! skipped when its result exists for the same configuration.
 use crate::config::TurbConfig;
-use crate::export::{fractal_fit, grown, pick, target_distance, write_grown};
+use crate::export::{fractal_fit, grown, pick, target_distance, write_grown, Population};
 use crate::sim::{write_text, Phase, RunStop, TurbSim};
 use data_schema::{Checkpoint, Provenance};
 use std::path::{Path, PathBuf};
@@ -230,18 +230,16 @@ fn finish(cfg: &TurbConfig, sim: &TurbSim, out: &Path) -> Result<GrowSummary, St
     let aggs = grown(sys);
     let mut table = "N,Rg_over_r,coordination\n".to_string();
     for a in aggs.iter().filter(|a| a.n >= cfg.fit_min_size) {
-        table += &format!("{},{},{}\n", a.n, a.rg / r, a.coordination());
+        table += &format!("{},{},{}\n", a.n, a.rg / r, a.coordination);
     }
     write_text(&out.join("fractal.csv"), &table)?;
     let fit = fractal_fit(&aggs, r, cfg.fit_min_size);
     let count = aggs.iter().filter(|a| a.n >= cfg.fit_min_size).count();
     // METHODS §2 also asks for the fit over N ≥ 20, and the calibration
     // (#17) for the mean coordination of the large agglomerates.
-    let fit20 = fractal_fit(&aggs, r, 20);
-    let mean_coordination = |min: usize| {
-        let c: Vec<f64> = aggs.iter().filter(|a| a.n >= min).map(|a| a.coordination()).collect();
-        serde_json::json!({ "min_size": min, "agglomerates": c.len(), "mean": (!c.is_empty()).then(|| c.iter().sum::<f64>() / c.len() as f64) })
-    };
+    let pop = Population::of(&aggs.iter().map(|a| (a.n, a.rg, a.coordination)).collect::<Vec<_>>(), r, cfg.fit_min_size);
+    let fit20 = pop.fit_20;
+    let mean_coordination = |(count, mean): (usize, f64), min: usize| serde_json::json!({ "min_size": min, "agglomerates": count, "mean": mean.is_finite().then_some(mean) });
     write_text(
         &out.join("fractal_fit.json"),
         &serde_json::to_string_pretty(&serde_json::json!({
@@ -249,7 +247,7 @@ fn finish(cfg: &TurbConfig, sim: &TurbSim, out: &Path) -> Result<GrowSummary, St
             "time": sim.ns.time, "min_size": cfg.fit_min_size, "agglomerates": count,
             "d_f": fit.map(|f| f.0), "k_f": fit.map(|f| f.1),
             "n_ge_20": { "agglomerates": fit20.map_or(0, |f| f.2), "d_f": fit20.map(|f| f.0), "k_f": fit20.map(|f| f.1) },
-            "coordination": [mean_coordination(20), mean_coordination(100)]
+            "coordination": [mean_coordination(pop.coordination_20, 20), mean_coordination(pop.coordination_100, 100)]
         }))
         .unwrap(),
     )?;

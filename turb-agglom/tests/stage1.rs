@@ -86,9 +86,18 @@ fn a_32_cubed_run_forms_and_exports_agglomerates() {
     let log = String::from_utf8_lossy(&o.stderr);
     println!("{log}");
     assert!(o.status.success(), "{log}");
-    for f in ["spinup_stats.csv", "spectrum.csv", "turbulence.json", "turbulence.h5", "turbulence_u.xmf", "grow_stats.csv", "sizes.csv", "fractal.csv", "fractal_fit.json", "grow.json", "final_state.h5"] {
+    for f in ["spinup_stats.csv", "spectrum.csv", "turbulence.json", "turbulence.h5", "turbulence_u.xmf", "grow_stats.csv", "sizes.csv", "fractal_stats.csv", "fractal.csv", "fractal_fit.json", "grow.json", "final_state.h5"] {
         assert!(out.join(f).exists(), "{f} missing");
     }
+    // The population over the growth: one row per statistics row, fits once agglomerates of two sizes exist.
+    let fs = std::fs::read_to_string(out.join("fractal_stats.csv")).unwrap();
+    assert!(fs.starts_with("t,d_f,k_f,fitted,d_f_N20,k_f_N20,fitted_N20,coordination_N20,coordination_N100\n"), "{fs}");
+    assert_eq!(fs.lines().count(), std::fs::read_to_string(out.join("grow_stats.csv")).unwrap().lines().count());
+    // Its last row is the final state's: the same fit as fractal_fit.json.
+    let last: Vec<f64> = fs.lines().last().unwrap().split(',').map(|x| x.parse().unwrap()).collect();
+    let fit: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("fractal_fit.json")).unwrap()).unwrap();
+    assert_eq!(last[0], fit["time"].as_f64().unwrap(), "{fs}");
+    assert_eq!((last[1], last[2], last[3]), (fit["d_f"].as_f64().unwrap(), fit["k_f"].as_f64().unwrap(), fit["agglomerates"].as_f64().unwrap()), "{fs} {fit}");
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("grow.json")).unwrap()).unwrap();
     let largest = summary["largest"][0].as_u64().unwrap();
     assert!(summary["agglomerates"].as_u64().unwrap() > 10 && largest >= 3, "{summary}");
@@ -175,6 +184,8 @@ fn resume_continues_bitwise() {
         assert_eq!(ka, kb);
         assert_eq!((sa.xi_s, sa.xi_r, sa.jkr_cache.to_bits()), (sb.xi_s, sb.xi_r, sb.jkr_cache.to_bits()));
     }
+    assert_eq!(a.fractal_rows.len(), a.grow_rows.len());
+    assert!(a.fractal_rows.iter().zip(&b.fractal_rows).all(|(x, y)| x.to_array().map(f64::to_bits) == y.to_array().map(f64::to_bits)) && a.fractal_rows.len() == b.fractal_rows.len());
     assert_eq!(a.grow_rows.len(), b.grow_rows.len());
     for (ra, rb) in a.grow_rows.iter().zip(&b.grow_rows) {
         assert_eq!(ra.to_array()[..16], rb.to_array()[..16]);
