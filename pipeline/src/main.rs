@@ -255,17 +255,18 @@ fn main() -> ExitCode {
                 if let Err(e) = study::stage1(&s, &Reporter::new()) {
                     return fail(e);
                 }
-                match study::probe_step_time(&s, steps.max(2)) {
-                    Ok(sps) => {
-                        let total = sps * (s.steps_per_case() * s.cases.len() as u64) as f64;
-                        println!(
-                            "measured {sps:.3} s per step at {}³ (largest case, {} probe steps); {} cases × {} steps ≈ {:.1} h on this machine, one case at a time",
-                            s.config.stage2.grid,
-                            steps,
-                            s.cases.len(),
-                            s.steps_per_case(),
-                            total / 3600.0
-                        );
+                match study::probe_step_times(&s, steps.max(2)) {
+                    Ok(kinds) => {
+                        let per_case = s.steps_per_case() as f64;
+                        let mut total = 0.0;
+                        println!("measured at {}³ ({} probe steps each, this machine now):", s.config.stage2.grid, steps.max(2));
+                        for (kind, agg, n, sps) in &kinds {
+                            let h = sps * per_case * *n as f64 / 3600.0;
+                            total += h;
+                            let kind = kind.to_string();
+                            println!("  {kind:6} {agg}: {sps:.3} s per step, {n} case(s) × {} steps ≈ {h:.2} h", s.steps_per_case());
+                        }
+                        println!("{} cases ≈ {total:.2} h one case at a time (with -j N on N free cores, about 1/N of it)", s.cases.len());
                         ExitCode::SUCCESS
                     }
                     Err(e) => fail(e),

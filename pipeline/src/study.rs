@@ -342,26 +342,47 @@ pub fn run_cases(study: &Study, indices: &[usize], jobs: usize, force: bool, rep
     r
 }
 
-/// Measure the seconds per step of this machine for the study's grid with
-/// a short run of the largest agglomerate the cases use (pair if any).
-pub fn probe_step_time(study: &Study, steps: u64) -> Result<f64, String> {
-    let c = study.cases.iter().max_by_key(|c| (c.kind == Kind::Pair) as usize * 1_000_000 + study.agglomerates[&c.agglomerate].n0).ok_or("no cases selected")?;
-    let tmp = std::env::temp_dir().join(format!("agglo-probe-{}", std::process::id()));
+/// Measure the seconds per step of this machine for the study's grid: a
+/// short run of case `c` (`steps` steps after one warm-up step), each step
+/// with the run's blow-up check.
+pub fn probe_step_time(study: &Study, c: &Case, steps: u64) -> Result<f64, String> {
+    let tmp = std::env::temp_dir().join(format!("agglo-probe-{}-{}", std::process::id(), c.id));
     let mut cfg = run_config(study, c);
     cfg.out = tmp.clone();
     cfg.t_end = steps as f64 * cfg.flow.dt;
     cfg.field_times = vec![];
     std::fs::create_dir_all(&tmp).map_err(|e| e.to_string())?;
-    let mut sim = Simulation::new(cfg).map_err(|e| e.to_string())?;
-    // Each step with the run's blow-up check (a probe that blows up says so).
-    let step = |sim: &mut Simulation| sim.step().and_then(|()| sim.check()).map_err(|e| e.to_string());
-    step(&mut sim)?; // warm-up
-    let t0 = Instant::now();
-    for _ in 1..steps {
-        step(&mut sim)?;
-    }
+    let result = (|| {
+        let mut sim = Simulation::new(cfg).map_err(|e| e.to_string())?;
+        let step = |sim: &mut Simulation| sim.step().and_then(|()| sim.check()).map_err(|e| e.to_string());
+        step(&mut sim)?; // warm-up
+        let t0 = Instant::now();
+        for _ in 1..steps {
+            step(&mut sim)?;
+        }
+        Ok(t0.elapsed().as_secs_f64() / (steps - 1).max(1) as f64)
+    })();
     let _ = std::fs::remove_dir_all(&tmp);
-    Ok(t0.elapsed().as_secs_f64() / (steps - 1).max(1) as f64)
+    result
+}
+
+/// The step time of each kind of case the study has: one probe per
+/// (single or pair, agglomerate), with the number of cases of that kind;
+/// in the order of the case table.
+pub fn probe_step_times(study: &Study, steps: u64) -> Result<Vec<(Kind, String, usize, f64)>, String> {
+    let mut out: Vec<(Kind, String, usize, f64)> = Vec::new();
+    for c in &study.cases {
+        if let Some(e) = out.iter_mut().find(|e| e.0 == c.kind && e.1 == c.agglomerate) {
+            e.2 += 1;
+            continue;
+        }
+        out.push((c.kind, c.agglomerate.clone(), 1, f64::NAN));
+    }
+    for e in out.iter_mut() {
+        let c = study.cases.iter().find(|c| c.kind == e.0 && c.agglomerate == e.1).expect("listed from the cases");
+        e.3 = probe_step_time(study, c, steps)?;
+    }
+    Ok(out)
 }
 
 /// Paths of the finished runs of the selected cases.

@@ -474,3 +474,20 @@ fn stage2_young_sets_every_cases_modulus() {
     let run = RunFile::read(&path).unwrap();
     assert_eq!(data_schema::RunConfigRecord::parse(&path, &run.info.config).unwrap().young, 5e4);
 }
+
+/// `pipeline estimate` probes each kind of case (single or pair, per
+/// agglomerate) and sums the cases' expected wall time.
+#[test]
+fn estimate_probes_each_kind_of_case() {
+    let d = scratch("estimate");
+    let cfg = write_config(&d, &tiny(1.0, 100));
+    let r = pipeline(&["estimate", "--config", cfg.to_str().unwrap(), "--out", d.join("out").to_str().unwrap(), "--steps", "3"]);
+    let t = text(&r);
+    assert_eq!(r.status.code(), Some(0), "{t}");
+    let rate = |l: &str| l.split(": ").nth(1).and_then(|x| x.split(' ').next()).and_then(|x| x.parse::<f64>().ok());
+    let single = t.lines().find(|l| l.trim_start().starts_with("single G1: ")).unwrap_or_else(|| panic!("{t}"));
+    let pair = t.lines().find(|l| l.trim_start().starts_with("pair   G1: ")).unwrap_or_else(|| panic!("{t}"));
+    assert!(single.contains("1 case(s) × 200 steps") && pair.contains("1 case(s) × 200 steps"), "{t}");
+    assert!(rate(single).unwrap() > 0.0 && rate(pair).unwrap() > 0.0, "{t}");
+    assert!(t.contains("2 cases ≈ "), "{t}");
+}
