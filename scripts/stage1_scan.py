@@ -26,6 +26,10 @@ STUDY = {"d_f": 2.12, "coordination": 3.9, "targets": {"G1": (328, 4.81), "G2": 
 def run(args, log):
     with open(log, "a") as f:
         r = subprocess.run(args, stdout=f, stderr=subprocess.STDOUT)
+    if r.returncode == 75:
+        # Stopped by a signal with its checkpoint written: rerunning this script continues it.
+        print(f"stopped by a signal, checkpoint written; rerun the same command to continue (log {log})", file=sys.stderr)
+        sys.exit(75)
     if r.returncode != 0:
         sys.exit(f"{' '.join(args)} failed with status {r.returncode}; see {log}")
 
