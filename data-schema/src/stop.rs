@@ -78,13 +78,6 @@ pub fn requested() -> Option<Signal> {
     flag().load(Ordering::SeqCst).then(|| Signal(which().load(Ordering::SeqCst) as i32))
 }
 
-/// Ask for a stop as a signal would (tests; a caller that wants the same
-/// clean stop for another reason).
-pub fn request(sig: i32) {
-    let _ = which().compare_exchange(0, sig as usize, Ordering::SeqCst, Ordering::SeqCst);
-    flag().store(true, Ordering::SeqCst);
-}
-
 /// The command line that continues this process's run: its own arguments
 /// without `--force`, with `flag` (e.g. `--resume`) added when given and
 /// absent; shell-quoted where needed.

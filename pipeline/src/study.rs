@@ -370,19 +370,15 @@ pub fn probe_step_time(study: &Study, c: &Case, steps: u64) -> Result<f64, Strin
 /// (single or pair, agglomerate), with the number of cases of that kind;
 /// in the order of the case table.
 pub fn probe_step_times(study: &Study, steps: u64) -> Result<Vec<(Kind, String, usize, f64)>, String> {
-    let mut out: Vec<(Kind, String, usize, f64)> = Vec::new();
+    // The first case of each kind, and how many cases it stands for.
+    let mut kinds: Vec<(&Case, usize)> = Vec::new();
     for c in &study.cases {
-        if let Some(e) = out.iter_mut().find(|e| e.0 == c.kind && e.1 == c.agglomerate) {
-            e.2 += 1;
-            continue;
+        match kinds.iter_mut().find(|(k, _)| k.kind == c.kind && k.agglomerate == c.agglomerate) {
+            Some((_, n)) => *n += 1,
+            None => kinds.push((c, 1)),
         }
-        out.push((c.kind, c.agglomerate.clone(), 1, f64::NAN));
     }
-    for e in out.iter_mut() {
-        let c = study.cases.iter().find(|c| c.kind == e.0 && c.agglomerate == e.1).expect("listed from the cases");
-        e.3 = probe_step_time(study, c, steps)?;
-    }
-    Ok(out)
+    kinds.into_iter().map(|(c, n)| Ok((c.kind, c.agglomerate.clone(), n, probe_step_time(study, c, steps)?))).collect()
 }
 
 /// Paths of the finished runs of the selected cases.

@@ -102,6 +102,21 @@ fn config_errors_exit_2_before_any_work_and_name_the_field() {
     }
 }
 
+/// Wait (polling) until `ready`, at most two minutes.
+fn wait_until(ready: impl Fn() -> bool) {
+    let t0 = Instant::now();
+    while !ready() {
+        assert!(t0.elapsed() < Duration::from_secs(120), "waited two minutes in vain");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// Send `sig` to a child process.
+fn send(child: &std::process::Child, sig: i32) {
+    // SAFETY: kill(2) on our own child's pid.
+    assert_eq!(unsafe { libc::kill(child.id() as i32, sig) }, 0);
+}
+
 /// A case's run file; the recorded config names the output folder, so it is blanked for comparisons.
 fn read_run(dir: &Path, case: &str) -> RunFile {
     let mut r = RunFile::read(&dir.join("cases").join(case).join("run.h5")).unwrap();
@@ -128,10 +143,7 @@ fn finished_cases_are_skipped_and_an_interrupted_run_resumes_to_the_same_result(
     let b = d.join("b");
     let mut child = Command::new(env!("CARGO_BIN_EXE_pipeline")).args(["run", "--config", c, "--out", b.to_str().unwrap()]).env("HDF5_USE_FILE_LOCKING", "FALSE").stderr(std::process::Stdio::null()).spawn().unwrap();
     let ckpt = b.join("cases").join("B.2").join("checkpoint.h5");
-    let t0 = Instant::now();
-    while !ckpt.exists() && t0.elapsed() < Duration::from_secs(120) {
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    wait_until(|| ckpt.exists());
     child.kill().unwrap();
     child.wait().unwrap();
     assert!(ckpt.exists(), "no checkpoint appeared");
@@ -150,12 +162,8 @@ fn finished_cases_are_skipped_and_an_interrupted_run_resumes_to_the_same_result(
     let c3 = d.join("c");
     let child = Command::new(env!("CARGO_BIN_EXE_pipeline")).args(["run", "-j", "2", "--config", c, "--out", c3.to_str().unwrap()]).env("HDF5_USE_FILE_LOCKING", "FALSE").stderr(std::process::Stdio::piped()).spawn().unwrap();
     let ckpt = c3.join("cases").join("B.2").join("checkpoint.h5");
-    let t0 = Instant::now();
-    while !ckpt.exists() && t0.elapsed() < Duration::from_secs(120) {
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    // SAFETY: kill(2) on our own child's pid.
-    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGTERM) }, 0);
+    wait_until(|| ckpt.exists());
+    send(&child, libc::SIGTERM);
     let o = child.wait_with_output().unwrap();
     let t = text(&o);
     assert_eq!(o.status.code(), Some(75), "{t}");
@@ -270,14 +278,9 @@ fn a_warned_slurm_task_checkpoints_requeues_itself_and_finishes_as_if_uninterrup
     let warn = |restarts: u32| {
         let before = modified();
         let child = task(restarts);
-        let t0 = Instant::now();
-        while modified() == before {
-            assert!(t0.elapsed() < Duration::from_secs(120), "no checkpoint appeared");
-            std::thread::sleep(Duration::from_millis(5));
-        }
+        wait_until(|| modified() != before);
         let t1 = Instant::now();
-        // SAFETY: kill(2) on our own child's pid (the batch shell).
-        assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGUSR1) }, 0);
+        send(&child, libc::SIGUSR1);
         let o = child.wait_with_output().unwrap();
         println!("warned task (restart {restarts}): exit {:?} {:.1} ms after USR1", o.status.code(), 1e3 * t1.elapsed().as_secs_f64());
         assert!(!RunFile::read(&cluster.join("cases/B.2/run.h5")).unwrap().finished, "the case finished before the warning: the test needs a longer run");

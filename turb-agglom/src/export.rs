@@ -47,12 +47,7 @@ pub fn grown(sys: &dem::DemSystem) -> Vec<Grown> {
 /// agglomerates with at least `min_size` particles: (d_f, k_f, count), or
 /// None with fewer than two distinct sizes.
 pub fn fractal_fit(aggs: &[Grown], r: f64, min_size: usize) -> Option<(f64, f64, usize)> {
-    fit_sizes(aggs.iter().map(|a| (a.n, a.rg)), r, min_size)
-}
-
-/// [`fractal_fit`] of (N, Rg) pairs.
-pub fn fit_sizes(aggs: impl Iterator<Item = (usize, f64)>, r: f64, min_size: usize) -> Option<(f64, f64, usize)> {
-    let (x, y): (Vec<f64>, Vec<f64>) = aggs.filter(|a| a.0 >= min_size).map(|(n, rg)| (rg / r, n as f64)).unzip();
+    let (x, y): (Vec<f64>, Vec<f64>) = aggs.iter().filter(|a| a.n >= min_size).map(|a| (a.rg / r, a.n as f64)).unzip();
     // One size only (e.g. all pairs): no dimension to fit, whatever the Rg scatter.
     if y.iter().all(|&n| n == y[0]) {
         return None;
@@ -73,15 +68,15 @@ pub struct Population {
 }
 
 impl Population {
-    /// Of agglomerates given as (N, Rg, coordination), particle radius `r`.
-    pub fn of(aggs: &[(usize, f64, f64)], r: f64, min_size: usize) -> Self {
+    /// Of the agglomerates `aggs` (in [`grown`]'s order), particle radius `r`.
+    pub fn of(aggs: &[Grown], r: f64, min_size: usize) -> Self {
         let mean = |min: usize| {
-            let c: Vec<f64> = aggs.iter().filter(|a| a.0 >= min).map(|a| a.2).collect();
+            let c: Vec<f64> = aggs.iter().filter(|a| a.n >= min).map(|a| a.coordination).collect();
             (c.len(), if c.is_empty() { f64::NAN } else { c.iter().sum::<f64>() / c.len() as f64 })
         };
         Self {
-            fit: fit_sizes(aggs.iter().map(|a| (a.0, a.1)), r, min_size),
-            fit_20: fit_sizes(aggs.iter().map(|a| (a.0, a.1)), r, 20),
+            fit: fractal_fit(aggs, r, min_size),
+            fit_20: fractal_fit(aggs, r, 20),
             coordination_20: mean(20),
             coordination_100: mean(100),
         }
@@ -166,10 +161,11 @@ mod tests {
         let (df, kf, n) = fractal_fit(&[agg(2, 0.02), agg(8, 0.04)], 0.02, 2).unwrap();
         assert!((df - 2.0).abs() < 1e-12 && (kf - 2.0).abs() < 1e-12 && n == 2, "{df} {kf} {n}");
         // The population summary: fits and mean coordinations by size.
-        let p = Population::of(&[(2, 0.02, 1.0), (8, 0.04, 1.75), (30, 0.08, 3.0), (120, 0.16, 3.5)], 0.02, 2);
+        let with = |n: usize, rg: f64, coordination: f64| Grown { coordination, ..agg(n, rg) };
+        let p = Population::of(&[with(2, 0.02, 1.0), with(8, 0.04, 1.75), with(30, 0.08, 3.0), with(120, 0.16, 3.5)], 0.02, 2);
         assert_eq!(p.fit_20.map(|f| f.2), Some(2));
         assert_eq!((p.coordination_20, p.coordination_100), ((2, 3.25), (1, 3.5)));
-        assert!(Population::of(&[(2, 0.02, 1.0)], 0.02, 2).coordination_20.1.is_nan());
+        assert!(Population::of(&[with(2, 0.02, 1.0)], 0.02, 2).coordination_20.1.is_nan());
     }
 
     fn agg(n: usize, rg: f64) -> Grown {

@@ -22,7 +22,6 @@ use crate::particles::{seed_particles, ParticleCoupling};
 use crate::spectral::stats::{self, TurbStats};
 use crate::spectral::{NsParams, SpectralNs, Viscous, BOX, C64};
 use data_schema::{Checkpoint, Material};
-use dem::agglomerate::agglomerates;
 use dem::coupling::BLOW_UP_SPEED;
 use dem::schedule::Schedule;
 use std::path::{Path, PathBuf};
@@ -304,19 +303,15 @@ impl TurbSim {
         let s = stats::from_spectrum(&spec, self.ns.p.nu, self.ns.k_max());
         let fluid_px = self.ns.mean_velocity()[0] * BOX.powi(3) * Material::default().density_fluid;
         let parts = self.parts.as_mut().expect("growth has particles");
+        // The agglomerates as the export sees them (largest first), so the
+        // last row's sums are fractal_fit.json's, bit for bit.
+        let aggs = crate::export::grown(&parts.dem);
         let p = &parts.dem.particles;
-        let edges = parts.dem.contact_edges();
-        let (_, aggs) = agglomerates(&p.pos, &edges, &parts.dem.domain);
-        // In the order of export::grown (largest first, then by first member),
-        // so the last row's sums are fractal_fit.json's, bit for bit.
-        let mut order: Vec<&dem::agglomerate::AgglomerateStats> = aggs.iter().collect();
-        order.sort_by(|a, b| b.n.cmp(&a.n).then(a.members[0].cmp(&b.members[0])));
-        let pop = crate::export::Population::of(&order.iter().map(|a| (a.n, a.rg, a.coordination)).collect::<Vec<_>>(), parts.dem.model.material.radius(), self.cfg.fit_min_size);
+        let pop = crate::export::Population::of(&aggs, parts.dem.model.material.radius(), self.cfg.fit_min_size);
         let fit = |f: Option<(f64, f64, usize)>| f.map_or([f64::NAN; 3], |(d, k, n)| [d, k, n as f64]);
         let ([d_f, k_f, fitted], [d_f_20, k_f_20, fitted_20]) = (fit(pop.fit), fit(pop.fit_20));
         self.fractal_rows.push(FractalRow { t, d_f, k_f, fitted, d_f_20, k_f_20, fitted_20, coordination_20: pop.coordination_20.1, coordination_100: pop.coordination_100.1 });
-        let mut sizes: Vec<usize> = aggs.iter().map(|a| a.n).collect();
-        sizes.sort_unstable_by(|a, b| b.cmp(a));
+        let sizes: Vec<usize> = aggs.iter().map(|a| a.n).collect();
         let in_agg: usize = sizes.iter().sum();
         let mean = if sizes.is_empty() { 0.0 } else { in_agg as f64 / sizes.len() as f64 };
         let largest = |k: usize| sizes.get(k).copied().unwrap_or(0) as f64;

@@ -3,7 +3,7 @@
 //! agglomerate files. Each phase resumes from `checkpoint.h5` and is
 //! skipped when its result exists for the same configuration.
 use crate::config::TurbConfig;
-use crate::export::{fractal_fit, grown, pick, target_distance, write_grown, Population};
+use crate::export::{grown, pick, target_distance, write_grown, Population};
 use crate::sim::{write_text, Phase, RunStop, TurbSim};
 use data_schema::{Checkpoint, Provenance};
 use std::path::{Path, PathBuf};
@@ -233,12 +233,11 @@ fn finish(cfg: &TurbConfig, sim: &TurbSim, out: &Path) -> Result<GrowSummary, St
         table += &format!("{},{},{}\n", a.n, a.rg / r, a.coordination);
     }
     write_text(&out.join("fractal.csv"), &table)?;
-    let fit = fractal_fit(&aggs, r, cfg.fit_min_size);
     let count = aggs.iter().filter(|a| a.n >= cfg.fit_min_size).count();
     // METHODS §2 also asks for the fit over N ≥ 20, and the calibration
     // (#17) for the mean coordination of the large agglomerates.
-    let pop = Population::of(&aggs.iter().map(|a| (a.n, a.rg, a.coordination)).collect::<Vec<_>>(), r, cfg.fit_min_size);
-    let fit20 = pop.fit_20;
+    let pop = Population::of(&aggs, r, cfg.fit_min_size);
+    let (fit, fit20) = (pop.fit, pop.fit_20);
     let mean_coordination = |(count, mean): (usize, f64), min: usize| serde_json::json!({ "min_size": min, "agglomerates": count, "mean": mean.is_finite().then_some(mean) });
     write_text(
         &out.join("fractal_fit.json"),

@@ -71,6 +71,11 @@ fn small_config() -> TurbConfig {
     }
 }
 
+/// [`small_config`] at 16³ with 1500 particles, spun up for `spinup_time`.
+fn tiny_config(spinup_time: f64) -> TurbConfig {
+    TurbConfig { grid: 16, particles: 1500, spinup_time, stats_window: 0.5, ..small_config() }
+}
+
 fn write_config(dir: &Path, c: &TurbConfig) -> PathBuf {
     let p = dir.join("config.json");
     std::fs::write(&p, serde_json::to_string_pretty(c).unwrap()).unwrap();
@@ -139,11 +144,7 @@ fn a_32_cubed_run_forms_and_exports_agglomerates() {
 #[test]
 fn resume_continues_bitwise() {
     let dir = tmp("resume");
-    let mut c = small_config();
-    c.grid = 16;
-    c.particles = 1500;
-    c.spinup_time = 0.5;
-    c.stats_window = 0.5;
+    let c = tiny_config(0.5);
     let spin = dir.join("spin");
     let mut s = TurbSim::new_spinup(c.clone(), &spin);
     s.run(|_| {}).unwrap();
@@ -284,13 +285,7 @@ fn assert_same_files(a_dir: &Path, b_dir: &Path, what: &str) {
 #[test]
 fn signals_in_the_spin_up_and_the_growth_stop_at_checkpoints_and_the_resumed_run_writes_the_same_files() {
     let dir = tmp("signals");
-    let mut c = small_config();
-    c.grid = 16;
-    c.particles = 1500;
-    c.spinup_time = 1.0;
-    c.stats_window = 0.5;
-    c.grow_time = 1.5;
-    c.checkpoint_every = 10;
+    let c = TurbConfig { grow_time: 1.5, checkpoint_every: 10, ..tiny_config(1.0) };
     let cfg = write_config(&dir, &c);
     let run = |out: &Path, resume: bool| {
         let mut cmd = Command::new(bin());
