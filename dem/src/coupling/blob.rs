@@ -441,13 +441,15 @@ impl BlobSpreader {
             assert_eq!(out[k].len(), n, "one output per prepared particle");
         }
         assert!(K <= LANES, "at most {LANES} fields at once");
-        const CH: usize = 64;
         self.sums.clear();
         self.sums.resize(self.order.len(), [0.0; LANES]);
         let sums = SendPtr(self.sums.as_mut_ptr());
         let this = &*self;
         let (nx, hx) = (g.n[0] as i64, this.half[0]);
         let plane = g.n[1] * g.n[2];
+        // The y base nodes in bands of Y_BAND (bins are sorted by y base).
+        let (y_min, y_max) = this.base.iter().fold((i64::MAX, i64::MIN), |(lo, hi), b| (lo.min(b[1]), hi.max(b[1])));
+        let y_bands = if y_min > y_max { 0 } else { ((y_max - y_min) as usize) / Y_BAND + 1 };
         // Sweep positions s; the plane of s is s wrapped (periodic x) or s.
         // A particle of base node b reaches s with x-weight index s − b + hx.
         let (sweep, bases) = if g.periodic[0] { (-hx..nx + hx, 0..nx) } else { (0..nx, -hx..nx + hx) };
@@ -464,38 +466,24 @@ impl BlobSpreader {
                     nb += 1;
                 }
             }
-            bins[..nb].par_iter().for_each(|&(kx, lo, hi)| {
-                (lo..hi).into_par_iter().with_min_len(CH).for_each(|j| {
-                    let st = this.stencil(j);
-                    // SAFETY: each slot is in one bin, and each bin is visited once per plane.
-                    let acc = unsafe { &mut *sums.get().add(j) };
-                    let mut a: [f64; K] = std::array::from_fn(|k| acc[k]);
-                    let wx = st.w[0][kx];
-                    let (wz, zn) = st.row(2);
-                    let z_run = st.z_run();
-                    let (wy, yn) = st.row(1);
-                    for (&wyv, &iy) in wy.iter().zip(yn) {
-                        let wxy = wx * wyv;
-                        let r0 = iy as usize * g.n[2];
-                        if let Some(z0) = z_run {
-                            let rows: [&[f64]; K] = std::array::from_fn(|k| &planes[k][r0 + z0..r0 + z0 + zn.len()]);
-                            for (q, &wzv) in wz.iter().enumerate() {
-                                let w = wxy * wzv;
-                                for k in 0..K {
-                                    a[k] += rows[k][q] * w;
-                                }
-                            }
-                        } else {
-                            for (&wzv, &iz) in wz.iter().zip(zn) {
-                                let w = wxy * wzv;
-                                for k in 0..K {
-                                    a[k] += planes[k][r0 + iz as usize] * w;
-                                }
-                            }
-                        }
+            // Bands of y base nodes, each through all the plane's bins: a
+            // band's rows of the K planes stay in cache while its bins
+            // are visited (bin by bin over the whole plane would stream
+            // the plane from memory once per bin).
+            let bins = &bins[..nb];
+            (0..y_bands).into_par_iter().for_each(|band| {
+                let (y_lo, y_hi) = (y_min + (band * Y_BAND) as i64, y_min + ((band + 1) * Y_BAND) as i64);
+                for &(kx, lo, hi) in bins {
+                    let y_of = |j: usize| this.base[this.order[j] as usize][1];
+                    for j in first_slot(lo, hi, |j| y_of(j) >= y_lo)..first_slot(lo, hi, |j| y_of(j) >= y_hi) {
+                        let st = this.stencil(j);
+                        // SAFETY: each slot is in one bin and one band, and each bin is visited once per plane.
+                        let acc = unsafe { &mut *sums.get().add(j) };
+                        let mut a: [f64; K] = std::array::from_fn(|k| acc[k]);
+                        plane_terms(&mut a, &planes, st.w[0][kx], &st, g.n[2]);
+                        acc[..K].copy_from_slice(&a);
                     }
-                    acc[..K].copy_from_slice(&a);
-                });
+                }
             });
         }
         let this = &*self;
@@ -512,6 +500,73 @@ impl BlobSpreader {
     }
 }
 
+/// One x plane's terms of a particle's interpolation sums: for each y row
+/// of its stencil, `a[k] += f_k(node) · (w_x w_y · w_z)` node by node in z
+/// order, each field's sum on its own. The common stencil widths (a z row
+/// that does not wrap and is not clipped) run a kernel of fixed width, so
+/// the compiler unrolls the row and drops the bounds checks; every sum
+/// receives the same additions in the same order either way.
+#[inline(always)]
+fn plane_terms<const K: usize>(a: &mut [f64; K], planes: &[&[f64]; K], wx: f64, st: &Stencil, nz: usize) {
+    let (wz, zn) = st.row(2);
+    if let Some(z0) = st.z_run() {
+        macro_rules! fixed {
+            ($($w:literal)*) => {
+                match wz.len() {
+                    $($w => return plane_terms_fixed::<K, $w>(a, planes, wx, st, nz, z0, wz.try_into().expect("row width")),)*
+                    _ => {}
+                }
+            };
+        }
+        fixed!(3 5 7 9 11 13);
+    }
+    let (wy, yn) = st.row(1);
+    for (&wyv, &iy) in wy.iter().zip(yn) {
+        let wxy = wx * wyv;
+        let r0 = iy as usize * nz;
+        for (&wzv, &iz) in wz.iter().zip(zn) {
+            let w = wxy * wzv;
+            for k in 0..K {
+                a[k] += planes[k][r0 + iz as usize] * w;
+            }
+        }
+    }
+}
+
+/// [`plane_terms`] for a z row of `W` consecutive nodes from `z0`.
+#[inline(always)]
+fn plane_terms_fixed<const K: usize, const W: usize>(a: &mut [f64; K], planes: &[&[f64]; K], wx: f64, st: &Stencil, nz: usize, z0: usize, wz: &[f64; W]) {
+    let (wy, yn) = st.row(1);
+    for (&wyv, &iy) in wy.iter().zip(yn) {
+        let wxy = wx * wyv;
+        let w: [f64; W] = std::array::from_fn(|q| wxy * wz[q]);
+        let r0 = iy as usize * nz + z0;
+        for k in 0..K {
+            let row: &[f64; W] = planes[k][r0..r0 + W].try_into().expect("row width");
+            let mut s = a[k];
+            for q in 0..W {
+                s += row[q] * w[q];
+            }
+            a[k] = s;
+        }
+    }
+}
+
+/// The first `j` in `lo..hi` with `at_or_after(j)` (`hi` if none), for a
+/// predicate that is false then true over the range (a binary search).
+#[inline]
+fn first_slot(mut lo: usize, mut hi: usize, at_or_after: impl Fn(usize) -> bool) -> usize {
+    while lo < hi {
+        let mid = lo + (hi - lo) / 2;
+        if at_or_after(mid) {
+            hi = mid;
+        } else {
+            lo = mid + 1;
+        }
+    }
+    lo
+}
+
 /// The bin of x base node `b`: wrapped on a periodic x axis; on a bounded
 /// one, offset by the support half-width `hx` (None beyond it: the
 /// support misses the grid).
@@ -526,6 +581,9 @@ fn x_bin(g: &UniformGrid, hx: i64, b: i64) -> Option<usize> {
         None
     }
 }
+
+/// y base nodes per band of [`BlobSpreader::interpolate_many`]'s sweep.
+const Y_BAND: usize = 8;
 
 /// Fields interpolated at once, at most.
 const LANES: usize = 10;
@@ -644,6 +702,30 @@ mod tests {
             sp.interpolate_many([&f[0], &f[1], &f[2]], [&mut a, &mut b, &mut c]);
             assert_eq!([a, b, c].to_vec(), one, "bitwise the same");
         }
+    }
+
+    /// The production shape: ten fields (u, ω, c, Du/Dt) at once, a grid
+    /// wide enough for several y bands per plane, and particles on both
+    /// sides of the periodic seams (z rows that wrap take the general
+    /// path, the others the fixed-width kernel).
+    #[test]
+    fn interpolating_ten_fields_over_many_y_bands_matches_one_at_a_time() {
+        let grid = UniformGrid::periodic_cube(40, 1.0);
+        let mut rng = Rng::new(11);
+        let pos: Vec<Vec3> = (0..600).map(|_| Vec3::new(rng.uniform(), rng.uniform() * 1.1 - 0.05, rng.uniform() * 1.1 - 0.05)).collect();
+        let mut sp = BlobSpreader::new(grid, grid.spacing[0], 3.0);
+        sp.prepare(&pos);
+        let f: Vec<Vec<f64>> = (0..10).map(|_| (0..grid.len()).map(|_| rng.uniform()).collect()).collect();
+        let mut one = vec![vec![0.0; pos.len()]; 10];
+        for k in 0..10 {
+            sp.interpolate(&f[k], &mut one[k]);
+        }
+        let mut many = vec![vec![0.0; pos.len()]; 10];
+        {
+            let [a, b, c, d, e, g, h, i, j, k] = &mut many[..] else { unreachable!() };
+            sp.interpolate_many(std::array::from_fn(|q| f[q].as_slice()), [a, b, c, d, e, g, h, i, j, k]);
+        }
+        assert_eq!(many, one, "bitwise the same");
     }
 
     #[test]
