@@ -81,6 +81,7 @@ fn main() {
                     let r = cfg.blob_radius_dx();
                     let mut sim = Simulation::new(cfg).expect("bench simulation");
                     sim.step().unwrap();
+                    sim.exchange.timing = Default::default();
                     let t0 = Instant::now();
                     for _ in 0..steps {
                         sim.step().unwrap();
@@ -90,6 +91,15 @@ fn main() {
                         "  {n}³  threads={threads}  577 particles, {name} (R = {r:.2} Δx)  {per:.4} s/step  ({:.1} min for a 6000-step case; {} collision sub-steps per step)",
                         per * 6000.0 / 60.0,
                         sim.n_sub()
+                    );
+                    let (tm, k) = (sim.exchange.timing, steps as f64 / 1e3);
+                    println!(
+                        "        exchange per step: stencils {:.1} ms, concentration {:.1} ms, u, ω, c, Du/Dt at the particles {:.1} ms, DEM {:.1} ms, reaction spread {:.1} ms",
+                        tm.stencils / k,
+                        tm.concentration / k,
+                        tm.interpolation / k,
+                        tm.dem / k,
+                        tm.spread / k
                     );
                 }
             });

@@ -503,7 +503,7 @@ impl BlobSpreader {
 /// One x plane's terms of a particle's interpolation sums: for each y row
 /// of its stencil, `a[k] += f_k(node) · (w_x w_y · w_z)` node by node in z
 /// order, each field's sum on its own. The common stencil widths (a z row
-/// that does not wrap and is not clipped) run a kernel of fixed width, so
+/// that does not wrap and is not clipped; 3 to 25 nodes) run a kernel of fixed width, so
 /// the compiler unrolls the row and drops the bounds checks; every sum
 /// receives the same additions in the same order either way.
 #[inline(always)]
@@ -518,16 +518,26 @@ fn plane_terms<const K: usize>(a: &mut [f64; K], planes: &[&[f64]; K], wx: f64, 
                 }
             };
         }
-        fixed!(3 5 7 9 11 13);
+        fixed!(3 5 7 9 11 13 15 17 19 21 23 25);
     }
     let (wy, yn) = st.row(1);
     for (&wyv, &iy) in wy.iter().zip(yn) {
         let wxy = wx * wyv;
         let r0 = iy as usize * nz;
-        for (&wzv, &iz) in wz.iter().zip(zn) {
-            let w = wxy * wzv;
-            for k in 0..K {
-                a[k] += planes[k][r0 + iz as usize] * w;
+        if let Some(z0) = st.z_run() {
+            let rows: [&[f64]; K] = std::array::from_fn(|k| &planes[k][r0 + z0..r0 + z0 + zn.len()]);
+            for (q, &wzv) in wz.iter().enumerate() {
+                let w = wxy * wzv;
+                for k in 0..K {
+                    a[k] += rows[k][q] * w;
+                }
+            }
+        } else {
+            for (&wzv, &iz) in wz.iter().zip(zn) {
+                let w = wxy * wzv;
+                for k in 0..K {
+                    a[k] += planes[k][r0 + iz as usize] * w;
+                }
             }
         }
     }
@@ -539,15 +549,13 @@ fn plane_terms_fixed<const K: usize, const W: usize>(a: &mut [f64; K], planes: &
     let (wy, yn) = st.row(1);
     for (&wyv, &iy) in wy.iter().zip(yn) {
         let wxy = wx * wyv;
-        let w: [f64; W] = std::array::from_fn(|q| wxy * wz[q]);
         let r0 = iy as usize * nz + z0;
-        for k in 0..K {
-            let row: &[f64; W] = planes[k][r0..r0 + W].try_into().expect("row width");
-            let mut s = a[k];
-            for q in 0..W {
-                s += row[q] * w[q];
+        let rows: [&[f64; W]; K] = std::array::from_fn(|k| planes[k][r0..r0 + W].try_into().expect("row width"));
+        for q in 0..W {
+            let w = wxy * wz[q];
+            for k in 0..K {
+                a[k] += rows[k][q] * w;
             }
-            a[k] = s;
         }
     }
 }
