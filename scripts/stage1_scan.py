@@ -8,6 +8,10 @@ SCAN.json: {"field": {...}, "common": {...}, "rows": [{"name": ..., "set": {...}
   field   the TurbConfig fields of the spin-up (grid, nu, spinup_time, ...);
   common  fields every growth shares (grow_time, stop_at_size, fit_min_size, ...);
   rows    each row's own fields (surface_energy, theta_crit, friction, young, damping, ...).
+          A row with "from": OTHER continues OTHER's finished growth from its
+          final state with a later stop (its "set" may only change
+          grow_time and stop_at_size): the stop rule is scanned at the cost
+          of the extension alone.
 The spin-up runs once (OUT/spin); row NAME grows in OUT/NAME (its config in
 OUT/NAME/config.json; a finished row is skipped, an interrupted one resumes).
 --table only prints the Markdown table of the finished rows.
@@ -15,6 +19,7 @@ Needs the release build: target/release/turb-agglom.
 """
 import json
 import os
+import shutil
 import subprocess
 import sys
 
@@ -40,14 +45,40 @@ def write_config(path, cfg):
         json.dump(cfg, f, indent=1)
 
 
+STOP_RULE = {"grow_time", "stop_at_size"}
+
+
+def row_set(scan, row):
+    """A row's own fields, after those of the row it continues."""
+    src = row.get("from")
+    if src is None:
+        return dict(row["set"])
+    rows = {r["name"]: r for r in scan["rows"]}
+    if src not in rows:
+        sys.exit(f"row {row['name']}: from {src!r}: no such row")
+    changed = set(row["set"]) - STOP_RULE
+    if changed:
+        sys.exit(f"row {row['name']}: a continued row may change only {sorted(STOP_RULE)}, not {sorted(changed)}")
+    return {**row_set(scan, rows[src]), **row["set"]}
+
+
 def grow(scan, out, row):
-    cfg = {**scan["field"], **scan.get("common", {}), **row["set"], "export": [{"name": n, "size": s, "rg_over_d": g} for n, (s, g) in STUDY["targets"].items()]}
+    cfg = {**scan["field"], **scan.get("common", {}), **row_set(scan, row), "export": [{"name": n, "size": s, "rg_over_d": g} for n, (s, g) in STUDY["targets"].items()]}
     d = os.path.join(out, row["name"])
     conf = os.path.join(d, "config.json")
     write_config(conf, cfg)
     if os.path.exists(os.path.join(d, "grow.json")):
         print(f"{row['name']}: done earlier, kept", flush=True)
         return
+    src = row.get("from")
+    if src is not None and not os.path.exists(os.path.join(d, "checkpoint.h5")):
+        final = os.path.join(out, src, "final_state.h5")
+        if not os.path.exists(os.path.join(out, src, "grow.json")) or not os.path.exists(final):
+            sys.exit(f"row {row['name']} continues {src}, which has not finished (grow it first: --only {src})")
+        # Its final state is a growth checkpoint: resuming from it continues the run.
+        shutil.copyfile(final, os.path.join(d, "checkpoint.h5.part"))
+        os.replace(os.path.join(d, "checkpoint.h5.part"), os.path.join(d, "checkpoint.h5"))
+        print(f"{row['name']}: continuing {src} from its final state", flush=True)
     print(f"{row['name']}: growing ({row['set']})", flush=True)
     run([EXE, "grow", "--config", conf, "--field", os.path.join(out, "spin", "turbulence.h5"), "--out", d, "--resume"], os.path.join(d, "log.txt"))
 
@@ -75,7 +106,7 @@ def table(scan, out):
             cells.append("–" if e is None else f"{e['n']}, {e['rg_over_d']:.2f}, C {e['coordination']:.2f} (dist {e['distance']:.2f})")
         c20, c100 = (c["mean"] for c in f["coordination"])
         lines.append(
-            f"| {row['name']} | `{json.dumps(row['set'])}` | {g['time']:.2f} | {' '.join(map(str, g['largest']))} | "
+            f"| {row['name']} | `{json.dumps(row_set(scan, row))}`{' (continues ' + row['from'] + ')' if 'from' in row else ''} | {g['time']:.2f} | {' '.join(map(str, g['largest']))} | "
             f"{fmt(f['d_f'])}, {fmt(f['k_f'])} | {fmt(f['n_ge_20']['d_f'])}, {fmt(f['n_ge_20']['k_f'])} | {fmt(c20)} / {fmt(c100)} | " + " | ".join(cells) + " |"
         )
     return "\n".join(lines)
