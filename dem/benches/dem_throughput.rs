@@ -8,6 +8,11 @@
 //! - a loose cluster grown by random particle–cluster attachment (a random
 //!   tree, coordination ≈ 2).
 //!
+//! - stage 1's layout: twelve loose clusters of 4000 (48,000 particles)
+//!   side by side with their particle indices shuffled, as grown
+//!   agglomerates are made of particles seeded far apart — the contacts
+//!   reach particle data all over memory, beyond the caches.
+//!
 //! Each particle gets a small random velocity so contacts are loaded and
 //! springs move. One step = one collision step (neighbour-list upkeep,
 //! every pair, the gather, two half-kicks and a drift).
@@ -71,13 +76,36 @@ fn run(name: &str, particles: &Particles, threads: usize) {
     });
 }
 
+/// Twelve loose clusters of 4000, 30 diameters apart, in shuffled order.
+fn shuffled_clusters() -> Particles {
+    let m = material();
+    let mut all: Vec<(dem::Vec3, u32)> = Vec::new();
+    for c in 0..12u32 {
+        let cl = random_attachment(4000, &m, 100 + c as u64);
+        let shift = dem::Vec3::new((c % 4) as f64, ((c / 4) % 3) as f64, 0.0) * (30.0 * m.diameter);
+        all.extend(cl.pos.iter().map(|x| (x + shift, c)));
+    }
+    let mut rng = Rng::new(5);
+    for i in (1..all.len()).rev() {
+        let j = ((rng.uniform() * (i + 1) as f64) as usize).min(i);
+        all.swap(i, j);
+    }
+    let mut p = Particles::default();
+    for (x, c) in all {
+        p.push(x, m.radius(), &m, c);
+    }
+    p
+}
+
 fn main() {
     // `cargo bench` passes --bench; ignore arguments.
     let ball = fcc_ball(4000, &material());
     let loose = random_attachment(4000, &material(), 3);
+    let shuffled = shuffled_clusters();
     println!("DEM throughput (JKR + damping + sliding + rolling, no fluid; d = 0.04, E = 1e6, γ = 0.03)");
     for threads in [1, 2] {
         run("fcc-ball", &ball, threads);
         run("loose", &loose, threads);
+        run("12 shuffled", &shuffled, threads);
     }
 }
