@@ -11,7 +11,9 @@
 //! - stage 1's layout: twelve loose clusters of 4000 (48,000 particles)
 //!   side by side with their particle indices shuffled, as grown
 //!   agglomerates are made of particles seeded far apart — the contacts
-//!   reach particle data all over memory, beyond the caches.
+//!   reach particle data all over memory, beyond the caches; and the same
+//!   particles renumbered in space order (`DemSystem::reorder`, as stage 1
+//!   does every few steps).
 //!
 //! Each particle gets a small random velocity so contacts are loaded and
 //! springs move. One step = one collision step (neighbour-list upkeep,
@@ -97,6 +99,15 @@ fn shuffled_clusters() -> Particles {
     p
 }
 
+/// The same particles renumbered in space order (what stage 1 does).
+fn in_space_order(p: &Particles) -> Particles {
+    let m = material();
+    let mut sys = DemSystem::new(p.clone(), ContactModel::new(m), Domain::open(), 0.1 * m.radius());
+    let order = sys.space_order(2.0 * m.diameter);
+    sys.reorder(&order);
+    sys.particles
+}
+
 fn main() {
     // `cargo bench` passes --bench; ignore arguments.
     let ball = fcc_ball(4000, &material());
@@ -107,5 +118,6 @@ fn main() {
         run("fcc-ball", &ball, threads);
         run("loose", &loose, threads);
         run("12 shuffled", &shuffled, threads);
+        run("12 in order", &in_space_order(&shuffled), threads);
     }
 }

@@ -363,12 +363,161 @@ impl DemSystem {
     pub fn contact_edges(&self) -> Vec<[u32; 2]> {
         self.live_contacts().into_iter().map(|(p, _)| p).collect()
     }
+
+    /// The particles in space order: sorted by the cell of side `cell`
+    /// they lie in (x, then y, then z), then by index — the order
+    /// [`DemSystem::reorder`] takes to keep contacts local in memory.
+    pub fn space_order(&self, cell: f64) -> Vec<u32> {
+        assert!(cell > 0.0, "cell side must be positive");
+        let pos = &self.particles.pos;
+        let lo = pos.iter().fold(Vec3::repeat(f64::INFINITY), |m, x| m.inf(x));
+        let key = |i: usize| {
+            let c = (pos[i] - lo) / cell;
+            (c.x.floor() as i64, c.y.floor() as i64, c.z.floor() as i64, i)
+        };
+        let mut keys: Vec<_> = (0..pos.len()).map(key).collect();
+        keys.sort_unstable();
+        keys.into_iter().map(|k| k.3 as u32).collect()
+    }
+
+    /// Renumber the particles: new particle `q` is old particle `order[q]`
+    /// (a permutation of `0..len`). Between particle steps only (the
+    /// step's scratch is not carried). Every per-particle array moves
+    /// with its particle; the live contacts keep their springs under the
+    /// new numbering — a pair whose order flips (`i < j` becomes `j > i`)
+    /// is the same contact seen from the other particle: `n` and the
+    /// relative velocity change sign, so the sliding spring does too,
+    /// while the rolling spring (`v_L = −R (Ωi − Ωj) × n`) does not — and
+    /// the neighbour list is rebuilt, as after a restore. The motion is
+    /// the same; only the order in which a particle's contact forces are
+    /// summed changes, so trajectories agree to round-off.
+    ///
+    /// Why: grown agglomerates join particles seeded far apart, so a
+    /// contact's two particles sit far apart in memory; numbering them in
+    /// space order keeps the pair loop in cache (stage 1 reorders by cell).
+    pub fn reorder(&mut self, order: &[u32]) {
+        let n = self.len();
+        assert_eq!(order.len(), n, "one entry per particle");
+        let mut new_of_old = vec![u32::MAX; n];
+        for (q, &o) in order.iter().enumerate() {
+            assert!((o as usize) < n && new_of_old[o as usize] == u32::MAX, "not a permutation of 0..{n}");
+            new_of_old[o as usize] = q as u32;
+        }
+        fn gather<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
+            if v.len() == order.len() {
+                *v = order.iter().map(|&o| v[o as usize]).collect();
+            }
+        }
+        let p = &mut self.particles;
+        gather(&mut p.pos, order);
+        gather(&mut p.vel, order);
+        gather(&mut p.omega, order);
+        gather(&mut p.radius, order);
+        gather(&mut p.mass, order);
+        gather(&mut p.inertia, order);
+        gather(&mut p.origin, order);
+        gather(&mut self.contact_force, order);
+        gather(&mut self.contact_torque, order);
+        let mut hist: Vec<([u32; 2], PairState)> = self
+            .live_contacts()
+            .into_iter()
+            .map(|([i, j], st)| {
+                let (a, b) = (new_of_old[i as usize], new_of_old[j as usize]);
+                if a < b {
+                    ([a, b], st)
+                } else {
+                    ([b, a], PairState { xi_s: -st.xi_s, ..st })
+                }
+            })
+            .collect();
+        hist.sort_unstable_by_key(|h| h.0);
+        for st in self.pairs.state.iter_mut() {
+            *st = PairState::default();
+        }
+        self.pairs.rebuild(&self.particles, &self.domain, &self.model);
+        self.pairs.import_history(&hist).expect("a live contact is a neighbour pair under any numbering");
+        self.pair_force.clear();
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use data_schema::Material;
+
+    /// A loaded loose cluster (random velocities and spins), and a random
+    /// permutation of its particles.
+    fn loaded_cluster(n: usize) -> (DemSystem, Vec<u32>, f64) {
+        let m = Material { young: 1e6, surface_energy: 0.03, ..Material::default() };
+        let mut p = crate::cluster::random_attachment(n, &m, 9);
+        let mut rng = crate::rng::Rng::new(4);
+        for (v, w) in p.vel.iter_mut().zip(p.omega.iter_mut()) {
+            *v = rng.vec(0.02);
+            *w = rng.vec(1.0);
+        }
+        let model = ContactModel::new(m);
+        let h = model.collision_time_step(m.radius(), m.particle_mass(), 0.05, 30.0);
+        let sys = DemSystem::new(p, model, Domain::periodic_cube(4.0), 0.1 * m.radius());
+        let mut order: Vec<u32> = (0..n as u32).collect();
+        for i in (1..n).rev() {
+            order.swap(i, ((rng.uniform() * (i + 1) as f64) as usize).min(i));
+        }
+        (sys, order, h)
+    }
+
+    #[test]
+    fn renumbered_particles_move_as_before_to_round_off() {
+        let (mut a, order, h) = loaded_cluster(400);
+        for _ in 0..50 {
+            a.advance(h, 1, None, None);
+        }
+        let mut b = a.clone();
+        b.reorder(&order);
+        assert_eq!(b.live_contacts().len(), a.live_contacts().len(), "every live contact kept");
+        // The same contacts with the same springs (the sliding one flipped where the pair flips).
+        let mut new_of_old = vec![0u32; order.len()];
+        for (q, &o) in order.iter().enumerate() {
+            new_of_old[o as usize] = q as u32;
+        }
+        let springs: std::collections::HashMap<[u32; 2], PairState> = b.live_contacts().into_iter().collect();
+        for ([i, j], st) in a.live_contacts() {
+            let (x, y) = (new_of_old[i as usize], new_of_old[j as usize]);
+            let got = springs[&[x.min(y), x.max(y)]];
+            let sign = if x < y { 1.0 } else { -1.0 };
+            assert_eq!(got.xi_s, st.xi_s * sign);
+            assert_eq!(got.xi_r, st.xi_r);
+        }
+        for _ in 0..400 {
+            a.advance(h, 1, None, None);
+            b.advance(h, 1, None, None);
+        }
+        let d = a.model.material.diameter;
+        let mut worst = 0.0f64;
+        for (q, &o) in order.iter().enumerate() {
+            worst = worst.max((b.particles.pos[q] - a.particles.pos[o as usize]).norm() / d);
+            assert_eq!(b.particles.radius[q], a.particles.radius[o as usize]);
+        }
+        println!("400 sub-steps after a renumbering: largest position difference {worst:.2e} d");
+        assert!(worst > 0.0 || a.live_contacts().is_empty(), "the force sums run in another order");
+        assert!(worst < 1e-12, "round-off only: {worst:e} d");
+        assert_eq!(b.live_contacts().len(), a.live_contacts().len());
+    }
+
+    #[test]
+    fn renumbering_in_the_same_order_changes_nothing() {
+        let (mut a, _, h) = loaded_cluster(200);
+        for _ in 0..20 {
+            a.advance(h, 1, None, None);
+        }
+        let mut b = a.clone();
+        b.reorder(&(0..200).collect::<Vec<u32>>());
+        for _ in 0..100 {
+            a.advance(h, 1, None, None);
+            b.advance(h, 1, None, None);
+        }
+        assert_eq!(a.particles.pos, b.particles.pos);
+        assert_eq!(a.particles.omega, b.particles.omega);
+    }
 
     fn two_particles(material: &Material, v_rel: f64, gap: f64) -> Particles {
         let r = material.radius();

@@ -16,11 +16,23 @@ use dem::{ContactModel, DemSystem, Domain, Particles, Vec3};
 /// Relative speed that sets the collision sub-step (as in stage 2).
 pub const IMPACT_SPEED: f64 = 2.0;
 
+/// Fluid steps between renumberings of the particles in space order
+/// ([`DemSystem::reorder`]): grown agglomerates join particles seeded far
+/// apart, and numbered as seeded their contacts read particle data from
+/// all over memory (the DEM bench's shuffled clusters: 1.4× the time per
+/// contact). Particles move about 0.05 d per fluid step, so the order
+/// stays good for many steps; a renumbering costs about one step's DEM
+/// sub-step.
+pub const REORDER_EVERY: u64 = 25;
+
 pub struct ParticleCoupling {
     pub dem: DemSystem,
     pub fluid: FluidForceModel,
     pub two_way: bool,
     pub exchange: Exchange,
+    /// Fluid steps taken with particles (part of the state: checkpointed,
+    /// so a resumed run renumbers at the same steps).
+    pub steps: u64,
 }
 
 impl ParticleCoupling {
@@ -29,7 +41,7 @@ impl ParticleCoupling {
         let dem = DemSystem::new(particles, model, Domain::periodic_cube(BOX), 0.5 * material.diameter);
         let g = UniformGrid::periodic_cube(grid, BOX);
         let exchange = Exchange::new(g, blob_radius * g.spacing[0], dem.len(), Exchange::collision_dt(&model, IMPACT_SPEED));
-        Self { fluid: FluidForceModel::with(nu * material.density_fluid, material.density_fluid, forces), two_way, exchange, dem }
+        Self { fluid: FluidForceModel::with(nu * material.density_fluid, material.density_fluid, forces), two_way, exchange, dem, steps: 0 }
     }
 
     /// Collision sub-step length.
@@ -45,6 +57,13 @@ impl ParticleCoupling {
 
 impl Coupling for ParticleCoupling {
     fn sample_and_advance(&mut self, shift: [f64; 3], u: [&[f64]; 3], w: [&[f64]; 3], accel: Option<[&[f64]; 3]>, dt: f64) -> Result<(), String> {
+        // Between particle steps: the exchange's per-particle arrays of
+        // the last step are spent, this step's are formed below.
+        if self.steps % REORDER_EVERY == 0 {
+            let order = self.dem.space_order(2.0 * self.dem.model.material.diameter);
+            self.dem.reorder(&order);
+        }
+        self.steps += 1;
         self.exchange.advance_particles(&mut self.dem, &self.fluid, Vec3::from(shift), u, w, accel, dt).map_err(|e| e.to_string())
     }
 

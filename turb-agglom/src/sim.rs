@@ -406,6 +406,7 @@ impl TurbSim {
             dem::io::save_state(&p.dem, &mut c);
             c.f64s.insert("impulse".into(), p.exchange.impulse.iter().flat_map(|x| [x.x, x.y, x.z]).collect());
             c.scalars.insert("n_sub".into(), p.exchange.n_sub as f64);
+            c.scalars.insert("particle_steps".into(), p.steps as f64);
         }
         c
     }
@@ -461,6 +462,8 @@ impl TurbSim {
             dem::io::restore_state(&mut parts.dem, &c, &path)?;
             parts.exchange.impulse = dem::io::unflat(c.f64s(&path, "impulse", Some(3 * n)).map_err(bad)?);
             parts.exchange.n_sub = c.scalar(&path, "n_sub").map_err(bad)? as usize;
+            // Absent from checkpoints of earlier builds: count from the resume.
+            parts.steps = c.scalars.get("particle_steps").map_or(0, |&s| s as u64);
             sim.parts = Some(parts);
         }
         Ok(sim)
