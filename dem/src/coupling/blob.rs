@@ -427,9 +427,11 @@ impl BlobSpreader {
     ///
     /// The grid is swept x-plane by x-plane, like spreading: at each plane
     /// every particle whose support reaches it adds that plane's terms to
-    /// its running sums (in parallel over the particles). A particle meets
-    /// its planes in increasing x-weight index and sums each plane's terms
-    /// in (y, z) order, so its sums are added in the stencil order of
+    /// its running sums (in parallel over bands of [`Y_BAND`] y base
+    /// nodes, each band through all the bins reaching the plane, so a
+    /// band's rows of the K planes stay in cache). A particle meets its
+    /// planes in increasing x-weight index and sums each plane's terms in
+    /// (y, z) order, so its sums are added in the stencil order of
     /// `interpolate`. One plane of the K fields is the working set, where
     /// visiting each particle's whole support in turn would stream every
     /// node from memory once per particle reaching it.
@@ -501,15 +503,16 @@ impl BlobSpreader {
 }
 
 /// One x plane's terms of a particle's interpolation sums: for each y row
-/// of its stencil, `a[k] += f_k(node) · (w_x w_y · w_z)` node by node in z
-/// order, each field's sum on its own. The common stencil widths (a z row
-/// that does not wrap and is not clipped; 3 to 25 nodes) run a kernel of fixed width, so
-/// the compiler unrolls the row and drops the bounds checks; every sum
+/// of its stencil and each node of the row in z order, `a[k] += f_k(node)
+/// · (w_x w_y · w_z)` for the K fields side by side. Rows that do not wrap
+/// and are not clipped, 3 to 25 nodes wide, run a kernel of fixed width,
+/// so the compiler unrolls the row and drops the bounds checks; every sum
 /// receives the same additions in the same order either way.
 #[inline(always)]
 fn plane_terms<const K: usize>(a: &mut [f64; K], planes: &[&[f64]; K], wx: f64, st: &Stencil, nz: usize) {
     let (wz, zn) = st.row(2);
-    if let Some(z0) = st.z_run() {
+    let z_run = st.z_run();
+    if let Some(z0) = z_run {
         macro_rules! fixed {
             ($($w:literal)*) => {
                 match wz.len() {
@@ -524,7 +527,7 @@ fn plane_terms<const K: usize>(a: &mut [f64; K], planes: &[&[f64]; K], wx: f64, 
     for (&wyv, &iy) in wy.iter().zip(yn) {
         let wxy = wx * wyv;
         let r0 = iy as usize * nz;
-        if let Some(z0) = st.z_run() {
+        if let Some(z0) = z_run {
             let rows: [&[f64]; K] = std::array::from_fn(|k| &planes[k][r0 + z0..r0 + z0 + zn.len()]);
             for (q, &wzv) in wz.iter().enumerate() {
                 let w = wxy * wzv;
