@@ -427,7 +427,7 @@ impl BlobSpreader {
     ///
     /// The grid is swept x-plane by x-plane, like spreading: at each plane
     /// every particle whose support reaches it adds that plane's terms to
-    /// its running sums (in parallel over bands of [`Y_BAND`] y base
+    /// its running sums (in parallel over bands of `Y_BAND` (8) y base
     /// nodes, each band through all the bins reaching the plane, so a
     /// band's rows of the K planes stay in cache). A particle meets its
     /// planes in increasing x-weight index and sums each plane's terms in
