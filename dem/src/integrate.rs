@@ -384,8 +384,8 @@ impl DemSystem {
     /// (a permutation of `0..len`). Between particle steps only (the
     /// step's scratch is not carried). Every per-particle array moves
     /// with its particle; the live contacts keep their springs under the
-    /// new numbering — a pair whose order flips (`i < j` becomes `j > i`)
-    /// is the same contact seen from the other particle: `n` and the
+    /// new numbering — a pair whose new numbers come in the other order is
+    /// the same contact seen from the other particle: `n` and the
     /// relative velocity change sign, so the sliding spring does too,
     /// while the rolling spring (`v_L = −R (Ωi − Ωj) × n`) does not — and
     /// the neighbour list is rebuilt, as after a restore. The motion is
@@ -395,6 +395,8 @@ impl DemSystem {
     /// Why: grown agglomerates join particles seeded far apart, so a
     /// contact's two particles sit far apart in memory; numbering them in
     /// space order keeps the pair loop in cache (stage 1 reorders by cell).
+    /// It allocates, like a neighbour-list rebuild: call it every so many
+    /// steps, not every sub-step.
     pub fn reorder(&mut self, order: &[u32]) {
         let n = self.len();
         assert_eq!(order.len(), n, "one entry per particle");
