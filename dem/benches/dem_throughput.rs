@@ -13,7 +13,7 @@
 //!   agglomerates are made of particles seeded far apart — the contacts
 //!   reach particle data all over memory, beyond the caches; and the same
 //!   particles renumbered in space order (`DemSystem::reorder`, as stage 1
-//!   does every few steps).
+//!   does every few steps; the renumbering's own time is printed).
 //!
 //! Each particle gets a small random velocity so contacts are loaded and
 //! springs move. One step = one collision step (neighbour-list upkeep,
@@ -103,8 +103,11 @@ fn shuffled_clusters() -> Particles {
 fn in_space_order(p: &Particles) -> Particles {
     let m = material();
     let mut sys = DemSystem::new(p.clone(), ContactModel::new(m), Domain::open(), 0.1 * m.radius());
+    sys.compute_contact_forces(0.0);
+    let t0 = Instant::now();
     let order = sys.space_order(2.0 * m.diameter);
     sys.reorder(&order);
+    println!("renumbering {} particles in space order ({} live contacts kept): {:.1} ms", sys.len(), sys.pairs.alive_count(), t0.elapsed().as_secs_f64() * 1e3);
     sys.particles
 }
 

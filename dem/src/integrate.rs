@@ -420,7 +420,7 @@ impl DemSystem {
         gather(&mut p.origin, order);
         gather(&mut self.contact_force, order);
         gather(&mut self.contact_torque, order);
-        let mut hist: Vec<([u32; 2], PairState)> = self
+        let hist: Vec<([u32; 2], PairState)> = self
             .live_contacts()
             .into_iter()
             .map(|([i, j], st)| {
@@ -432,12 +432,7 @@ impl DemSystem {
                 }
             })
             .collect();
-        hist.sort_unstable_by_key(|h| h.0);
-        for st in self.pairs.state.iter_mut() {
-            *st = PairState::default();
-        }
-        self.pairs.rebuild(&self.particles, &self.domain, &self.model);
-        self.pairs.import_history(&hist).expect("a live contact is a neighbour pair under any numbering");
+        self.pairs.rebuild_with_history(&self.particles, &self.domain, &self.model, &hist).expect("a live contact is a neighbour pair under any numbering");
         self.pair_force.clear();
     }
 }

@@ -84,14 +84,9 @@ pub fn restore_state(sys: &mut DemSystem, c: &data_schema::Checkpoint, path: &st
     let xr = unflat(c.f64s(path, "xi_r", Some(3 * m)).map_err(bad)?);
     let jc = c.f64s(path, "jkr_cache", Some(m)).map_err(bad)?;
     let hist: Vec<([u32; 2], PairState)> = (0..m).map(|k| ([pairs[2 * k], pairs[2 * k + 1]], PairState { xi_s: xs[k], xi_r: xr[k], alive: true, jkr_cache: jc[k] })).collect();
-    // Forget the list's current history (its live contacts belong to the
-    // positions before the restore and may leave the rebuilt list), so the
-    // rebuilt list starts unloaded and only the stored pairs become alive.
-    for st in sys.pairs.state.iter_mut() {
-        *st = PairState::default();
-    }
-    sys.pairs.rebuild(&sys.particles, &sys.domain, &sys.model);
-    sys.pairs.import_history(&hist).map_err(|pr| format!("{}: stored contact {pr:?} is not a neighbour pair", path.display()))?;
+    // Only the stored pairs become alive (the list's live contacts belong
+    // to the positions before the restore).
+    sys.pairs.rebuild_with_history(&sys.particles, &sys.domain, &sys.model, &hist).map_err(|pr| format!("{}: stored contact {pr:?} is not a neighbour pair", path.display()))?;
     sys.time = c.scalar(path, "dem_time").map_err(bad)?;
     sys.forces_current = c.scalar(path, "forces_current").map_err(bad)? != 0.0;
     Ok(())

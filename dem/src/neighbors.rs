@@ -144,6 +144,19 @@ impl PairList {
         self.state.iter().filter(|s| s.alive).count()
     }
 
+    /// Rebuild from the positions with exactly `contacts` live: the list's
+    /// own history is forgotten first (its live contacts may belong to
+    /// other positions or another numbering and could leave the rebuilt
+    /// list), then the stored contacts are set. Returns the first stored
+    /// pair that is not a neighbour pair.
+    pub fn rebuild_with_history(&mut self, p: &Particles, domain: &Domain, model: &ContactModel, contacts: &[([u32; 2], PairState)]) -> Result<(), [u32; 2]> {
+        for st in self.state.iter_mut() {
+            *st = PairState::default();
+        }
+        self.rebuild(p, domain, model);
+        self.import_history(contacts)
+    }
+
     /// Set history from stored contacts (e.g. read from an agglomerate
     /// file). Pairs must be in the list (call [`PairList::rebuild`] first);
     /// returns the first pair that is not.

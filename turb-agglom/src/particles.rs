@@ -20,9 +20,11 @@ pub const IMPACT_SPEED: f64 = 2.0;
 /// ([`DemSystem::reorder`]): grown agglomerates join particles seeded far
 /// apart, and numbered as seeded their contacts read particle data from
 /// all over memory (the DEM bench's shuffled clusters: 1.4× the time per
-/// contact). Particles move about 0.05 d per fluid step, so the order
-/// stays good for many steps; a renumbering costs about one step's DEM
-/// sub-step.
+/// contact). A particle moves about u′Δt ≈ 0.23 d per fluid step at 64³
+/// (u′ = 1.32, Δt = 7.0e-3), but its neighbours move with it, so the order
+/// stays local for many steps. A renumbering of 48,000 particles takes
+/// about 45 ms (the DEM bench), some 3 % of one late-growth 64³ fluid step
+/// (1.6 s on one thread), once every 25 steps.
 pub const REORDER_EVERY: u64 = 25;
 
 pub struct ParticleCoupling {
@@ -59,7 +61,7 @@ impl Coupling for ParticleCoupling {
     fn sample_and_advance(&mut self, shift: [f64; 3], u: [&[f64]; 3], w: [&[f64]; 3], accel: Option<[&[f64]; 3]>, dt: f64) -> Result<(), String> {
         // Between particle steps: the exchange's per-particle arrays of
         // the last step are spent, this step's are formed below.
-        if self.steps % REORDER_EVERY == 0 {
+        if self.steps.is_multiple_of(REORDER_EVERY) {
             let order = self.dem.space_order(2.0 * self.dem.model.material.diameter);
             self.dem.reorder(&order);
         }

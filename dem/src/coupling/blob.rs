@@ -476,8 +476,9 @@ impl BlobSpreader {
             (0..y_bands).into_par_iter().for_each(|band| {
                 let (y_lo, y_hi) = (y_min + (band * Y_BAND) as i64, y_min + ((band + 1) * Y_BAND) as i64);
                 for &(kx, lo, hi) in bins {
-                    let y_of = |j: usize| this.base[this.order[j] as usize][1];
-                    for j in first_slot(lo, hi, |j| y_of(j) >= y_lo)..first_slot(lo, hi, |j| y_of(j) >= y_hi) {
+                    let bin = &this.order[lo..hi];
+                    let y_of = |p: &u32| this.base[*p as usize][1];
+                    for j in lo + bin.partition_point(|p| y_of(p) < y_lo)..lo + bin.partition_point(|p| y_of(p) < y_hi) {
                         let st = this.stencil(j);
                         // SAFETY: each slot is in one bin and one band, and each bin is visited once per plane.
                         let acc = unsafe { &mut *sums.get().add(j) };
@@ -561,21 +562,6 @@ fn plane_terms_fixed<const K: usize, const W: usize>(a: &mut [f64; K], planes: &
             }
         }
     }
-}
-
-/// The first `j` in `lo..hi` with `at_or_after(j)` (`hi` if none), for a
-/// predicate that is false then true over the range (a binary search).
-#[inline]
-fn first_slot(mut lo: usize, mut hi: usize, at_or_after: impl Fn(usize) -> bool) -> usize {
-    while lo < hi {
-        let mid = lo + (hi - lo) / 2;
-        if at_or_after(mid) {
-            hi = mid;
-        } else {
-            lo = mid + 1;
-        }
-    }
-    lo
 }
 
 /// The bin of x base node `b`: wrapped on a periodic x axis; on a bounded
