@@ -69,7 +69,7 @@ pub fn stage1(study: &Study, rep: &Reporter) -> Result<(), String> {
         let pos = turb_agglom::synth::generate(&synth)
             .map_err(|e| format!("stage 1: {name} (N0 = {}, Rg0/d = {}, d_f = {}, coordination {}): {e}", spec.n0, spec.rg0_over_d, df, s1.coordination))?;
         let contacts = turb_agglom::synth::contacts(&pos, material.radius());
-        let prov = Provenance { tool: "pipeline (turb-agglom synth)".into(), version: env!("CARGO_PKG_VERSION").into(), config: request.to_string(), sim_time: 0.0 };
+        let prov = Provenance { tool: "pipeline (turb-agglom synth)".into(), version: turb_agglom::VERSION.into(), config: request.to_string(), sim_time: 0.0 };
         turb_agglom::export::write_at_rest(&path, &pos, &contacts, &material, prov).map_err(|e| e.to_string())?;
         rep.say(&format!(
             "stage 1: wrote {} (N = {}, Rg0/d = {}, coordination {:.3}, {:.2} s)",

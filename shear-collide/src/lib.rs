@@ -11,3 +11,7 @@ pub mod flow;
 pub mod operators;
 pub mod run;
 pub mod solvers;
+
+/// The version written into the run file's provenance: the workspace
+/// version and the git revision of the build (`build-support/git_rev.rs`).
+pub const VERSION: &str = concat!(env!("CARGO_PKG_VERSION"), " (git ", env!("AGGLO_GIT_REV"), ")");

@@ -384,7 +384,7 @@ impl Simulation {
             }
             .to_json(),
             tool: "shear-collide".into(),
-            version: env!("CARGO_PKG_VERSION").into(),
+            version: crate::VERSION.into(),
             ad: cfg.ad,
             gamma,
             da_over_rg0: cfg.da_over_rg0,

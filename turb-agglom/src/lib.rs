@@ -17,3 +17,7 @@ pub mod spectral;
 pub mod stage1;
 pub mod synth;
 pub mod turbulence;
+
+/// The version written into every file's provenance: the workspace
+/// version and the git revision of the build (`build-support/git_rev.rs`).
+pub const VERSION: &str = concat!(env!("CARGO_PKG_VERSION"), " (git ", env!("AGGLO_GIT_REV"), ")");

@@ -295,7 +295,7 @@ fn synth(a: &SynthArgs) -> Result<(), (u8, String)> {
     let cts = contacts(&pos, r);
     let rg = dem::agglomerate::radius_of_gyration(&pos);
     let config = serde_json::json!({ "command": "synth", "args": a, "kf": kf }).to_string();
-    let prov = Provenance { tool: "turb-agglom synth".into(), version: env!("CARGO_PKG_VERSION").into(), config, sim_time: 0.0 };
+    let prov = Provenance { tool: "turb-agglom synth".into(), version: turb_agglom::VERSION.into(), config, sim_time: 0.0 };
     if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| (1, format!("cannot create {}: {e}", dir.display())))?;
     }

@@ -260,7 +260,7 @@ fn finish(cfg: &TurbConfig, sim: &TurbSim, out: &Path) -> Result<GrowSummary, St
         let path = dir.join(format!("{}.h5", e.name));
         let distance = target_distance(a.n, a.rg / d, e);
         let config = serde_json::json!({ "stage1": cfg, "target_size": e.size, "target_rg_over_d": e.rg_over_d, "target_rank": e.rank, "Rg_over_d": a.rg / d, "distance": distance, "time": sim.ns.time }).to_string();
-        let prov = Provenance { tool: "turb-agglom".into(), version: env!("CARGO_PKG_VERSION").into(), config, sim_time: sim.ns.time };
+        let prov = Provenance { tool: "turb-agglom".into(), version: crate::VERSION.into(), config, sim_time: sim.ns.time };
         let contacts = write_grown(&path, sys, a, prov).map_err(|e| e.to_string())?;
         exported.push(Exported { name: e.name.clone(), n: a.n, rg_over_d: a.rg / d, coordination: 2.0 * contacts as f64 / a.n as f64, distance, path });
     }

@@ -116,6 +116,9 @@ fn a_32_cubed_run_forms_and_exports_agglomerates() {
         assert!(c.norm() < 1e-12, "{name}: recentred");
         let cfg: serde_json::Value = serde_json::from_str(&f.provenance.config).unwrap();
         assert!(cfg["Rg_over_d"].as_f64().unwrap() > 0.0);
+        // Provenance: the stage-1 config and the build's version and git revision.
+        assert_eq!(cfg["stage1"]["particles"].as_u64(), Some(4000), "{name}");
+        assert!(f.provenance.version == turb_agglom::VERSION && f.provenance.version.contains(" (git "), "{name}: {}", f.provenance.version);
         let (_, contacts) = dem::io::particles_from_file(&f);
         assert!(contacts.iter().all(|(_, s)| s.alive));
     }

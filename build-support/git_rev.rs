@@ -1,5 +1,7 @@
-//! The git revision of the build, for the report (`AGGLO_GIT_REV`): the
-//! short commit id, "+changes" when the work tree differs from it, or
+//! The git revision of the build (`AGGLO_GIT_REV`), for the report and the
+//! provenance of every file the tools write; the build script of pipeline,
+//! turb-agglom and shear-collide (`build = "../build-support/git_rev.rs"`):
+//! the short commit id, "+changes" when the work tree differs from it, or
 //! "unknown" outside a git checkout.
 use std::process::Command;
 
