@@ -40,10 +40,19 @@ fn mutate(text: &str, k: u64) -> String {
     }
 }
 
+/// A copy of the repository's layout the configs refer to: `configs/`
+/// (returned, empty) beside `data/agglomerates/` (the shipped agglomerate
+/// files `paper.json` names as `../data/agglomerates/…`).
 fn tmp() -> PathBuf {
-    let d = std::env::temp_dir().join(format!("agglo-corrupt-json-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
+    let root = std::env::temp_dir().join(format!("agglo-corrupt-json-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let (d, data) = (root.join("configs"), root.join("data/agglomerates"));
     std::fs::create_dir_all(&d).unwrap();
+    std::fs::create_dir_all(&data).unwrap();
+    for e in std::fs::read_dir(configs().join("../data/agglomerates")).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), data.join(e.file_name())).unwrap();
+    }
     d
 }
 
