@@ -84,6 +84,34 @@ impl AgglomerateFile {
         self.position.len()
     }
 
+    /// A fingerprint of what a run starts from: the particles (positions,
+    /// velocities, radii, origins), the contacts with their springs and
+    /// the material, as 16 hex digits (FNV-1a over the values' bits), not
+    /// the provenance nor the file's bytes (HDF5 may store times). Runs
+    /// record it, so a finished run can be told from one the changed
+    /// agglomerate file would give.
+    pub fn digest(&self) -> String {
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        let mut eat = |bits: u64| {
+            for b in bits.to_le_bytes() {
+                h = (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
+            }
+        };
+        eat(self.len() as u64);
+        for (((x, v), w), (r, o)) in self.position.iter().zip(&self.velocity).zip(&self.angular_velocity).zip(self.radius.iter().zip(&self.origin)) {
+            x.iter().chain(v).chain(w).chain([r]).for_each(|c| eat(c.to_bits()));
+            eat(*o as u64);
+        }
+        eat(self.contacts.len() as u64);
+        for c in &self.contacts {
+            eat(((c.i as u64) << 32) | c.j as u64);
+            c.tangential.iter().chain(&c.rolling).for_each(|c| eat(c.to_bits()));
+            eat(c.alive as u64);
+        }
+        serde_json::to_string(&self.material).expect("plain data serialises").bytes().for_each(|b| eat(b as u64));
+        format!("{h:016x}")
+    }
+
     pub fn is_empty(&self) -> bool {
         self.position.is_empty()
     }

@@ -182,6 +182,11 @@ pub struct RunConfigRecord {
     /// t = 0 (METHODS §4; runs written before it was recorded were not).
     #[serde(default)]
     pub relaxed: bool,
+    /// [`crate::AgglomerateFile::digest`] of the agglomerate file the run
+    /// started from (None in runs written before it was recorded): a
+    /// finished run on another agglomerate of the same name is told apart.
+    #[serde(default)]
+    pub agglomerate_digest: Option<String>,
 }
 
 fn unit() -> f64 {
@@ -396,7 +401,7 @@ mod tests {
 
     #[test]
     fn recorded_configs_compare_as_values_whatever_their_formatting() {
-        let r = RunConfigRecord { agglomerate: "a/G1.h5".into(), ad: 133.0, da_over_rg0: 0.0, x0: 0.12075036270884143, grid: 24, t_end: 6.0, young: 200000.0, blob_radius: 1.0, secondary_forces: crate::SecondaryForces::NONE, relaxed: false };
+        let r = RunConfigRecord { agglomerate: "a/G1.h5".into(), ad: 133.0, da_over_rg0: 0.0, x0: 0.12075036270884143, grid: 24, t_end: 6.0, young: 200000.0, blob_radius: 1.0, secondary_forces: crate::SecondaryForces::NONE, relaxed: false, agglomerate_digest: None };
         let p = Path::new("run.h5");
         assert_eq!(RunConfigRecord::parse(p, &r.to_json()).unwrap(), r);
         // As written by builds before the serde record (format! with spaces, integers without ".0").
@@ -405,6 +410,9 @@ mod tests {
         let on = RunConfigRecord { secondary_forces: crate::SecondaryForces::ALL, ..r.clone() };
         assert_eq!(RunConfigRecord::parse(p, &on.to_json()).unwrap(), on);
         assert_ne!(on, r);
+        let digest = RunConfigRecord { agglomerate_digest: Some("0123456789abcdef".into()), ..r.clone() };
+        assert_eq!(RunConfigRecord::parse(p, &digest.to_json()).unwrap(), digest);
+        assert_ne!(digest, r, "the same file name with another content is another configuration");
         let e = RunConfigRecord::parse(p, r#"{"ad": 1}"#).unwrap_err().to_string();
         assert!(e.contains("run.h5") && e.contains("/run@config") && e.contains("missing field"), "{e}");
     }

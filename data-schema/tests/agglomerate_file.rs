@@ -50,6 +50,37 @@ fn round_trip_is_bit_exact() {
     assert_eq!(left.len(), 1, "{left:?}");
 }
 
+#[test]
+fn the_digest_follows_the_content_and_not_the_provenance() {
+    let a = sample();
+    let path = tmpdir("digest").join("a.h5");
+    a.write(&path).unwrap();
+    let b = AgglomerateFile::read(&path).unwrap();
+    assert_eq!(a.digest(), b.digest(), "written and read back");
+    assert_eq!(a.digest().len(), 16);
+    let mut p = a.clone();
+    p.provenance.version = "another build".into();
+    assert_eq!(p.digest(), a.digest(), "provenance is not content");
+    // Any one value of the particles, contacts or material changes it.
+    let edits: Vec<Box<dyn Fn(&mut AgglomerateFile)>> = vec![
+        Box::new(|f| f.position[3][1] = f64::from_bits(f.position[3][1].to_bits() ^ 1)),
+        Box::new(|f| f.velocity[0][2] += 1e-9),
+        Box::new(|f| f.radius[6] *= 1.0 + 1e-15),
+        Box::new(|f| f.origin[2] += 1),
+        Box::new(|f| f.contacts[0].rolling[0] += 1e-12),
+        Box::new(|f| f.contacts[1].alive = !f.contacts[1].alive),
+        Box::new(|f| f.material.surface_energy *= 2.0),
+        Box::new(|f| {
+            f.contacts.pop();
+        }),
+    ];
+    for (k, e) in edits.iter().enumerate() {
+        let mut c = a.clone();
+        e(&mut c);
+        assert_ne!(c.digest(), a.digest(), "edit {k}");
+    }
+}
+
 /// Write a good file, then break it with `edit` through the raw HDF5 API.
 fn broken(name: &str, edit: impl FnOnce(&hdf5::File)) -> PathBuf {
     let path = tmpdir("bad").join(format!("{name}.h5"));

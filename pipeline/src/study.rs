@@ -153,10 +153,13 @@ impl turb_agglom::stage1::Monitor for PipelineMonitor<'_> {
     }
 }
 
-/// State of a case's folder.
+/// State of a case.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum CaseState {
     Finished,
+    /// Finished, but not on this study's agglomerate or settings
+    /// ([`stale_reason`]): neither skipped nor reported; `--force` reruns it.
+    Stale,
     /// A checkpoint to resume from.
     Interrupted,
     Fresh,
@@ -164,13 +167,55 @@ pub enum CaseState {
 
 pub fn case_state(study: &Study, c: &Case) -> CaseState {
     let dir = study.case_dir(c);
-    if RunFile::read(&dir.join("run.h5")).is_ok_and(|r| r.finished) {
-        CaseState::Finished
-    } else if dir.join("checkpoint.h5").exists() {
-        CaseState::Interrupted
-    } else {
-        CaseState::Fresh
+    match RunFile::read(&dir.join("run.h5")) {
+        Ok(r) if r.finished => match stale_reason(study, c, &dir.join("run.h5"), &r) {
+            Some(_) => CaseState::Stale,
+            None => CaseState::Finished,
+        },
+        _ if dir.join("checkpoint.h5").exists() => CaseState::Interrupted,
+        _ => CaseState::Fresh,
     }
+}
+
+/// Why the finished run `run` (at `path`) of case `c` is not this study's
+/// result, if it is not: it ran on another agglomerate of the same name
+/// (its recorded [`AgglomerateFile::digest`] differs from the file the
+/// case would run on now, or it recorded none), or with another grid, end
+/// time, Ad, D_a/Rg0, E, blob radius, set of fluid forces or relaxation.
+/// Before stage 1 has made the agglomerate file, only the settings count.
+pub fn stale_reason(study: &Study, c: &Case, path: &Path, run: &RunFile) -> Option<String> {
+    let rec = match data_schema::RunConfigRecord::parse(path, &run.info.config) {
+        Ok(r) => r,
+        Err(e) => return Some(e.to_string()),
+    };
+    let cfg = run_config(study, c);
+    let agglomerate = if study.config.stage1.mode == crate::config::Stage1Mode::Files { study.agglomerate_source(&c.agglomerate).unwrap_or(cfg.agglomerate.clone()) } else { cfg.agglomerate.clone() };
+    let file = AgglomerateFile::read(&agglomerate).ok();
+    let young = cfg.young.or(file.as_ref().map(|f| f.material.young));
+    let mut differ = Vec::new();
+    let mut check = |what: &str, ran: String, now: String| {
+        if ran != now {
+            differ.push(format!("{what} {ran} (now {now})"));
+        }
+    };
+    check("grid", rec.grid.to_string(), cfg.grid.to_string());
+    check("t_end", rec.t_end.to_string(), cfg.t_end.to_string());
+    check("Ad", rec.ad.to_string(), cfg.ad.to_string());
+    if c.kind == Kind::Pair {
+        check("D_a/Rg0", rec.da_over_rg0.to_string(), cfg.da_over_rg0.to_string());
+    }
+    if let Some(y) = young {
+        check("E", rec.young.to_string(), y.to_string());
+    }
+    check("blob radius", rec.blob_radius.to_string(), cfg.blob_radius_dx().to_string());
+    check("fluid forces", format!("{:?}", rec.secondary_forces), format!("{:?}", cfg.forces));
+    check("relaxation", rec.relaxed.to_string(), cfg.relax.to_string());
+    match (&rec.agglomerate_digest, &file) {
+        (None, _) => differ.push(format!("no record of which {} it ran on (written before runs recorded it)", c.agglomerate)),
+        (Some(d), Some(f)) if *d != f.digest() => differ.push(format!("another {} (digest {d}; {} is {})", c.agglomerate, agglomerate.display(), f.digest())),
+        _ => {}
+    }
+    (!differ.is_empty()).then(|| format!("{} finished with {}", c.id, differ.join(", ")))
 }
 
 /// How far an interrupted case got: the time of its last diagnostics row
@@ -236,6 +281,11 @@ pub fn run_case(study: &Study, c: &Case, force: bool, mut progress: impl FnMut(f
     let state = case_state(study, c);
     if state == CaseState::Finished && !force {
         return CaseResult::Skipped;
+    }
+    if state == CaseState::Stale && !force {
+        let path = dir.join("run.h5");
+        let why = RunFile::read(&path).ok().and_then(|r| stale_reason(study, c, &path, &r)).unwrap_or_default();
+        return CaseResult::Failed(format!("{why}: not this study's result, kept; rerun it with --force (its results are replaced) or run the study into another --out"));
     }
     if force {
         // Clear everything but the lock.
@@ -310,7 +360,7 @@ pub fn run_cases(study: &Study, indices: &[usize], jobs: usize, force: bool, rep
                 bar.set_style(ProgressStyle::with_template("  {prefix:8} {bar:30} {msg}").unwrap());
                 bar.set_prefix(c.id.clone());
                 let state = case_state(study, c);
-                if !(state == CaseState::Finished && !force) {
+                if !(matches!(state, CaseState::Finished | CaseState::Stale) && !force) {
                     rep.say(&format!("case {} ({}, {}, Ad = {}{}): {}", c.id, c.kind, c.agglomerate, c.ad, if c.kind == Kind::Pair { format!(", D_a/Rg0 = {}", c.da_over_rg0) } else { String::new() }, if state == CaseState::Interrupted && !force { "resuming" } else { "starting" }));
                 }
                 let mut last = Instant::now();

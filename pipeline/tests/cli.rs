@@ -444,6 +444,33 @@ fn files_mode_uses_the_given_agglomerate_files() {
     assert!(RunFile::read(&out.join("cases/B.2/run.h5")).unwrap().finished);
     let r = pipeline(&["stage1", "--config", cfg.to_str().unwrap(), "--out", o]);
     assert!(text(&r).contains("already") && text(&r).contains("kept"), "{}", text(&r));
+    // Another G1 under the same name: the finished cases are not this
+    // study's results any more — not skipped, not reported, kept until
+    // --force reruns them.
+    let mut other = tiny(0.5, 100);
+    other["stage1"]["seed"] = serde_json::json!(2);
+    let r = pipeline(&["stage1", "--config", write_config(&d, &other).to_str().unwrap(), "--out", d.join("made2").to_str().unwrap()]);
+    assert_eq!(r.status.code(), Some(0), "{}", text(&r));
+    std::fs::copy(d.join("made2/agglomerates/G1.h5"), d.join("mine.h5")).unwrap();
+    let cfg = files(serde_json::json!({ "G1": "mine.h5" }));
+    let before = std::fs::read(out.join("cases/A.1/run.h5")).unwrap();
+    let r = pipeline(&["list", "--config", cfg.to_str().unwrap(), "--out", o]);
+    let t = text(&r);
+    assert!(t.contains("Stale: A.1 finished with another G1 (digest ") && t.contains("Stale: B.2 finished with another G1"), "{t}");
+    let r = pipeline(&["run", "--config", cfg.to_str().unwrap(), "--out", o]);
+    let t = text(&r);
+    assert_eq!(r.status.code(), Some(1), "{t}");
+    assert!(t.contains("case A.1: FAILED: A.1 finished with another G1") && t.contains("rerun it with --force"), "{t}");
+    assert_eq!(std::fs::read(out.join("cases/A.1/run.h5")).unwrap(), before, "a stale run is kept as it was");
+    // So are other settings: the end time.
+    let mut longer = tiny(0.75, 100);
+    longer["stage1"] = serde_json::json!({ "mode": "files", "files": { "G1": "mine.h5" } });
+    let r = pipeline(&["list", "--config", write_config(&d, &longer).to_str().unwrap(), "--out", o]);
+    assert!(text(&r).contains("t_end 0.5 (now 0.75)"), "{}", text(&r));
+    let r = pipeline(&["run", "--config", cfg.to_str().unwrap(), "--out", o, "--force"]);
+    assert_eq!(r.status.code(), Some(0), "{}", text(&r));
+    let r = pipeline(&["list", "--config", cfg.to_str().unwrap(), "--out", o]);
+    assert!(text(&r).contains("Finished") && !text(&r).contains("Stale"), "{}", text(&r));
 }
 
 /// Output into a pipe its reader has closed (`pipeline list | head -0`)

@@ -381,6 +381,7 @@ impl Simulation {
                 blob_radius,
                 secondary_forces: cfg.forces,
                 relaxed: cfg.relax,
+                agglomerate_digest: Some(file.digest()),
             }
             .to_json(),
             tool: "shear-collide".into(),
