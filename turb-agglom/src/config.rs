@@ -49,7 +49,9 @@ pub struct TurbConfig {
     pub initial_u_rms: f64,
     #[serde(default = "d::k_peak")]
     pub initial_k_peak: f64,
-    /// Spin-up duration (no particles).
+    /// Spin-up duration (no particles). Default 10: at 128³ the turbulence
+    /// is stationary after a few large-eddy times (T_L ≈ 0.92); over t =
+    /// 5–10 Re_λ = 96.6 ± 2.4 (docs/stage1-calibration.md).
     #[serde(default = "d::spinup_time")]
     pub spinup_time: f64,
     /// The spin-up's last `stats_window` time units are averaged.
@@ -71,8 +73,14 @@ pub struct TurbConfig {
     /// Sliding friction coefficient μ_f during growth (not stated by the study).
     #[serde(default = "data_schema::material::defaults::friction")]
     pub friction: f64,
-    /// Critical rolling angle θ_crit during growth (rad; not stated by the study).
-    #[serde(default = "data_schema::material::defaults::theta_crit")]
+    /// Critical rolling angle θ_crit during growth (rad; not stated by the
+    /// study). Default 0.01, calibrated (issue #17, docs/stage1-calibration.md):
+    /// rolling yields four times sooner than at the shear-flow default 0.04,
+    /// so colliding agglomerates restructure and close loops — the study's
+    /// mean coordination 3.9 — where 0.04 leaves 3.5–3.7. It lies below
+    /// the 0.02–0.06 usually quoted (`data_schema::material`), a choice the
+    /// study does not state.
+    #[serde(default = "d::theta_crit")]
     pub theta_crit: f64,
     /// Tsuji normal damping coefficient α during growth (not stated by the study).
     #[serde(default = "data_schema::material::defaults::damping")]
@@ -86,13 +94,20 @@ pub struct TurbConfig {
     /// The secondary fluid forces (METHODS §1.4; default: all four, as the study).
     #[serde(default)]
     pub forces: data_schema::SecondaryForces,
-    /// Growth duration after seeding.
+    /// Growth duration after seeding. Default 17.5, calibrated (issue #17,
+    /// docs/stage1-calibration.md): at 128³ with θ_crit = 0.01 the fit
+    /// over N ≥ 2 gives d_f = 2.06 (study 2.12 ± 0.10) and the mean
+    /// coordination over N ≥ 100 4.02 (3.9 ± 0.4) at that time, and the
+    /// agglomerates exported for G1, G2, G3 lie 0.04, 0.06, 0.22 from the
+    /// study's (N0, Rg0/d); the shipped `data/agglomerates/` are those.
     #[serde(default = "d::grow_time")]
     pub grow_time: f64,
     /// Stop the growth early once the largest agglomerate has this many particles.
     #[serde(default)]
     pub stop_at_size: Option<usize>,
-    /// Smallest agglomerate in the fractal fit.
+    /// Smallest agglomerate in the fractal fit. Default 2: all agglomerates,
+    /// as the study's Figure 1 (METHODS §2); the fit over N ≥ 20 is reported
+    /// beside it.
     #[serde(default = "d::fit_min_size")]
     pub fit_min_size: usize,
     /// Agglomerates to export: a name and either a target size (the
@@ -169,10 +184,10 @@ mod d {
         3.0
     }
     pub fn spinup_time() -> f64 {
-        20.0
+        10.0
     }
     pub fn stats_window() -> f64 {
-        10.0
+        5.0
     }
     pub fn stats_every() -> f64 {
         0.1
@@ -190,10 +205,13 @@ mod d {
         1.0
     }
     pub fn grow_time() -> f64 {
-        30.0
+        17.5
     }
     pub fn fit_min_size() -> usize {
-        5
+        2
+    }
+    pub fn theta_crit() -> f64 {
+        0.01
     }
     pub fn export() -> Vec<ExportTarget> {
         // The study's three (METHODS §2), by joint closeness in (N, Rg/d).
