@@ -240,16 +240,13 @@ fn main() -> ExitCode {
                 for (k, c) in s.cases.iter().enumerate() {
                     let state = study::case_state(&s, c);
                     let running = data_schema::lock::holder(&s.case_dir(c)).map(|h| format!(", running: {h}")).unwrap_or_default();
-                    let at = match (state, study::case_progress(&s, c)) {
-                        (study::CaseState::Interrupted, Some(t)) => format!(" at t = {t:.2} of {}{running}", s.config.stage2.t_end),
-                        (study::CaseState::Stale, _) => {
-                            let path = s.case_dir(c).join("run.h5");
-                            let why = data_schema::RunFile::read(&path).ok().and_then(|r| study::stale_reason(&s, c, &path, &r)).unwrap_or_default();
-                            format!(": {why} (--force reruns it){running}")
-                        }
-                        _ => running,
+                    let (name, at) = match &state {
+                        study::CaseState::Interrupted => ("Interrupted", study::case_progress(&s, c).map(|t| format!(" at t = {t:.2} of {}{running}", s.config.stage2.t_end)).unwrap_or(running)),
+                        study::CaseState::Stale(why) => ("Stale", format!(": {why} (--force reruns it){running}")),
+                        study::CaseState::Finished => ("Finished", running),
+                        study::CaseState::Fresh => ("Fresh", running),
                     };
-                    println!("{k:3} {:6} {:6} {} Ad = {:<6} D_a/Rg0 = {:<5} {state:?}{at}", c.id, c.kind, c.agglomerate, c.ad, c.da_over_rg0);
+                    println!("{k:3} {:6} {:6} {} Ad = {:<6} D_a/Rg0 = {:<5} {name}{at}", c.id, c.kind, c.agglomerate, c.ad, c.da_over_rg0);
                 }
                 ExitCode::SUCCESS
             }

@@ -154,12 +154,12 @@ impl turb_agglom::stage1::Monitor for PipelineMonitor<'_> {
 }
 
 /// State of a case.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub enum CaseState {
     Finished,
-    /// Finished, but not on this study's agglomerate or settings
-    /// ([`stale_reason`]): neither skipped nor reported; `--force` reruns it.
-    Stale,
+    /// Finished, but not on this study's agglomerate or settings (why:
+    /// [`stale_reason`]): neither skipped nor reported; `--force` reruns it.
+    Stale(String),
     /// A checkpoint to resume from.
     Interrupted,
     Fresh,
@@ -169,7 +169,7 @@ pub fn case_state(study: &Study, c: &Case) -> CaseState {
     let dir = study.case_dir(c);
     match RunFile::read(&dir.join("run.h5")) {
         Ok(r) if r.finished => match stale_reason(study, c, &dir.join("run.h5"), &r) {
-            Some(_) => CaseState::Stale,
+            Some(why) => CaseState::Stale(why),
             None => CaseState::Finished,
         },
         _ if dir.join("checkpoint.h5").exists() => CaseState::Interrupted,
@@ -183,7 +183,7 @@ pub fn case_state(study: &Study, c: &Case) -> CaseState {
 /// case would run on now, or it recorded none), or with another grid, end
 /// time, Ad, D_a/Rg0, E, blob radius, set of fluid forces or relaxation.
 /// Before stage 1 has made the agglomerate file, only the settings count.
-pub fn stale_reason(study: &Study, c: &Case, path: &Path, run: &RunFile) -> Option<String> {
+fn stale_reason(study: &Study, c: &Case, path: &Path, run: &RunFile) -> Option<String> {
     let rec = match data_schema::RunConfigRecord::parse(path, &run.info.config) {
         Ok(r) => r,
         Err(e) => return Some(e.to_string()),
@@ -282,9 +282,7 @@ pub fn run_case(study: &Study, c: &Case, force: bool, mut progress: impl FnMut(f
     if state == CaseState::Finished && !force {
         return CaseResult::Skipped;
     }
-    if state == CaseState::Stale && !force {
-        let path = dir.join("run.h5");
-        let why = RunFile::read(&path).ok().and_then(|r| stale_reason(study, c, &path, &r)).unwrap_or_default();
+    if let (CaseState::Stale(why), false) = (&state, force) {
         return CaseResult::Failed(format!("{why}: not this study's result, kept; rerun it with --force (its results are replaced) or run the study into another --out"));
     }
     if force {
@@ -360,7 +358,7 @@ pub fn run_cases(study: &Study, indices: &[usize], jobs: usize, force: bool, rep
                 bar.set_style(ProgressStyle::with_template("  {prefix:8} {bar:30} {msg}").unwrap());
                 bar.set_prefix(c.id.clone());
                 let state = case_state(study, c);
-                if !(matches!(state, CaseState::Finished | CaseState::Stale) && !force) {
+                if !(matches!(state, CaseState::Finished | CaseState::Stale(_)) && !force) {
                     rep.say(&format!("case {} ({}, {}, Ad = {}{}): {}", c.id, c.kind, c.agglomerate, c.ad, if c.kind == Kind::Pair { format!(", D_a/Rg0 = {}", c.da_over_rg0) } else { String::new() }, if state == CaseState::Interrupted && !force { "resuming" } else { "starting" }));
                 }
                 let mut last = Instant::now();
