@@ -170,6 +170,10 @@ pub struct RunConfigRecord {
     pub t_end: f64,
     /// Young's modulus actually used.
     pub young: f64,
+    /// Critical rolling angle θ_crit actually used (None in runs written
+    /// before it was recorded: those rolled at the agglomerate file's).
+    #[serde(default)]
+    pub theta_crit: Option<f64>,
     /// Blob radius of the coupling in units of Δx (runs written before it
     /// was recorded used Δx).
     #[serde(default = "unit")]
@@ -401,7 +405,7 @@ mod tests {
 
     #[test]
     fn recorded_configs_compare_as_values_whatever_their_formatting() {
-        let r = RunConfigRecord { agglomerate: "a/G1.h5".into(), ad: 133.0, da_over_rg0: 0.0, x0: 0.12075036270884143, grid: 24, t_end: 6.0, young: 200000.0, blob_radius: 1.0, secondary_forces: crate::SecondaryForces::NONE, relaxed: false, agglomerate_digest: None };
+        let r = RunConfigRecord { agglomerate: "a/G1.h5".into(), ad: 133.0, da_over_rg0: 0.0, x0: 0.12075036270884143, grid: 24, t_end: 6.0, young: 200000.0, theta_crit: None, blob_radius: 1.0, secondary_forces: crate::SecondaryForces::NONE, relaxed: false, agglomerate_digest: None };
         let p = Path::new("run.h5");
         assert_eq!(RunConfigRecord::parse(p, &r.to_json()).unwrap(), r);
         // As written by builds before the serde record (format! with spaces, integers without ".0").

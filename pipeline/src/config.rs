@@ -155,6 +155,11 @@ pub struct Stage2 {
     /// agglomerate file's; METHODS §1.3 asks for the outcomes at E/4 and 4E).
     #[serde(default)]
     pub young: Option<f64>,
+    /// Critical rolling angle θ_crit (rad) of the particles in every case
+    /// (default: the agglomerate file's — the shipped grown agglomerates
+    /// carry their growth's 0.01, the synthetic ones METHODS §1.3's 0.04).
+    #[serde(default)]
+    pub theta_crit: Option<f64>,
 }
 
 /// What the report draws.
@@ -242,6 +247,9 @@ impl Study {
         }
         if let Some(e) = s2.young.filter(|e| !(*e > 0.0 && e.is_finite())) {
             return Err(err(path, "stage2.young", format!("expected a positive number, found {e}")));
+        }
+        if let Some(t) = s2.theta_crit.filter(|t| !(*t > 0.0 && *t < std::f64::consts::FRAC_PI_2)) {
+            return Err(err(path, "stage2.theta_crit", format!("expected an angle in (0, π/2) rad, found {t}")));
         }
         if let Some(t) = s2.field_times.iter().find(|t| !(**t >= 0.0 && **t <= s2.t_end)) {
             return Err(err(path, "stage2.field_times", format!("{t} is outside 0..t_end = {}", s2.t_end)));

@@ -181,7 +181,7 @@ pub fn case_state(study: &Study, c: &Case) -> CaseState {
 /// result, if it is not: it ran on another agglomerate of the same name
 /// (its recorded [`AgglomerateFile::digest`] differs from the file the
 /// case would run on now, or it recorded none), or with another grid, end
-/// time, Ad, D_a/Rg0, E, blob radius, set of fluid forces or relaxation.
+/// time, Ad, D_a/Rg0, E, θ_crit, blob radius, set of fluid forces or relaxation.
 /// Before stage 1 has made the agglomerate file, only the settings count.
 fn stale_reason(study: &Study, c: &Case, path: &Path, run: &RunFile) -> Option<String> {
     let rec = match data_schema::RunConfigRecord::parse(path, &run.info.config) {
@@ -206,6 +206,11 @@ fn stale_reason(study: &Study, c: &Case, path: &Path, run: &RunFile) -> Option<S
     }
     if let Some(y) = young {
         check("E", rec.young.to_string(), y.to_string());
+    }
+    // Runs written before θ_crit was recorded rolled at the file's.
+    if let Some(t) = cfg.theta_crit.or(file.as_ref().map(|f| f.material.theta_crit)) {
+        let ran = rec.theta_crit.or(file.as_ref().map(|f| f.material.theta_crit));
+        check("θ_crit", ran.map_or("the agglomerate file's".into(), |r| r.to_string()), t.to_string());
     }
     check("blob radius", rec.blob_radius.to_string(), cfg.blob_radius_dx().to_string());
     check("fluid forces", format!("{:?}", rec.secondary_forces), format!("{:?}", cfg.forces));
@@ -243,6 +248,7 @@ pub fn run_config(study: &Study, c: &Case) -> RunConfig {
         field_times: if s2.field_times.is_empty() { vec![s2.t_end] } else { s2.field_times.clone() },
         out: study.case_dir(c),
         young: s2.young,
+        theta_crit: s2.theta_crit,
         blob_radius: s2.blob_radius,
         forces: s2.forces,
         relax: s2.relax,

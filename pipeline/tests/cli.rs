@@ -80,6 +80,7 @@ fn config_errors_exit_2_before_any_work_and_name_the_field() {
         ("forces", serde_json::json!({"stage2": {"forces": {"lift": true}}}), "unknown field `lift`"),
         ("coordination", serde_json::json!({"stage1": {"coordination": 6.5}}), "stage1.coordination: expected 0 < C < 6"),
         ("young", serde_json::json!({"stage2": {"young": -5e4}}), "stage2.young: expected a positive number, found -50000"),
+        ("theta_crit", serde_json::json!({"stage2": {"theta_crit": 2.0}}), "stage2.theta_crit: expected an angle in (0, π/2) rad, found 2"),
     ];
     for (what, patch, expect) in bad {
         let mut v = tiny(1.0, 100);
@@ -488,21 +489,29 @@ fn a_closed_output_pipe_ends_the_process_quietly() {
     assert_eq!(o.status.signal(), Some(libc::SIGPIPE), "{:?} {err}", o.status);
 }
 
-/// `stage2.young` sets E in every case (METHODS §1.3's E/4 and 4E runs) and
-/// the run file records it.
+/// `stage2.young` and `stage2.theta_crit` set E and θ_crit in every case
+/// (METHODS §1.3's E/4 and 4E runs; the stage-2 contact material), the run
+/// file records both, and a finished run at another θ_crit is stale.
 #[test]
-fn stage2_young_sets_every_cases_modulus() {
+fn stage2_young_and_theta_crit_set_every_cases_material() {
     let d = scratch("young");
     let mut v = tiny(0.1, 100);
     v["select"] = serde_json::json!(["A.1"]);
     v["stage2"]["young"] = serde_json::json!(5e4);
+    v["stage2"]["theta_crit"] = serde_json::json!(0.03);
     let cfg = write_config(&d, &v);
     let out = d.join("out");
     let r = pipeline(&["run", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert_eq!(r.status.code(), Some(0), "{}", text(&r));
     let path = out.join("cases/A.1/run.h5");
     let run = RunFile::read(&path).unwrap();
-    assert_eq!(data_schema::RunConfigRecord::parse(&path, &run.info.config).unwrap().young, 5e4);
+    let rec = data_schema::RunConfigRecord::parse(&path, &run.info.config).unwrap();
+    assert_eq!((rec.young, rec.theta_crit), (5e4, Some(0.03)));
+    v["stage2"]["theta_crit"] = serde_json::json!(0.02);
+    let cfg = write_config(&d, &v);
+    let r = pipeline(&["list", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let t = text(&r);
+    assert!(t.contains("θ_crit 0.03 (now 0.02)"), "{t}");
 }
 
 /// `pipeline estimate` probes each kind of case (single or pair, per

@@ -74,6 +74,7 @@ fn main() {
                         field_times: vec![],
                         out,
                         young: None,
+                        theta_crit: None,
                         blob_radius,
                         forces,
                         relax: true,

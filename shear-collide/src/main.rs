@@ -91,6 +91,9 @@ struct Common {
     /// Young's modulus override (default: the agglomerate file's).
     #[arg(long)]
     young: Option<f64>,
+    /// Critical rolling angle θ_crit in rad (METHODS §1.3; default: the agglomerate file's, the material it was grown or built with).
+    #[arg(long)]
+    theta_crit: Option<f64>,
     /// Blob radius of the particle–fluid coupling, in units of Δx (METHODS §3; default: 6 at 128³, the same length on other grids, so ε > 0.9 at the study's agglomerates).
     #[arg(long)]
     blob_radius: Option<f64>,
@@ -140,6 +143,9 @@ fn config(c: Common, kind: Kind, da: f64, x0: Option<f64>, x0_offset: Option<f64
     if kind == Kind::Pair && !(da > 0.0) {
         return Err(format!("--da-over-rg0 must be > 0, found {da}"));
     }
+    if let Some(t) = c.theta_crit.filter(|t| !(*t > 0.0 && *t < std::f64::consts::FRAC_PI_2)) {
+        return Err(format!("--theta-crit must be in (0, π/2) rad, found {t}"));
+    }
     let field_times = if c.field_times.is_empty() { vec![c.t_end] } else { c.field_times };
     let control = Control { checkpoint_every: c.checkpoint_every, resume: c.resume, force: c.force };
     Ok((RunConfig {
@@ -158,6 +164,7 @@ fn config(c: Common, kind: Kind, da: f64, x0: Option<f64>, x0_offset: Option<f64
         field_times,
         out: c.out,
         young: c.young,
+        theta_crit: c.theta_crit,
         blob_radius: c.blob_radius,
         forces: c.forces,
         relax: !c.no_relax,

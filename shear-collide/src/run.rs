@@ -166,6 +166,10 @@ pub struct RunConfig {
     /// Young's modulus override (None: the agglomerate file's).
     #[serde(default)]
     pub young: Option<f64>,
+    /// Critical rolling angle θ_crit override (METHODS §1.3; None: the
+    /// agglomerate file's, i.e. the material it was grown or built with).
+    #[serde(default)]
+    pub theta_crit: Option<f64>,
     /// Blob radius of the coupling in units of Δx (METHODS §3); None:
     /// [`defaults::blob_radius`] of the grid ([`RunConfig::blob_radius_dx`]).
     #[serde(default)]
@@ -300,7 +304,10 @@ impl Simulation {
         if !(cfg.ad > 0.0) {
             return Err(RunError::Input(format!("Ad must be > 0, found {}", cfg.ad)));
         }
-        let material = data_schema::Material { surface_energy: gamma, young: cfg.young.unwrap_or(file.material.young), ..file.material };
+        if let Some(t) = cfg.theta_crit.filter(|t| !(*t > 0.0 && *t < std::f64::consts::FRAC_PI_2)) {
+            return Err(RunError::Input(format!("θ_crit must be in (0, π/2) rad, found {t}")));
+        }
+        let material = data_schema::Material { surface_energy: gamma, young: cfg.young.unwrap_or(file.material.young), theta_crit: cfg.theta_crit.unwrap_or(file.material.theta_crit), ..file.material };
         let model = ContactModel::new(material);
         let collision_dt = Exchange::collision_dt(&model, 2.0 * cfg.flow.wall_speed);
         // The principal axes along x, y, z (METHODS §4), so the set-up does
@@ -378,6 +385,7 @@ impl Simulation {
                 grid: cfg.grid as u32,
                 t_end: cfg.t_end,
                 young: material.young,
+                theta_crit: Some(material.theta_crit),
                 blob_radius,
                 secondary_forces: cfg.forces,
                 relaxed: cfg.relax,
@@ -693,6 +701,12 @@ impl Simulation {
         let run_path = sim.cfg.out.join("run.h5");
         let recorded = RunConfigRecord::parse(&run_path, &run.info.config).map_err(|e| RunError::Input(e.to_string()))?;
         let this = RunConfigRecord::parse(&run_path, &sim.record.info.config).expect("written by this build");
+        // A checkpoint written before θ_crit was recorded rolled at the
+        // agglomerate file's, which is this run's when it sets none.
+        let recorded = match (recorded.theta_crit, sim.cfg.theta_crit) {
+            (None, None) => RunConfigRecord { theta_crit: this.theta_crit, ..recorded },
+            _ => recorded,
+        };
         if recorded != this || run.info.case != sim.record.info.case || run.info.kind != sim.record.info.kind {
             return Err(RunError::Input(format!(
                 "{}: the checkpoint was written by another configuration ({} {} {:?}) than this one ({} {} {:?})",

@@ -32,6 +32,9 @@ fn bad_arguments_exit_with_status_2_and_say_why() {
     let (code, text) = run(&["pair", "--ad", "300", "--agglomerate", "x.h5", "--da-over-rg0=-1", "--out", out]);
     assert_eq!(code, 2);
     assert!(text.contains("--da-over-rg0 must be > 0"), "{text}");
+    let (code, text) = run(&["single", "--ad", "300", "--agglomerate", "x.h5", "--theta-crit", "0", "--out", out]);
+    assert_eq!(code, 2);
+    assert!(text.contains("--theta-crit must be in (0, π/2) rad, found 0"), "{text}");
     let cases = concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/cases.json");
     let (code, text) = run(&["case", "--id", "B.99", "--cases", cases, "--agglomerates", out, "--out", out]);
     assert_eq!(code, 2);

@@ -54,6 +54,7 @@ fn config(kind: Kind, agg: PathBuf, out: PathBuf, t_end: f64) -> RunConfig {
         field_times: vec![],
         out,
         young: None,
+        theta_crit: None,
         blob_radius: None,
         forces: Default::default(),
         relax: true,
@@ -183,17 +184,38 @@ fn resume_after_an_interruption_is_bitwise_identical() {
     }
     b.write_checkpoint().unwrap();
     drop(b);
+    // The same checkpoint as written by a build that did not record θ_crit
+    // (a copy whose run file's record lacks it): it rolled at the file's
+    // θ_crit, so it resumes without an override and not with one.
+    let dir_c = tmp("resume-c");
+    for f in ["run.h5", "checkpoint.h5"] {
+        std::fs::copy(dir_b.join(f), dir_c.join(f)).unwrap();
+    }
+    let run_c = dir_c.join("run.h5");
+    let mut old = data_schema::RunFile::read(&run_c).unwrap();
+    let mut rec = data_schema::RunConfigRecord::parse(&run_c, &old.info.config).unwrap();
+    assert_eq!(rec.theta_crit, Some(Material::default().theta_crit), "the file's θ_crit is recorded");
+    rec.theta_crit = None;
+    old.info.config = rec.to_json().replace(",\"theta_crit\":null", "");
+    assert!(!old.info.config.contains("theta_crit"));
+    old.write(&run_c).unwrap();
+    let cfg_c = RunConfig { out: dir_c.clone(), ..cfg_b.clone() };
+    assert!(Simulation::resume(RunConfig { theta_crit: Some(0.02), ..cfg_c.clone() }).is_err(), "another θ_crit refuses");
+    let mut c = Simulation::resume(cfg_c).unwrap();
+    c.run(0, |_| {}).unwrap();
     let mut b = Simulation::resume(cfg_b).unwrap();
     b.run(0, |_| {}).unwrap();
-    assert_eq!(a.flow.step, b.flow.step);
-    for c in 0..3 {
-        assert!(a.flow.u[c].iter().zip(&b.flow.u[c]).all(|(x, y)| x.to_bits() == y.to_bits()), "fluid component {c}");
+    for r in [&b, &c] {
+        assert_eq!(a.flow.step, r.flow.step);
+        for k in 0..3 {
+            assert!(a.flow.u[k].iter().zip(&r.flow.u[k]).all(|(x, y)| x.to_bits() == y.to_bits()), "fluid component {k}");
+        }
+        assert!(a.flow.p.iter().zip(&r.flow.p).all(|(x, y)| x.to_bits() == y.to_bits()), "pressure");
+        assert_eq!(a.dem.particles.pos, r.dem.particles.pos);
+        assert_eq!(a.dem.particles.vel, r.dem.particles.vel);
+        assert_eq!(a.dem.live_contacts(), r.dem.live_contacts());
+        assert_eq!(a.record.global, r.record.global, "diagnostics continue seamlessly");
     }
-    assert!(a.flow.p.iter().zip(&b.flow.p).all(|(x, y)| x.to_bits() == y.to_bits()), "pressure");
-    assert_eq!(a.dem.particles.pos, b.dem.particles.pos);
-    assert_eq!(a.dem.particles.vel, b.dem.particles.vel);
-    assert_eq!(a.dem.live_contacts(), b.dem.live_contacts());
-    assert_eq!(a.record.global, b.record.global, "diagnostics continue seamlessly");
     // A different configuration refuses to resume from this checkpoint.
     let mut other = config(Kind::Pair, agg, dir_b.clone(), 0.3);
     other.ad = 700.0;
