@@ -55,12 +55,16 @@ enum Cmd {
         #[command(flatten)]
         target: Target,
     },
-    /// One case by its index in `pipeline list` (what a Slurm array task runs)
+    /// One case by its index in `pipeline list` (what a Slurm array task runs) or by its id
     Case {
         #[command(flatten)]
         target: Target,
+        /// Index of the case in `pipeline list` (the Slurm array index)
+        #[arg(long, required_unless_present = "id", conflicts_with = "id")]
+        index: Option<usize>,
+        /// The case's id instead, e.g. B.10 (one of the config's selected cases)
         #[arg(long)]
-        index: usize,
+        id: Option<String>,
         #[arg(long)]
         force: bool,
     },
@@ -204,15 +208,27 @@ fn main() -> ExitCode {
             }
             Err(c) => c,
         },
-        Cmd::Case { target, index, force } => {
+        Cmd::Case { target, index, id, force } => {
             let s = match load(&target) {
                 Ok(s) => s,
                 Err(c) => return c,
             };
-            if index >= s.cases.len() {
-                eprintln!("pipeline: --index {index}: the config selects {} case(s) (indices 0 to {})", s.cases.len(), s.cases.len().saturating_sub(1));
-                return ExitCode::from(2);
-            }
+            let index = match (index, id) {
+                (Some(i), _) if i >= s.cases.len() => {
+                    eprintln!("pipeline: --index {i}: the config selects {} case(s) (indices 0 to {})", s.cases.len(), s.cases.len().saturating_sub(1));
+                    return ExitCode::from(2);
+                }
+                (Some(i), _) => i,
+                (None, Some(id)) => match s.cases.iter().position(|c| c.id == id) {
+                    Some(i) => i,
+                    None => {
+                        let ids: Vec<&str> = s.cases.iter().map(|c| c.id.as_str()).collect();
+                        eprintln!("pipeline: --id {id}: not one of the config's selected cases ({})", ids.join(", "));
+                        return ExitCode::from(2);
+                    }
+                },
+                (None, None) => unreachable!("clap requires --index or --id"),
+            };
             let missing: Vec<&String> = s.agglomerates.keys().filter(|g| !s.agglomerate_dir().join(format!("{g}.h5")).exists()).collect();
             if !missing.is_empty() {
                 return fail(format!("agglomerate file(s) {missing:?} missing in {}: run `pipeline stage1` first", s.agglomerate_dir().display()));

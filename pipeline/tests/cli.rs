@@ -302,8 +302,12 @@ fn a_warned_slurm_task_checkpoints_requeues_itself_and_finishes_as_if_uninterrup
     // The requeued job runs the script again and finishes the case.
     let o = task(1).wait_with_output().unwrap();
     assert!(o.status.success() && text(&o).contains("(resumed)"), "{}", text(&o));
-    // An uninterrupted task gives the same run.
-    for args in [&["stage1", "--config", c, "--out", local.to_str().unwrap()][..], &["case", "--config", c, "--out", local.to_str().unwrap(), "--index", "1"]] {
+    // An uninterrupted task gives the same run (the case named by its id
+    // instead of its index: the same case).
+    let r = pipeline(&["case", "--config", c, "--out", local.to_str().unwrap(), "--id", "Z.9"]);
+    assert_eq!(r.status.code(), Some(2), "{}", text(&r));
+    assert!(text(&r).contains("--id Z.9: not one of the config's selected cases (A.1, B.2)"), "{}", text(&r));
+    for args in [&["stage1", "--config", c, "--out", local.to_str().unwrap()][..], &["case", "--config", c, "--out", local.to_str().unwrap(), "--id", "B.2"]] {
         let r = pipeline(args);
         assert_eq!(r.status.code(), Some(0), "{}", text(&r));
     }
