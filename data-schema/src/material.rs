@@ -99,6 +99,13 @@ impl Default for Material {
 }
 
 impl Material {
+    /// Whether `theta` is a critical rolling angle a run may set for its
+    /// cases (`stage2.theta_crit`, `--theta-crit`): an angle in (0, π/2) rad
+    /// (false for NaN). The one bound of that override.
+    pub fn theta_crit_override_ok(theta: f64) -> bool {
+        theta > 0.0 && theta < std::f64::consts::FRAC_PI_2
+    }
+
     /// The attribute names used in files, in a fixed order, with their values.
     pub fn fields(&self) -> [(&'static str, f64); 9] {
         [
@@ -178,6 +185,14 @@ impl Material {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_theta_crit_override_is_an_angle_between_0_and_a_right_angle() {
+        assert!(Material::theta_crit_override_ok(0.01) && Material::theta_crit_override_ok(0.04));
+        for bad in [0.0, -0.01, std::f64::consts::FRAC_PI_2, 2.0, f64::NAN, f64::INFINITY] {
+            assert!(!Material::theta_crit_override_ok(bad), "{bad}");
+        }
+    }
 
     #[test]
     fn default_material_is_valid_and_json_round_trips() {

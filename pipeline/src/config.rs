@@ -248,7 +248,7 @@ impl Study {
         if let Some(e) = s2.young.filter(|e| !(*e > 0.0 && e.is_finite())) {
             return Err(err(path, "stage2.young", format!("expected a positive number, found {e}")));
         }
-        if let Some(t) = s2.theta_crit.filter(|t| !(*t > 0.0 && *t < std::f64::consts::FRAC_PI_2)) {
+        if let Some(t) = s2.theta_crit.filter(|t| !data_schema::Material::theta_crit_override_ok(*t)) {
             return Err(err(path, "stage2.theta_crit", format!("expected an angle in (0, π/2) rad, found {t}")));
         }
         if let Some(t) = s2.field_times.iter().find(|t| !(**t >= 0.0 && **t <= s2.t_end)) {

@@ -143,7 +143,7 @@ fn config(c: Common, kind: Kind, da: f64, x0: Option<f64>, x0_offset: Option<f64
     if kind == Kind::Pair && !(da > 0.0) {
         return Err(format!("--da-over-rg0 must be > 0, found {da}"));
     }
-    if let Some(t) = c.theta_crit.filter(|t| !(*t > 0.0 && *t < std::f64::consts::FRAC_PI_2)) {
+    if let Some(t) = c.theta_crit.filter(|t| !data_schema::Material::theta_crit_override_ok(*t)) {
         return Err(format!("--theta-crit must be in (0, π/2) rad, found {t}"));
     }
     let field_times = if c.field_times.is_empty() { vec![c.t_end] } else { c.field_times };

@@ -304,7 +304,7 @@ impl Simulation {
         if !(cfg.ad > 0.0) {
             return Err(RunError::Input(format!("Ad must be > 0, found {}", cfg.ad)));
         }
-        if let Some(t) = cfg.theta_crit.filter(|t| !(*t > 0.0 && *t < std::f64::consts::FRAC_PI_2)) {
+        if let Some(t) = cfg.theta_crit.filter(|t| !data_schema::Material::theta_crit_override_ok(*t)) {
             return Err(RunError::Input(format!("θ_crit must be in (0, π/2) rad, found {t}")));
         }
         let material = data_schema::Material { surface_energy: gamma, young: cfg.young.unwrap_or(file.material.young), theta_crit: cfg.theta_crit.unwrap_or(file.material.theta_crit), ..file.material };
