@@ -12,6 +12,10 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
+/// Seconds between the plain progress lines of a running case when stderr
+/// is not a terminal (a log file, Slurm output), where the bars are hidden.
+pub const PROGRESS_LINE_SECONDS: f64 = 60.0;
+
 /// Messages to the user: through the progress display on a terminal, as
 /// plain lines otherwise (logs, Slurm output).
 pub struct Reporter {
@@ -24,6 +28,11 @@ impl Reporter {
         let tty = std::io::stderr().is_terminal();
         let multi = MultiProgress::with_draw_target(if tty { ProgressDrawTarget::stderr() } else { ProgressDrawTarget::hidden() });
         Reporter { multi, tty }
+    }
+
+    /// Whether stderr is a terminal (bars) or not (plain lines).
+    pub fn is_tty(&self) -> bool {
+        self.tty
     }
 
     pub fn say(&self, msg: &str) {
@@ -367,11 +376,18 @@ pub fn run_cases(study: &Study, indices: &[usize], jobs: usize, force: bool, rep
                 if !(matches!(state, CaseState::Finished | CaseState::Stale(_)) && !force) {
                     rep.say(&format!("case {} ({}, {}, Ad = {}{}): {}", c.id, c.kind, c.agglomerate, c.ad, if c.kind == Kind::Pair { format!(", D_a/Rg0 = {}", c.da_over_rg0) } else { String::new() }, if state == CaseState::Interrupted && !force { "resuming" } else { "starting" }));
                 }
-                let mut last = Instant::now();
+                let (mut last, case_start) = (Instant::now(), Instant::now());
+                let mut t_first: Option<f64> = None;
                 let r = run_case(study, c, force, |t, t_end| {
-                    if last.elapsed().as_millis() > 200 {
-                        bar.set_position((1000.0 * t / t_end) as u64);
-                        bar.set_message(format!("t = {t:.2}/{t_end}"));
+                    let t0 = *t_first.get_or_insert(t);
+                    if rep.is_tty() {
+                        if last.elapsed().as_millis() > 200 {
+                            bar.set_position((1000.0 * t / t_end) as u64);
+                            bar.set_message(format!("t = {t:.2}/{t_end}"));
+                            last = Instant::now();
+                        }
+                    } else if last.elapsed().as_secs_f64() >= PROGRESS_LINE_SECONDS {
+                        rep.say(&progress_line(&c.id, t, t0, t_end, case_start.elapsed().as_secs_f64()));
                         last = Instant::now();
                     }
                 });
@@ -394,6 +410,15 @@ pub fn run_cases(study: &Study, indices: &[usize], jobs: usize, force: bool, rep
     let mut r = results.into_inner().unwrap();
     r.sort_by_key(|x| x.0);
     r
+}
+
+/// One plain progress line of a running case: simulated time, the share
+/// done, the rate of this process (a resumed case started at `t0`) and the
+/// time left at that rate.
+pub fn progress_line(id: &str, t: f64, t0: f64, t_end: f64, wall: f64) -> String {
+    let rate = if wall > 0.0 { (t - t0) / wall } else { 0.0 };
+    let eta = if rate > 0.0 { format!("{:.0} s left", (t_end - t).max(0.0) / rate) } else { "time left unknown".to_string() };
+    format!("case {id}: t = {t:.2}/{t_end} ({:.0} %), {:.1} time units per wall hour, {eta}", 100.0 * t / t_end, rate * 3600.0)
 }
 
 /// Measure the seconds per step of this machine for the study's grid: a
@@ -442,4 +467,16 @@ pub fn finished_runs(study: &Study) -> Vec<PathBuf> {
 
 pub fn rel(base: &Path, p: &Path) -> String {
     p.strip_prefix(base).unwrap_or(p).display().to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::progress_line;
+
+    #[test]
+    fn progress_line_gives_rate_and_time_left_of_this_process() {
+        // Resumed at t = 4; 6 time units in 600 s: 0.01 per s, 20 left → 2000 s.
+        assert_eq!(progress_line("B.1", 10.0, 4.0, 30.0, 600.0), "case B.1: t = 10.00/30 (33 %), 36.0 time units per wall hour, 2000 s left");
+        assert_eq!(progress_line("A.4", 0.0, 0.0, 30.0, 0.0), "case A.4: t = 0.00/30 (0 %), 0.0 time units per wall hour, time left unknown");
+    }
 }
