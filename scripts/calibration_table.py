@@ -28,7 +28,7 @@ def load(out):
         sys.exit(f"{path}: not JSON ({e})")
     if "pairs" not in data:
         sys.exit(f"{path}: no 'pairs' array (expected the output of `postproc compare`)")
-    return {p["case"]: p for p in data["pairs"]}
+    return {p["case"]: p for p in data["pairs"]}, {p["case"]: p for p in data.get("singles", [])}
 
 
 def cell(p):
@@ -49,7 +49,9 @@ def main():
     args = sys.argv[1:]
     if not args or any("=" not in a for a in args):
         sys.exit(__doc__)
-    runs = [(a.split("=", 1)[0], load(a.split("=", 1)[1])) for a in args]
+    # The last '=' separates label and directory (labels such as "E = 2e5").
+    loaded = [(a.rsplit("=", 1)[0].strip(), load(a.rsplit("=", 1)[1])) for a in args]
+    runs = [(label, pairs) for label, (pairs, _) in loaded]
     cases = [c for c, p in runs[0][1].items() if p.get("published")]
     published = {c: runs[0][1][c] for c in cases}
     # Ad and D_a/Rg0 of every case from the repository's case table.
@@ -72,6 +74,19 @@ def main():
         ok = sum(1 for c in done if p[c].get("matches"))
         ok_common = sum(1 for c in common if p[c].get("matches"))
         print(f"| {label} | {ok} / {len(done)} | {ok_common} / {len(common)} |")
+    # Single runs: the reference's words beside each campaign's fragments.
+    singles = sorted({c for _, (_, s) in loaded for c, p in s.items() if p.get("published")}, key=lambda c: int(c.split(".")[1]))
+    if singles:
+        print()
+        print("| single case | study | " + " | ".join(l for l, _ in loaded) + " |")
+        print("|---|---|" + "---|" * len(loaded))
+        for c in singles:
+            ref = next(s[c]["published"] for _, (_, s) in loaded if c in s)
+            cells = []
+            for _, (_, s) in loaded:
+                p = s.get(c)
+                cells.append("—" if p is None else f"{p['fragments']} fragment(s): {' + '.join(str(x) for x in p['sizes'])}" + (f", {p['lone']} lone" if p.get("lone") else ""))
+            print(f"| {c} | {ref} | " + " | ".join(cells) + " |")
 
 
 if __name__ == "__main__":
