@@ -41,6 +41,8 @@ def cell(p):
     cap = [p.get("captured_from_0"), p.get("captured_from_1")]
     if any(c for c in cap if c):
         extra.append(f"captured {cap[0] or 0}/{cap[1] or 0}")
+    if p.get("merged"):
+        extra.append("one agglomerate " + ", ".join(f"{a:.1f}–{b:.1f}" for a, b in p["merged"]))
     mark = " ✓" if p.get("matches") else ""
     return f"{SHORT.get(p['computed'], p['computed'])} {sizes}{' (' + ', '.join(extra) + ')' if extra else ''}{mark}"
 

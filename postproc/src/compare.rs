@@ -92,6 +92,8 @@ pub struct PairComparison {
     pub note: String,
     /// Whether the outcomes agree (None when either side is missing).
     pub matches: Option<bool>,
+    /// When the two computed agglomerates were one ([`crate::runs::merged_intervals`]; empty without a run).
+    pub merged: Vec<[f64; 2]>,
 }
 
 /// One single case: computed beside what the study says.
@@ -197,6 +199,8 @@ pub struct PairResult {
     pub ad: f64,
     pub da_over_rg0: f64,
     pub classification: Classification,
+    /// When the two were one agglomerate ([`crate::runs::merged_intervals`]).
+    pub merged: Vec<[f64; 2]>,
 }
 
 /// The agglomerate name of a run: the stem of the agglomerate file it
@@ -238,6 +242,7 @@ pub fn compare(reference: &Reference, pairs: &[PairResult], singles: &[(String, 
                     (Some(a), Some(b)) => Some(a == b),
                     _ => None,
                 },
+                merged: run.map(|r| r.merged.clone()).unwrap_or_default(),
             }
         })
         .collect();
@@ -267,7 +272,7 @@ pub fn compare_runs(reference: &Reference, runs: &[Run]) -> Comparison {
     let pairs: Vec<PairResult> = runs
         .iter()
         .filter(|r| r.is_pair())
-        .map(|r| PairResult { case: r.name(), agglomerate: agglomerate_name(r), ad: r.file.info.ad, da_over_rg0: r.file.info.da_over_rg0, classification: r.classify() })
+        .map(|r| PairResult { case: r.name(), agglomerate: agglomerate_name(r), ad: r.file.info.ad, da_over_rg0: r.file.info.da_over_rg0, classification: r.classify(), merged: crate::runs::merged_intervals(&r.file.global) })
         .collect();
     let singles: Vec<(String, f64, Classification)> = runs.iter().filter(|r| !r.is_pair()).map(|r| (r.name(), r.file.info.ad, r.classify())).collect();
     let mut c = compare(reference, &pairs, &singles);
@@ -311,7 +316,7 @@ fn markdown(head: &[&str], rows: &[Vec<String>]) -> String {
     s
 }
 
-const PAIR_HEAD: [&str; 13] = ["case", "agglomerate", "Ad", "Da_over_Rg0", "computed", "computed_sizes", "lone", "captured_from_0", "captured_from_1", "published", "published_sizes", "matches", "note"];
+const PAIR_HEAD: [&str; 14] = ["case", "agglomerate", "Ad", "Da_over_Rg0", "computed", "computed_sizes", "lone", "captured_from_0", "captured_from_1", "published", "published_sizes", "matches", "note", "merged_intervals"];
 const SINGLE_HEAD: [&str; 6] = ["case", "Ad", "fragments", "lone", "sizes", "published"];
 const COUNT_HEAD: [&str; 3] = ["agglomerate", "compared", "matching"];
 const A4_HEAD: [&str; 3] = ["quantity", "computed", "published"];
@@ -340,6 +345,7 @@ impl Comparison {
                     sizes(&r.published_sizes),
                     matches.into(),
                     r.note.clone(),
+                    crate::runs::intervals_text(&r.merged),
                 ]
             })
             .collect()
@@ -425,7 +431,7 @@ mod tests {
     }
 
     fn pair(case: &str, agg: &str, labels: &[i64]) -> PairResult {
-        PairResult { case: case.into(), agglomerate: agg.into(), ad: 333.0, da_over_rg0: 0.52, classification: state(labels) }
+        PairResult { case: case.into(), agglomerate: agg.into(), ad: 333.0, da_over_rg0: 0.52, classification: state(labels), merged: vec![[5.0, 16.0], [24.0, 30.0]] }
     }
 
     #[test]
@@ -457,6 +463,9 @@ mod tests {
         assert!(csv.contains("B.13,G2,333,0.52,bounce,4 4,0,0,0,no reference entry,,,"), "{csv}");
         assert!(csv.contains("B.10,G1,333,0.52,merger,8,0,,,bounce,350 305,no,"), "{csv}");
         assert!(c.markdown().contains("| B.2 | G1 |"));
+        // When the computed pair was one agglomerate, in the last column.
+        assert!(csv.contains("B.2,G1,333,0.52,merger,8,0,,,merger,656,yes,,5.0-16.0 24.0-30.0\n"), "{csv}");
+        assert!(csv.contains(",a note,\n"), "no run, no intervals: {csv}");
         assert!(c.singles_csv().contains("A.7,100,2,0,2 2,no reference entry"));
         // A note with commas stays one cell.
         let mut r2 = r.clone();

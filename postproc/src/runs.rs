@@ -240,6 +240,9 @@ pub struct CaseRow {
     pub final_time: f64,
     #[serde(flatten)]
     pub classification: Classification,
+    /// Pair runs: the intervals over which the two were one agglomerate
+    /// ([`merged_intervals`]); empty for single runs.
+    pub merged: Vec<[f64; 2]>,
     pub path: String,
 }
 
@@ -255,9 +258,35 @@ impl CaseRow {
             finished: run.file.finished,
             final_time: run.last_snapshot().time,
             classification: run.classify(),
+            merged: if run.is_pair() { merged_intervals(&run.file.global) } else { Vec::new() },
             path: run.path.display().to_string(),
         }
     }
+}
+
+/// The time intervals `[first, last]` (diagnostic times) over which a
+/// pair run was one agglomerate (`/timeseries/global`: agglomerate count
+/// 1): when the two joined, parted and joined again — the history behind
+/// the outcome at the end (a bounce that parts early can meet the other's
+/// periodic image and merge again before `t_end`).
+pub fn merged_intervals(global: &[data_schema::GlobalRow]) -> Vec<[f64; 2]> {
+    let mut out: Vec<[f64; 2]> = Vec::new();
+    let mut open = false;
+    for r in global {
+        let one = r.agglomerates == 1.0;
+        match (one, open) {
+            (true, false) => out.push([r.time, r.time]),
+            (true, true) => out.last_mut().expect("an interval is open")[1] = r.time,
+            _ => {}
+        }
+        open = one;
+    }
+    out
+}
+
+/// [`merged_intervals`] as text: `5.0-16.1 24.0-30.0` (empty: never one).
+pub fn intervals_text(iv: &[[f64; 2]]) -> String {
+    iv.iter().map(|[a, b]| format!("{a:.1}-{b:.1}")).collect::<Vec<_>>().join(" ")
 }
 
 /// Every `run.h5` below `dir` (sorted).
@@ -330,14 +359,14 @@ pub fn single_table_csv(rows: &[CaseRow]) -> String {
 /// CSV of the pair-run table (case, Ad, N0, Rg0/d, D_a/Rg0, outcome, sizes
 /// of up to five agglomerates, captured counts per origin).
 pub fn pair_table_csv(rows: &[CaseRow]) -> String {
-    let mut s = String::from("case,Ad,N0,Rg0_over_d,Da_over_Rg0,outcome,size1,size2,size3,size4,size5,more,lone,captured_from_0,captured_from_1,finished\n");
+    let mut s = String::from("case,Ad,N0,Rg0_over_d,Da_over_Rg0,outcome,size1,size2,size3,size4,size5,more,lone,captured_from_0,captured_from_1,finished,merged_intervals\n");
     for r in rows.iter().filter(|r| r.kind == RunKind::Pair) {
         let c = &r.classification;
         let sizes = c.sizes();
         let cell = |k: usize| sizes.get(k).map(|x| x.to_string()).unwrap_or_default();
         let cap = |o: u32| c.captured_from(o).map_or_else(|| "n/a".into(), |x| x.to_string());
         s += &format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             r.case,
             r.ad,
             r.n0,
@@ -353,7 +382,8 @@ pub fn pair_table_csv(rows: &[CaseRow]) -> String {
             c.lone,
             cap(0),
             cap(1),
-            r.finished
+            r.finished,
+            intervals_text(&r.merged)
         );
     }
     s
@@ -369,4 +399,28 @@ pub fn csv_to_markdown(csv: &str) -> String {
         s += &format!("| {} |\n", l.split(',').collect::<Vec<_>>().join(" | "));
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{intervals_text, merged_intervals};
+    use data_schema::GlobalRow;
+
+    fn rows(counts: &[(f64, f64)]) -> Vec<GlobalRow> {
+        counts.iter().map(|&(time, agglomerates)| GlobalRow { time, agglomerates, ..Default::default() }).collect()
+    }
+
+    #[test]
+    fn merged_intervals_follow_joining_parting_and_joining_again() {
+        // Two until 5, one 5–16, two 16.1–23.9, one from 24 to the end.
+        let g = rows(&[(0.0, 2.0), (4.9, 2.0), (5.0, 1.0), (10.0, 1.0), (16.0, 1.0), (16.1, 2.0), (23.9, 2.0), (24.0, 1.0), (30.0, 1.0)]);
+        assert_eq!(merged_intervals(&g), vec![[5.0, 16.0], [24.0, 30.0]]);
+        assert_eq!(intervals_text(&merged_intervals(&g)), "5.0-16.0 24.0-30.0");
+        // Three fragments after a merger are not "one agglomerate"; a lone
+        // moment of one is an interval of zero length.
+        let g = rows(&[(0.0, 2.0), (6.0, 1.0), (7.0, 3.0), (8.0, 2.0)]);
+        assert_eq!(merged_intervals(&g), vec![[6.0, 6.0]]);
+        assert!(merged_intervals(&rows(&[(0.0, 2.0), (30.0, 2.0)])).is_empty());
+        assert_eq!(intervals_text(&[]), "");
+    }
 }
