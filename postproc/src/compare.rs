@@ -272,7 +272,7 @@ pub fn compare_runs(reference: &Reference, runs: &[Run]) -> Comparison {
     let pairs: Vec<PairResult> = runs
         .iter()
         .filter(|r| r.is_pair())
-        .map(|r| PairResult { case: r.name(), agglomerate: agglomerate_name(r), ad: r.file.info.ad, da_over_rg0: r.file.info.da_over_rg0, classification: r.classify(), merged: crate::runs::merged_intervals(&r.file.global) })
+        .map(|r| PairResult { case: r.name(), agglomerate: agglomerate_name(r), ad: r.file.info.ad, da_over_rg0: r.file.info.da_over_rg0, classification: r.classify(), merged: r.merged() })
         .collect();
     let singles: Vec<(String, f64, Classification)> = runs.iter().filter(|r| !r.is_pair()).map(|r| (r.name(), r.file.info.ad, r.classify())).collect();
     let mut c = compare(reference, &pairs, &singles);

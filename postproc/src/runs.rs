@@ -72,6 +72,16 @@ impl Run {
         self.file.info.kind == RunKind::Pair
     }
 
+    /// Pair runs: the intervals over which the two were one agglomerate
+    /// ([`merged_intervals`]); empty for single runs.
+    pub fn merged(&self) -> Vec<[f64; 2]> {
+        if self.is_pair() {
+            merged_intervals(&self.file.global)
+        } else {
+            Vec::new()
+        }
+    }
+
     pub fn last_snapshot(&self) -> &ParticleSnapshot {
         self.file.snapshots.last().expect("checked at load")
     }
@@ -258,7 +268,7 @@ impl CaseRow {
             finished: run.file.finished,
             final_time: run.last_snapshot().time,
             classification: run.classify(),
-            merged: if run.is_pair() { merged_intervals(&run.file.global) } else { Vec::new() },
+            merged: run.merged(),
             path: run.path.display().to_string(),
         }
     }
