@@ -44,6 +44,7 @@ pub mod particles;
 pub mod relax;
 pub mod rng;
 pub mod schedule;
+pub mod weak_links;
 
 /// The 3-vector used throughout.
 pub type Vec3 = nalgebra::Vector3<f64>;

@@ -81,30 +81,43 @@ pub fn stage1(study: &Study, rep: &Reporter) -> Result<(), String> {
         let prov = Provenance { tool: "pipeline (turb-agglom synth)".into(), version: turb_agglom::VERSION.into(), config: request.to_string(), sim_time: 0.0 };
         turb_agglom::export::write_at_rest(&path, &pos, &contacts, &material, prov).map_err(|e| e.to_string())?;
         rep.say(&format!(
-            "stage 1: wrote {} (N = {}, Rg0/d = {}, coordination {:.3}, {:.2} s)",
+            "stage 1: wrote {} ({}; prescribed Rg0/d = {}; {:.2} s)",
             path.display(),
-            pos.len(),
+            summary(&pos, &contacts, material.diameter),
             spec.rg0_over_d,
-            2.0 * contacts.len() as f64 / pos.len() as f64,
             t0.elapsed().as_secs_f64()
         ));
     }
     Ok(())
 }
 
+/// N, Rg/d, coordination and the weakly held pieces
+/// ([`dem::weak_links`]: what one or two broken contacts would free) of an
+/// agglomerate handed to stage 2, for the stage-1 log lines.
+fn summary(pos: &[dem::Vec3], contacts: &[[u32; 2]], diameter: f64) -> String {
+    let n = pos.len();
+    let weak = dem::weak_links::weak_links(n, contacts).map_or_else(|| "not one connected agglomerate".to_string(), |w| w.describe());
+    let rg = dem::agglomerate::radius_of_gyration(pos) / diameter;
+    format!("N = {n}, Rg/d = {rg:.3}, coordination {:.2}, {weak}", 2.0 * contacts.len() as f64 / n.max(1) as f64)
+}
+
+/// [`summary`] of an agglomerate file (its live contacts).
+fn file_summary(f: &AgglomerateFile) -> String {
+    let pos: Vec<dem::Vec3> = f.position.iter().map(|p| dem::Vec3::from(*p)).collect();
+    let contacts: Vec<[u32; 2]> = f.contacts.iter().filter(|c| c.alive).map(|c| [c.i, c.j]).collect();
+    summary(&pos, &contacts, f.material.diameter)
+}
+
 /// Stage 1 from given files (mode "files"): each copied into
 /// `OUT/agglomerates/NAME.h5` (kept when the copy there is identical), with
-/// its N, Rg/d and coordination beside the case table's N0 and Rg0/d.
+/// its [`file_summary`] beside the case table's N0 and Rg0/d.
 fn stage1_files(study: &Study, rep: &Reporter) -> Result<(), String> {
     for (name, spec) in &study.agglomerates {
         let from = study.agglomerate_source(name).expect("validated: every agglomerate has a file");
         let to = study.agglomerate_dir().join(format!("{name}.h5"));
         let bytes = std::fs::read(&from).map_err(|e| format!("stage 1: {}: cannot read ({e})", from.display()))?;
         let f = AgglomerateFile::read(&from).map_err(|e| format!("stage 1: {e}"))?;
-        let d = f.material.diameter;
-        let pos: Vec<dem::Vec3> = f.position.iter().map(|p| dem::Vec3::from(*p)).collect();
-        let rg = dem::agglomerate::radius_of_gyration(&pos) / d;
-        let what = format!("N = {}, Rg/d = {rg:.3}, coordination {:.2} (the table: N0 = {}, Rg0/d = {})", f.len(), 2.0 * f.contacts.len() as f64 / f.len() as f64, spec.n0, spec.rg0_over_d);
+        let what = format!("{} (the table: N0 = {}, Rg0/d = {})", file_summary(&f), spec.n0, spec.rg0_over_d);
         if std::fs::read(&to).is_ok_and(|b| b == bytes) {
             rep.say(&format!("stage 1: {} is {} already ({what}), kept", to.display(), from.display()));
             continue;
@@ -138,7 +151,7 @@ fn stage1_turbulence(study: &Study, rep: &Reporter) -> Result<(), String> {
         let to = study.agglomerate_dir().join(format!("{name}.h5"));
         let f = AgglomerateFile::read(&from).map_err(|e| format!("stage 1: {e} (the growth found no agglomerate for {name})"))?;
         f.write(&to).map_err(|e| e.to_string())?;
-        rep.say(&format!("stage 1: {name} = grown agglomerate of N = {} → {}", f.len(), to.display()));
+        rep.say(&format!("stage 1: {name} = grown agglomerate ({}) → {}", file_summary(&f), to.display()));
     }
     Ok(())
 }

@@ -373,6 +373,8 @@ fn synthetic_agglomerates_have_the_studys_coordination_and_follow_the_config() {
     let r = pipeline(&["stage1", "--config", cfg.to_str().unwrap(), "--out", o]);
     assert!(text(&r).contains("stage 1: wrote") && text(&r).contains("G1.h5"), "{}", text(&r));
     assert!((coordination(&g1) - 2.0 * 29.0 / 30.0).abs() < 1e-12, "a tree of N0 = 30: {}", coordination(&g1));
+    // A tree's every contact is a bridge: nothing is held by exactly two.
+    assert!(text(&r).contains("pieces held by one contact: 1 ×") && text(&r).contains("; by two: none"), "{}", text(&r));
 }
 
 #[test]
