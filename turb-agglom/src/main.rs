@@ -301,14 +301,15 @@ fn synth(a: &SynthArgs) -> Result<(), (u8, String)> {
     }
     turb_agglom::export::write_at_rest(&a.out, &pos, &cts, &material, prov).map_err(|e| (1, e.to_string()))?;
     println!(
-        "wrote {}: N = {}, d_f = {}, k_f = {kf:.4}, Rg/d = {:.4} (prescribed {:.4}), contacts = {}, coordination = {:.3}, {secs:.2} s",
+        "wrote {}: N = {}, d_f = {}, k_f = {kf:.4}, Rg/d = {:.4} (prescribed {:.4}), contacts = {}, coordination = {:.3}, {}, {secs:.2} s",
         a.out.display(),
         pos.len(),
         a.df,
         rg / material.diameter,
         prescribed_rg(a.n, &spec) / material.diameter,
         cts.len(),
-        2.0 * cts.len() as f64 / pos.len() as f64
+        2.0 * cts.len() as f64 / pos.len() as f64,
+        dem::weak_links::weak_links(pos.len(), &cts).map_or_else(|| "not one connected agglomerate".to_string(), |w| w.describe())
     );
     Ok(())
 }

@@ -22,6 +22,8 @@ fn help_and_exit_codes() {
     let (code, text) = run(&["synth", "--n", "40", "--df", "2", "--kf", "1.3", "--out", o]);
     assert_eq!(code, 0, "{text}");
     assert!(data_schema::AgglomerateFile::read(&out).is_ok());
+    // The default is a tree: every contact a bridge, nothing held by exactly two.
+    assert!(text.contains("pieces held by one contact: 1 ×") && text.contains("; by two: none"), "{text}");
     // Closed loops: the coordination asked for, or exit 1 naming the limit, or 2 for a bad value.
     let (code, text) = run(&["synth", "--n", "328", "--df", "2.12", "--rg-over-d", "4.81", "--coordination", "3.9", "--out", o]);
     assert_eq!(code, 0, "{text}");
