@@ -136,11 +136,10 @@ pub fn principal_axes(pos: &[Vec3]) -> nalgebra::Matrix3<f64> {
     nalgebra::Matrix3::from_rows(&[e1.transpose(), e2.transpose(), e3.transpose()])
 }
 
-/// Statistics of every agglomerate, in label order.
-pub fn agglomerates(pos: &[Vec3], edges: &[[u32; 2]], domain: &Domain) -> (Vec<i64>, Vec<AgglomerateStats>) {
-    let n = pos.len();
-    let (labels, count) = label(n, edges);
-    // Adjacency (CSR) of the contact graph.
+/// The contact graph as CSR adjacency: the neighbours of particle `i` are
+/// `adj[start[i]..start[i + 1]]`, each as (particle, index of the contact
+/// in `edges`), in the order of `edges`.
+pub(crate) fn adjacency(n: usize, edges: &[[u32; 2]]) -> (Vec<usize>, Vec<(u32, u32)>) {
     let mut start = vec![0usize; n + 1];
     for &[a, b] in edges {
         start[a as usize + 1] += 1;
@@ -150,14 +149,21 @@ pub fn agglomerates(pos: &[Vec3], edges: &[[u32; 2]], domain: &Domain) -> (Vec<i
         start[i + 1] += start[i];
     }
     let mut fill = start.clone();
-    let mut adj = vec![0usize; 2 * edges.len()];
-    for &[a, b] in edges {
-        let (a, b) = (a as usize, b as usize);
-        adj[fill[a]] = b;
-        fill[a] += 1;
-        adj[fill[b]] = a;
-        fill[b] += 1;
+    let mut adj = vec![(0u32, 0u32); 2 * edges.len()];
+    for (e, &[a, b]) in edges.iter().enumerate() {
+        adj[fill[a as usize]] = (b, e as u32);
+        fill[a as usize] += 1;
+        adj[fill[b as usize]] = (a, e as u32);
+        fill[b as usize] += 1;
     }
+    (start, adj)
+}
+
+/// Statistics of every agglomerate, in label order.
+pub fn agglomerates(pos: &[Vec3], edges: &[[u32; 2]], domain: &Domain) -> (Vec<i64>, Vec<AgglomerateStats>) {
+    let n = pos.len();
+    let (labels, count) = label(n, edges);
+    let (start, adj) = adjacency(n, edges);
     let mut members: Vec<Vec<usize>> = vec![Vec::new(); count];
     for (i, &l) in labels.iter().enumerate() {
         if l != LONE {
@@ -177,7 +183,8 @@ pub fn agglomerates(pos: &[Vec3], edges: &[[u32; 2]], domain: &Domain) -> (Vec<i
             visited[s] = true;
             queue.push_back(s);
             while let Some(a) = queue.pop_front() {
-                for &b in &adj[start[a]..start[a + 1]] {
+                for &(b, _) in &adj[start[a]..start[a + 1]] {
+                    let b = b as usize;
                     if !visited[b] {
                         visited[b] = true;
                         unwrapped[b] = unwrapped[a] + domain.minimal_image(pos[b] - pos[a]);

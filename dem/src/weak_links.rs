@@ -51,22 +51,7 @@ struct Search {
 
 impl Search {
     fn new(n: usize, edges: &[[u32; 2]]) -> Self {
-        let mut start = vec![0usize; n + 1];
-        for &[a, b] in edges {
-            start[a as usize + 1] += 1;
-            start[b as usize + 1] += 1;
-        }
-        for i in 0..n {
-            start[i + 1] += start[i];
-        }
-        let mut fill = start.clone();
-        let mut nbr = vec![(0u32, 0u32); 2 * edges.len()];
-        for (e, &[a, b]) in edges.iter().enumerate() {
-            nbr[fill[a as usize]] = (b, e as u32);
-            fill[a as usize] += 1;
-            nbr[fill[b as usize]] = (a, e as u32);
-            fill[b as usize] += 1;
-        }
+        let (start, nbr) = crate::agglomerate::adjacency(n, edges);
         let mut rng = crate::rng::Rng::new(0x5EED_0F_B41D6E5);
         Search {
             start,
