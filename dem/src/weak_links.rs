@@ -12,9 +12,10 @@
 //! A piece is the smaller side of the cut (on a tie, the side without
 //! particle 0); pieces are counted once however many cuts free them (a
 //! chain of two particles held by two contacts is one piece, not two).
-//! Cost: one depth-first search per contact, O(E (N + E)) — a fraction of
-//! a millisecond for the study's agglomerates of a few hundred particles,
-//! meant for agglomerates of up to a few thousand.
+//! Cost: one depth-first search per contact, O(E (N + E)), meant for
+//! agglomerates of up to a few thousand particles (`pipeline stage1` of the
+//! three shipped ones, 275–514 particles, files read and copied included,
+//! took 0.83 s wall on the 2-core machine while it ran two simulations).
 use std::collections::HashSet;
 
 /// The weakly held pieces of one connected agglomerate (module docs).
