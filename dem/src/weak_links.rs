@@ -177,9 +177,16 @@ pub fn weak_links(n: usize, edges: &[[u32; 2]]) -> Option<WeakLinks> {
     Some(WeakLinks { by_one: sorted(one), by_two: sorted(two) })
 }
 
+/// [`WeakLinks::describe`] of the agglomerate, or `not one connected
+/// agglomerate` when [`weak_links`] refuses it: the line stage 1 and
+/// `turb-agglom synth` print.
+pub fn describe(n: usize, edges: &[[u32; 2]]) -> String {
+    weak_links(n, edges).map_or_else(|| "not one connected agglomerate".to_string(), |w| w.describe())
+}
+
 impl WeakLinks {
-    /// One line for logs, sizes grouped: `held by one contact: 1;
-    /// by two: 1 ×11, 70` (at most 8 sizes each, then the count left).
+    /// One line for logs, sizes grouped: `pieces held by one contact: 1;
+    /// by two: 1 ×10, 72` (at most 8 sizes each, then the count left).
     pub fn describe(&self) -> String {
         fn sizes(v: &[usize]) -> String {
             if v.is_empty() {
@@ -339,5 +346,6 @@ mod tests {
         assert_eq!(weak_links(4, &[[0, 1], [2, 3]]), None);
         assert_eq!(weak_links(1, &[]), None);
         assert_eq!(weak_links(2, &[[0, 2]]), None);
+        assert_eq!(describe(4, &[[0, 1], [2, 3]]), "not one connected agglomerate");
     }
 }

@@ -96,7 +96,7 @@ pub fn stage1(study: &Study, rep: &Reporter) -> Result<(), String> {
 /// agglomerate handed to stage 2, for the stage-1 log lines.
 fn summary(pos: &[dem::Vec3], contacts: &[[u32; 2]], diameter: f64) -> String {
     let n = pos.len();
-    let weak = dem::weak_links::weak_links(n, contacts).map_or_else(|| "not one connected agglomerate".to_string(), |w| w.describe());
+    let weak = dem::weak_links::describe(n, contacts);
     let rg = dem::agglomerate::radius_of_gyration(pos) / diameter;
     format!("N = {n}, Rg/d = {rg:.3}, coordination {:.2}, {weak}", 2.0 * contacts.len() as f64 / n.max(1) as f64)
 }

@@ -309,7 +309,7 @@ fn synth(a: &SynthArgs) -> Result<(), (u8, String)> {
         prescribed_rg(a.n, &spec) / material.diameter,
         cts.len(),
         2.0 * cts.len() as f64 / pos.len() as f64,
-        dem::weak_links::weak_links(pos.len(), &cts).map_or_else(|| "not one connected agglomerate".to_string(), |w| w.describe())
+        dem::weak_links::describe(pos.len(), &cts)
     );
     Ok(())
 }
