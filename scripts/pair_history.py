@@ -5,8 +5,13 @@ and folder, when the two origins first touch (cross-origin touching pairs
 > 0), the peak number of cross-origin touching pairs and of their
 compressive force, and at t_end the number of agglomerates, the largest
 agglomerate's N, Rg and coordination (from /timeseries of run.h5).
+With --separation EVERY, a second table: the distance between the two
+origins' centroids (particles by origin, whichever agglomerate they are
+in; minimal image along the periodic x and z of METHODS §4's (−2, 2)³
+box) at the particle snapshots every EVERY time units — where two
+resolutions' runs of a case part ways.
 
-usage: python3 scripts/pair_history.py LABEL=OUT [LABEL=OUT ...] [--cases B.1,B.2]
+usage: python3 scripts/pair_history.py LABEL=OUT [LABEL=OUT ...] [--cases B.1,B.2] [--separation 2]
 """
 import sys
 import h5py
@@ -40,8 +45,39 @@ def history(path):
     }
 
 
+BOX = 4.0  # METHODS §4: (−2, 2)³, periodic in x and z
+
+
+def origin_separation(path, every):
+    """(time, distance between the centroids of origin 0 and origin 1) at snapshots every `every`."""
+    def centroid(x):
+        d = x - x[0]
+        for a in (0, 2):
+            d[:, a] -= BOX * np.round(d[:, a] / BOX)
+        return x[0] + d.mean(0)
+    out = []
+    with h5py.File(path, "r") as f:
+        snaps = f["snapshots"]
+        for k in sorted(snaps.keys()):
+            g = snaps[k]
+            t = float(g.attrs["time"])
+            if abs(t / every - round(t / every)) > 1e-6:
+                continue
+            x, o = g["position"][:], g["origin"][:]
+            d = centroid(x[o == 1]) - centroid(x[o == 0])
+            for a in (0, 2):
+                d[a] -= BOX * np.round(d[a] / BOX)
+            out.append((t, float(np.linalg.norm(d))))
+    return out
+
+
 def main(argv):
     cases = None
+    every = None
+    if "--separation" in argv:
+        i = argv.index("--separation")
+        every = float(argv[i + 1])
+        argv = argv[:i] + argv[i + 2:]
     if "--cases" in argv:
         i = argv.index("--cases")
         cases = argv[i + 1].split(",")
@@ -63,6 +99,27 @@ def main(argv):
                 continue
             touch = "never" if h["touch"] is None else f"{h['touch']:.1f}"
             print(f"| {c} | {label} | {touch} | {h['cross_max']:.0f} | {h['force_max']:.3g} | {h['aggs']} (t = {h['t_end']:.1f}) | {h['N']}, {h['Rg']:.4f}, {h['coord']:.2f} |")
+    if every is None:
+        return
+    rows = {}
+    for c in cases:
+        for label, out in runs:
+            try:
+                rows[(c, label)] = origin_separation(f"{out}/cases/{c}/run.h5", every)
+            except (OSError, KeyError):
+                rows[(c, label)] = None
+    times = sorted({t for r in rows.values() if r for t, _ in r})
+    if not times:
+        return
+    print()
+    print("| case | run | " + " | ".join(f"t = {t:g}" for t in times) + " |")
+    print("|---|---|" + "---|" * len(times))
+    for (c, label), r in rows.items():
+        if r is None:
+            print(f"| {c} | {label} | no run |" + " |" * (len(times) - 1))
+            continue
+        d = dict(r)
+        print(f"| {c} | {label} | " + " | ".join(f"{d[t]:.3f}" if t in d else "" for t in times) + " |")
 
 
 if __name__ == "__main__":
