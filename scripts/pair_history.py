@@ -48,13 +48,18 @@ def history(path):
 BOX = 4.0  # METHODS §4: (−2, 2)³, periodic in x and z
 
 
+def minimal_image(d):
+    """Separations (rows) folded to the nearest image along the periodic x and z."""
+    d = np.array(d, dtype=float)
+    for a in (0, 2):
+        d[..., a] -= BOX * np.round(d[..., a] / BOX)
+    return d
+
+
 def origin_separation(path, every):
     """(time, distance between the centroids of origin 0 and origin 1) at snapshots every `every`."""
     def centroid(x):
-        d = x - x[0]
-        for a in (0, 2):
-            d[:, a] -= BOX * np.round(d[:, a] / BOX)
-        return x[0] + d.mean(0)
+        return x[0] + minimal_image(x - x[0]).mean(0)
     out = []
     with h5py.File(path, "r") as f:
         snaps = f["snapshots"]
@@ -64,24 +69,26 @@ def origin_separation(path, every):
             if abs(t / every - round(t / every)) > 1e-6:
                 continue
             x, o = g["position"][:], g["origin"][:]
-            d = centroid(x[o == 1]) - centroid(x[o == 0])
-            for a in (0, 2):
-                d[a] -= BOX * np.round(d[a] / BOX)
+            d = minimal_image(centroid(x[o == 1]) - centroid(x[o == 0]))
             out.append((t, float(np.linalg.norm(d))))
     return out
 
 
+def take_option(argv, name):
+    """The value after `name` in argv (None when absent) and argv without the two."""
+    if name not in argv:
+        return None, argv
+    i = argv.index(name)
+    if i + 1 >= len(argv):
+        sys.exit(f"{name}: expected a value\n\n{__doc__}")
+    return argv[i + 1], argv[:i] + argv[i + 2:]
+
+
 def main(argv):
-    cases = None
-    every = None
-    if "--separation" in argv:
-        i = argv.index("--separation")
-        every = float(argv[i + 1])
-        argv = argv[:i] + argv[i + 2:]
-    if "--cases" in argv:
-        i = argv.index("--cases")
-        cases = argv[i + 1].split(",")
-        argv = argv[:i] + argv[i + 2:]
+    every, argv = take_option(argv, "--separation")
+    every = None if every is None else float(every)
+    cases, argv = take_option(argv, "--cases")
+    cases = None if cases is None else cases.split(",")
     runs = [a.split("=", 1) for a in argv]
     if not runs or any(len(r) != 2 for r in runs):
         sys.exit(__doc__)

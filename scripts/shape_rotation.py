@@ -53,15 +53,25 @@ def rotation_matrix(w, h):
     return np.eye(3) + np.sin(th) * kx + (1.0 - np.cos(th)) * kx @ kx
 
 
+def in_plane_angle(r):
+    return np.arctan2(r[:, 1], r[:, 0])
+
+
 def unwrap_step(prev, r):
-    a = np.arctan2(r[:, 1], r[:, 0])
+    a = in_plane_angle(r)
     return a, (a - prev + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def mean_rate(total, r0, span):
+    """The particles' mean in-plane rate from their unwrapped angles turned over `span`, in units of
+    S/2, positive as the shear turns them (clockwise); particles on the axis left out."""
+    return -total[off_axis(r0)].mean() / span / (S / 2.0)
 
 
 def predicted_rate(r0, t_end, h=0.01):
     """Mean in-plane rotation rate (units of S/2, positive clockwise as the shear turns) over t_end."""
     r = r0 - r0.mean(0)
-    ang = np.arctan2(r[:, 1], r[:, 0])
+    ang = in_plane_angle(r)
     total = np.zeros(len(r))
     steps = int(round(t_end / h))
     for _ in range(steps):
@@ -71,7 +81,7 @@ def predicted_rate(r0, t_end, h=0.01):
         r = r @ rotation_matrix(free_draining_omega(rm), h).T
         ang, d = unwrap_step(ang, r)
         total += d
-    return -total[off_axis(r0)].mean() / (steps * h) / (S / 2.0)
+    return mean_rate(total, r0, steps * h)
 
 
 def off_axis(r0):
@@ -134,13 +144,13 @@ def main():
                 first = snaps[keys[0]]
                 r0 = first["position"][:]
                 t0, t1 = float(first.attrs["time"]), float(snaps[keys[-1]].attrs["time"])
-                ang = np.arctan2(*(r0 - r0.mean(0))[:, 1::-1].T)
+                ang = in_plane_angle(r0 - r0.mean(0))
                 total = np.zeros(len(r0))
                 for k in keys[1:]:
                     x = snaps[k]["position"][:]
                     ang, d = unwrap_step(ang, x - x.mean(0))
                     total += d
-                observed = -total[off_axis(r0)].mean() / (t1 - t0) / (S / 2.0)
+                observed = mean_rate(total, r0, t1 - t0)
                 pred = predicted_rate(r0, t1 - t0)
                 print(f"{path}: N = {len(r0)}, in-plane aspect at t = {t0:g}: {in_plane_aspect(r0):.2f}; "
                       f"rotation / (S/2) over t = {t0:g}–{t1:g}: free-draining rigid body {pred:.3f}, the run {observed:.3f}")
