@@ -178,7 +178,7 @@ fn write_report(
     if let Some((path, cmp)) = &comparison {
         let _ = writeln!(
             md,
-            "\n## Comparison with the study\n\nThe study's published results from `{}` (its G2 cases are withheld on purpose, to judge the model blind; the study calls its regime plot \"only a rough indication\"). Outcomes by the rule of METHODS §5; sizes largest first.\n\n{cmp}",
+            "\n## Comparison with the study\n\nThe study's published results from `{}` (its G2 cases are withheld on purpose, to judge the model blind; the study calls its regime plot \"only a rough indication\"). Outcomes by the rule of METHODS §5 at t_end; sizes largest first. The first_encounter columns classify the state where the two copies, having passed each other, are half the box apart in x (before they can meet each other's periodic image), or at t_end if they never part; \"missed\" when they had not touched by then.\n\n{cmp}",
             path.display()
         );
     }

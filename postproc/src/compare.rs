@@ -9,7 +9,10 @@
 //! [`crate::outcome`]), sizes, lone count and captured particles beside the
 //! published outcome and sizes, and whether the outcome matches; cases of
 //! the reference without a run, and runs without a reference entry, are
-//! listed as such, never dropped.
+//! listed as such, never dropped. Beside the `t_end` outcome, the outcome of
+//! the first encounter ([`crate::encounter`]: before the copies can meet
+//! each other's periodic image) and whether that one matches.
+use crate::encounter::FirstEncounter;
 use crate::outcome::{Classification, Outcome};
 use crate::runs::{PostError, Run};
 use serde::{Deserialize, Serialize};
@@ -94,6 +97,12 @@ pub struct PairComparison {
     pub matches: Option<bool>,
     /// When the two computed agglomerates were one ([`crate::runs::merged_intervals`]; empty without a run).
     pub merged: Vec<[f64; 2]>,
+    /// The state at the end of the first encounter, before the copies can
+    /// meet each other's periodic image ([`crate::encounter`]; None without a run).
+    pub first_encounter: Option<FirstEncounter>,
+    /// Whether the first encounter's outcome is the published one (None
+    /// when either side is missing; false when the copies missed each other).
+    pub first_matches: Option<bool>,
 }
 
 /// One single case: computed beside what the study says.
@@ -114,7 +123,10 @@ pub struct MatchCount {
     pub agglomerate: String,
     /// Cases with both a run and a published outcome.
     pub compared: usize,
+    /// Of those, matching by the METHODS §5 outcome at `t_end`.
     pub matching: usize,
+    /// Of those, matching by the first encounter's outcome ([`crate::encounter`]).
+    pub matching_first_encounter: usize,
 }
 
 /// One quantity of case A.4: computed beside the study's words.
@@ -201,6 +213,8 @@ pub struct PairResult {
     pub classification: Classification,
     /// When the two were one agglomerate ([`crate::runs::merged_intervals`]).
     pub merged: Vec<[f64; 2]>,
+    /// The first encounter ([`crate::encounter::first_encounter`]).
+    pub first_encounter: Option<FirstEncounter>,
 }
 
 /// The agglomerate name of a run: the stem of the agglomerate file it
@@ -210,6 +224,16 @@ pub fn agglomerate_name(run: &Run) -> String {
         .ok()
         .and_then(|c| Path::new(&c.agglomerate).file_stem().map(|s| s.to_string_lossy().into_owned()))
         .unwrap_or_default()
+}
+
+/// The match counts of some compared rows.
+fn count(agglomerate: &str, of: &[&PairComparison]) -> MatchCount {
+    MatchCount {
+        agglomerate: agglomerate.into(),
+        compared: of.len(),
+        matching: of.iter().filter(|r| r.matches == Some(true)).count(),
+        matching_first_encounter: of.iter().filter(|r| r.first_matches == Some(true)).count(),
+    }
 }
 
 /// Put pair results and single results beside the reference (cases in
@@ -243,6 +267,11 @@ pub fn compare(reference: &Reference, pairs: &[PairResult], singles: &[(String, 
                     _ => None,
                 },
                 merged: run.map(|r| r.merged.clone()).unwrap_or_default(),
+                first_encounter: run.and_then(|r| r.first_encounter.clone()),
+                first_matches: match (run.and_then(|r| r.first_encounter.as_ref()), pub_outcome) {
+                    (Some(e), Some(b)) => Some(e.outcome() == Some(b)),
+                    _ => None,
+                },
             }
         })
         .collect();
@@ -253,11 +282,11 @@ pub fn compare(reference: &Reference, pairs: &[PairResult], singles: &[(String, 
         .iter()
         .map(|a| {
             let of: Vec<&PairComparison> = rows.iter().filter(|r| &r.agglomerate == a && r.matches.is_some()).collect();
-            MatchCount { agglomerate: a.clone(), compared: of.len(), matching: of.iter().filter(|r| r.matches == Some(true)).count() }
+            count(a, &of)
         })
         .collect();
     let all: Vec<&PairComparison> = rows.iter().filter(|r| r.matches.is_some()).collect();
-    counts.push(MatchCount { agglomerate: "all".into(), compared: all.len(), matching: all.iter().filter(|r| r.matches == Some(true)).count() });
+    counts.push(count("all", &all));
     let mut singles: Vec<SingleComparison> = singles
         .iter()
         .map(|(case, ad, c)| SingleComparison { case: case.clone(), ad: *ad, fragments: c.groups.len(), lone: c.lone, sizes: c.sizes(), published: reference.single_runs.get(case).cloned() })
@@ -272,7 +301,7 @@ pub fn compare_runs(reference: &Reference, runs: &[Run]) -> Comparison {
     let pairs: Vec<PairResult> = runs
         .iter()
         .filter(|r| r.is_pair())
-        .map(|r| PairResult { case: r.name(), agglomerate: agglomerate_name(r), ad: r.file.info.ad, da_over_rg0: r.file.info.da_over_rg0, classification: r.classify(), merged: r.merged() })
+        .map(|r| PairResult { case: r.name(), agglomerate: agglomerate_name(r), ad: r.file.info.ad, da_over_rg0: r.file.info.da_over_rg0, classification: r.classify(), merged: r.merged(), first_encounter: r.first_encounter() })
         .collect();
     let singles: Vec<(String, f64, Classification)> = runs.iter().filter(|r| !r.is_pair()).map(|r| (r.name(), r.file.info.ad, r.classify())).collect();
     let mut c = compare(reference, &pairs, &singles);
@@ -316,9 +345,27 @@ fn markdown(head: &[&str], rows: &[Vec<String>]) -> String {
     s
 }
 
-const PAIR_HEAD: [&str; 14] = ["case", "agglomerate", "Ad", "Da_over_Rg0", "computed", "computed_sizes", "lone", "captured_from_0", "captured_from_1", "published", "published_sizes", "matches", "note", "merged_intervals"];
+const PAIR_HEAD: [&str; 17] = [
+    "case",
+    "agglomerate",
+    "Ad",
+    "Da_over_Rg0",
+    "computed",
+    "computed_sizes",
+    "lone",
+    "captured_from_0",
+    "captured_from_1",
+    "published",
+    "published_sizes",
+    "matches",
+    "note",
+    "merged_intervals",
+    "first_encounter",
+    "first_encounter_sizes",
+    "first_encounter_matches",
+];
 const SINGLE_HEAD: [&str; 6] = ["case", "Ad", "fragments", "lone", "sizes", "published"];
-const COUNT_HEAD: [&str; 3] = ["agglomerate", "compared", "matching"];
+const COUNT_HEAD: [&str; 4] = ["agglomerate", "compared", "matching", "matching_first_encounter"];
 const A4_HEAD: [&str; 3] = ["quantity", "computed", "published"];
 
 impl Comparison {
@@ -326,11 +373,12 @@ impl Comparison {
         self.pairs
             .iter()
             .map(|r| {
-                let matches = match r.matches {
+                let yes_no = |m: Option<bool>| match m {
                     Some(true) => "yes",
                     Some(false) => "no",
                     None => "",
                 };
+                let first = r.first_encounter.as_ref();
                 vec![
                     r.case.clone(),
                     r.agglomerate.clone(),
@@ -343,9 +391,12 @@ impl Comparison {
                     opt(&r.captured_from_1),
                     r.published.map(|o| o.as_str().to_string()).unwrap_or_else(|| "no reference entry".into()),
                     sizes(&r.published_sizes),
-                    matches.into(),
+                    yes_no(r.matches).into(),
                     r.note.clone(),
                     crate::runs::intervals_text(&r.merged),
+                    first.map(|e| e.text()).unwrap_or_default(),
+                    first.and_then(|e| e.classification.as_ref()).map(|c| sizes(&c.sizes())).unwrap_or_default(),
+                    yes_no(r.first_matches).into(),
                 ]
             })
             .collect()
@@ -356,7 +407,7 @@ impl Comparison {
     }
 
     fn count_rows(&self) -> Vec<Vec<String>> {
-        self.counts.iter().map(|c| vec![c.agglomerate.clone(), c.compared.to_string(), c.matching.to_string()]).collect()
+        self.counts.iter().map(|c| vec![c.agglomerate.clone(), c.compared.to_string(), c.matching.to_string(), c.matching_first_encounter.to_string()]).collect()
     }
 
     fn a4_rows(&self) -> Vec<Vec<String>> {
@@ -431,7 +482,8 @@ mod tests {
     }
 
     fn pair(case: &str, agg: &str, labels: &[i64]) -> PairResult {
-        PairResult { case: case.into(), agglomerate: agg.into(), ad: 333.0, da_over_rg0: 0.52, classification: state(labels), merged: vec![[5.0, 16.0], [24.0, 30.0]] }
+        let first = FirstEncounter { time: 30.0, parted: false, first_touch: Some(5.0), classification: Some(state(labels)) };
+        PairResult { case: case.into(), agglomerate: agg.into(), ad: 333.0, da_over_rg0: 0.52, classification: state(labels), merged: vec![[5.0, 16.0], [24.0, 30.0]], first_encounter: Some(first) }
     }
 
     #[test]
@@ -440,7 +492,10 @@ mod tests {
         // B.2 merged (published M: match), B.10 merged (published B: mismatch),
         // B.13 has no reference entry (withheld), B.1 has no run.
         let merged = [0i64; 8];
-        let runs = [pair("B.2", "G1", &merged), pair("B.10", "G1", &merged), pair("B.13", "G2", &[0, 0, 0, 0, 1, 1, 1, 1])];
+        let mut runs = [pair("B.2", "G1", &merged), pair("B.10", "G1", &merged), pair("B.13", "G2", &[0, 0, 0, 0, 1, 1, 1, 1])];
+        // B.10 bounced on its first encounter (apart at t = 18) and met the
+        // other's image later: its first encounter matches the published bounce.
+        runs[1].first_encounter = Some(FirstEncounter { time: 18.0, parted: true, first_touch: Some(5.0), classification: Some(state(&[0, 0, 0, 0, 1, 1, 1, 1])) });
         let singles = [("A.4".to_string(), 999.0, classify(&[0; 4], &[0; 4], false, 1)), ("A.7".to_string(), 100.0, classify(&[0; 4], &[0, 0, 1, 1], false, 1))];
         let c = compare(&r, &runs, &singles);
         let ids: Vec<&str> = c.pairs.iter().map(|p| p.case.as_str()).collect();
@@ -452,8 +507,16 @@ mod tests {
         assert_eq!((by("B.13").published, by("B.13").matches, by("B.13").computed), (None, None, Some(Outcome::Bounce)));
         assert_eq!((by("B.1").computed, by("B.1").matches, by("B.1").note.as_str()), (None, None, "a note"));
         assert!(by("B.1").computed_sizes.is_empty() && by("B.1").lone.is_none());
-        // Counts: G1 has two compared cases, one matching; G2 none compared.
-        assert_eq!(c.counts, vec![MatchCount { agglomerate: "G1".into(), compared: 2, matching: 1 }, MatchCount { agglomerate: "all".into(), compared: 2, matching: 1 }]);
+        assert_eq!((by("B.2").first_matches, by("B.10").first_matches, by("B.13").first_matches, by("B.1").first_matches), (Some(true), Some(true), None, None));
+        // Counts: G1 has two compared cases, one matching at t_end and both
+        // on the first encounter; G2 none compared.
+        assert_eq!(
+            c.counts,
+            vec![
+                MatchCount { agglomerate: "G1".into(), compared: 2, matching: 1, matching_first_encounter: 2 },
+                MatchCount { agglomerate: "all".into(), compared: 2, matching: 1, matching_first_encounter: 2 }
+            ]
+        );
         // Singles: the reference's text, or none.
         assert_eq!(c.singles[0].published.as_deref(), Some("does not break"));
         assert_eq!((c.singles[1].fragments, c.singles[1].published.clone()), (2, None));
@@ -463,9 +526,11 @@ mod tests {
         assert!(csv.contains("B.13,G2,333,0.52,bounce,4 4,0,0,0,no reference entry,,,"), "{csv}");
         assert!(csv.contains("B.10,G1,333,0.52,merger,8,0,,,bounce,350 305,no,"), "{csv}");
         assert!(c.markdown().contains("| B.2 | G1 |"));
-        // When the computed pair was one agglomerate, in the last column.
-        assert!(csv.contains("B.2,G1,333,0.52,merger,8,0,,,merger,656,yes,,5.0-16.0 24.0-30.0\n"), "{csv}");
-        assert!(csv.contains(",a note,\n"), "no run, no intervals: {csv}");
+        // When the computed pair was one agglomerate, then the first encounter.
+        assert!(csv.contains("B.2,G1,333,0.52,merger,8,0,,,merger,656,yes,,5.0-16.0 24.0-30.0,merger at t_end,8,yes\n"), "{csv}");
+        assert!(csv.contains("B.10,G1,333,0.52,merger,8,0,,,bounce,350 305,no,,5.0-16.0 24.0-30.0,bounce at t = 18.0,4 4,yes\n"), "{csv}");
+        assert!(csv.contains(",a note,,,,\n"), "no run, no intervals, no first encounter: {csv}");
+        assert!(c.counts_csv().contains("G1,2,1,2\n"), "{}", c.counts_csv());
         assert!(c.singles_csv().contains("A.7,100,2,0,2 2,no reference entry"));
         // A note with commas stays one cell.
         let mut r2 = r.clone();

@@ -3,6 +3,7 @@
 //! all computed from run files (`data-schema`) alone.
 pub mod compare;
 pub mod diag;
+pub mod encounter;
 pub mod make;
 pub mod fields;
 pub mod figures;

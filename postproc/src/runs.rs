@@ -82,6 +82,11 @@ impl Run {
         }
     }
 
+    /// Pair runs: the first encounter ([`crate::encounter`]); None for single runs.
+    pub fn first_encounter(&self) -> Option<crate::encounter::FirstEncounter> {
+        self.is_pair().then(|| crate::encounter::first_encounter(&self.file.snapshots, &self.file.pair)).flatten()
+    }
+
     pub fn last_snapshot(&self) -> &ParticleSnapshot {
         self.file.snapshots.last().expect("checked at load")
     }
