@@ -177,13 +177,14 @@ fn classify_line(r: &CaseRow) -> String {
     let what = c.outcome.map(|o| o.as_str().to_string()).unwrap_or_else(|| format!("{} fragment(s)", c.groups.len()));
     let cap = c.captured.as_ref().map(|v| v.iter().map(|x| format!("{} of origin {}", x.count, x.origin)).collect::<Vec<_>>().join(", ")).unwrap_or_else(|| "n/a".into());
     format!(
-        "{:<8} {:<6} t = {:<8.3} {:<14} sizes {:?}, lone {}, captured: {cap}{}",
+        "{:<8} {:<6} t = {:<8.3} {:<14} sizes {:?}, lone {}, captured: {cap}{}{}",
         r.case,
         r.kind,
         r.final_time,
         what,
         c.sizes(),
         c.lone,
+        r.first_encounter.as_ref().map(|e| format!("; first encounter: {}", e.text())).unwrap_or_default(),
         if r.finished { "" } else { "  [UNFINISHED]" }
     )
 }

@@ -258,6 +258,8 @@ pub struct CaseRow {
     /// Pair runs: the intervals over which the two were one agglomerate
     /// ([`merged_intervals`]); empty for single runs.
     pub merged: Vec<[f64; 2]>,
+    /// Pair runs: the first encounter ([`crate::encounter`]); None for single runs.
+    pub first_encounter: Option<crate::encounter::FirstEncounter>,
     pub path: String,
 }
 
@@ -274,6 +276,7 @@ impl CaseRow {
             final_time: run.last_snapshot().time,
             classification: run.classify(),
             merged: run.merged(),
+            first_encounter: run.first_encounter(),
             path: run.path.display().to_string(),
         }
     }
@@ -374,14 +377,14 @@ pub fn single_table_csv(rows: &[CaseRow]) -> String {
 /// CSV of the pair-run table (case, Ad, N0, Rg0/d, D_a/Rg0, outcome, sizes
 /// of up to five agglomerates, captured counts per origin).
 pub fn pair_table_csv(rows: &[CaseRow]) -> String {
-    let mut s = String::from("case,Ad,N0,Rg0_over_d,Da_over_Rg0,outcome,size1,size2,size3,size4,size5,more,lone,captured_from_0,captured_from_1,finished,merged_intervals\n");
+    let mut s = String::from("case,Ad,N0,Rg0_over_d,Da_over_Rg0,outcome,size1,size2,size3,size4,size5,more,lone,captured_from_0,captured_from_1,finished,merged_intervals,first_encounter\n");
     for r in rows.iter().filter(|r| r.kind == RunKind::Pair) {
         let c = &r.classification;
         let sizes = c.sizes();
         let cell = |k: usize| sizes.get(k).map(|x| x.to_string()).unwrap_or_default();
         let cap = |o: u32| c.captured_from(o).map_or_else(|| "n/a".into(), |x| x.to_string());
         s += &format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             r.case,
             r.ad,
             r.n0,
@@ -398,7 +401,8 @@ pub fn pair_table_csv(rows: &[CaseRow]) -> String {
             cap(0),
             cap(1),
             r.finished,
-            intervals_text(&r.merged)
+            intervals_text(&r.merged),
+            r.first_encounter.as_ref().map(|e| e.text()).unwrap_or_default()
         );
     }
     s
