@@ -340,6 +340,16 @@ pub fn run_case(study: &Study, c: &Case, force: bool, mut progress: impl FnMut(f
         Ok(s) => s,
         Err(e) => return CaseResult::Failed(format!("{}: {e}", c.id)),
     };
+    // The set-up as placed: X0 and the copies' ballistic first pass
+    // (shear_collide::run::ballistic_pass); a pass without contact is said
+    // at once, as its outcome will be of a late periodic encounter.
+    if let Some(b) = sim.ballistic {
+        let setup = serde_json::json!({ "case": c.id, "x0": sim.x0, "rg0": sim.rg0, "ballistic_pass": b });
+        let _ = data_schema::atomic::write_text_atomic(&dir.join("setup.json"), &(setup.to_string() + "\n"));
+        if b.contact_time.is_none() {
+            eprintln!("case {}: warning: {}", c.id, b.describe(sim.dem.model.material.diameter));
+        }
+    }
     let first = sim.flow.step;
     let t_end = sim.cfg.t_end;
     let r = sim.run(study.config.stage2.checkpoint_every, |s| progress(s.flow.time, t_end));

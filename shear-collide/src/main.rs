@@ -273,7 +273,11 @@ fn main() -> ExitCode {
         sim.dem.len(),
         sim.rg0 / sim.dem.model.material.diameter,
         sim.gamma,
-        if sim.cfg.kind == Kind::Pair { format!(", X0 = {:.3}", sim.x0) } else { String::new() },
+        match (sim.cfg.kind, sim.ballistic) {
+            (Kind::Pair, Some(b)) => format!(", X0 = {:.3} ({})", sim.x0, b.describe(sim.dem.model.material.diameter)),
+            (Kind::Pair, None) => format!(", X0 = {:.3}", sim.x0),
+            _ => String::new(),
+        },
         sim.cfg.grid,
         sim.cfg.blob_radius_dx(),
         sim.n_sub(),

@@ -233,6 +233,9 @@ pub struct Simulation {
     pub fluid_model: FluidForceModel,
     pub rg0: f64,
     pub x0: f64,
+    /// Pair runs: the copies' first pass in ballistic motion ([`ballistic_pass`]), to say up front whether they
+    /// would touch.
+    pub ballistic: Option<BallisticPass>,
     pub gamma: f64,
     pub exchange: Exchange,
     vort: [Vec<f64>; 3],
@@ -407,10 +410,12 @@ impl Simulation {
             relaxation: relaxation.map(|r| serde_json::to_string(&r).expect("a report serialises")),
         };
         let len = g.len();
+        let ballistic = (cfg.kind == Kind::Pair).then(|| ballistic_pass(&rel, one.radius[0], da, x0, s_rate));
         Ok(Self {
             fluid_model: FluidForceModel::with(mu, material.density_fluid, cfg.forces),
             rg0,
             x0,
+            ballistic,
             gamma,
             exchange,
             vort: std::array::from_fn(|_| dem::mem::field_vec(len, 0.0)),
@@ -801,6 +806,70 @@ pub fn contact_half_separation(rel: &[Vec3], r: f64, da: f64, turn: f64) -> f64 
 /// otherwise start in contact).
 pub fn pair_x0(rel: &[Vec3], r: f64, da: f64, da_ref: f64, s_rate: f64) -> f64 {
     default_x0(rel, r, da_ref, s_rate).max(contact_half_separation(rel, r, da, 0.0) + 2.0 * r)
+}
+
+/// The copies' first pass in the ballistic motion of [`default_x0`]
+/// (carried by the ambient shear at ±S D_a along x, turning rigidly at
+/// −S/2): when they would first touch, or, if they pass without touching,
+/// how close they come. At `D_a/Rg0` above the middle offset a loose
+/// agglomerate's copies can pass each other without a contact
+/// (docs/validation.md: the G2 cases at 1.14); their only contact is then
+/// with a periodic image, late in the run.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct BallisticPass {
+    /// Time of the first contact (None: they pass without touching).
+    pub contact_time: Option<f64>,
+    /// The smallest surface gap between particles of the two copies over
+    /// the samples up to the first contact or the end of the pass (≤ 0 once
+    /// they touch), and its time.
+    pub min_gap: f64,
+    pub min_gap_time: f64,
+}
+
+impl BallisticPass {
+    /// In words (`d`: the particle diameter, the unit of the gap).
+    pub fn describe(&self, d: f64) -> String {
+        match self.contact_time {
+            Some(t) => format!("in ballistic motion the copies first touch at t = {t:.2}"),
+            None => format!(
+                "in ballistic motion the copies pass each other without touching (closest surface gap {:.2} d at t = {:.2}): a contact, if any, comes from the flow's disturbance or from a periodic image late in the run",
+                self.min_gap / d,
+                self.min_gap_time
+            ),
+        }
+    }
+}
+
+/// [`BallisticPass`] of copies of `rel` (particle radius `r`) at ±`da` in y
+/// and ∓`x0` in x, sampled every `0.1 r / (S D_a)` (the copies close in
+/// by 0.2 r per sample) from t = 0 until they touch or are past each other
+/// (half-separation below −(max |rel| + r)).
+pub fn ballistic_pass(rel: &[Vec3], r: f64, da: f64, x0: f64, s_rate: f64) -> BallisticPass {
+    let reach = rel.iter().map(|d| d.norm()).fold(0.0, f64::max) + r;
+    let speed = s_rate * da;
+    let (dt, samples) = if speed > 0.0 {
+        let dt = 0.1 * r / speed;
+        (dt, ((x0 + reach) / speed / dt).ceil() as usize)
+    } else {
+        (0.0, 0)
+    };
+    let mut out = BallisticPass { contact_time: None, min_gap: f64::INFINITY, min_gap_time: 0.0 };
+    for k in 0..=samples {
+        let t = k as f64 * dt;
+        let (h, turn) = (x0 - speed * t, -0.5 * s_rate * t);
+        let a: Vec<Vec3> = rel.iter().map(|d| rotate_z(*d, std::f64::consts::FRAC_PI_4 + turn) + Vec3::new(-h, da, 0.0)).collect();
+        let b: Vec<Vec3> = rel.iter().map(|d| rotate_z(*d, -std::f64::consts::FRAC_PI_4 + turn) + Vec3::new(h, -da, 0.0)).collect();
+        let closest = a.iter().flat_map(|pa| b.iter().map(move |pb| (pb - pa).norm_squared())).fold(f64::INFINITY, f64::min);
+        let gap = closest.sqrt() - 2.0 * r;
+        if gap < out.min_gap {
+            (out.min_gap, out.min_gap_time) = (gap, t);
+        }
+        if gap <= 0.0 {
+            out.contact_time = Some(t);
+            break;
+        }
+    }
+    out
 }
 
 /// Live contacts between particles of different origin, and the total

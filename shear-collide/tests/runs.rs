@@ -1,7 +1,7 @@
 //! Coupled runs on reduced grids.
 use data_schema::{Material, Provenance, RunFile};
 use shear_collide::flow::FlowParams;
-use shear_collide::run::{cross_pairs, Kind, RunConfig, Simulation};
+use shear_collide::run::{ballistic_pass, cross_pairs, default_x0, Kind, RunConfig, Simulation};
 use std::path::PathBuf;
 
 fn tmp(name: &str) -> PathBuf {
@@ -319,6 +319,46 @@ fn the_default_x0_is_one_value_per_agglomerate() {
     // Without a reference offset, the run's own.
     assert_eq!(x0(0.8, None, None), mid);
     assert_eq!(x0(0.5, Some(0.8), Some(0.9)), 0.9);
+}
+
+/// The copies' ballistic first pass against closed forms: copies of one
+/// sphere (radius r) at ±D_a in y, moving at ±S D_a from ∓X0, are
+/// `√((2h)² + (2 D_a)²)` apart at half-separation `h = X0 − S D_a t`. With
+/// `D_a < r` they touch at `h = √(r² − D_a²)`; with `D_a > r` they pass
+/// with the smallest surface gap `2 D_a − 2 r` at `h = 0`. The samples are
+/// `0.1 r / (S D_a)` apart, so the contact is found within one sample after
+/// the exact time. And for a chain placed at the default X0 (built so that
+/// it first touches at t = 5 in the same motion, turning included) the
+/// first contact comes by t = 5.
+#[test]
+fn the_ballistic_pass_touches_or_misses_as_the_closed_form_says() {
+    let (r, s, x0): (f64, f64, f64) = (0.02, 0.5, 0.5);
+    let da: f64 = 0.015;
+    let one = [dem::Vec3::zeros()];
+    let dt = 0.1 * r / (s * da);
+    let exact = (x0 - (r * r - da * da).sqrt()) / (s * da);
+    let b = ballistic_pass(&one, r, da, x0, s);
+    let t = b.contact_time.expect("D_a < r: they touch");
+    assert!(t >= exact && t <= exact + dt, "contact at {t}, exact {exact}, sample spacing {dt}");
+    assert!(b.min_gap <= 0.0 && b.min_gap_time == t);
+    let da = 0.03;
+    let dt = 0.1 * r / (s * da);
+    let b = ballistic_pass(&one, r, da, x0, s);
+    assert_eq!(b.contact_time, None, "D_a > r: they pass");
+    // At the nearest sample |h| ≤ S D_a dt / 2 = 0.05 r, so the gap is
+    // within (2h)²/(4 D_a) = (0.1 r)² / (4 D_a) of the exact one.
+    let tol = (0.1 * r) * (0.1 * r) / (4.0 * da);
+    assert!((b.min_gap - (2.0 * da - 2.0 * r)).abs() <= tol, "gap {} against {}", b.min_gap, 2.0 * da - 2.0 * r);
+    assert!((b.min_gap_time - x0 / (s * da)).abs() <= dt, "closest at {} against {}", b.min_gap_time, x0 / (s * da));
+    assert!(b.describe(2.0 * r).contains("without touching (closest surface gap 0.50 d"), "{}", b.describe(2.0 * r));
+    // A chain of five along x (turned ±45° and turning at −S/2 with the
+    // shear), at the default X0 of its offset.
+    let chain: Vec<dem::Vec3> = (-2..=2).map(|k| dem::Vec3::new(2.0 * r * k as f64, 0.0, 0.0)).collect();
+    let da = 0.06;
+    let x0 = default_x0(&chain, r, da, s);
+    let b = ballistic_pass(&chain, r, da, x0, s);
+    let t = b.contact_time.expect("placed to touch");
+    assert!(t > 0.0 && t <= 5.0 + 0.1 * r / (s * da), "first contact at {t}");
 }
 
 /// METHODS §1.4: the fluid acceleration stage 2 gives the particles,
