@@ -22,7 +22,7 @@
 //! a non-positive radius, a contact index out of range, two particles
 //! overlapping by more than [`MAX_OVERLAP_FRACTION`] of their summed radii,
 //! an invalid material, and an unknown schema name or version.
-use crate::atomic::{atomic_path, commit_atomic};
+use crate::atomic::atomic_path;
 use crate::error::SchemaError;
 use crate::h5util::*;
 use crate::material::Material;
@@ -202,7 +202,7 @@ impl AgglomerateFile {
             write_attr_f64(&pr, "sim_time", self.provenance.sim_time).map_err(h5err(path, "/provenance@sim_time"))?;
             f.close().map_err(h5err(path, "/"))?;
         }
-        commit_atomic(&tmp, path).map_err(|e| SchemaError::new(path, "/", format!("cannot rename from {} ({e})", tmp.display())))
+        crate::h5util::commit_sealed(&tmp, path)
     }
 
     /// Read and validate an agglomerate file.

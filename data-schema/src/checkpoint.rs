@@ -9,7 +9,7 @@
 //! /scalars     @<name> f64 attributes
 //! ```
 //! Values round-trip bit-exactly, which is what a bitwise resume needs.
-use crate::atomic::{atomic_path, commit_atomic};
+use crate::atomic::atomic_path;
 use crate::error::SchemaError;
 use crate::h5util::*;
 use std::collections::BTreeMap;
@@ -77,7 +77,7 @@ impl Checkpoint {
             }
             f.close().map_err(err("/"))?;
         }
-        commit_atomic(&tmp, path).map_err(|e| SchemaError::new(path, "/", format!("cannot rename ({e})")))
+        crate::h5util::commit_sealed(&tmp, path)
     }
 
     pub fn read(path: &Path) -> Result<Self, SchemaError> {

@@ -7,11 +7,87 @@ use hdf5::types::VarLenUnicode;
 use hdf5::{Dataset, File, Group, H5Type, Location};
 use std::path::Path;
 
+/// Bytes of the user block every file written here starts with (the HDF5
+/// superblock follows it; HDF5 readers such as h5py and ParaView skip it):
+/// it holds the seal [`open`] checks before the HDF5 library reads a byte.
+pub const USERBLOCK: u64 = 512;
+
+/// The seal's mark at the start of the user block, followed by the length
+/// (u64, little-endian) and the CRC-32 (u32, little-endian) of everything
+/// after the user block.
+const SEAL_MAGIC: &[u8; 8] = b"AGGLOCRC";
+
 /// Create (truncate) an HDF5 file whose bytes depend only on its content:
 /// no object modification times are recorded, so the same content always
-/// gives the same file (reproducible outputs, comparable by checksum).
+/// gives the same file (reproducible outputs, comparable by checksum). It
+/// has a [`USERBLOCK`] for the seal that [`seal`] writes once it is closed.
 pub fn create_file(path: &Path) -> hdf5::Result<File> {
-    File::with_options().with_fcpl(|p| p.obj_track_times(false)).create(path)
+    File::with_options().with_fcpl(|p| p.obj_track_times(false).userblock(USERBLOCK)).create(path)
+}
+
+/// Length and CRC-32 of a file's bytes after the user block.
+fn content_crc(file: &mut std::fs::File) -> std::io::Result<(u64, u32)> {
+    use std::io::{Read, Seek, SeekFrom};
+    file.seek(SeekFrom::Start(USERBLOCK))?;
+    let mut h = crc32fast::Hasher::new();
+    let mut buf = vec![0u8; 1 << 20];
+    let mut len = 0u64;
+    loop {
+        let n = file.read(&mut buf)?;
+        if n == 0 {
+            break;
+        }
+        h.update(&buf[..n]);
+        len += n as u64;
+    }
+    Ok((len, h.finalize()))
+}
+
+/// Seal a closed file made by [`create_file`]: write the length and CRC-32
+/// of its content into its user block, so that [`open`] refuses a damaged
+/// copy (a flipped byte, a truncation) with an error naming the file
+/// instead of handing it to the HDF5 library, which can crash on damaged
+/// metadata (seen: a segmentation fault in `H5HG_read` on a flipped byte
+/// of a variable-length string's heap address).
+pub fn seal(path: &Path) -> std::io::Result<()> {
+    use std::io::{Seek, SeekFrom, Write};
+    let mut f = std::fs::OpenOptions::new().read(true).write(true).open(path)?;
+    let (len, crc) = content_crc(&mut f)?;
+    let mut head = Vec::with_capacity(20);
+    head.extend_from_slice(SEAL_MAGIC);
+    head.extend_from_slice(&len.to_le_bytes());
+    head.extend_from_slice(&crc.to_le_bytes());
+    f.seek(SeekFrom::Start(0))?;
+    f.write_all(&head)
+}
+
+/// Seal the closed temporary `tmp` ([`seal`]) and rename it to `target`
+/// ([`crate::atomic::commit_atomic`]): how every HDF5 file is finished here.
+pub fn commit_sealed(tmp: &Path, target: &Path) -> Result<(), SchemaError> {
+    seal(tmp).map_err(|e| SchemaError::new(target, "/", format!("cannot seal {} ({e})", tmp.display())))?;
+    crate::atomic::commit_atomic(tmp, target).map_err(|e| SchemaError::new(target, "/", format!("cannot rename from {} ({e})", tmp.display())))
+}
+
+/// Check a file's seal ([`seal`]); a file without one (written by another
+/// tool, or before seals) passes unchecked.
+fn check_seal(path: &Path) -> Result<(), SchemaError> {
+    use std::io::Read;
+    let io = |e: std::io::Error| SchemaError::new(path, "/", format!("cannot read ({e})"));
+    let mut f = std::fs::File::open(path).map_err(io)?;
+    let mut head = [0u8; 20];
+    if f.read_exact(&mut head).is_err() || &head[..8] != SEAL_MAGIC {
+        return Ok(());
+    }
+    let want_len = u64::from_le_bytes(head[8..16].try_into().expect("8 bytes"));
+    let want_crc = u32::from_le_bytes(head[16..20].try_into().expect("4 bytes"));
+    let (len, crc) = content_crc(&mut f).map_err(io)?;
+    if len != want_len {
+        return Err(SchemaError::new(path, "/", format!("damaged file: {} bytes after the user block, written with {want_len} (truncated or extended)", len)));
+    }
+    if crc != want_crc {
+        return Err(SchemaError::new(path, "/", format!("damaged file: the CRC-32 of its content is {crc:08x}, written with {want_crc:08x}")));
+    }
+    Ok(())
 }
 
 /// Create a group without time tracking (see [`create_file`]).
@@ -19,11 +95,12 @@ pub fn create_group(parent: &Group, name: &str) -> hdf5::Result<Group> {
     parent.create_group_builder().obj_track_times(false).create(name)
 }
 
-/// Open an HDF5 file for reading.
+/// Open an HDF5 file for reading, after checking its seal ([`seal`]).
 pub fn open(path: &Path) -> Result<File, SchemaError> {
     if !path.exists() {
         return Err(SchemaError::new(path, "/", "file does not exist"));
     }
+    check_seal(path)?;
     File::open(path).map_err(|e| SchemaError::new(path, "/", format!("not a readable HDF5 file ({e})")))
 }
 
@@ -198,6 +275,8 @@ pub fn read_attr_u32(loc: &Location, path: &Path, at: &str, name: &str) -> Resul
 pub fn read_attr_str(loc: &Location, path: &Path, at: &str, name: &str) -> Result<String, SchemaError> {
     attr(loc, path, at, name)?
         .read_scalar::<VarLenUnicode>()
-        .map(|s| s.as_str().to_string())
         .map_err(|e| SchemaError::new(path, format!("{at}@{name}"), format!("expected a string ({e})")))
+        // The bytes as stored: a damaged file can hold invalid UTF-8, which
+        // `VarLenUnicode::as_str` would pass on unchecked.
+        .and_then(|s| String::from_utf8(s.as_bytes().to_vec()).map_err(|_| SchemaError::new(path, format!("{at}@{name}"), "expected a UTF-8 string, found invalid bytes")))
 }

@@ -30,7 +30,7 @@
 //! particle radius of the run. A version-1 file reads with those vectors
 //! empty and `particle_radius = None`; consumers say what they cannot
 //! compute from it.
-use crate::atomic::{atomic_path, commit_atomic};
+use crate::atomic::atomic_path;
 use crate::error::SchemaError;
 use crate::h5util::*;
 use std::path::Path;
@@ -335,7 +335,7 @@ impl RunFile {
             write_attr_str(&fg, "files", &self.field_files.join(",")).map_err(werr(path, "/fields@files"))?;
             f.close().map_err(werr(path, "/"))?;
         }
-        commit_atomic(&tmp, path).map_err(|e| SchemaError::new(path, "/", format!("cannot rename ({e})")))
+        crate::h5util::commit_sealed(&tmp, path)
     }
 
     /// Read and validate a run file.

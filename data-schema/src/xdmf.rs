@@ -9,7 +9,7 @@
 //! (x slowest). XDMF lists dimensions slowest first and ParaView reads the
 //! first as z, so the writer stores the data transposed to z-slowest and
 //! writes `nz ny nx`, origin `oz oy ox`, spacing `dz dy dx`.
-use crate::atomic::{atomic_path, commit_atomic, write_text_atomic};
+use crate::atomic::{atomic_path, write_text_atomic};
 use crate::error::SchemaError;
 use crate::h5util::{write_rows, write_vec};
 use std::fmt::Write as _;
@@ -121,7 +121,7 @@ pub fn write_grid_fields(h5: &Path, xmf: &Path, grid: &GridGeometry, fields: &[A
         }
         f.close().map_err(|e| h5_err(h5, "/", e))?;
     }
-    commit_atomic(&tmp, h5).map_err(|e| SchemaError::new(h5, "/", format!("cannot rename ({e})")))?;
+    crate::h5util::commit_sealed(&tmp, h5)?;
 
     let dims = format!("{nz} {ny} {nx}");
     let mut xml = String::new();
@@ -224,7 +224,7 @@ pub fn write_points(h5: &Path, xmf: &Path, positions: &[[f64; 3]], attributes: &
         }
         f.close().map_err(|e| h5_err(h5, "/", e))?;
     }
-    commit_atomic(&tmp, h5).map_err(|e| SchemaError::new(h5, "/", format!("cannot rename ({e})")))?;
+    crate::h5util::commit_sealed(&tmp, h5)?;
 
     let h5name = bare_name(h5);
     let mut xml = String::new();

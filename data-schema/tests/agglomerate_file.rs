@@ -81,14 +81,47 @@ fn the_digest_follows_the_content_and_not_the_provenance() {
     }
 }
 
-/// Write a good file, then break it with `edit` through the raw HDF5 API.
+/// Write a good file, then break it with `edit` through the raw HDF5 API,
+/// and seal it again (as a tool writing the wrong content would), so that
+/// the check under test is the field's, not the seal's.
 fn broken(name: &str, edit: impl FnOnce(&hdf5::File)) -> PathBuf {
     let path = tmpdir("bad").join(format!("{name}.h5"));
     sample().write(&path).unwrap();
     let f = hdf5::File::open_rw(&path).unwrap();
     edit(&f);
     f.close().unwrap();
+    data_schema::h5util::seal(&path).unwrap();
     path
+}
+
+/// The seal (`h5util::seal`): a file as written reads; a flipped byte
+/// anywhere after the user block, or a truncation, is refused naming the
+/// file before the HDF5 library sees it; a file without a seal (another
+/// tool's, or one written before seals) is read unchecked.
+#[test]
+fn the_seal_refuses_damaged_copies_and_lets_unsealed_files_through() {
+    let dir = tmpdir("seal");
+    let good = dir.join("good.h5");
+    sample().write(&good).unwrap();
+    let bytes = std::fs::read(&good).unwrap();
+    assert_eq!(&bytes[..8], b"AGGLOCRC");
+    assert_eq!(AgglomerateFile::read(&good).unwrap(), sample());
+    let bad = dir.join("bad.h5");
+    for at in [512, bytes.len() / 2, bytes.len() - 1] {
+        let mut b = bytes.clone();
+        b[at] ^= 0x10;
+        std::fs::write(&bad, &b).unwrap();
+        let e = AgglomerateFile::read(&bad).unwrap_err().to_string();
+        assert!(e.contains(bad.to_str().unwrap()) && e.contains("damaged file: the CRC-32"), "byte {at}: {e}");
+    }
+    std::fs::write(&bad, &bytes[..bytes.len() - 100]).unwrap();
+    let e = AgglomerateFile::read(&bad).unwrap_err().to_string();
+    assert!(e.contains("damaged file") && e.contains("truncated"), "{e}");
+    // Without the mark the file is read as HDF5 alone.
+    let mut b = bytes.clone();
+    b[..8].copy_from_slice(&[0; 8]);
+    std::fs::write(&bad, &b).unwrap();
+    assert_eq!(AgglomerateFile::read(&bad).unwrap(), sample());
 }
 
 fn replace_f64(f: &hdf5::File, group: &str, name: &str, data: ndarray::ArrayD<f64>) {
