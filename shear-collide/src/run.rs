@@ -778,13 +778,20 @@ pub fn default_x0(rel: &[Vec3], r: f64, da: f64, s_rate: f64) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// The two copies of `rel` as METHODS §4 places them, turned by a further
+/// `turn`: the first at (−h, +D_a) turned by +45°, the second at (+h, −D_a)
+/// turned by −45°.
+fn placed_copies(rel: &[Vec3], da: f64, h: f64, turn: f64) -> (Vec<Vec3>, Vec<Vec3>) {
+    let place = |angle: f64, centre: Vec3| rel.iter().map(|d| rotate_z(*d, angle + turn) + centre).collect();
+    (place(std::f64::consts::FRAC_PI_4, Vec3::new(-h, da, 0.0)), place(-std::f64::consts::FRAC_PI_4, Vec3::new(h, -da, 0.0)))
+}
+
 /// The half-separation along x at which the two copies (at ±D_a in y,
 /// turned by ±45° + `turn`) first touch when brought together along x:
 /// the largest over particle pairs (i of the first, j of the second)
 /// closer than 2r across the x axis of `(√(4r² − ρ²) − (d_j − d_i)·e_x)/2`.
 pub fn contact_half_separation(rel: &[Vec3], r: f64, da: f64, turn: f64) -> f64 {
-    let a: Vec<Vec3> = rel.iter().map(|d| rotate_z(*d, std::f64::consts::FRAC_PI_4 + turn) + Vec3::new(0.0, da, 0.0)).collect();
-    let b: Vec<Vec3> = rel.iter().map(|d| rotate_z(*d, -std::f64::consts::FRAC_PI_4 + turn) + Vec3::new(0.0, -da, 0.0)).collect();
+    let (a, b) = placed_copies(rel, da, 0.0, turn);
     let mut xi: f64 = 0.0;
     for pa in &a {
         for pb in &b {
@@ -857,8 +864,7 @@ pub fn ballistic_pass(rel: &[Vec3], r: f64, da: f64, x0: f64, s_rate: f64) -> Ba
     for k in 0..=samples {
         let t = k as f64 * dt;
         let (h, turn) = (x0 - speed * t, -0.5 * s_rate * t);
-        let a: Vec<Vec3> = rel.iter().map(|d| rotate_z(*d, std::f64::consts::FRAC_PI_4 + turn) + Vec3::new(-h, da, 0.0)).collect();
-        let b: Vec<Vec3> = rel.iter().map(|d| rotate_z(*d, -std::f64::consts::FRAC_PI_4 + turn) + Vec3::new(h, -da, 0.0)).collect();
+        let (a, b) = placed_copies(rel, da, h, turn);
         let closest = a.iter().flat_map(|pa| b.iter().map(move |pb| (pb - pa).norm_squared())).fold(f64::INFINITY, f64::min);
         let gap = closest.sqrt() - 2.0 * r;
         if gap < out.min_gap {
