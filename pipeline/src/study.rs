@@ -291,8 +291,8 @@ pub enum CaseResult {
 
 /// Run one case to its end: skip it when finished (unless `force`), resume
 /// it from its checkpoint when interrupted. `progress(t, t_end)` is called
-/// after each step.
-pub fn run_case(study: &Study, c: &Case, force: bool, mut progress: impl FnMut(f64, f64)) -> CaseResult {
+/// after each step; `say` prints a line beside the progress (the set-up warning).
+pub fn run_case(study: &Study, c: &Case, force: bool, say: impl Fn(&str), mut progress: impl FnMut(f64, f64)) -> CaseResult {
     let dir = study.case_dir(c);
     if let Err(e) = std::fs::create_dir_all(&dir) {
         return CaseResult::Failed(format!("{}: cannot create ({e})", dir.display()));
@@ -347,7 +347,7 @@ pub fn run_case(study: &Study, c: &Case, force: bool, mut progress: impl FnMut(f
         let setup = serde_json::json!({ "case": c.id, "x0": sim.x0, "rg0": sim.rg0, "ballistic_pass": b });
         let _ = data_schema::atomic::write_text_atomic(&dir.join("setup.json"), &(setup.to_string() + "\n"));
         if b.contact_time.is_none() {
-            eprintln!("case {}: warning: {}", c.id, b.describe(sim.dem.model.material.diameter));
+            say(&format!("case {}: warning: {}", c.id, b.describe(sim.dem.model.material.diameter)));
         }
     }
     let first = sim.flow.step;
@@ -401,7 +401,7 @@ pub fn run_cases(study: &Study, indices: &[usize], jobs: usize, force: bool, rep
                 }
                 let (mut last, case_start) = (Instant::now(), Instant::now());
                 let mut t_first: Option<f64> = None;
-                let r = run_case(study, c, force, |t, t_end| {
+                let r = run_case(study, c, force, |m| rep.say(m), |t, t_end| {
                     let t0 = *t_first.get_or_insert(t);
                     if rep.is_tty() {
                         if last.elapsed().as_millis() > 200 {

@@ -18,6 +18,11 @@ pub fn c_agg(n: f64, d: f64, rg: f64) -> f64 {
     (n * d.powi(3) / 6.0) / (4.0 / 3.0 * r_eff.powi(3))
 }
 
+/// `x` folded to the nearest image of `about` along a period of [`SHEAR_BOX`].
+pub fn nearest_image(x: f64, about: f64) -> f64 {
+    x - SHEAR_BOX * ((x - about) / SHEAR_BOX).round()
+}
+
 /// Positions of a group unwrapped across the periodic x and z sides of the
 /// shear box: minimum image about the first member, then about the
 /// centroid. Valid for groups spanning less than half the box (2 units).
@@ -25,7 +30,7 @@ pub fn unwrap(pos: &[[f64; 3]]) -> Vec<[f64; 3]> {
     let reimage = |out: &mut [[f64; 3]], about: [f64; 3]| {
         for p in out.iter_mut() {
             for k in [0, 2] {
-                p[k] -= SHEAR_BOX * ((p[k] - about[k]) / SHEAR_BOX).round();
+                p[k] = nearest_image(p[k], about[k]);
             }
         }
     };

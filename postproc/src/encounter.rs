@@ -25,7 +25,7 @@
 //! - copies that had not touched by then (no cross-origin contact in
 //!   `/timeseries/pair` up to that time) **missed** each other on the first
 //!   pass: no outcome.
-use crate::diag::{centroid, unwrap, SHEAR_BOX};
+use crate::diag::{centroid, nearest_image, unwrap, SHEAR_BOX};
 use crate::outcome::{classify, Classification, Outcome, SATELLITE_LIMIT};
 use data_schema::{PairRow, ParticleSnapshot};
 use serde::Serialize;
@@ -68,11 +68,6 @@ impl FirstEncounter {
 fn origin_x(s: &ParticleSnapshot, origin: u32) -> Option<f64> {
     let pos: Vec<[f64; 3]> = s.position.iter().zip(&s.origin).filter(|(_, &o)| o == origin).map(|(p, _)| *p).collect();
     (!pos.is_empty()).then(|| centroid(&unwrap(&pos))[0])
-}
-
-/// `x` folded to the nearest image of `about` along a period of `SHEAR_BOX`.
-fn nearest_image(x: f64, about: f64) -> f64 {
-    x - SHEAR_BOX * ((x - about) / SHEAR_BOX).round()
 }
 
 /// The first encounter from a pair run's snapshots (time order) and its

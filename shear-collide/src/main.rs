@@ -273,11 +273,8 @@ fn main() -> ExitCode {
         sim.dem.len(),
         sim.rg0 / sim.dem.model.material.diameter,
         sim.gamma,
-        match (sim.cfg.kind, sim.ballistic) {
-            (Kind::Pair, Some(b)) => format!(", X0 = {:.3} ({})", sim.x0, b.describe(sim.dem.model.material.diameter)),
-            (Kind::Pair, None) => format!(", X0 = {:.3}", sim.x0),
-            _ => String::new(),
-        },
+        // Pair runs, and only they, have a ballistic pass.
+        sim.ballistic.map(|b| format!(", X0 = {:.3} ({})", sim.x0, b.describe(sim.dem.model.material.diameter))).unwrap_or_default(),
         sim.cfg.grid,
         sim.cfg.blob_radius_dx(),
         sim.n_sub(),
