@@ -51,11 +51,25 @@ pub struct DemSystem {
     pub par_min_work: usize,
     /// Plane walls the particles bounce off (METHODS §4; none by default).
     pub walls: Vec<Wall>,
+    /// Whether [`DemSystem::advance`] moves free particles (no listed
+    /// pair, no wall within reach) through their sub-steps at once
+    /// (default true; the results are those of sub-stepping every particle
+    /// together to round-off, so this is only a switch for the test that
+    /// says so).
+    pub free_path: bool,
     pair_force: Vec<PairForce>,
     // Scratch of the particle step (no allocation inside steps).
     held: Vec<Held>,
     v_start: Vec<Vec3>,
     contact_impulse: Vec<Vec3>,
+    /// Per particle, whether it takes the free path in the current
+    /// stretch of sub-steps between two rebuilds of the list.
+    free: Vec<bool>,
+    /// Position, velocity, spin and contact impulse of the free particles
+    /// at the start of that stretch.
+    seg_start: Vec<[Vec3; 4]>,
+    /// The other particles of that stretch, in increasing order.
+    busy: Vec<u32>,
 }
 
 /// Fluid coefficients held over a particle step.
@@ -71,10 +85,13 @@ struct Held {
     f_held: Vec3,
     beta_r: f64,
     half_vort: Vec3,
-    /// The drag relaxation over one collision sub-step h, `exp(−β h / m_in)`.
+    /// The drag relaxation over one collision sub-step h, `exp(−β h / m_in)`,
+    /// and its exponent `β h / m_in`.
     decay: f64,
-    /// The rotational relaxation over h, `exp(−β_R h / I)`.
+    rate: f64,
+    /// The rotational relaxation over h, `exp(−β_R h / I)`, and its exponent.
     decay_r: f64,
+    rate_r: f64,
     /// The half-kick factors `(h/2) / m_in` and `(h/2) / I`.
     kick: f64,
     kick_r: f64,
@@ -85,6 +102,79 @@ struct Held {
 const CHUNK: usize = 256;
 /// Default of [`DemSystem::par_min_work`].
 pub const PAR_MIN_WORK: usize = 8192;
+
+/// `m` collision sub-steps of a particle without contact force in closed
+/// form: the velocity relaxes as in each sub-step, `v_m = u* + (v − u*)
+/// e^(−m β h/m_in)`, the position moves by the sub-steps' drifts summed,
+/// `h Σ_{k=1..m} v_k = h (m u* + (v − u*) e^(−a)(1 − e^(−m a))/(1 − e^(−a)))`
+/// with `a = β h/m_in` (the same sum [`sub_step`] adds term by term, equal
+/// to round-off), and the spin relaxes to ω/2; without drag the held force
+/// accelerates it uniformly. Returns position (wrapped), velocity, spin.
+#[inline]
+fn free_flight(x: &Vec3, v: &Vec3, w: &Vec3, hd: &Held, h: f64, m: usize, domain: &Domain) -> (Vec3, Vec3, Vec3) {
+    let mf = m as f64;
+    let (v_m, drift) = if hd.beta > 0.0 {
+        let slip = v - hd.u_star;
+        // Σ_{k=1..m} e^(−k a) = e^(−a) expm1(−m a) / expm1(−a).
+        let sum = hd.decay * (-mf * hd.rate).exp_m1() / (-hd.rate).exp_m1();
+        (hd.u_star + slip * (-mf * hd.rate).exp(), (hd.u_star * mf + slip * sum) * h)
+    } else {
+        let dv = hd.f_held * (h / hd.m_in);
+        (v + dv * mf, (v * mf + dv * (0.5 * mf * (mf + 1.0))) * h)
+    };
+    let w_m = if hd.beta_r > 0.0 { hd.half_vort + (w - hd.half_vort) * (-mf * hd.rate_r).exp() } else { *w };
+    (domain.wrap(x + drift), v_m, w_m)
+}
+
+/// A bound on the speed of a particle without contact force over `m`
+/// sub-steps: with drag its velocity moves on the segment from `v` to u*,
+/// without it by the held force's `h/m_in` per sub-step.
+#[inline]
+fn flight_speed_bound(v: &Vec3, hd: &Held, h: f64, m: usize) -> f64 {
+    if hd.beta > 0.0 {
+        v.norm().max(hd.u_star.norm())
+    } else {
+        v.norm() + m as f64 * hd.f_held.norm() * h / hd.m_in
+    }
+}
+
+/// A pointer into particle arrays that parallel tasks write at distinct
+/// indices (the busy particles').
+#[derive(Clone, Copy)]
+struct SendPtr<T>(*mut T);
+impl<T> SendPtr<T> {
+    /// The pointer (a method, so closures capture the whole `SendPtr`).
+    fn get(self) -> *mut T {
+        self.0
+    }
+}
+unsafe impl<T> Send for SendPtr<T> {}
+unsafe impl<T> Sync for SendPtr<T> {}
+
+/// One particle's part of a collision sub-step before the forces: `kicks`
+/// half kicks with the contact force `f` and torque `t` of the last
+/// evaluation (two when the previous sub-step's closing kick is fused in),
+/// the exact drag and torque relaxation over `h` and the drift. The one
+/// formula of [`DemSystem::kick_drift`] and of the free path.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn sub_step(x: &mut Vec3, v: &mut Vec3, w: &mut Vec3, j: &mut Vec3, f: &Vec3, t: &Vec3, hd: &Held, h: f64, kicks: usize, domain: &Domain) {
+    let half = 0.5 * h;
+    for _ in 0..kicks {
+        *v += f * hd.kick;
+        *w += t * hd.kick_r;
+        *j += f * half;
+    }
+    if hd.beta > 0.0 {
+        *v = hd.u_star + (*v - hd.u_star) * hd.decay;
+    } else {
+        *v += hd.f_held * (h / hd.m_in);
+    }
+    if hd.beta_r > 0.0 {
+        *w = hd.half_vort + (*w - hd.half_vort) * hd.decay_r;
+    }
+    *x = domain.wrap(*x + *v * h);
+}
 
 impl DemSystem {
     pub fn new(particles: Particles, model: ContactModel, domain: Domain, skin: f64) -> Self {
@@ -100,10 +190,14 @@ impl DemSystem {
             forces_current: false,
             par_min_work: PAR_MIN_WORK,
             walls: Vec::new(),
+            free_path: true,
             pair_force: Vec::new(),
             held: vec![Held::default(); n],
             v_start: vec![Vec3::zeros(); n],
             contact_impulse: vec![Vec3::zeros(); n],
+            free: vec![false; n],
+            seg_start: vec![[Vec3::zeros(); 4]; n],
+            busy: Vec::new(),
         }
     }
 
@@ -124,6 +218,8 @@ impl DemSystem {
             self.held.resize(n, Held::default());
             self.v_start.resize(n, Vec3::zeros());
             self.contact_impulse.resize(n, Vec3::zeros());
+            self.free.resize(n, false);
+            self.seg_start.resize(n, [Vec3::zeros(); 4]);
             self.forces_current = false;
         }
     }
@@ -138,7 +234,13 @@ impl DemSystem {
 
     /// [`DemSystem::compute_contact_forces`] with the rebuild decision made
     /// by the caller (the drift pass of a sub-step checks the displacements).
+    /// With `busy_only`, the sums run over the busy particles only: the
+    /// free ones have no listed pair and keep their zero force.
     fn contact_forces(&mut self, dt: f64, rebuild: bool) {
+        self.contact_forces_of(dt, rebuild, false);
+    }
+
+    fn contact_forces_of(&mut self, dt: f64, rebuild: bool, busy_only: bool) {
         if rebuild {
             self.pairs.rebuild(&self.particles, &self.domain, &self.model);
         }
@@ -170,27 +272,46 @@ impl DemSystem {
         let pf = &self.pair_force;
         let pl = &self.pairs;
         let walls = &self.walls;
+        // The contact force and torque on particle `p_idx`.
+        let sum = |p_idx: usize| -> (Vec3, Vec3) {
+            let mut f = Vec3::zeros();
+            let mut t = Vec3::zeros();
+            for (k, is_j) in pl.pairs_of(p_idx) {
+                let pk = &pf[k];
+                if is_j {
+                    f -= pk.f_i;
+                    t += pk.t_j;
+                } else {
+                    f += pk.f_i;
+                    t += pk.t_i;
+                }
+            }
+            // Only touching walls add (an added zero could flip a −0 and change round-off).
+            for w in walls.iter().filter(|w| w.overlap(&p.pos[p_idx], p.radius[p_idx]) > 0.0) {
+                f += w.force(&p.pos[p_idx], &p.vel[p_idx], p.radius[p_idx], p.mass[p_idx]);
+            }
+            (f, t)
+        };
+        if busy_only {
+            let (fp, tp) = (SendPtr(self.contact_force.as_mut_ptr()), SendPtr(self.contact_torque.as_mut_ptr()));
+            let body = |idx: &[u32]| {
+                for &i in idx {
+                    let i = i as usize;
+                    // SAFETY: the busy indices are distinct and in range.
+                    unsafe { (*fp.get().add(i), *tp.get().add(i)) = sum(i) };
+                }
+            };
+            if self.busy.len() + self.pairs.pairs.len() >= self.par_min_work {
+                self.busy.par_chunks(CHUNK).for_each(body);
+            } else {
+                self.busy.chunks(CHUNK).for_each(body);
+            }
+            self.forces_current = true;
+            return;
+        }
         let body = |(c, (fs, ts)): (usize, (&mut [Vec3], &mut [Vec3]))| {
             for q in 0..fs.len() {
-                let p_idx = c * CHUNK + q;
-                let mut f = Vec3::zeros();
-                let mut t = Vec3::zeros();
-                for (k, is_j) in pl.pairs_of(p_idx) {
-                    let pk = &pf[k];
-                    if is_j {
-                        f -= pk.f_i;
-                        t += pk.t_j;
-                    } else {
-                        f += pk.f_i;
-                        t += pk.t_i;
-                    }
-                }
-                // Only touching walls add (an added zero could flip a −0 and change round-off).
-                for w in walls.iter().filter(|w| w.overlap(&p.pos[p_idx], p.radius[p_idx]) > 0.0) {
-                    f += w.force(&p.pos[p_idx], &p.vel[p_idx], p.radius[p_idx], p.mass[p_idx]);
-                }
-                fs[q] = f;
-                ts[q] = t;
+                (fs[q], ts[q]) = sum(c * CHUNK + q);
             }
         };
         if par {
@@ -238,7 +359,9 @@ impl DemSystem {
                             beta_r,
                             half_vort: s.vorticity * 0.5,
                             decay: (-beta * h / m_in).exp(),
+                            rate: beta * h / m_in,
                             decay_r: (-beta_r * h / p.inertia[i]).exp(),
+                            rate_r: beta_r * h / p.inertia[i],
                             ..Held::default()
                         }
                     }
@@ -248,13 +371,30 @@ impl DemSystem {
         });
         self.v_start.copy_from_slice(&self.particles.vel);
         self.contact_impulse.iter_mut().for_each(|j| *j = Vec3::zeros());
+        // Free particles first, all sub-steps at once; `first_move` is the
+        // first sub-step at which one of them moved too far for the list.
+        let (mut seg, mut free_on, mut first_move) = (0, false, n_sub);
+        if self.free_path {
+            (free_on, first_move) = self.free_particles(h, 0, n_sub);
+        }
         // Velocity Verlet per sub-step: half kick, drag, drift, forces, half
         // kick. The closing half kick of a sub-step and the opening one of
         // the next use the same forces, so they run in one pass (applied one
         // after the other, bitwise as in separate passes).
         for s in 0..n_sub {
-            let rebuild = self.kick_drift(h, s > 0);
-            self.contact_forces(h, rebuild);
+            let mut rebuild = self.kick_drift(h, s > 0, free_on);
+            if free_on && (rebuild || s == first_move) {
+                // The list is rebuilt at this sub-step: the free particles
+                // take their place at it first.
+                self.replay_free(h, seg, s + 1);
+                rebuild = true;
+            }
+            self.contact_forces_of(h, rebuild, free_on && !rebuild);
+            if rebuild && self.free_path && s + 1 < n_sub {
+                // A new list: the particles free in it take the rest of the step at once.
+                seg = s + 1;
+                (free_on, first_move) = self.free_particles(h, seg, n_sub);
+            }
         }
         self.closing_kick(h);
         self.time += dt_p;
@@ -269,8 +409,9 @@ impl DemSystem {
     /// The opening half kick (after the previous sub-step's closing one
     /// when `close`), drag relaxation and drift of one sub-step. Returns
     /// whether the neighbour list must be rebuilt before the forces.
-    fn kick_drift(&mut self, h: f64, close: bool) -> bool {
-        let half = 0.5 * h;
+    /// With `skip_free`, the particles marked free are left alone (they
+    /// took their sub-steps in [`DemSystem::free_particles`]).
+    fn kick_drift(&mut self, h: f64, close: bool, skip_free: bool) -> bool {
         let domain = self.domain;
         let p = &mut self.particles;
         let held = &self.held;
@@ -280,25 +421,29 @@ impl DemSystem {
         let pairs = &self.pairs;
         let built = pairs.built_for(p.len());
         let par = p.len() + pairs.pairs.len() >= self.par_min_work;
+        let kicks = if close { 2 } else { 1 };
+        if skip_free {
+            let ptr = [SendPtr(p.pos.as_mut_ptr()), SendPtr(p.vel.as_mut_ptr()), SendPtr(p.omega.as_mut_ptr()), SendPtr(imp.as_mut_ptr())];
+            let body = |idx: &[u32]| {
+                let mut moved = false;
+                for &i in idx {
+                    let i = i as usize;
+                    // SAFETY: the busy indices are distinct and in range.
+                    let [x, v, w, j] = ptr.map(|q| unsafe { &mut *q.get().add(i) });
+                    sub_step(x, v, w, j, &fc[i], &tc[i], &held[i], h, kicks, &domain);
+                    moved = moved || pairs.moved_too_far(i, x, &domain);
+                }
+                moved
+            };
+            let busy = &self.busy;
+            let par = busy.len() + pairs.pairs.len() >= self.par_min_work;
+            return if par { busy.par_chunks(CHUNK).map(body).reduce(|| false, |a, b| a || b) } else { busy.chunks(CHUNK).map(body).fold(false, |a, b| a || b) };
+        }
         let body = |(c, (((xs, vs), ws), js)): (usize, (((&mut [Vec3], &mut [Vec3]), &mut [Vec3]), &mut [Vec3]))| {
             let mut moved = false;
             for q in 0..xs.len() {
                 let i = c * CHUNK + q;
-                let hd = &held[i];
-                for _ in 0..if close { 2 } else { 1 } {
-                    vs[q] += fc[i] * hd.kick;
-                    ws[q] += tc[i] * hd.kick_r;
-                    js[q] += fc[i] * half;
-                }
-                if hd.beta > 0.0 {
-                    vs[q] = hd.u_star + (vs[q] - hd.u_star) * hd.decay;
-                } else {
-                    vs[q] += hd.f_held * (h / hd.m_in);
-                }
-                if hd.beta_r > 0.0 {
-                    ws[q] = hd.half_vort + (ws[q] - hd.half_vort) * hd.decay_r;
-                }
-                xs[q] = domain.wrap(xs[q] + vs[q] * h);
+                sub_step(&mut xs[q], &mut vs[q], &mut ws[q], &mut js[q], &fc[i], &tc[i], &held[i], h, kicks, &domain);
                 moved = moved || (built && pairs.moved_too_far(i, &xs[q], &domain));
             }
             moved
@@ -309,6 +454,118 @@ impl DemSystem {
             p.pos.chunks_mut(CHUNK).zip(p.vel.chunks_mut(CHUNK)).zip(p.omega.chunks_mut(CHUNK)).zip(imp.chunks_mut(CHUNK)).enumerate().map(body).fold(false, |a, b| a || b)
         };
         moved || !built
+    }
+
+    /// Marks the particles free under the current list and moves them
+    /// through sub-steps `from..n_sub` of the particle step: in closed
+    /// form ([`free_flight`]) when it cannot move skin/2 from where the
+    /// list was built in them, otherwise sub-step by sub-step in one pass
+    /// over its own data (the sub-step of [`DemSystem::kick_drift`] with
+    /// its zero contact force, bitwise what stepping it with the others
+    /// gives, watching for the sub-step where it moves too far). Free: the list is built, the particle has no listed
+    /// pair and no contact force or torque, and no wall is within reach of
+    /// it while it stays within skin/2 of where the list was built. Until
+    /// some particle moves farther than that, no pair can form with it and
+    /// its contact force stays zero. Returns whether any particle is free
+    /// and the first sub-step at which a free particle moved too far
+    /// (`n_sub` if none did); such a particle is left where it started
+    /// (the list is rebuilt at that sub-step at the latest, and
+    /// [`DemSystem::replay_free`] first puts every free particle where it
+    /// is then). The saving: a free particle costs three exponentials per
+    /// stretch instead of `n_sub` sub-steps of all particles' data.
+    fn free_particles(&mut self, h: f64, from: usize, n_sub: usize) -> (bool, usize) {
+        let n = self.particles.len();
+        if !self.pairs.built_for(n) {
+            return (false, n_sub);
+        }
+        let p = &self.particles;
+        let (pairs, walls, fc, tc) = (&self.pairs, &self.walls, &self.contact_force, &self.contact_torque);
+        let reach = pairs.skin;
+        let par = n + pairs.pairs.len() >= self.par_min_work;
+        let mark = |(c, fs): (usize, &mut [bool])| {
+            let mut any = false;
+            for (q, f) in fs.iter_mut().enumerate() {
+                let i = c * CHUNK + q;
+                // A wall is out of reach when a particle grown by the whole
+                // skin (twice the displacement allowed) does not touch it.
+                *f = pairs.is_alone(i) && fc[i] == Vec3::zeros() && tc[i] == Vec3::zeros() && walls.iter().all(|w| w.overlap(&pairs.reference_position(i), p.radius[i] + reach) < 0.0);
+                any |= *f;
+            }
+            any
+        };
+        let any = if par { self.free.par_chunks_mut(CHUNK).enumerate().map(mark).reduce(|| false, |a, b| a || b) } else { self.free.chunks_mut(CHUNK).enumerate().map(mark).fold(false, |a, b| a || b) };
+        if !any {
+            return (false, n_sub);
+        }
+        self.busy.clear();
+        self.busy.extend((0..n as u32).filter(|&i| !self.free[i as usize]));
+        let domain = self.domain;
+        let p = &mut self.particles;
+        let (held, free, pairs) = (&self.held, &self.free, &self.pairs);
+        let (fc, tc) = (&self.contact_force, &self.contact_torque);
+        let body = |(c, ((((xs, vs), ws), js), st)): (usize, ((((&mut [Vec3], &mut [Vec3]), &mut [Vec3]), &mut [Vec3]), &mut [[Vec3; 4]]))| {
+            let mut first = n_sub;
+            for q in 0..xs.len() {
+                let i = c * CHUNK + q;
+                if !free[i] {
+                    continue;
+                }
+                st[q] = [xs[q], vs[q], ws[q], js[q]];
+                let [mut x, mut v, mut w, mut j] = st[q];
+                let m = n_sub - from;
+                let reach = domain.minimal_image(x - pairs.reference_position(i)).norm() + m as f64 * h * flight_speed_bound(&v, &held[i], h, m);
+                if reach * (1.0 + 1e-9) < 0.5 * pairs.skin {
+                    // It cannot move skin/2 in this stretch: its sub-steps in closed form.
+                    (xs[q], vs[q], ws[q]) = free_flight(&x, &v, &w, &held[i], h, m, &domain);
+                    continue;
+                }
+                let mut done = true;
+                for s in from..n_sub {
+                    sub_step(&mut x, &mut v, &mut w, &mut j, &fc[i], &tc[i], &held[i], h, if s > 0 { 2 } else { 1 }, &domain);
+                    if pairs.moved_too_far(i, &x, &domain) {
+                        first = first.min(s);
+                        done = false;
+                        break;
+                    }
+                }
+                if done {
+                    [xs[q], vs[q], ws[q], js[q]] = [x, v, w, j];
+                }
+            }
+            first
+        };
+        let first = if par {
+            p.pos.par_chunks_mut(CHUNK).zip(p.vel.par_chunks_mut(CHUNK)).zip(p.omega.par_chunks_mut(CHUNK)).zip(self.contact_impulse.par_chunks_mut(CHUNK)).zip(self.seg_start.par_chunks_mut(CHUNK)).enumerate().map(body).min().unwrap_or(n_sub)
+        } else {
+            p.pos.chunks_mut(CHUNK).zip(p.vel.chunks_mut(CHUNK)).zip(p.omega.chunks_mut(CHUNK)).zip(self.contact_impulse.chunks_mut(CHUNK)).zip(self.seg_start.chunks_mut(CHUNK)).enumerate().map(body).min().unwrap_or(n_sub)
+        };
+        (true, first)
+    }
+
+    /// Puts every free particle where it is after sub-steps `from..to` of
+    /// this particle step, in closed form from where it was at sub-step
+    /// `from` (the list is about to be rebuilt with it there).
+    fn replay_free(&mut self, h: f64, from: usize, to: usize) {
+        let domain = self.domain;
+        let p = &mut self.particles;
+        let par = p.len() + self.pairs.pairs.len() >= self.par_min_work;
+        let (held, free, start) = (&self.held, &self.free, &self.seg_start);
+        let body = |(c, (((xs, vs), ws), js)): (usize, (((&mut [Vec3], &mut [Vec3]), &mut [Vec3]), &mut [Vec3]))| {
+            for q in 0..xs.len() {
+                let i = c * CHUNK + q;
+                if !free[i] {
+                    continue;
+                }
+                let [x, v, w, j] = start[i];
+                (xs[q], vs[q], ws[q]) = free_flight(&x, &v, &w, &held[i], h, to - from, &domain);
+                js[q] = j;
+            }
+        };
+        if par {
+            p.pos.par_chunks_mut(CHUNK).zip(p.vel.par_chunks_mut(CHUNK)).zip(p.omega.par_chunks_mut(CHUNK)).zip(self.contact_impulse.par_chunks_mut(CHUNK)).enumerate().for_each(body);
+        } else {
+            p.pos.chunks_mut(CHUNK).zip(p.vel.chunks_mut(CHUNK)).zip(p.omega.chunks_mut(CHUNK)).zip(self.contact_impulse.chunks_mut(CHUNK)).enumerate().for_each(body);
+        }
     }
 
     /// The closing half kick of the last sub-step.
@@ -677,6 +934,80 @@ mod tests {
             let jt = j[0] + j[1];
             assert!((dp - jt).norm() <= 1e-15 + 1e-12 * dp.norm(), "{dp:?} vs {jt:?}");
         }
+    }
+
+    /// The free path moves particles as sub-stepping them with the others
+    /// does, to round-off: a walled box with an agglomerate, a gas of free
+    /// particles (some thrown at the walls) and every fluid force on
+    /// (random samples); each particle step is taken both ways from the
+    /// same state, so that the list is rebuilt inside some particle steps
+    /// (free particles then rejoin the others mid-step) and not in others,
+    /// and particles meet, stick and bounce off the walls. The differences
+    /// are the round-off of the closed-form sums against the sub-steps'
+    /// term-by-term ones, grown by the contacts over one particle step
+    /// (measured: at most 5e-13 relative, in the spin); the bound 1e-11
+    /// is far below any physical change.
+    #[test]
+    fn free_particles_move_as_when_every_particle_is_sub_stepped() {
+        let m = Material::default();
+        let d = m.diameter;
+        let mut rng = crate::rng::Rng::new(21);
+        let mut p = crate::cluster::random_attachment(40, &m, 3);
+        let centre = p.pos.iter().sum::<Vec3>() / p.len() as f64;
+        for x in p.pos.iter_mut() {
+            *x -= centre;
+        }
+        let (half_y, half) = (0.5, 1.0);
+        let free_of = |p: &Particles, x: &Vec3| p.pos.iter().all(|y| (y - x).norm() > 1.2 * d);
+        while p.len() < 500 {
+            let near_wall = p.len() % 25 == 0;
+            let y = if near_wall { (half_y - 0.6 * d) * if rng.uniform() < 0.5 { 1.0 } else { -1.0 } } else { (2.0 * rng.uniform() - 1.0) * (half_y - d) };
+            let x = Vec3::new((2.0 * rng.uniform() - 1.0) * half, y, (2.0 * rng.uniform() - 1.0) * half);
+            if free_of(&p, &x) {
+                p.push(x, m.radius(), &m, 1);
+                let mut v = rng.vec(0.1);
+                if near_wall {
+                    v.y = 0.2 * y.signum();
+                }
+                *p.vel.last_mut().unwrap() = v;
+            }
+        }
+        let domain = Domain { lo: [-half, -half_y, -half], hi: [half, half_y, half], periodic: [true, false, true] };
+        let model = ContactModel::new(m);
+        let fm = FluidForceModel::with(0.0003, 1.0, data_schema::SecondaryForces::ALL);
+        let samples: Vec<FluidSample> = (0..p.len()).map(|_| FluidSample { u: rng.vec(0.1), vorticity: rng.vec(1.0), void_fraction: 0.95, accel: rng.vec(0.5) }).collect();
+        let dt = 0.004;
+        let n_sub = (dt / model.collision_time_step(m.radius(), m.particle_mass(), 0.3, 30.0)).ceil() as usize;
+        let mut reference = DemSystem::new(p.clone(), model, domain, 0.1 * d);
+        reference.walls = vec![Wall::new(1, -half_y, 1.0, &m), Wall::new(1, half_y, -1.0, &m)];
+        reference.free_path = false;
+        reference.par_min_work = 0;
+        let (mut j_ref, mut j_free) = (vec![Vec3::zeros(); p.len()], vec![Vec3::zeros(); p.len()]);
+        let (mut free_steps, mut wall_hits, mut worst) = (0, 0, [0.0f64; 4]);
+        let rebuilds0 = reference.pairs.rebuilds;
+        for _ in 0..60 {
+            let mut free = reference.clone();
+            free.free_path = true;
+            free.advance(dt, n_sub, Some((&fm, &samples)), Some(&mut j_free));
+            reference.advance(dt, n_sub, Some((&fm, &samples)), Some(&mut j_ref));
+            assert_eq!((free.pairs.rebuilds, &free.pairs.pairs), (reference.pairs.rebuilds, &reference.pairs.pairs), "the list is rebuilt at the same sub-steps");
+            let (a, b) = (&free.particles, &reference.particles);
+            for i in 0..p.len() {
+                let diff = [domain.minimal_image(a.pos[i] - b.pos[i]).norm(), (a.vel[i] - b.vel[i]).norm(), (a.omega[i] - b.omega[i]).norm(), (j_free[i] - j_ref[i]).norm()];
+                // The impulse against the particle's momentum (it can be a small difference of two).
+                let scale = [d, b.vel[i].norm(), b.omega[i].norm(), b.mass[i] * b.vel[i].norm()];
+                for k in 0..4 {
+                    worst[k] = worst[k].max(diff[k] / scale[k].max(1e-300));
+                }
+            }
+            free_steps += free.free.iter().any(|&f| f) as usize;
+            wall_hits += b.pos.iter().filter(|x| half_y - x.y.abs() < m.radius()).count();
+        }
+        assert!(worst.iter().all(|&w| w < 1e-11), "largest relative differences (position/d, velocity, spin, impulse): {worst:?}");
+        assert_eq!(free_steps, 60, "the free path ran in every step");
+        let rebuilds = reference.pairs.rebuilds - rebuilds0;
+        assert!((5..60).contains(&rebuilds), "rebuilds inside some steps and not in others: {rebuilds}");
+        assert!(wall_hits > 0, "particles touched the walls");
     }
 
     #[test]

@@ -67,6 +67,19 @@ impl PairList {
         self.ref_pos.len() == n && self.adj_start.len() == n + 1
     }
 
+    /// Where particle `i` was at the last build (call only when
+    /// [`PairList::built_for`] holds).
+    #[inline]
+    pub fn reference_position(&self, i: usize) -> Vec3 {
+        self.ref_pos[i]
+    }
+
+    /// Whether particle `i` has no listed pair.
+    #[inline]
+    pub fn is_alone(&self, i: usize) -> bool {
+        self.adj_start[i] == self.adj_start[i + 1]
+    }
+
     /// Whether particle `i`, now at `x`, moved more than skin/2 since the
     /// last build (call only when [`PairList::built_for`] holds).
     #[inline]
