@@ -25,6 +25,7 @@ use crate::domain::Domain;
 use crate::fluid_force::{FluidForceModel, FluidSample};
 use crate::history::PairState;
 use crate::neighbors::PairList;
+use crate::mem::SendPtr;
 use crate::particles::Particles;
 use crate::Vec3;
 use rayon::prelude::*;
@@ -137,19 +138,6 @@ fn flight_speed_bound(v: &Vec3, hd: &Held, h: f64, m: usize) -> f64 {
         v.norm() + m as f64 * hd.f_held.norm() * h / hd.m_in
     }
 }
-
-/// A pointer into particle arrays that parallel tasks write at distinct
-/// indices (the busy particles').
-#[derive(Clone, Copy)]
-struct SendPtr<T>(*mut T);
-impl<T> SendPtr<T> {
-    /// The pointer (a method, so closures capture the whole `SendPtr`).
-    fn get(self) -> *mut T {
-        self.0
-    }
-}
-unsafe impl<T> Send for SendPtr<T> {}
-unsafe impl<T> Sync for SendPtr<T> {}
 
 /// One particle's part of a collision sub-step before the forces: `kicks`
 /// half kicks with the contact force `f` and torque `t` of the last

@@ -10,6 +10,24 @@
 //! `AGGLO_HUGEPAGES=0` in the environment switches the advice off (to
 //! measure what it buys).
 
+/// A pointer into an array that parallel tasks write at distinct indices
+/// or disjoint parts of (the blob passes' outputs, the DEM's busy particles).
+pub(crate) struct SendPtr<T>(pub(crate) *mut T);
+impl<T> Clone for SendPtr<T> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<T> Copy for SendPtr<T> {}
+impl<T> SendPtr<T> {
+    /// The pointer (a method, so closures capture the whole `SendPtr`).
+    pub(crate) fn get(self) -> *mut T {
+        self.0
+    }
+}
+unsafe impl<T> Send for SendPtr<T> {}
+unsafe impl<T> Sync for SendPtr<T> {}
+
 /// Huge page size assumed for the advice (x86-64 and most aarch64 kernels).
 const HUGE: usize = 2 << 20;
 

@@ -27,6 +27,7 @@
 //! order (by x offset, then particle index), so the result is bitwise
 //! independent of the thread count.
 use crate::grid::UniformGrid;
+use crate::mem::SendPtr;
 use crate::Vec3;
 use rayon::prelude::*;
 use std::ops::{AddAssign, Mul};
@@ -588,22 +589,6 @@ const LANES: usize = 10;
 /// Widest stencil along an axis (2·half + 1).
 pub const MAX_WIDTH: usize = 64;
 
-/// A pointer into an output that parallel tasks write disjoint parts of.
-struct SendPtr<T>(*mut T);
-impl<T> Clone for SendPtr<T> {
-    fn clone(&self) -> Self {
-        *self
-    }
-}
-impl<T> Copy for SendPtr<T> {}
-impl<T> SendPtr<T> {
-    /// The pointer (a method, so closures capture the whole `SendPtr`).
-    fn get(self) -> *mut T {
-        self.0
-    }
-}
-unsafe impl<T> Send for SendPtr<T> {}
-unsafe impl<T> Sync for SendPtr<T> {}
 
 #[cfg(test)]
 mod tests {
