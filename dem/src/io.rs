@@ -60,6 +60,13 @@ pub fn save_state(sys: &DemSystem, c: &mut data_schema::Checkpoint) {
     c.f64s.insert("jkr_cache".into(), live.iter().map(|(_, s)| s.jkr_cache).collect());
     c.scalars.insert("dem_time".into(), sys.time);
     c.scalars.insert("forces_current".into(), sys.forces_current as u8 as f64);
+    if sys.pairs.built_for(sys.len()) {
+        // Where the neighbour list was built: the resumed run rebuilds the
+        // same list and so rebuilds it at the same sub-steps (the free
+        // path's stretches, and with them its round-off, follow them).
+        let r: Vec<Vec3> = (0..sys.len()).map(|i| sys.pairs.reference_position(i)).collect();
+        c.f64s.insert("pair_list_reference".into(), flat(&r));
+    }
 }
 
 /// Unflatten xyz triples.
@@ -85,8 +92,18 @@ pub fn restore_state(sys: &mut DemSystem, c: &data_schema::Checkpoint, path: &st
     let jc = c.f64s(path, "jkr_cache", Some(m)).map_err(bad)?;
     let hist: Vec<([u32; 2], PairState)> = (0..m).map(|k| ([pairs[2 * k], pairs[2 * k + 1]], PairState { xi_s: xs[k], xi_r: xr[k], alive: true, jkr_cache: jc[k] })).collect();
     // Only the stored pairs become alive (the list's live contacts belong
-    // to the positions before the restore).
-    sys.pairs.rebuild_with_history(&sys.particles, &sys.domain, &sys.model, &hist).map_err(|pr| format!("{}: stored contact {pr:?} is not a neighbour pair", path.display()))?;
+    // to the positions before the restore). The list is built where the
+    // saved run built it, when the checkpoint says (older ones do not:
+    // then at the current positions, and the resumed run equals the
+    // uninterrupted one to round-off only).
+    let built_at = if c.f64s.contains_key("pair_list_reference") {
+        let mut at = sys.particles.clone();
+        at.pos = unflat(c.f64s(path, "pair_list_reference", Some(3 * n)).map_err(bad)?);
+        at
+    } else {
+        sys.particles.clone()
+    };
+    sys.pairs.rebuild_with_history(&built_at, &sys.domain, &sys.model, &hist).map_err(|pr| format!("{}: stored contact {pr:?} is not a neighbour pair", path.display()))?;
     sys.time = c.scalar(path, "dem_time").map_err(bad)?;
     sys.forces_current = c.scalar(path, "forces_current").map_err(bad)? != 0.0;
     Ok(())
