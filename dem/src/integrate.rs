@@ -17,6 +17,13 @@
 //! conservative contacts); without contacts a lone particle relaxes exactly
 //! as `v − u ∝ exp(−t/τ_p)`, `τ_p = m/(3πμdf)`.
 //!
+//! Only particles in or near contact need the sub-steps (§1.5): a particle
+//! with no listed pair, no contact force and no wall within reach takes
+//! the sub-steps up to the next list rebuild at once, in closed form
+//! ([`free_flight`]: the same relaxation and the sum of the same drifts,
+//! equal to round-off) or, when it may move skin/2 meanwhile, sub-step by
+//! sub-step on its own ([`DemSystem::free_particles`]).
+//!
 //! The momentum the fluid gave each particle over the particle step,
 //! `J = m Δv − Σ F_c h`, is returned so that the stage can spread `−J/Δt_p`
 //! back to the grid: the exchange conserves momentum exactly.
@@ -217,18 +224,14 @@ impl DemSystem {
     pub fn compute_contact_forces(&mut self, dt: f64) {
         self.ensure_scratch();
         let rebuild = self.pairs.needs_rebuild(&self.particles, &self.domain);
-        self.contact_forces(dt, rebuild);
+        self.contact_forces(dt, rebuild, false);
     }
 
     /// [`DemSystem::compute_contact_forces`] with the rebuild decision made
     /// by the caller (the drift pass of a sub-step checks the displacements).
     /// With `busy_only`, the sums run over the busy particles only: the
     /// free ones have no listed pair and keep their zero force.
-    fn contact_forces(&mut self, dt: f64, rebuild: bool) {
-        self.contact_forces_of(dt, rebuild, false);
-    }
-
-    fn contact_forces_of(&mut self, dt: f64, rebuild: bool, busy_only: bool) {
+    fn contact_forces(&mut self, dt: f64, rebuild: bool, busy_only: bool) {
         if rebuild {
             self.pairs.rebuild(&self.particles, &self.domain, &self.model);
         }
@@ -339,6 +342,8 @@ impl DemSystem {
                         let f_held = fm.held_force(d, &p.vel[i], &p.omega[i], s);
                         let u_star = if beta > 0.0 { s.u + f_held / beta } else { s.u };
                         let (m_in, beta_r) = (fm.inertia_mass(m, d), fm.torque_coefficient(d));
+                        // The relaxation exponents over one sub-step (decay = e^(−rate)).
+                        let (rate, rate_r) = (beta * h / m_in, beta_r * h / p.inertia[i]);
                         Held {
                             m_in,
                             beta,
@@ -346,10 +351,10 @@ impl DemSystem {
                             f_held,
                             beta_r,
                             half_vort: s.vorticity * 0.5,
-                            decay: (-beta * h / m_in).exp(),
-                            rate: beta * h / m_in,
-                            decay_r: (-beta_r * h / p.inertia[i]).exp(),
-                            rate_r: beta_r * h / p.inertia[i],
+                            decay: (-rate).exp(),
+                            rate,
+                            decay_r: (-rate_r).exp(),
+                            rate_r,
                             ..Held::default()
                         }
                     }
@@ -377,7 +382,7 @@ impl DemSystem {
                 self.replay_free(h, seg, s + 1);
                 rebuild = true;
             }
-            self.contact_forces_of(h, rebuild, free_on && !rebuild);
+            self.contact_forces(h, rebuild, free_on && !rebuild);
             if rebuild && self.free_path && s + 1 < n_sub {
                 // A new list: the particles free in it take the rest of the step at once.
                 seg = s + 1;
@@ -450,9 +455,10 @@ impl DemSystem {
     /// list was built in them, otherwise sub-step by sub-step in one pass
     /// over its own data (the sub-step of [`DemSystem::kick_drift`] with
     /// its zero contact force, bitwise what stepping it with the others
-    /// gives, watching for the sub-step where it moves too far). Free: the list is built, the particle has no listed
-    /// pair and no contact force or torque, and no wall is within reach of
-    /// it while it stays within skin/2 of where the list was built. Until
+    /// gives, watching for the sub-step where it moves too far). Free: the
+    /// list is built, the particle has no listed pair and no contact force
+    /// or torque, and no wall is within reach of it while it stays within
+    /// skin/2 of where the list was built. Until
     /// some particle moves farther than that, no pair can form with it and
     /// its contact force stays zero. Returns whether any particle is free
     /// and the first sub-step at which a free particle moved too far
@@ -468,7 +474,6 @@ impl DemSystem {
         }
         let p = &self.particles;
         let (pairs, walls, fc, tc) = (&self.pairs, &self.walls, &self.contact_force, &self.contact_torque);
-        let reach = pairs.skin;
         let par = n + pairs.pairs.len() >= self.par_min_work;
         let mark = |(c, fs): (usize, &mut [bool])| {
             let mut any = false;
@@ -476,7 +481,7 @@ impl DemSystem {
                 let i = c * CHUNK + q;
                 // A wall is out of reach when a particle grown by the whole
                 // skin (twice the displacement allowed) does not touch it.
-                *f = pairs.is_alone(i) && fc[i] == Vec3::zeros() && tc[i] == Vec3::zeros() && walls.iter().all(|w| w.overlap(&pairs.reference_position(i), p.radius[i] + reach) < 0.0);
+                *f = pairs.is_alone(i) && fc[i] == Vec3::zeros() && tc[i] == Vec3::zeros() && walls.iter().all(|w| w.overlap(&pairs.reference_position(i), p.radius[i] + pairs.skin) < 0.0);
                 any |= *f;
             }
             any
@@ -491,6 +496,7 @@ impl DemSystem {
         let p = &mut self.particles;
         let (held, free, pairs) = (&self.held, &self.free, &self.pairs);
         let (fc, tc) = (&self.contact_force, &self.contact_torque);
+        let m = n_sub - from;
         let body = |(c, ((((xs, vs), ws), js), st)): (usize, ((((&mut [Vec3], &mut [Vec3]), &mut [Vec3]), &mut [Vec3]), &mut [[Vec3; 4]]))| {
             let mut first = n_sub;
             for q in 0..xs.len() {
@@ -500,7 +506,6 @@ impl DemSystem {
                 }
                 st[q] = [xs[q], vs[q], ws[q], js[q]];
                 let [mut x, mut v, mut w, mut j] = st[q];
-                let m = n_sub - from;
                 let reach = domain.minimal_image(x - pairs.reference_position(i)).norm() + m as f64 * h * flight_speed_bound(&v, &held[i], h, m);
                 if reach * (1.0 + 1e-9) < 0.5 * pairs.skin {
                     // It cannot move skin/2 in this stretch: its sub-steps in closed form.

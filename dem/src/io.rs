@@ -99,11 +99,13 @@ pub fn restore_state(sys: &mut DemSystem, c: &data_schema::Checkpoint, path: &st
     let built_at = if c.f64s.contains_key("pair_list_reference") {
         let mut at = sys.particles.clone();
         at.pos = unflat(c.f64s(path, "pair_list_reference", Some(3 * n)).map_err(bad)?);
-        at
+        Some(at)
     } else {
-        sys.particles.clone()
+        None
     };
-    sys.pairs.rebuild_with_history(&built_at, &sys.domain, &sys.model, &hist).map_err(|pr| format!("{}: stored contact {pr:?} is not a neighbour pair", path.display()))?;
+    sys.pairs
+        .rebuild_with_history(built_at.as_ref().unwrap_or(&sys.particles), &sys.domain, &sys.model, &hist)
+        .map_err(|pr| format!("{}: stored contact {pr:?} is not a neighbour pair", path.display()))?;
     sys.time = c.scalar(path, "dem_time").map_err(bad)?;
     sys.forces_current = c.scalar(path, "forces_current").map_err(bad)? != 0.0;
     Ok(())
