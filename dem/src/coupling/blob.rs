@@ -86,6 +86,8 @@ pub struct BlobSpreader {
     sums: Vec<[f64; LANES]>,
     /// One plane of node sums per thread for [`BlobSpreader::spread_many`].
     plane_sums: Vec<[f64; 4]>,
+    /// Per y band of [`BlobSpreader::interpolate_many`], its gathered rows.
+    band_bufs: Vec<Vec<f64>>,
 }
 
 /// One particle's stencil: weight rows, node rows and valid ranges per axis.
@@ -174,6 +176,7 @@ impl BlobSpreader {
             bin_fill: Vec::new(),
             sums: Vec::new(),
             plane_sums: Vec::new(),
+            band_bufs: Vec::new(),
         }
     }
 
@@ -429,8 +432,11 @@ impl BlobSpreader {
     /// The grid is swept x-plane by x-plane, like spreading: at each plane
     /// every particle whose support reaches it adds that plane's terms to
     /// its running sums (in parallel over bands of `Y_BAND` (8) y base
-    /// nodes, each band through all the bins reaching the plane, so a
-    /// band's rows of the K planes stay in cache). A particle meets its
+    /// nodes, each band through all the bins reaching the plane, reading
+    /// the rows its stencils reach from a buffer it gathers first, the K
+    /// values of a node side by side: a node's K terms are then two or
+    /// three 4-wide vector operations instead of K scalar ones, and the
+    /// band's rows stay in cache). A particle meets its
     /// planes in increasing x-weight index and sums each plane's terms in
     /// (y, z) order, so its sums are added in the stencil order of
     /// `interpolate`. One plane of the K fields is the working set, where
@@ -453,6 +459,16 @@ impl BlobSpreader {
         // The y base nodes in bands of Y_BAND (bins are sorted by y base).
         let (y_min, y_max) = this.base.iter().fold((i64::MAX, i64::MIN), |(lo, hi), b| (lo.min(b[1]), hi.max(b[1])));
         let y_bands = if y_min > y_max { 0 } else { ((y_max - y_min) as usize) / Y_BAND + 1 };
+        // Each band's gathered rows: its base nodes' Y_BAND rows and the
+        // stencils' half-width each side (all rows at most, periodic y).
+        let (ny, nz, hy) = (g.n[1], g.n[2], this.half[1]);
+        let band_rows = BandRows { start: 0, rows: if g.periodic[1] { (Y_BAND + 2 * hy as usize).min(ny) } else { Y_BAND + 2 * hy as usize }, ny: ny as i64, periodic: g.periodic[1] };
+        let mut bufs = std::mem::take(&mut self.band_bufs);
+        bufs.resize_with(y_bands, Vec::new);
+        for b in &mut bufs {
+            b.resize(band_rows.rows * nz * K, 0.0);
+        }
+        let this = &*self;
         // Sweep positions s; the plane of s is s wrapped (periodic x) or s.
         // A particle of base node b reaches s with x-weight index s − b + hx.
         let (sweep, bases) = if g.periodic[0] { (-hx..nx + hx, 0..nx) } else { (0..nx, -hx..nx + hx) };
@@ -470,26 +486,39 @@ impl BlobSpreader {
                 }
             }
             // Bands of y base nodes, each through all the plane's bins: a
-            // band's rows of the K planes stay in cache while its bins
-            // are visited (bin by bin over the whole plane would stream
-            // the plane from memory once per bin).
+            // band first gathers the plane's rows its stencils reach into
+            // its own buffer, the K values of a node side by side (so a
+            // node's K terms are a few vector operations, and the rows
+            // stay in cache while the band's bins are visited).
             let bins = &bins[..nb];
-            (0..y_bands).into_par_iter().for_each(|band| {
+            bufs.par_iter_mut().enumerate().for_each(|(band, buf)| {
                 let (y_lo, y_hi) = (y_min + (band * Y_BAND) as i64, y_min + ((band + 1) * Y_BAND) as i64);
-                for &(kx, lo, hi) in bins {
+                let y_of = |p: &u32| this.base[*p as usize][1];
+                let mut ranges = [(0usize, 0usize, 0usize); MAX_WIDTH];
+                let mut any = false;
+                for (r, &(kx, lo, hi)) in ranges.iter_mut().zip(bins) {
                     let bin = &this.order[lo..hi];
-                    let y_of = |p: &u32| this.base[*p as usize][1];
-                    for j in lo + bin.partition_point(|p| y_of(p) < y_lo)..lo + bin.partition_point(|p| y_of(p) < y_hi) {
+                    *r = (kx, lo + bin.partition_point(|p| y_of(p) < y_lo), lo + bin.partition_point(|p| y_of(p) < y_hi));
+                    any |= r.1 < r.2;
+                }
+                if !any {
+                    return;
+                }
+                let rows = band_rows.at(y_lo - hy);
+                rows.gather(&planes, nz, buf);
+                for &(kx, lo, hi) in &ranges[..nb] {
+                    for j in lo..hi {
                         let st = this.stencil(j);
                         // SAFETY: each slot is in one bin and one band, and each bin is visited once per plane.
                         let acc = unsafe { &mut *sums.get().add(j) };
                         let mut a: [f64; K] = std::array::from_fn(|k| acc[k]);
-                        plane_terms(&mut a, &planes, st.w[0][kx], &st, g.n[2]);
+                        plane_terms(&mut a, buf, &rows, st.w[0][kx], &st, nz);
                         acc[..K].copy_from_slice(&a);
                     }
                 }
             });
         }
+        self.band_bufs = bufs;
         let this = &*self;
         for (k, o) in out.into_iter().enumerate() {
             if this.order.len() < n {
@@ -504,21 +533,74 @@ impl BlobSpreader {
     }
 }
 
+/// The grid rows a y band of [`BlobSpreader::interpolate_many`] gathers:
+/// buffer row `r` holds grid row `start + r` (wrapped on a periodic y
+/// axis; rows off a bounded axis are left out, no stencil reads them).
+#[derive(Clone, Copy)]
+struct BandRows {
+    start: i64,
+    rows: usize,
+    ny: i64,
+    periodic: bool,
+}
+
+impl BandRows {
+    fn at(self, start: i64) -> Self {
+        Self { start, ..self }
+    }
+
+    /// The buffer row of grid row `iy` (one of the band's rows).
+    #[inline(always)]
+    fn row(&self, iy: u32) -> usize {
+        let mut r = iy as i64 - self.start;
+        // start lies in [−ny, ny] and iy in [0, ny): one wrap at most.
+        if self.periodic {
+            if r < 0 {
+                r += self.ny;
+            } else if r >= self.ny {
+                r -= self.ny;
+            }
+        }
+        r as usize
+    }
+
+    /// The band's rows of the K planes into `buf`, node by node with the
+    /// K values side by side.
+    fn gather<const K: usize>(&self, planes: &[&[f64]; K], nz: usize, buf: &mut [f64]) {
+        for r in 0..self.rows {
+            let mut iy = self.start + r as i64;
+            if self.periodic {
+                iy = iy.rem_euclid(self.ny);
+            } else if !(0..self.ny).contains(&iy) {
+                continue;
+            }
+            let src = iy as usize * nz;
+            let dst = &mut buf[r * nz * K..(r + 1) * nz * K];
+            for (z, node) in dst.chunks_exact_mut(K).enumerate() {
+                for k in 0..K {
+                    node[k] = planes[k][src + z];
+                }
+            }
+        }
+    }
+}
+
 /// One x plane's terms of a particle's interpolation sums: for each y row
 /// of its stencil and each node of the row in z order, `a[k] += f_k(node)
-/// · (w_x w_y · w_z)` for the K fields side by side. Rows that do not wrap
-/// and are not clipped, 3 to 25 nodes wide, run a kernel of fixed width,
-/// so the compiler unrolls the row and drops the bounds checks; every sum
-/// receives the same additions in the same order either way.
+/// · (w_x w_y · w_z)` for the K fields side by side, read from the band's
+/// gathered rows `buf` (node-major, K values per node). Rows that do not
+/// wrap and are not clipped, 3 to 25 nodes wide, run a kernel of fixed
+/// width, so the compiler unrolls the row and drops the bounds checks;
+/// every sum receives the same additions in the same order either way.
 #[inline(always)]
-fn plane_terms<const K: usize>(a: &mut [f64; K], planes: &[&[f64]; K], wx: f64, st: &Stencil, nz: usize) {
+fn plane_terms<const K: usize>(a: &mut [f64; K], buf: &[f64], rows: &BandRows, wx: f64, st: &Stencil, nz: usize) {
     let (wz, zn) = st.row(2);
     let z_run = st.z_run();
     if let Some(z0) = z_run {
         macro_rules! fixed {
             ($($w:literal)*) => {
                 match wz.len() {
-                    $($w => return plane_terms_fixed::<K, $w>(a, planes, wx, st, nz, z0, wz.try_into().expect("row width")),)*
+                    $($w => return plane_terms_fixed::<K, $w>(a, buf, rows, wx, st, nz, z0, wz.try_into().expect("row width")),)*
                     _ => {}
                 }
             };
@@ -528,21 +610,13 @@ fn plane_terms<const K: usize>(a: &mut [f64; K], planes: &[&[f64]; K], wx: f64, 
     let (wy, yn) = st.row(1);
     for (&wyv, &iy) in wy.iter().zip(yn) {
         let wxy = wx * wyv;
-        let r0 = iy as usize * nz;
-        if let Some(z0) = z_run {
-            let rows: [&[f64]; K] = std::array::from_fn(|k| &planes[k][r0 + z0..r0 + z0 + zn.len()]);
-            for (q, &wzv) in wz.iter().enumerate() {
-                let w = wxy * wzv;
-                for k in 0..K {
-                    a[k] += rows[k][q] * w;
-                }
-            }
-        } else {
-            for (&wzv, &iz) in wz.iter().zip(zn) {
-                let w = wxy * wzv;
-                for k in 0..K {
-                    a[k] += planes[k][r0 + iz as usize] * w;
-                }
+        let r0 = rows.row(iy) * nz;
+        for (q, (&wzv, &iz)) in wz.iter().zip(zn).enumerate() {
+            let w = wxy * wzv;
+            let iz = if let Some(z0) = z_run { z0 + q } else { iz as usize };
+            let node: &[f64; K] = buf[(r0 + iz) * K..(r0 + iz + 1) * K].try_into().expect("K values per node");
+            for k in 0..K {
+                a[k] += node[k] * w;
             }
         }
     }
@@ -550,16 +624,18 @@ fn plane_terms<const K: usize>(a: &mut [f64; K], planes: &[&[f64]; K], wx: f64, 
 
 /// [`plane_terms`] for a z row of `W` consecutive nodes from `z0`.
 #[inline(always)]
-fn plane_terms_fixed<const K: usize, const W: usize>(a: &mut [f64; K], planes: &[&[f64]; K], wx: f64, st: &Stencil, nz: usize, z0: usize, wz: &[f64; W]) {
+#[allow(clippy::too_many_arguments)]
+fn plane_terms_fixed<const K: usize, const W: usize>(a: &mut [f64; K], buf: &[f64], rows: &BandRows, wx: f64, st: &Stencil, nz: usize, z0: usize, wz: &[f64; W]) {
     let (wy, yn) = st.row(1);
     for (&wyv, &iy) in wy.iter().zip(yn) {
         let wxy = wx * wyv;
-        let r0 = iy as usize * nz + z0;
-        let rows: [&[f64; W]; K] = std::array::from_fn(|k| planes[k][r0..r0 + W].try_into().expect("row width"));
+        let r0 = (rows.row(iy) * nz + z0) * K;
+        let row = &buf[r0..r0 + W * K];
         for q in 0..W {
             let w = wxy * wz[q];
+            let node: &[f64; K] = row[q * K..(q + 1) * K].try_into().expect("K values per node");
             for k in 0..K {
-                a[k] += rows[k][q] * w;
+                a[k] += node[k] * w;
             }
         }
     }
@@ -692,22 +768,29 @@ mod tests {
     /// path, the others the fixed-width kernel).
     #[test]
     fn interpolating_ten_fields_over_many_y_bands_matches_one_at_a_time() {
-        let grid = UniformGrid::periodic_cube(40, 1.0);
-        let mut rng = Rng::new(11);
-        let pos: Vec<Vec3> = (0..600).map(|_| Vec3::new(rng.uniform(), rng.uniform() * 1.1 - 0.05, rng.uniform() * 1.1 - 0.05)).collect();
-        let mut sp = BlobSpreader::new(grid, grid.spacing[0], 3.0);
-        sp.prepare(&pos);
-        let f: Vec<Vec<f64>> = (0..10).map(|_| (0..grid.len()).map(|_| rng.uniform()).collect()).collect();
-        let mut one = vec![vec![0.0; pos.len()]; 10];
-        for k in 0..10 {
-            sp.interpolate(&f[k], &mut one[k]);
+        // Periodic, and walled in y with nodes on the walls (stage 2's
+        // layout): the bands' gathered rows wrap in the one and are
+        // clipped at the walls in the other.
+        let walled = UniformGrid { n: [12, 40, 14], origin: [0.0, -0.5, 0.0], spacing: [1.0 / 12.0, 1.0 / 39.0, 1.0 / 14.0], periodic: [true, false, true] };
+        for grid in [UniformGrid::periodic_cube(40, 1.0), walled] {
+            let mut rng = Rng::new(11);
+            let lo = grid.origin[1];
+            let pos: Vec<Vec3> = (0..600).map(|_| Vec3::new(rng.uniform(), lo + rng.uniform() * 1.1 - 0.05, rng.uniform() * 1.1 - 0.05)).collect();
+            let pos: Vec<Vec3> = if grid.periodic[1] { pos } else { pos.into_iter().map(|x| Vec3::new(x.x, x.y.clamp(lo, lo + 1.0), x.z)).collect() };
+            let mut sp = BlobSpreader::new(grid, grid.spacing[0], 3.0);
+            sp.prepare(&pos);
+            let f: Vec<Vec<f64>> = (0..10).map(|_| (0..grid.len()).map(|_| rng.uniform()).collect()).collect();
+            let mut one = vec![vec![0.0; pos.len()]; 10];
+            for k in 0..10 {
+                sp.interpolate(&f[k], &mut one[k]);
+            }
+            let mut many = vec![vec![0.0; pos.len()]; 10];
+            {
+                let [a, b, c, d, e, g, h, i, j, k] = &mut many[..] else { unreachable!() };
+                sp.interpolate_many(std::array::from_fn(|q| f[q].as_slice()), [a, b, c, d, e, g, h, i, j, k]);
+            }
+            assert_eq!(many, one, "bitwise the same");
         }
-        let mut many = vec![vec![0.0; pos.len()]; 10];
-        {
-            let [a, b, c, d, e, g, h, i, j, k] = &mut many[..] else { unreachable!() };
-            sp.interpolate_many(std::array::from_fn(|q| f[q].as_slice()), [a, b, c, d, e, g, h, i, j, k]);
-        }
-        assert_eq!(many, one, "bitwise the same");
     }
 
     #[test]
