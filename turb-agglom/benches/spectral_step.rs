@@ -93,13 +93,15 @@ fn bench_coupled(n: usize, pair: f64) {
     let subs = (c.exchange.n_sub * c.dem.len()) as f64;
     let tm = c.exchange.timing;
     println!(
-        "        particles per step: blob sampling {:.4} s (stencils {:.4}, concentration {:.4}, u, ω, c at the particles {:.4}), DEM {:.4} s ({:.0} ns per particle sub-step), force spreading {:.4} s",
+        "        particles per step: Du/Dt on the grid {:.4} s, blob sampling {:.4} s (stencils {:.4}, concentration {:.4}, u, ω, c, Du/Dt at the particles {:.4}), DEM {:.4} s ({:.0} ns per particle sub-step), force spreading {:.4} s, the force's transforms {:.4} s",
+        q.acceleration / k,
         tm.sample() / k,
         tm.stencils / k,
         tm.concentration / k,
         tm.interpolation / k,
         tm.dem / k,
         tm.dem / k / subs * 1e9,
-        tm.spread / k
+        tm.spread / k,
+        q.force_spectrum / k
     );
 }

@@ -431,7 +431,7 @@ impl BlobSpreader {
     ///
     /// The grid is swept x-plane by x-plane, like spreading: at each plane
     /// every particle whose support reaches it adds that plane's terms to
-    /// its running sums (in parallel over bands of `Y_BAND` (8) y base
+    /// its running sums (in parallel over bands of `Y_BAND` (16) y base
     /// nodes, each band through all the bins reaching the plane, reading
     /// the rows its stencils reach from a buffer it gathers first, the K
     /// values of a node side by side: a node's K terms are then two or
@@ -656,8 +656,10 @@ fn x_bin(g: &UniformGrid, hx: i64, b: i64) -> Option<usize> {
     }
 }
 
-/// y base nodes per band of [`BlobSpreader::interpolate_many`]'s sweep.
-const Y_BAND: usize = 8;
+/// y base nodes per band of [`BlobSpreader::interpolate_many`]'s sweep
+/// (at 128³, R = Δx, 46,656 particles: 16 and 32 about 10 % faster than 8,
+/// 16 keeps more bands for two threads on small grids).
+const Y_BAND: usize = 16;
 
 /// Fields interpolated at once, at most.
 const LANES: usize = 10;

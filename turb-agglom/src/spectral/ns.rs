@@ -218,6 +218,11 @@ pub struct StageProfile {
     pub cfl: f64,
     /// The particles (sampling, DEM, spreading, the force's transforms).
     pub particles: f64,
+    /// Of `particles`: `Du/Dt` on the grid (the transforms of ∂u/∂t and
+    /// the convective term).
+    pub acceleration: f64,
+    /// Of `particles`: the forward transforms of the body force.
+    pub force_spectrum: f64,
     /// The forward x transforms, fused with the projection, forcing and
     /// the RK combination.
     pub planes: f64,
@@ -726,6 +731,7 @@ impl SpectralNs {
         if cp.needs_acceleration() {
             self.acceleration_on_grid();
         }
+        self.profile.acceleration += tp.elapsed().as_secs_f64();
         let [u0, u1, u2, w0, w1, w2] = &self.phys;
         let accel = match &self.dudt {
             Some(d) if cp.needs_acceleration() => Some([d.accel[0].as_slice(), &d.accel[1], &d.accel[2]]),
@@ -735,7 +741,9 @@ impl SpectralNs {
         let [f0, f1, f2] = &mut self.fphys;
         if cp.spread([f0, f1, f2]) {
             self.fp_on = true;
+            let tf = std::time::Instant::now();
             self.body_force_spectrum();
+            self.profile.force_spectrum += tf.elapsed().as_secs_f64();
         }
         self.profile.particles += tp.elapsed().as_secs_f64();
         let t4 = std::time::Instant::now();
