@@ -331,8 +331,9 @@ impl BlobSpreader {
     /// over the stencils: the same result as K calls of
     /// [`BlobSpreader::spread`]. Each thread accumulates its x planes in a
     /// plane of 4-vectors (the K values of a node side by side, one vector
-    /// addition per node), then copies the plane out; every node receives
-    /// its additions in the order of `spread`, so the results are bitwise
+    /// addition per node; rows 3 to 25 nodes wide with a fixed width,
+    /// unrolled), then copies the plane out; every node receives its
+    /// additions in the order of `spread`, so the results are bitwise
     /// equal.
     pub fn spread_many<const K: usize>(&mut self, values: [&[f64]; K], out: [&mut [f64]; K]) {
         let g = self.grid;
@@ -376,9 +377,26 @@ impl BlobSpreader {
                                 }
                             };
                             if let Some(z0) = z0 {
-                                for (node, &wzv) in row[z0..z0 + wz.len()].iter_mut().zip(wz) {
-                                    add(node, wzv);
+                                // Rows 3 to 25 nodes wide with a fixed width (unrolled, no bounds checks).
+                                macro_rules! fixed {
+                                    ($($w:literal)*) => {
+                                        match wz.len() {
+                                            $($w => {
+                                                let wz: &[f64; $w] = wz.try_into().expect("row width");
+                                                let nodes: &mut [[f64; 4]; $w] = (&mut row[z0..z0 + $w]).try_into().expect("row width");
+                                                for q in 0..$w {
+                                                    add(&mut nodes[q], wz[q]);
+                                                }
+                                            })*
+                                            _ => {
+                                                for (node, &wzv) in row[z0..z0 + wz.len()].iter_mut().zip(wz) {
+                                                    add(node, wzv);
+                                                }
+                                            }
+                                        }
+                                    };
                                 }
+                                fixed!(3 5 7 9 11 13 15 17 19 21 23 25);
                             } else {
                                 for (&wzv, &iz) in wz.iter().zip(zn) {
                                     add(&mut row[iz as usize], wzv);
@@ -797,19 +815,28 @@ mod tests {
 
     #[test]
     fn spreading_many_values_at_once_matches_one_at_a_time() {
-        let grid = UniformGrid { n: [10, 9, 12], origin: [0.0, -0.5, 0.0], spacing: [0.1; 3], periodic: [true, false, true] };
-        let mut rng = Rng::new(6);
-        let pos: Vec<Vec3> = (0..60).map(|_| Vec3::new(rng.uniform(), rng.uniform() * 0.8 - 0.45, rng.uniform() * 1.2)).collect();
-        let mut sp = BlobSpreader::new(grid, grid.spacing[0], 3.0);
-        sp.prepare(&pos);
-        let v: Vec<Vec<f64>> = (0..2).map(|_| pos.iter().map(|_| rng.uniform() - 0.5).collect()).collect();
-        let mut one = vec![vec![0.0; grid.len()]; 2];
-        for k in 0..2 {
-            sp.spread(&v[k], &mut one[k]);
+        // Walled in y, one y band; periodic with several y bands (tiles
+        // whose stencils wrap across the y seam); periodic and narrower
+        // than a band plus the stencil (the images' slot ranges meet).
+        let walled = UniformGrid { n: [10, 9, 12], origin: [0.0, -0.5, 0.0], spacing: [0.1; 3], periodic: [true, false, true] };
+        for grid in [walled, UniformGrid::periodic_cube(40, 1.2), UniformGrid::periodic_cube(12, 1.2)] {
+            let mut rng = Rng::new(6);
+            let pos: Vec<Vec3> = (0..300).map(|_| Vec3::new(rng.uniform(), rng.uniform() * 0.8 - 0.45, rng.uniform() * 1.2)).collect();
+            let pos: Vec<Vec3> = if grid.periodic[1] { pos.into_iter().map(|x| Vec3::new(x.x, x.y * 1.5 + 0.6, x.z)).collect() } else { pos };
+            let mut sp = BlobSpreader::new(grid, grid.spacing[0], 3.0);
+            sp.prepare(&pos);
+            let v: Vec<Vec<f64>> = (0..2).map(|_| pos.iter().map(|_| rng.uniform() - 0.5).collect()).collect();
+            let mut one = vec![vec![0.0; grid.len()]; 2];
+            for k in 0..2 {
+                sp.spread(&v[k], &mut one[k]);
+            }
+            for threads in [1, 3] {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                let (mut a, mut b) = (vec![1.0; grid.len()], vec![1.0; grid.len()]);
+                pool.install(|| sp.spread_many([&v[0], &v[1]], [&mut a, &mut b]));
+                assert_eq!([a, b].to_vec(), one, "bitwise the same on {threads} threads, grid {:?}", grid.n);
+            }
         }
-        let (mut a, mut b) = (vec![1.0; grid.len()], vec![1.0; grid.len()]);
-        sp.spread_many([&v[0], &v[1]], [&mut a, &mut b]);
-        assert_eq!([a, b].to_vec(), one, "bitwise the same");
     }
 
     #[test]
