@@ -53,7 +53,8 @@ fn main() {
                     q.planes / st
                 );
                 if particles {
-                    bench_coupled(n, pair);
+                    bench_coupled(n, pair, data_schema::SecondaryForces::ALL);
+                    bench_coupled(n, pair, data_schema::SecondaryForces::NONE);
                 }
             });
         }
@@ -61,15 +62,19 @@ fn main() {
 }
 
 /// The same solver two-way coupled with 46,656 particles (36³) seeded at
-/// random in the developed field, after one step so the neighbour lists exist.
-fn bench_coupled(n: usize, pair: f64) {
+/// random in the developed field, after one step so the neighbour lists
+/// exist, with the given secondary fluid forces: all (the default, which
+/// samples u, ω, c and Du/Dt and forms Du/Dt on the grid) or none (drag
+/// and viscous torque: u, ω, c only, the set the bench had when issue #15
+/// set its particle-part target).
+fn bench_coupled(n: usize, pair: f64, forces: data_schema::SecondaryForces) {
     let p = NsParams { n, nu: 0.0067, dealias: Dealias::PhaseShift, viscous: Viscous::IntegratingFactor, power: 1.0, k_force: 2.5, cfl: 1.0, dt_max: 0.01, dt_fixed: None, seed: 1 };
     let mut ns = SpectralNs::new(p);
     ns.track_acceleration();
     turb_agglom::turbulence::random_field(&mut ns, 1.3, 3.0, 1);
     let material = data_schema::Material { surface_energy: 0.0577, ..data_schema::Material::default() };
     let parts = turb_agglom::particles::seed_particles(46656, &material, 2).expect("seed");
-    let mut c = turb_agglom::particles::ParticleCoupling::new(parts, material, n, 0.0067, true, 1.0, data_schema::SecondaryForces::ALL);
+    let mut c = turb_agglom::particles::ParticleCoupling::new(parts, material, n, 0.0067, true, 1.0, forces);
     ns.advance(Some(&mut c)).unwrap();
     let steps = if n >= 128 { 4 } else { 10 };
     ns.profile = Default::default();
@@ -81,8 +86,9 @@ fn bench_coupled(n: usize, pair: f64) {
     let per = t0.elapsed().as_secs_f64() / steps as f64;
     let q = ns.profile;
     println!(
-        "  {n}³  threads={}  with 46,656 particles   {per:.4} s/step (particles {:.4} s/step: {} collision sub-steps of Δt = {:.2e}; fluid {:.4} s/step = {:.2}× its 18 transform pairs + 1.5 for the force)",
+        "  {n}³  threads={}  with 46,656 particles, {}   {per:.4} s/step (particles {:.4} s/step: {} collision sub-steps of Δt = {:.2e}; fluid {:.4} s/step = {:.2}× its 18 transform pairs + 1.5 for the force)",
         rayon::current_num_threads(),
+        if forces == data_schema::SecondaryForces::ALL { "all fluid forces (the default)" } else { "drag and torque only" },
         q.particles / steps as f64,
         c.exchange.n_sub,
         ns.dt,
@@ -93,11 +99,12 @@ fn bench_coupled(n: usize, pair: f64) {
     let subs = (c.exchange.n_sub * c.dem.len()) as f64;
     let tm = c.exchange.timing;
     println!(
-        "        particles per step: Du/Dt on the grid {:.4} s, blob sampling {:.4} s (stencils {:.4}, concentration {:.4}, u, ω, c, Du/Dt at the particles {:.4}), DEM {:.4} s ({:.0} ns per particle sub-step), force spreading {:.4} s, the force's transforms {:.4} s",
+        "        particles per step: Du/Dt on the grid {:.4} s, blob sampling {:.4} s (stencils {:.4}, concentration {:.4}, u, ω, c{} at the particles {:.4}), DEM {:.4} s ({:.0} ns per particle sub-step), force spreading {:.4} s, the force's transforms {:.4} s",
         q.acceleration / k,
         tm.sample() / k,
         tm.stencils / k,
         tm.concentration / k,
+        if forces.need_acceleration() { ", Du/Dt" } else { "" },
         tm.interpolation / k,
         tm.dem / k,
         tm.dem / k / subs * 1e9,

@@ -629,9 +629,9 @@ fn plane_terms<const K: usize>(a: &mut [f64; K], buf: &[f64], rows: &BandRows, w
     for (&wyv, &iy) in wy.iter().zip(yn) {
         let wxy = wx * wyv;
         let r0 = rows.row(iy) * nz;
-        for (q, (&wzv, &iz)) in wz.iter().zip(zn).enumerate() {
+        for (&wzv, &iz) in wz.iter().zip(zn) {
             let w = wxy * wzv;
-            let iz = if let Some(z0) = z_run { z0 + q } else { iz as usize };
+            let iz = iz as usize;
             let node: &[f64; K] = buf[(r0 + iz) * K..(r0 + iz + 1) * K].try_into().expect("K values per node");
             for k in 0..K {
                 a[k] += node[k] * w;
@@ -815,9 +815,9 @@ mod tests {
 
     #[test]
     fn spreading_many_values_at_once_matches_one_at_a_time() {
-        // Walled in y, one y band; periodic with several y bands (tiles
-        // whose stencils wrap across the y seam); periodic and narrower
-        // than a band plus the stencil (the images' slot ranges meet).
+        // Walled in y; periodic, with stencils that wrap across the y
+        // seam; a periodic grid hardly wider than a stencil; on 1 and 3
+        // threads (the x planes dealt to the threads in turn).
         let walled = UniformGrid { n: [10, 9, 12], origin: [0.0, -0.5, 0.0], spacing: [0.1; 3], periodic: [true, false, true] };
         for grid in [walled, UniformGrid::periodic_cube(40, 1.2), UniformGrid::periodic_cube(12, 1.2)] {
             let mut rng = Rng::new(6);
