@@ -3,7 +3,8 @@
 //! particles on a jittered 36³ lattice, so no contacts), fields that vary
 //! smoothly in space, one fluid step Δt = 3.05e-3 per exchange as in the
 //! stage-1 bench. Prints ms per exchange for each part, on 1 and 2
-//! threads. `EXCHANGE_BENCH_N=64,128` chooses the grids.
+//! threads, and the convective term of `Du/Dt` on the grid alone.
+//! `EXCHANGE_BENCH_N=64,128` chooses the grids.
 use data_schema::Material;
 use dem::coupling::Exchange;
 use dem::fluid_force::FluidForceModel;
@@ -81,6 +82,15 @@ fn main() {
                     t.dem / reps as f64 / (ex.n_sub * n_p) as f64 * 1e9,
                     t.spread / k
                 );
+                // The convective term of Du/Dt on the grid (both stages add it to their ∂u/∂t).
+                let mut acc: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; grid.len()]);
+                let [a0, a1, a2] = &mut acc;
+                dem::coupling::accel::add_convective(&grid, u, [a0, a1, a2]);
+                let t0 = Instant::now();
+                for _ in 0..reps {
+                    dem::coupling::accel::add_convective(&grid, u, [a0, a1, a2]);
+                }
+                println!("  {n}³  threads={threads}  (u·∇)u on the grid (added to ∂u/∂t for Du/Dt) {:.1} ms", t0.elapsed().as_secs_f64() / reps as f64 * 1e3);
             });
         }
     }

@@ -50,6 +50,43 @@ pub fn slabs_reached(grid: &UniformGrid, x: impl Iterator<Item = f64>, reach: f6
     }
 }
 
+/// The interior nodes of one z row: `o += u_j ∂_j u_i` (or `o = (u_i −
+/// prev_i)/Δt + u_j ∂_j u_i` with `prev`) from the row's x and y
+/// neighbour rows with weights `xw`, `yw` and the centred z difference of
+/// `zp − zm`; every slice cut to the row's length, so the loop runs
+/// without bounds checks or branches.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn interior_row(o: &mut [f64], lx: [&[f64]; 3], xw: [f64; 3], ly: [&[f64]; 3], yw: [f64; 3], vel: [&[f64]; 3], zm: &[f64], zp: &[f64], inv_hz: f64, prev: Option<(&[f64], &[f64], f64)>) {
+    let m = o.len();
+    let [x0, x1, x2] = lx.map(|l| &l[..m]);
+    let [y0, y1, y2] = ly.map(|l| &l[..m]);
+    let [v0, v1, v2] = vel.map(|l| &l[..m]);
+    let (zm, zp) = (&zm[..m], &zp[..m]);
+    macro_rules! conv {
+        ($k:expr) => {{
+            let k = $k;
+            let dx = xw[0] * x0[k] + xw[1] * x1[k] + xw[2] * x2[k];
+            let dy = yw[0] * y0[k] + yw[1] * y1[k] + yw[2] * y2[k];
+            let dz = (zp[k] - zm[k]) * inv_hz;
+            v0[k] * dx + v1[k] * dy + v2[k] * dz
+        }};
+    }
+    match prev {
+        Some((p, zc, inv_dt)) => {
+            let (p, zc) = (&p[..m], &zc[..m]);
+            for k in 0..m {
+                o[k] = (zc[k] - p[k]) * inv_dt + conv!(k);
+            }
+        }
+        None => {
+            for k in 0..m {
+                o[k] += conv!(k);
+            }
+        }
+    }
+}
+
 fn convective_pass(grid: &UniformGrid, u: [&[f64]; 3], prev: Option<([&mut [f64]; 3], f64)>, slabs: Option<&[bool]>, out: [&mut [f64]; 3]) {
     let [_, ny, nz] = grid.n;
     let slab = ny * nz;
@@ -101,21 +138,31 @@ fn convective_pass(grid: &UniformGrid, u: [&[f64]; 3], prev: Option<([&mut [f64]
                 let ly: [&[f64]; 3] = std::array::from_fn(|q| &f[line(ix, ys[q])]);
                 let l0 = &f[own.clone()];
                 let o = &mut outs[c][j0..j0 + nz];
-                for iz in 0..nz {
+                let p = pv.as_ref().map(|p| &p[c][j0..j0 + nz]);
+                // The node's convective term from its x and y differences and
+                // its z difference `dz`, into `o` (plus the time difference).
+                let node = |iz: usize, dz: f64, o: &mut f64| {
                     let dx = xw[0] * lx[0][iz] + xw[1] * lx[1][iz] + xw[2] * lx[2][iz];
                     let dy = yw[0] * ly[0][iz] + yw[1] * ly[1][iz] + yw[2] * ly[2][iz];
-                    let dz = if iz == 0 || iz == nz - 1 {
-                        let (zs, zw) = if iz == 0 { z_first } else { z_last };
-                        zw[0] * l0[zs[0]] + zw[1] * l0[zs[1]] + zw[2] * l0[zs[2]]
-                    } else {
-                        (l0[iz + 1] - l0[iz - 1]) * inv_hz
-                    };
                     let conv = vel[0][iz] * dx + vel[1][iz] * dy + vel[2][iz] * dz;
-                    o[iz] = match &pv {
-                        Some(p) => (l0[iz] - p[c][j0 + iz]) * inv_dt + conv,
-                        None => o[iz] + conv,
+                    *o = match p {
+                        Some(p) => (l0[iz] - p[iz]) * inv_dt + conv,
+                        None => *o + conv,
                     };
+                };
+                for (iz, (zs, zw)) in [(0, z_first), (nz - 1, z_last)] {
+                    node(iz, zw[0] * l0[zs[0]] + zw[1] * l0[zs[1]] + zw[2] * l0[zs[2]], &mut o[iz]);
                 }
+                // The interior nodes (centred z difference) on slices of one
+                // length, so the loop runs without bounds checks or branches.
+                let m = nz - 2;
+                let (x0, x1, x2) = (&lx[0][1..=m], &lx[1][1..=m], &lx[2][1..=m]);
+                let (y0, y1, y2) = (&ly[0][1..=m], &ly[1][1..=m], &ly[2][1..=m]);
+                let (v0, v1, v2) = (&vel[0][1..=m], &vel[1][1..=m], &vel[2][1..=m]);
+                let (zm, zc, zp) = (&l0[..m], &l0[1..=m], &l0[2..]);
+                let oi = &mut o[1..=m];
+                let p = p.map(|p| (&p[1..=m], zc, inv_dt));
+                interior_row(oi, [x0, x1, x2], xw, [y0, y1, y2], yw, [v0, v1, v2], zm, zp, inv_hz, p);
             }
             if let Some(p) = &mut pv {
                 for c in 0..3 {
