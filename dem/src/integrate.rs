@@ -22,7 +22,8 @@
 //! the sub-steps up to the next list rebuild at once, in closed form
 //! ([`free_flight`]: the same relaxation and the sum of the same drifts,
 //! equal to round-off) or, when it may move skin/2 meanwhile, sub-step by
-//! sub-step on its own ([`DemSystem::free_particles`]).
+//! sub-step on its own ([`DemSystem::free_particles`]); the others' state
+//! is gathered side by side for the stretch ([`BusySet`]).
 //!
 //! The momentum the fluid gave each particle over the particle step,
 //! `J = m Δv − Σ F_c h`, is returned so that the stage can spread `−J/Δt_p`
@@ -32,7 +33,6 @@ use crate::domain::Domain;
 use crate::fluid_force::{FluidForceModel, FluidSample};
 use crate::history::PairState;
 use crate::neighbors::PairList;
-use crate::mem::SendPtr;
 use crate::particles::Particles;
 use crate::Vec3;
 use rayon::prelude::*;
@@ -76,8 +76,45 @@ pub struct DemSystem {
     /// Position, velocity, spin and contact impulse of the free particles
     /// at the start of that stretch.
     seg_start: Vec<[Vec3; 4]>,
-    /// The other particles of that stretch, in increasing order.
-    busy: Vec<u32>,
+    /// Per particle, whether it is free and its closed-form move to the end
+    /// of the stretch is still to be made ([`DemSystem::finish_free`]);
+    /// `free_pending`: whether any is.
+    pending: Vec<bool>,
+    free_pending: bool,
+    /// The other particles of that stretch, their state gathered side by side.
+    busy: BusySet,
+}
+
+/// The busy particles of a stretch of sub-steps (those not free: listed
+/// pairs, a contact force or a wall within reach), their state gathered
+/// side by side while the free ones take the stretch at once: the busy
+/// sub-steps then stream through a few arrays of the busy particles only
+/// instead of picking them out of the particle arrays (bitwise the same
+/// arithmetic). [`DemSystem::free_particles`] gathers it, a list rebuild
+/// and the end of the particle step put it back ([`DemSystem::scatter_busy`]).
+#[derive(Clone, Debug, Default)]
+struct BusySet {
+    /// The particle of each slot, in increasing order.
+    index: Vec<u32>,
+    /// Per listed pair, the slots of its two particles (a listed pair's
+    /// particles are busy).
+    pairs: Vec<[u32; 2]>,
+    pos: Vec<Vec3>,
+    vel: Vec<Vec3>,
+    omega: Vec<Vec3>,
+    impulse: Vec<Vec3>,
+    force: Vec<Vec3>,
+    torque: Vec<Vec3>,
+    held: Vec<Held>,
+    /// Where the particle was when the list was built.
+    reference: Vec<Vec3>,
+    radius: Vec<f64>,
+    mass: Vec<f64>,
+    /// Per particle, its slot (scratch for `pairs`).
+    slot: Vec<u32>,
+    /// Whether the slots hold the particles' current state (else the
+    /// particle arrays do).
+    live: bool,
 }
 
 /// Fluid coefficients held over a particle step.
@@ -171,6 +208,51 @@ fn sub_step(x: &mut Vec3, v: &mut Vec3, w: &mut Vec3, j: &mut Vec3, f: &Vec3, t:
     *x = domain.wrap(*x + *v * h);
 }
 
+/// Every listed pair's force at the given state: pair `k` joins entries
+/// `idx[k]` of `pos`, `vel`, `omega` (the particle arrays or the busy
+/// slots), its history advanced by `dt`.
+#[allow(clippy::too_many_arguments)]
+fn evaluate_pairs(model: &ContactModel, domain: &Domain, out: &mut Vec<PairForce>, state: &mut [PairState], consts: &[crate::contact::PairConstants], idx: &[[u32; 2]], [pos, vel, omega]: [&[Vec3]; 3], par: bool, dt: f64) {
+    out.resize(idx.len(), PairForce::default());
+    let body = |((out, st), (prs, pcs)): ((&mut [PairForce], &mut [PairState]), (&[[u32; 2]], &[crate::contact::PairConstants]))| {
+        for k in 0..out.len() {
+            let [i, j] = prs[k];
+            let (i, j) = (i as usize, j as usize);
+            let kin = PairKinematics { dx: domain.minimal_image(pos[j] - pos[i]), v_i: vel[i], v_j: vel[j], w_i: omega[i], w_j: omega[j] };
+            out[k] = model.interact(&pcs[k], &mut st[k], &kin, dt);
+        }
+    };
+    if par {
+        out.par_chunks_mut(CHUNK).zip(state.par_chunks_mut(CHUNK)).zip(idx.par_chunks(CHUNK).zip(consts.par_chunks(CHUNK))).for_each(body);
+    } else {
+        out.chunks_mut(CHUNK).zip(state.chunks_mut(CHUNK)).zip(idx.chunks(CHUNK).zip(consts.chunks(CHUNK))).for_each(body);
+    }
+}
+
+/// The contact force and torque on particle `i` (at `x`, velocity `v`,
+/// radius `r`, mass `m`): its listed pairs' forces and the walls it touches.
+#[inline]
+#[allow(clippy::too_many_arguments)]
+fn contact_sum(pl: &PairList, pf: &[PairForce], walls: &[Wall], i: usize, x: &Vec3, v: &Vec3, r: f64, m: f64) -> (Vec3, Vec3) {
+    let mut f = Vec3::zeros();
+    let mut t = Vec3::zeros();
+    for (k, is_j) in pl.pairs_of(i) {
+        let pk = &pf[k];
+        if is_j {
+            f -= pk.f_i;
+            t += pk.t_j;
+        } else {
+            f += pk.f_i;
+            t += pk.t_i;
+        }
+    }
+    // Only touching walls add (an added zero could flip a −0 and change round-off).
+    for w in walls.iter().filter(|w| w.overlap(x, r) > 0.0) {
+        f += w.force(x, v, r, m);
+    }
+    (f, t)
+}
+
 impl DemSystem {
     pub fn new(particles: Particles, model: ContactModel, domain: Domain, skin: f64) -> Self {
         let n = particles.len();
@@ -192,7 +274,9 @@ impl DemSystem {
             contact_impulse: vec![Vec3::zeros(); n],
             free: vec![false; n],
             seg_start: vec![[Vec3::zeros(); 4]; n],
-            busy: Vec::new(),
+            pending: vec![false; n],
+            free_pending: false,
+            busy: BusySet::default(),
         }
     }
 
@@ -215,6 +299,7 @@ impl DemSystem {
             self.contact_impulse.resize(n, Vec3::zeros());
             self.free.resize(n, false);
             self.seg_start.resize(n, [Vec3::zeros(); 4]);
+            self.pending.resize(n, false);
             self.forces_current = false;
         }
     }
@@ -229,80 +314,44 @@ impl DemSystem {
 
     /// [`DemSystem::compute_contact_forces`] with the rebuild decision made
     /// by the caller (the drift pass of a sub-step checks the displacements).
-    /// With `busy_only`, the sums run over the busy particles only: the
-    /// free ones have no listed pair and keep their zero force.
+    /// With `busy_only`, pairs and sums run on the busy particles' gathered
+    /// state ([`BusySet`]): the free ones have no listed pair and keep
+    /// their zero force.
     fn contact_forces(&mut self, dt: f64, rebuild: bool, busy_only: bool) {
         if rebuild {
             self.pairs.rebuild(&self.particles, &self.domain, &self.model);
         }
-        let p = &self.particles;
-        let model = &self.model;
-        let domain = &self.domain;
+        let par = self.particles.len() + self.pairs.pairs.len() >= self.par_min_work;
         let pl = &mut self.pairs;
-        self.pair_force.resize(pl.pairs.len(), PairForce::default());
-        let par = self.particles.len() + pl.pairs.len() >= self.par_min_work;
-        let body = |((out, st), (prs, pcs)): ((&mut [PairForce], &mut [PairState]), (&[[u32; 2]], &[crate::contact::PairConstants]))| {
-            for k in 0..out.len() {
-                let [i, j] = prs[k];
-                let (i, j) = (i as usize, j as usize);
-                let kin = PairKinematics {
-                    dx: domain.minimal_image(p.pos[j] - p.pos[i]),
-                    v_i: p.vel[i],
-                    v_j: p.vel[j],
-                    w_i: p.omega[i],
-                    w_j: p.omega[j],
-                };
-                out[k] = model.interact(&pcs[k], &mut st[k], &kin, dt);
-            }
-        };
-        if par {
-            self.pair_force.par_chunks_mut(CHUNK).zip(pl.state.par_chunks_mut(CHUNK)).zip(pl.pairs.par_chunks(CHUNK).zip(pl.consts.par_chunks(CHUNK))).for_each(body);
-        } else {
-            self.pair_force.chunks_mut(CHUNK).zip(pl.state.chunks_mut(CHUNK)).zip(pl.pairs.chunks(CHUNK).zip(pl.consts.chunks(CHUNK))).for_each(body);
-        }
-        let pf = &self.pair_force;
-        let pl = &self.pairs;
-        let walls = &self.walls;
-        // The contact force and torque on particle `p_idx`.
-        let sum = |p_idx: usize| -> (Vec3, Vec3) {
-            let mut f = Vec3::zeros();
-            let mut t = Vec3::zeros();
-            for (k, is_j) in pl.pairs_of(p_idx) {
-                let pk = &pf[k];
-                if is_j {
-                    f -= pk.f_i;
-                    t += pk.t_j;
-                } else {
-                    f += pk.f_i;
-                    t += pk.t_i;
-                }
-            }
-            // Only touching walls add (an added zero could flip a −0 and change round-off).
-            for w in walls.iter().filter(|w| w.overlap(&p.pos[p_idx], p.radius[p_idx]) > 0.0) {
-                f += w.force(&p.pos[p_idx], &p.vel[p_idx], p.radius[p_idx], p.mass[p_idx]);
-            }
-            (f, t)
-        };
         if busy_only {
-            let (fp, tp) = (SendPtr(self.contact_force.as_mut_ptr()), SendPtr(self.contact_torque.as_mut_ptr()));
-            let body = |idx: &[u32]| {
-                for &i in idx {
-                    let i = i as usize;
-                    // SAFETY: the busy indices are distinct and in range.
-                    unsafe { (*fp.get().add(i), *tp.get().add(i)) = sum(i) };
+            // The busy particles' gathered state (free ones have no listed
+            // pair and keep their zero force).
+            let bs = &mut self.busy;
+            debug_assert!(bs.live, "busy particles gathered");
+            evaluate_pairs(&self.model, &self.domain, &mut self.pair_force, &mut pl.state, &pl.consts, &bs.pairs, [&bs.pos, &bs.vel, &bs.omega], par, dt);
+            let (pl, pf, walls) = (&self.pairs, &self.pair_force, &self.walls);
+            let (index, pos, vel, radius, mass) = (&bs.index, &bs.pos, &bs.vel, &bs.radius, &bs.mass);
+            let body = |(c, (fs, ts)): (usize, (&mut [Vec3], &mut [Vec3]))| {
+                for q in 0..fs.len() {
+                    let b = c * CHUNK + q;
+                    (fs[q], ts[q]) = contact_sum(pl, pf, walls, index[b] as usize, &pos[b], &vel[b], radius[b], mass[b]);
                 }
             };
-            if self.busy.len() + self.pairs.pairs.len() >= self.par_min_work {
-                self.busy.par_chunks(CHUNK).for_each(body);
+            if index.len() + pl.pairs.len() >= self.par_min_work {
+                bs.force.par_chunks_mut(CHUNK).zip(bs.torque.par_chunks_mut(CHUNK)).enumerate().for_each(body);
             } else {
-                self.busy.chunks(CHUNK).for_each(body);
+                bs.force.chunks_mut(CHUNK).zip(bs.torque.chunks_mut(CHUNK)).enumerate().for_each(body);
             }
             self.forces_current = true;
             return;
         }
+        let p = &self.particles;
+        evaluate_pairs(&self.model, &self.domain, &mut self.pair_force, &mut pl.state, &pl.consts, &pl.pairs, [&p.pos, &p.vel, &p.omega], par, dt);
+        let (pl, pf, walls) = (&self.pairs, &self.pair_force, &self.walls);
         let body = |(c, (fs, ts)): (usize, (&mut [Vec3], &mut [Vec3]))| {
             for q in 0..fs.len() {
-                (fs[q], ts[q]) = sum(c * CHUNK + q);
+                let i = c * CHUNK + q;
+                (fs[q], ts[q]) = contact_sum(pl, pf, walls, i, &p.pos[i], &p.vel[i], p.radius[i], p.mass[i]);
             }
         };
         if par {
@@ -377,8 +426,10 @@ impl DemSystem {
         for s in 0..n_sub {
             let mut rebuild = self.kick_drift(h, s > 0, free_on);
             if free_on && (rebuild || s == first_move) {
-                // The list is rebuilt at this sub-step: the free particles
-                // take their place at it first.
+                // The list is rebuilt at this sub-step: the busy particles
+                // go back to the particle arrays and the free ones take
+                // their place at it first.
+                self.scatter_busy();
                 self.replay_free(h, seg, s + 1);
                 rebuild = true;
             }
@@ -389,6 +440,8 @@ impl DemSystem {
                 (free_on, first_move) = self.free_particles(h, seg, n_sub);
             }
         }
+        self.scatter_busy();
+        self.finish_free(h, seg, n_sub);
         self.closing_kick(h);
         self.time += dt_p;
         if let Some(out) = impulse_out {
@@ -402,8 +455,9 @@ impl DemSystem {
     /// The opening half kick (after the previous sub-step's closing one
     /// when `close`), drag relaxation and drift of one sub-step. Returns
     /// whether the neighbour list must be rebuilt before the forces.
-    /// With `skip_free`, the particles marked free are left alone (they
-    /// took their sub-steps in [`DemSystem::free_particles`]).
+    /// With `skip_free`, only the busy particles move, in their gathered
+    /// state (the free ones took their sub-steps in
+    /// [`DemSystem::free_particles`]).
     fn kick_drift(&mut self, h: f64, close: bool, skip_free: bool) -> bool {
         let domain = self.domain;
         let p = &mut self.particles;
@@ -416,21 +470,25 @@ impl DemSystem {
         let par = p.len() + pairs.pairs.len() >= self.par_min_work;
         let kicks = if close { 2 } else { 1 };
         if skip_free {
-            let ptr = [SendPtr(p.pos.as_mut_ptr()), SendPtr(p.vel.as_mut_ptr()), SendPtr(p.omega.as_mut_ptr()), SendPtr(imp.as_mut_ptr())];
-            let body = |idx: &[u32]| {
+            // The busy particles, from their gathered state.
+            let bs = &mut self.busy;
+            debug_assert!(bs.live, "busy particles gathered");
+            let (held, fc, tc, reference) = (&bs.held, &bs.force, &bs.torque, &bs.reference);
+            let body = |(c, (((xs, vs), ws), js)): (usize, (((&mut [Vec3], &mut [Vec3]), &mut [Vec3]), &mut [Vec3]))| {
                 let mut moved = false;
-                for &i in idx {
-                    let i = i as usize;
-                    // SAFETY: the busy indices are distinct and in range.
-                    let [x, v, w, j] = ptr.map(|q| unsafe { &mut *q.get().add(i) });
-                    sub_step(x, v, w, j, &fc[i], &tc[i], &held[i], h, kicks, &domain);
-                    moved = moved || pairs.moved_too_far(i, x, &domain);
+                for q in 0..xs.len() {
+                    let b = c * CHUNK + q;
+                    sub_step(&mut xs[q], &mut vs[q], &mut ws[q], &mut js[q], &fc[b], &tc[b], &held[b], h, kicks, &domain);
+                    moved = moved || pairs.displaced_too_far(&reference[b], &xs[q], &domain);
                 }
                 moved
             };
-            let busy = &self.busy;
-            let par = busy.len() + pairs.pairs.len() >= self.par_min_work;
-            return if par { busy.par_chunks(CHUNK).map(body).reduce(|| false, |a, b| a || b) } else { busy.chunks(CHUNK).map(body).fold(false, |a, b| a || b) };
+            let par = bs.index.len() + pairs.pairs.len() >= self.par_min_work;
+            return if par {
+                bs.pos.par_chunks_mut(CHUNK).zip(bs.vel.par_chunks_mut(CHUNK)).zip(bs.omega.par_chunks_mut(CHUNK)).zip(bs.impulse.par_chunks_mut(CHUNK)).enumerate().map(body).reduce(|| false, |a, b| a || b)
+            } else {
+                bs.pos.chunks_mut(CHUNK).zip(bs.vel.chunks_mut(CHUNK)).zip(bs.omega.chunks_mut(CHUNK)).zip(bs.impulse.chunks_mut(CHUNK)).enumerate().map(body).fold(false, |a, b| a || b)
+            };
         }
         let body = |(c, (((xs, vs), ws), js)): (usize, (((&mut [Vec3], &mut [Vec3]), &mut [Vec3]), &mut [Vec3]))| {
             let mut moved = false;
@@ -452,7 +510,10 @@ impl DemSystem {
     /// Marks the particles free under the current list and moves them
     /// through sub-steps `from..n_sub` of the particle step: in closed
     /// form ([`free_flight`]) when it cannot move skin/2 from where the
-    /// list was built in them, otherwise sub-step by sub-step in one pass
+    /// list was built in them — made when the stretch ends, so only once
+    /// per stretch ([`DemSystem::replay_free`] at a rebuild,
+    /// [`DemSystem::finish_free`] at the end of the particle step) —
+    /// otherwise sub-step by sub-step in one pass
     /// over its own data (the sub-step of [`DemSystem::kick_drift`] with
     /// its zero contact force, bitwise what stepping it with the others
     /// gives, watching for the sub-step where it moves too far). Free: the
@@ -465,8 +526,9 @@ impl DemSystem {
     /// (`n_sub` if none did); such a particle is left where it started
     /// (the list is rebuilt at that sub-step at the latest, and
     /// [`DemSystem::replay_free`] first puts every free particle where it
-    /// is then). The saving: a free particle costs three exponentials per
-    /// stretch instead of `n_sub` sub-steps of all particles' data.
+    /// is then). The saving: a free particle costs four exponentials per
+    /// stretch instead of `n_sub` sub-steps of all particles' data. Then
+    /// gathers the busy particles ([`BusySet`]).
     fn free_particles(&mut self, h: f64, from: usize, n_sub: usize) -> (bool, usize) {
         let n = self.particles.len();
         if !self.pairs.built_for(n) {
@@ -490,17 +552,18 @@ impl DemSystem {
         if !any {
             return (false, n_sub);
         }
-        self.busy.clear();
-        self.busy.extend((0..n as u32).filter(|&i| !self.free[i as usize]));
+        self.busy.index.clear();
+        self.busy.index.extend((0..n as u32).filter(|&i| !self.free[i as usize]));
         let domain = self.domain;
         let p = &mut self.particles;
         let (held, free, pairs) = (&self.held, &self.free, &self.pairs);
         let (fc, tc) = (&self.contact_force, &self.contact_torque);
         let m = n_sub - from;
-        let body = |(c, ((((xs, vs), ws), js), st)): (usize, ((((&mut [Vec3], &mut [Vec3]), &mut [Vec3]), &mut [Vec3]), &mut [[Vec3; 4]]))| {
+        let body = |(c, (((((xs, vs), ws), js), st), pend)): (usize, (((((&mut [Vec3], &mut [Vec3]), &mut [Vec3]), &mut [Vec3]), &mut [[Vec3; 4]]), &mut [bool]))| {
             let mut first = n_sub;
             for q in 0..xs.len() {
                 let i = c * CHUNK + q;
+                pend[q] = false;
                 if !free[i] {
                     continue;
                 }
@@ -508,8 +571,10 @@ impl DemSystem {
                 let [mut x, mut v, mut w, mut j] = st[q];
                 let reach = domain.minimal_image(x - pairs.reference_position(i)).norm() + m as f64 * h * flight_speed_bound(&v, &held[i], h, m);
                 if reach * (1.0 + 1e-9) < 0.5 * pairs.skin {
-                    // It cannot move skin/2 in this stretch: its sub-steps in closed form.
-                    (xs[q], vs[q], ws[q]) = free_flight(&x, &v, &w, &held[i], h, m, &domain);
+                    // It cannot move skin/2 in this stretch: its sub-steps in
+                    // closed form, made when the stretch ends (at a rebuild,
+                    // replay_free; at the end of the step, finish_free).
+                    pend[q] = true;
                     continue;
                 }
                 let mut done = true;
@@ -528,17 +593,101 @@ impl DemSystem {
             first
         };
         let first = if par {
-            p.pos.par_chunks_mut(CHUNK).zip(p.vel.par_chunks_mut(CHUNK)).zip(p.omega.par_chunks_mut(CHUNK)).zip(self.contact_impulse.par_chunks_mut(CHUNK)).zip(self.seg_start.par_chunks_mut(CHUNK)).enumerate().map(body).min().unwrap_or(n_sub)
+            p.pos.par_chunks_mut(CHUNK).zip(p.vel.par_chunks_mut(CHUNK)).zip(p.omega.par_chunks_mut(CHUNK)).zip(self.contact_impulse.par_chunks_mut(CHUNK)).zip(self.seg_start.par_chunks_mut(CHUNK)).zip(self.pending.par_chunks_mut(CHUNK)).enumerate().map(body).min().unwrap_or(n_sub)
         } else {
-            p.pos.chunks_mut(CHUNK).zip(p.vel.chunks_mut(CHUNK)).zip(p.omega.chunks_mut(CHUNK)).zip(self.contact_impulse.chunks_mut(CHUNK)).zip(self.seg_start.chunks_mut(CHUNK)).enumerate().map(body).min().unwrap_or(n_sub)
+            p.pos.chunks_mut(CHUNK).zip(p.vel.chunks_mut(CHUNK)).zip(p.omega.chunks_mut(CHUNK)).zip(self.contact_impulse.chunks_mut(CHUNK)).zip(self.seg_start.chunks_mut(CHUNK)).zip(self.pending.chunks_mut(CHUNK)).enumerate().map(body).min().unwrap_or(n_sub)
         };
+        self.free_pending = true;
+        self.gather_busy();
         (true, first)
+    }
+
+    /// The pending closed-form moves of the free particles to sub-step
+    /// `to` of a stretch that began at sub-step `from` (the end of the
+    /// particle step; a rebuild inside it replays every free particle
+    /// instead, [`DemSystem::replay_free`]).
+    fn finish_free(&mut self, h: f64, from: usize, to: usize) {
+        if !std::mem::take(&mut self.free_pending) {
+            return;
+        }
+        let domain = self.domain;
+        let p = &mut self.particles;
+        let par = p.len() + self.pairs.pairs.len() >= self.par_min_work;
+        let (held, pending, start) = (&self.held, &self.pending, &self.seg_start);
+        let body = |(c, ((xs, vs), ws)): (usize, ((&mut [Vec3], &mut [Vec3]), &mut [Vec3]))| {
+            for q in 0..xs.len() {
+                let i = c * CHUNK + q;
+                if pending[i] {
+                    let [x, v, w, _] = start[i];
+                    (xs[q], vs[q], ws[q]) = free_flight(&x, &v, &w, &held[i], h, to - from, &domain);
+                }
+            }
+        };
+        if par {
+            p.pos.par_chunks_mut(CHUNK).zip(p.vel.par_chunks_mut(CHUNK)).zip(p.omega.par_chunks_mut(CHUNK)).enumerate().for_each(body);
+        } else {
+            p.pos.chunks_mut(CHUNK).zip(p.vel.chunks_mut(CHUNK)).zip(p.omega.chunks_mut(CHUNK)).enumerate().for_each(body);
+        }
+    }
+
+    /// Gathers the busy particles' state into their slots (their listed
+    /// pairs too, as slot pairs) for the stretch's sub-steps.
+    fn gather_busy(&mut self) {
+        let (p, pairs) = (&self.particles, &self.pairs);
+        let bs = &mut self.busy;
+        let nb = bs.index.len();
+        bs.slot.resize(p.len(), u32::MAX);
+        macro_rules! take {
+            ($dst:expr, $src:expr) => {{
+                $dst.clear();
+                $dst.extend(bs.index.iter().map(|&i| $src[i as usize]));
+            }};
+        }
+        take!(bs.pos, p.pos);
+        take!(bs.vel, p.vel);
+        take!(bs.omega, p.omega);
+        take!(bs.impulse, self.contact_impulse);
+        take!(bs.force, self.contact_force);
+        take!(bs.torque, self.contact_torque);
+        take!(bs.held, self.held);
+        take!(bs.radius, p.radius);
+        take!(bs.mass, p.mass);
+        bs.reference.clear();
+        bs.reference.extend(bs.index.iter().map(|&i| pairs.reference_position(i as usize)));
+        for (b, &i) in bs.index.iter().enumerate() {
+            bs.slot[i as usize] = b as u32;
+        }
+        bs.pairs.clear();
+        bs.pairs.extend(pairs.pairs.iter().map(|&[i, j]| [bs.slot[i as usize], bs.slot[j as usize]]));
+        debug_assert!(bs.pairs.iter().all(|&[a, b]| (a as usize) < nb && (b as usize) < nb), "a listed pair's particles are busy");
+        bs.live = true;
+    }
+
+    /// Puts the busy particles' state back into the particle arrays (no-op
+    /// when it is there already).
+    fn scatter_busy(&mut self) {
+        let bs = &mut self.busy;
+        if !bs.live {
+            return;
+        }
+        let p = &mut self.particles;
+        for (b, &i) in bs.index.iter().enumerate() {
+            let i = i as usize;
+            p.pos[i] = bs.pos[b];
+            p.vel[i] = bs.vel[b];
+            p.omega[i] = bs.omega[b];
+            self.contact_impulse[i] = bs.impulse[b];
+            self.contact_force[i] = bs.force[b];
+            self.contact_torque[i] = bs.torque[b];
+        }
+        bs.live = false;
     }
 
     /// Puts every free particle where it is after sub-steps `from..to` of
     /// this particle step, in closed form from where it was at sub-step
     /// `from` (the list is about to be rebuilt with it there).
     fn replay_free(&mut self, h: f64, from: usize, to: usize) {
+        self.free_pending = false;
         let domain = self.domain;
         let p = &mut self.particles;
         let par = p.len() + self.pairs.pairs.len() >= self.par_min_work;

@@ -84,7 +84,14 @@ impl PairList {
     /// last build (call only when [`PairList::built_for`] holds).
     #[inline]
     pub fn moved_too_far(&self, i: usize, x: &Vec3, domain: &Domain) -> bool {
-        domain.minimal_image(x - self.ref_pos[i]).norm_squared() > 0.25 * self.skin * self.skin
+        self.displaced_too_far(&self.ref_pos[i], x, domain)
+    }
+
+    /// Whether a particle built into the list at `reference`, now at `x`,
+    /// moved more than skin/2.
+    #[inline]
+    pub fn displaced_too_far(&self, reference: &Vec3, x: &Vec3, domain: &Domain) -> bool {
+        domain.minimal_image(x - reference).norm_squared() > 0.25 * self.skin * self.skin
     }
 
     /// Rebuild from scratch, carrying history over by pair key.
