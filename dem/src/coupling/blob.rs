@@ -764,6 +764,19 @@ mod tests {
         assert_eq!(run(1), run(4));
     }
 
+    /// Each field interpolated on its own at the `n` prepared particles:
+    /// what `interpolate_many` must give bitwise.
+    fn each_interpolated(sp: &BlobSpreader, fields: &[Vec<f64>], n: usize) -> Vec<Vec<f64>> {
+        fields
+            .iter()
+            .map(|f| {
+                let mut out = vec![0.0; n];
+                sp.interpolate(f, &mut out);
+                out
+            })
+            .collect()
+    }
+
     #[test]
     fn interpolating_many_fields_at_once_matches_one_at_a_time() {
         for grid in [UniformGrid::periodic_cube(12, 1.0), UniformGrid { n: [10, 9, 12], origin: [0.0, -0.5, 0.0], spacing: [0.1; 3], periodic: [true, false, true] }] {
@@ -772,10 +785,7 @@ mod tests {
             let mut sp = BlobSpreader::new(grid, grid.spacing[0], 3.0);
             sp.prepare(&pos);
             let f: Vec<Vec<f64>> = (0..3).map(|_| (0..grid.len()).map(|_| rng.uniform()).collect()).collect();
-            let mut one = vec![vec![0.0; pos.len()]; 3];
-            for k in 0..3 {
-                sp.interpolate(&f[k], &mut one[k]);
-            }
+            let one = each_interpolated(&sp, &f, pos.len());
             let (mut a, mut b, mut c) = (vec![0.0; pos.len()], vec![0.0; pos.len()], vec![0.0; pos.len()]);
             sp.interpolate_many([&f[0], &f[1], &f[2]], [&mut a, &mut b, &mut c]);
             assert_eq!([a, b, c].to_vec(), one, "bitwise the same");
@@ -800,10 +810,7 @@ mod tests {
             let mut sp = BlobSpreader::new(grid, grid.spacing[0], 3.0);
             sp.prepare(&pos);
             let f: Vec<Vec<f64>> = (0..10).map(|_| (0..grid.len()).map(|_| rng.uniform()).collect()).collect();
-            let mut one = vec![vec![0.0; pos.len()]; 10];
-            for k in 0..10 {
-                sp.interpolate(&f[k], &mut one[k]);
-            }
+            let one = each_interpolated(&sp, &f, pos.len());
             let mut many = vec![vec![0.0; pos.len()]; 10];
             {
                 let [a, b, c, d, e, g, h, i, j, k] = &mut many[..] else { unreachable!() };
