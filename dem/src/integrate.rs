@@ -145,8 +145,15 @@ struct Held {
 /// How many particles a rayon task handles (fixed, so results never depend
 /// on the thread count; the work per item is independent anyway).
 const CHUNK: usize = 256;
-/// Default of [`DemSystem::par_min_work`].
-pub const PAR_MIN_WORK: usize = 8192;
+/// Default of [`DemSystem::par_min_work`]. At 4096 the busy particles of
+/// the stage-1 bench's seeded state (about 5,000 particles and 2,650 pairs
+/// among 46,656) run their sub-steps and pair forces on both threads: at
+/// 8192 they ran on one (0.0078 and 0.0049 s per particle step at 2
+/// threads, no faster than at 1; 0.0037 and 0.0027 s at 4096). A
+/// sub-step of that set takes about 0.15 ms on one thread, well above a
+/// thread-pool hand-off; stage 2's agglomerates (hundreds of particles)
+/// stay below it.
+pub const PAR_MIN_WORK: usize = 4096;
 
 /// `m` collision sub-steps of a particle without contact force in closed
 /// form: the velocity relaxes as in each sub-step, `v_m = u* + (v − u*)
