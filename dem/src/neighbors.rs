@@ -33,7 +33,32 @@ pub struct PairList {
     /// in increasing pair order.
     adj_start: Vec<u32>,
     adj: Vec<u32>,
+    /// Buffers a rebuild reuses, so it allocates nothing once the sizes settle.
+    scratch: Scratch,
 }
+
+/// The buffers of [`PairList::rebuild`] and [`find_pairs`], kept between
+/// rebuilds (a rebuild happens inside a particle step: "no allocation in
+/// time steps").
+#[derive(Clone, Debug, Default)]
+struct Scratch {
+    /// Per particle, its cell's coordinates.
+    coords: Vec<[u32; 3]>,
+    /// Cell `c` holds `items[start[c]..start[c + 1]]`.
+    start: Vec<u32>,
+    fill: Vec<u32>,
+    items: Vec<u32>,
+    /// Per chunk of [`SEARCH_CHUNK`] particles, the pairs it found, in order.
+    found: Vec<Vec<[u32; 2]>>,
+    /// The list before the last rebuild (its pairs and history), for the
+    /// merge of the next one.
+    pairs: Vec<[u32; 2]>,
+    state: Vec<PairState>,
+}
+
+/// Particles per task of the neighbour search (fixed: the list does not
+/// depend on the thread count; it is sorted anyway).
+const SEARCH_CHUNK: usize = 512;
 
 impl PairList {
     pub fn new(skin: f64) -> Self {
@@ -99,10 +124,13 @@ impl PairList {
         let n = p.len();
         let r_max = p.max_radius();
         let reach = model.max_necking(r_max) + self.skin;
-        let new_pairs = find_pairs(p, domain, 2.0 * r_max + reach, reach);
+        let mut new_pairs = std::mem::take(&mut self.scratch.pairs);
+        find_pairs(p, domain, 2.0 * r_max + reach, reach, &mut self.scratch, &mut new_pairs);
 
         // Merge history from the old sorted list into the new one.
-        let mut state = vec![PairState::default(); new_pairs.len()];
+        let mut state = std::mem::take(&mut self.scratch.state);
+        state.clear();
+        state.resize(new_pairs.len(), PairState::default());
         let mut k_old = 0;
         for (k, pr) in new_pairs.iter().enumerate() {
             while k_old < self.pairs.len() && self.pairs[k_old] < *pr {
@@ -116,24 +144,24 @@ impl PairList {
         }
         // Per-pair constants; monodisperse systems reuse one value.
         let mut memo: Option<(f64, f64, f64, f64, PairConstants)> = None;
-        let consts = new_pairs
-            .iter()
-            .map(|&[i, j]| {
-                let (i, j) = (i as usize, j as usize);
-                let key = (p.radius[i], p.radius[j], p.mass[i], p.mass[j]);
-                match memo {
-                    Some((a, b, c, d, pc)) if (a, b, c, d) == key => pc,
-                    _ => {
-                        let pc = model.pair_constants(key.0, key.1, key.2, key.3);
-                        memo = Some((key.0, key.1, key.2, key.3, pc));
-                        pc
-                    }
+        self.consts.clear();
+        self.consts.extend(new_pairs.iter().map(|&[i, j]| {
+            let (i, j) = (i as usize, j as usize);
+            let key = (p.radius[i], p.radius[j], p.mass[i], p.mass[j]);
+            match memo {
+                Some((a, b, c, d, pc)) if (a, b, c, d) == key => pc,
+                _ => {
+                    let pc = model.pair_constants(key.0, key.1, key.2, key.3);
+                    memo = Some((key.0, key.1, key.2, key.3, pc));
+                    pc
                 }
-            })
-            .collect();
+            }
+        }));
 
         // CSR adjacency in increasing pair order.
-        let mut count = vec![0u32; n + 1];
+        let count = &mut self.adj_start;
+        count.clear();
+        count.resize(n + 1, 0);
         for &[i, j] in &new_pairs {
             count[i as usize + 1] += 1;
             count[j as usize + 1] += 1;
@@ -141,21 +169,23 @@ impl PairList {
         for q in 0..n {
             count[q + 1] += count[q];
         }
-        let mut fill = count.clone();
-        let mut adj = vec![0u32; 2 * new_pairs.len()];
+        let fill = &mut self.scratch.fill;
+        fill.clear();
+        fill.extend_from_slice(count);
+        self.adj.clear();
+        self.adj.resize(2 * new_pairs.len(), 0);
         for (k, &[i, j]) in new_pairs.iter().enumerate() {
-            adj[fill[i as usize] as usize] = (k as u32) << 1;
+            self.adj[fill[i as usize] as usize] = (k as u32) << 1;
             fill[i as usize] += 1;
-            adj[fill[j as usize] as usize] = ((k as u32) << 1) | 1;
+            self.adj[fill[j as usize] as usize] = ((k as u32) << 1) | 1;
             fill[j as usize] += 1;
         }
 
-        self.pairs = new_pairs;
-        self.state = state;
-        self.consts = consts;
-        self.adj_start = count;
-        self.adj = adj;
-        self.ref_pos = p.pos.clone();
+        // The old list's buffers become the next rebuild's scratch.
+        self.scratch.pairs = std::mem::replace(&mut self.pairs, new_pairs);
+        self.scratch.state = std::mem::replace(&mut self.state, state);
+        self.ref_pos.clear();
+        self.ref_pos.extend_from_slice(&p.pos);
         self.rebuilds += 1;
     }
 
@@ -191,12 +221,18 @@ impl PairList {
     }
 }
 
-/// All pairs `i < j` with `|x_j − x_i| < r_i + r_j + reach`, sorted, via a
-/// cell list with cells no smaller than `cut` (≥ the largest such distance).
-fn find_pairs(p: &Particles, domain: &Domain, cut: f64, reach: f64) -> Vec<[u32; 2]> {
+/// All pairs `i < j` with `|x_j − x_i| < r_i + r_j + reach`, sorted, into
+/// `out`, via a cell list with cells no smaller than `cut` (≥ the largest
+/// such distance). Each particle looks through its own and the 26
+/// neighbouring cells (fewer, without repeats, on an axis of fewer than 3
+/// cells) and keeps its partners `j > i` in increasing order; chunks of
+/// particles search in parallel and their pairs are joined in particle
+/// order, so the list is the same for any thread count.
+fn find_pairs(p: &Particles, domain: &Domain, cut: f64, reach: f64, s: &mut Scratch, out: &mut Vec<[u32; 2]>) {
+    out.clear();
     let n = p.len();
     if n < 2 {
-        return Vec::new();
+        return;
     }
     // Cell geometry per axis.
     let mut lo = [0.0; 3];
@@ -225,63 +261,69 @@ fn find_pairs(p: &Particles, domain: &Domain, cut: f64, reach: f64) -> Vec<[u32;
             }
         }
     }
-    let cell_coord = |x: &Vec3| -> [usize; 3] {
-        let mut c = [0usize; 3];
+    let cell_coord = |x: &Vec3| -> [u32; 3] {
+        let mut c = [0u32; 3];
         for a in 0..3 {
             let v = ((x[a] - lo[a]) / width[a]).floor();
-            c[a] = if domain.periodic[a] { (v as i64).rem_euclid(nc[a] as i64) as usize } else { (v.max(0.0) as usize).min(nc[a] - 1) };
+            c[a] = if domain.periodic[a] { (v as i64).rem_euclid(nc[a] as i64) as u32 } else { (v.max(0.0) as usize).min(nc[a] - 1) as u32 };
         }
         c
     };
     let flat = |c: [usize; 3]| (c[0] * nc[1] + c[1]) * nc[2] + c[2];
     let ncell = nc[0] * nc[1] * nc[2];
-    let coords: Vec<[usize; 3]> = p.pos.par_iter().map(cell_coord).collect();
-    let mut start = vec![0u32; ncell + 1];
-    for c in &coords {
-        start[flat(*c) + 1] += 1;
+    s.coords.resize(n, [0; 3]);
+    s.coords.par_iter_mut().zip(p.pos.par_iter()).for_each(|(c, x)| *c = cell_coord(x));
+    let (coords, start, fill, items) = (&s.coords, &mut s.start, &mut s.fill, &mut s.items);
+    start.clear();
+    start.resize(ncell + 1, 0);
+    let flat_of = |c: &[u32; 3]| flat([c[0] as usize, c[1] as usize, c[2] as usize]);
+    for c in coords {
+        start[flat_of(c) + 1] += 1;
     }
     for q in 0..ncell {
         start[q + 1] += start[q];
     }
-    let mut fill = start.clone();
-    let mut items = vec![0u32; n];
+    fill.clear();
+    fill.extend_from_slice(start);
+    items.resize(n, 0);
     for (i, c) in coords.iter().enumerate() {
-        let f = flat(*c);
+        let f = flat_of(c);
         items[fill[f] as usize] = i as u32;
         fill[f] += 1;
     }
-
-    let per_particle: Vec<Vec<u32>> = (0..n)
-        .into_par_iter()
-        .map(|i| {
+    // With 3 or more cells on every axis the 27 cells around a cell are distinct.
+    let distinct = nc.iter().all(|&m| m >= 3);
+    let (start, items) = (&*start, &*items);
+    let chunks = n.div_ceil(SEARCH_CHUNK);
+    s.found.resize_with(chunks, Vec::new);
+    s.found.par_iter_mut().enumerate().for_each(|(ch, found)| {
+        found.clear();
+        for i in ch * SEARCH_CHUNK..((ch + 1) * SEARCH_CHUNK).min(n) {
             let c = coords[i];
-            let mut out = Vec::new();
+            // The neighbouring cell coordinates per axis (wrapped on a
+            // periodic axis, None off a bounded one).
+            let near: [[Option<usize>; 3]; 3] = std::array::from_fn(|a| {
+                let (v, m) = (c[a] as usize, nc[a]);
+                if domain.periodic[a] {
+                    [Some(if v == 0 { m - 1 } else { v - 1 }), Some(v), Some(if v + 1 == m { 0 } else { v + 1 })]
+                } else {
+                    [v.checked_sub(1), Some(v), (v + 1 < m).then_some(v + 1)]
+                }
+            });
+            let first = found.len();
             let mut seen_cells = [usize::MAX; 27];
             let mut ns = 0;
-            for dx in -1i64..=1 {
-                for dy in -1i64..=1 {
-                    for dz in -1i64..=1 {
-                        let mut q = [0usize; 3];
-                        let mut ok = true;
-                        for (a, d) in [dx, dy, dz].into_iter().enumerate() {
-                            let v = c[a] as i64 + d;
-                            if domain.periodic[a] {
-                                q[a] = v.rem_euclid(nc[a] as i64) as usize;
-                            } else if v < 0 || v >= nc[a] as i64 {
-                                ok = false;
-                            } else {
-                                q[a] = v as usize;
+            for qx in near[0].iter().flatten() {
+                for qy in near[1].iter().flatten() {
+                    for qz in near[2].iter().flatten() {
+                        let f = flat([*qx, *qy, *qz]);
+                        if !distinct {
+                            if seen_cells[..ns].contains(&f) {
+                                continue;
                             }
+                            seen_cells[ns] = f;
+                            ns += 1;
                         }
-                        if !ok {
-                            continue;
-                        }
-                        let f = flat(q);
-                        if seen_cells[..ns].contains(&f) {
-                            continue;
-                        }
-                        seen_cells[ns] = f;
-                        ns += 1;
                         for &j in &items[start[f] as usize..start[f + 1] as usize] {
                             let j_us = j as usize;
                             if j_us <= i {
@@ -290,22 +332,18 @@ fn find_pairs(p: &Particles, domain: &Domain, cut: f64, reach: f64) -> Vec<[u32;
                             let d = domain.minimal_image(p.pos[j_us] - p.pos[i]);
                             let lim = p.radius[i] + p.radius[j_us] + reach;
                             if d.norm_squared() < lim * lim {
-                                out.push(j);
+                                found.push([i as u32, j]);
                             }
                         }
                     }
                 }
             }
-            out.sort_unstable();
-            out
-        })
-        .collect();
-    let total = per_particle.iter().map(Vec::len).sum();
-    let mut pairs = Vec::with_capacity(total);
-    for (i, js) in per_particle.into_iter().enumerate() {
-        pairs.extend(js.into_iter().map(|j| [i as u32, j]));
+            found[first..].sort_unstable_by_key(|pr| pr[1]);
+        }
+    });
+    for f in &s.found {
+        out.extend_from_slice(f);
     }
-    pairs
 }
 
 #[cfg(test)]
