@@ -73,8 +73,9 @@ pub struct DemSystem {
     /// Per particle, whether it takes the free path in the current
     /// stretch of sub-steps between two rebuilds of the list.
     free: Vec<bool>,
-    /// Position, velocity, spin and contact impulse of the free particles
-    /// at the start of that stretch.
+    /// Position, velocity, spin and contact impulse at the start of that
+    /// stretch of the free particles stepped on their own (the pending ones
+    /// keep theirs in the particle arrays until their closed-form move).
     seg_start: Vec<[Vec3; 4]>,
     /// Per particle, whether it is free and its closed-form move to the end
     /// of the stretch is still to be made ([`DemSystem::finish_free`]);
@@ -430,8 +431,14 @@ impl DemSystem {
         // kick. The closing half kick of a sub-step and the opening one of
         // the next use the same forces, so they run in one pass (applied one
         // after the other, bitwise as in separate passes).
+        // The busy particles' force sums and the next sub-step's kick and
+        // drift in one pass (`moved_next`: whether one of them moved too far).
+        let mut moved_next = None;
         for s in 0..n_sub {
-            let mut rebuild = self.kick_drift(h, s > 0, free_on);
+            let mut rebuild = match moved_next.take() {
+                Some(moved) => moved,
+                None => self.kick_drift(h, s > 0, free_on),
+            };
             if free_on && (rebuild || s == first_move) {
                 // The list is rebuilt at this sub-step: the busy particles
                 // go back to the particle arrays and the free ones take
@@ -440,7 +447,11 @@ impl DemSystem {
                 self.replay_free(h, seg, s + 1);
                 rebuild = true;
             }
-            self.contact_forces(h, rebuild, free_on && !rebuild);
+            if free_on && !rebuild && s + 1 < n_sub {
+                moved_next = Some(self.busy_forces_then_kick_drift(h));
+            } else {
+                self.contact_forces(h, rebuild, free_on && !rebuild);
+            }
             if rebuild && self.free_path && s + 1 < n_sub {
                 // A new list: the particles free in it take the rest of the step at once.
                 seg = s + 1;
@@ -457,6 +468,41 @@ impl DemSystem {
                 out[i] = (p.vel[i] - self.v_start[i]) * p.mass[i] - self.contact_impulse[i];
             }
         }
+    }
+
+    /// The busy particles' contact forces ([`DemSystem::contact_forces`]
+    /// with `busy_only`, no rebuild) and, particle by particle in the same
+    /// pass once its force is summed, the next sub-step's closing and
+    /// opening half kicks and drift ([`DemSystem::kick_drift`] with
+    /// `skip_free`): the same operations on each particle in the same
+    /// order, one pass over the gathered state instead of two. Returns
+    /// whether a busy particle moved too far for the list.
+    fn busy_forces_then_kick_drift(&mut self, h: f64) -> bool {
+        let domain = self.domain;
+        let par = self.particles.len() + self.pairs.pairs.len() >= self.par_min_work;
+        let bs = &mut self.busy;
+        debug_assert!(bs.live, "busy particles gathered");
+        let pl = &mut self.pairs;
+        evaluate_pairs(&self.model, &self.domain, &mut self.pair_force, &mut pl.state, &pl.consts, &bs.pairs, [&bs.pos, &bs.vel, &bs.omega], par, h);
+        let (pl, pf, walls) = (&self.pairs, &self.pair_force, &self.walls);
+        let (index, radius, mass, held, reference) = (&bs.index, &bs.radius, &bs.mass, &bs.held, &bs.reference);
+        let body = |(c, (((((fs, ts), xs), vs), ws), js)): (usize, (((((&mut [Vec3], &mut [Vec3]), &mut [Vec3]), &mut [Vec3]), &mut [Vec3]), &mut [Vec3]))| {
+            let mut moved = false;
+            for q in 0..fs.len() {
+                let b = c * CHUNK + q;
+                (fs[q], ts[q]) = contact_sum(pl, pf, walls, index[b] as usize, &xs[q], &vs[q], radius[b], mass[b]);
+                sub_step(&mut xs[q], &mut vs[q], &mut ws[q], &mut js[q], &fs[q], &ts[q], &held[b], h, 2, &domain);
+                moved = moved || pl.displaced_too_far(&reference[b], &xs[q], &domain);
+            }
+            moved
+        };
+        let moved = if index.len() + pl.pairs.len() >= self.par_min_work {
+            bs.force.par_chunks_mut(CHUNK).zip(bs.torque.par_chunks_mut(CHUNK)).zip(bs.pos.par_chunks_mut(CHUNK)).zip(bs.vel.par_chunks_mut(CHUNK)).zip(bs.omega.par_chunks_mut(CHUNK)).zip(bs.impulse.par_chunks_mut(CHUNK)).enumerate().map(body).reduce(|| false, |a, b| a || b)
+        } else {
+            bs.force.chunks_mut(CHUNK).zip(bs.torque.chunks_mut(CHUNK)).zip(bs.pos.chunks_mut(CHUNK)).zip(bs.vel.chunks_mut(CHUNK)).zip(bs.omega.chunks_mut(CHUNK)).zip(bs.impulse.chunks_mut(CHUNK)).enumerate().map(body).fold(false, |a, b| a || b)
+        };
+        self.forces_current = true;
+        moved
     }
 
     /// The opening half kick (after the previous sub-step's closing one
@@ -574,16 +620,17 @@ impl DemSystem {
                 if !free[i] {
                     continue;
                 }
-                st[q] = [xs[q], vs[q], ws[q], js[q]];
-                let [mut x, mut v, mut w, mut j] = st[q];
+                let [mut x, mut v, mut w, mut j] = [xs[q], vs[q], ws[q], js[q]];
                 let reach = domain.minimal_image(x - pairs.reference_position(i)).norm() + m as f64 * h * flight_speed_bound(&v, &held[i], h, m);
                 if reach * (1.0 + 1e-9) < 0.5 * pairs.skin {
                     // It cannot move skin/2 in this stretch: its sub-steps in
                     // closed form, made when the stretch ends (at a rebuild,
-                    // replay_free; at the end of the step, finish_free).
+                    // replay_free; at the end of the step, finish_free) from
+                    // its state now, which stays in the particle arrays until then.
                     pend[q] = true;
                     continue;
                 }
+                st[q] = [x, v, w, j];
                 let mut done = true;
                 for s in from..n_sub {
                     sub_step(&mut x, &mut v, &mut w, &mut j, &fc[i], &tc[i], &held[i], h, if s > 0 { 2 } else { 1 }, &domain);
@@ -620,13 +667,12 @@ impl DemSystem {
         let domain = self.domain;
         let p = &mut self.particles;
         let par = p.len() + self.pairs.pairs.len() >= self.par_min_work;
-        let (held, pending, start) = (&self.held, &self.pending, &self.seg_start);
+        let (held, pending) = (&self.held, &self.pending);
         let body = |(c, ((xs, vs), ws)): (usize, ((&mut [Vec3], &mut [Vec3]), &mut [Vec3]))| {
             for q in 0..xs.len() {
                 let i = c * CHUNK + q;
                 if pending[i] {
-                    let [x, v, w, _] = start[i];
-                    (xs[q], vs[q], ws[q]) = free_flight(&x, &v, &w, &held[i], h, to - from, &domain);
+                    (xs[q], vs[q], ws[q]) = free_flight(&xs[q], &vs[q], &ws[q], &held[i], h, to - from, &domain);
                 }
             }
         };
@@ -698,14 +744,16 @@ impl DemSystem {
         let domain = self.domain;
         let p = &mut self.particles;
         let par = p.len() + self.pairs.pairs.len() >= self.par_min_work;
-        let (held, free, start) = (&self.held, &self.free, &self.seg_start);
+        let (held, free, pending, start) = (&self.held, &self.free, &self.pending, &self.seg_start);
         let body = |(c, (((xs, vs), ws), js)): (usize, (((&mut [Vec3], &mut [Vec3]), &mut [Vec3]), &mut [Vec3]))| {
             for q in 0..xs.len() {
                 let i = c * CHUNK + q;
                 if !free[i] {
                     continue;
                 }
-                let [x, v, w, j] = start[i];
+                // A pending particle is still at the stretch's start; the
+                // others were stepped on their own and kept their start.
+                let [x, v, w, j] = if pending[i] { [xs[q], vs[q], ws[q], js[q]] } else { start[i] };
                 (xs[q], vs[q], ws[q]) = free_flight(&x, &v, &w, &held[i], h, to - from, &domain);
                 js[q] = j;
             }
