@@ -86,20 +86,20 @@ fn bench_coupled(n: usize, pair: f64, forces: data_schema::SecondaryForces) {
     let per = t0.elapsed().as_secs_f64() / steps as f64;
     let q = ns.profile;
     println!(
-        "  {n}³  threads={}  with 46,656 particles, {}   {per:.4} s/step (particles {:.4} s/step: {} collision sub-steps of Δt = {:.2e}; fluid {:.4} s/step = {:.2}× its 18 transform pairs + 1.5 for the force)",
+        "  {n}³  threads={}  with 46,656 particles, {}   {per:.4} s/step (particles {:.4} s/step: {} collision sub-steps of Δt = {:.2e}; fluid {:.4} s/step = {:.2}× its 18 transform pairs; the force's 1.5 are in the particles' part)",
         rayon::current_num_threads(),
         if forces == data_schema::SecondaryForces::ALL { "all fluid forces (the default)" } else { "drag and torque only" },
         q.particles / steps as f64,
         c.exchange.n_sub,
         ns.dt,
         per - q.particles / steps as f64,
-        (per - q.particles / steps as f64) / (19.5 * pair)
+        (per - q.particles / steps as f64) / (18.0 * pair)
     );
     let k = steps as f64;
     let subs = (c.exchange.n_sub * c.dem.len()) as f64;
     let tm = c.exchange.timing;
     println!(
-        "        particles per step: Du/Dt on the grid {:.4} s, blob sampling {:.4} s (stencils {:.4}, concentration {:.4}, u, ω, c{} at the particles {:.4}), DEM {:.4} s ({:.0} ns per particle sub-step), force spreading {:.4} s, the force's transforms {:.4} s",
+        "        particles per step: Du/Dt on the grid {:.4} s, blob sampling {:.4} s (stencils {:.4}, concentration {:.4}, u, ω, c{} at the particles {:.4}), DEM {:.4} s ({:.0} ns per particle sub-step), the force spread inside its transforms {:.4} s (and its scaling {:.4} s)",
         q.acceleration / k,
         tm.sample() / k,
         tm.stencils / k,
@@ -108,7 +108,7 @@ fn bench_coupled(n: usize, pair: f64, forces: data_schema::SecondaryForces) {
         tm.interpolation / k,
         tm.dem / k,
         tm.dem / k / subs * 1e9,
-        tm.spread / k,
-        q.force_spectrum / k
+        q.force_spectrum / k,
+        tm.spread / k
     );
 }

@@ -80,6 +80,10 @@ impl Coupling for ParticleCoupling {
         self.exchange.spread_reaction(self.fluid.density, out);
         true
     }
+
+    fn force_rows(&mut self) -> Option<dem::coupling::PlaneRows<'_, 3>> {
+        self.two_way.then(|| self.exchange.reaction_rows(self.fluid.density))
+    }
 }
 
 /// `count` particles of the material placed uniformly at random in the

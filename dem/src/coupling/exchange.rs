@@ -21,12 +21,13 @@
 //! stage, stage 2 before its fluid step). The stage keeps the blob radius,
 //! the collision sub-step and its grid; every other number of the exchange
 //! is a constant of this module.
-use super::blob::BlobSpreader;
+use super::blob::{BlobSpreader, PlaneRows};
 use crate::contact::ContactModel;
 use crate::fluid_force::{FluidForceModel, FluidSample};
 use crate::grid::UniformGrid;
 use crate::integrate::DemSystem;
 use crate::Vec3;
+use rayon::prelude::*;
 
 /// A fluid or particle speed above this stops a run as a blow-up (100× the
 /// velocity scale of both stages: the wall speed of stage 2, u' ≈ 1 of
@@ -175,9 +176,7 @@ impl Exchange {
         let empty = if shift == Vec3::zeros() {
             self.spreader.prepare(&dem.particles.pos)
         } else {
-            for (y, x) in self.shifted.iter_mut().zip(&dem.particles.pos) {
-                *y = x - shift;
-            }
+            self.shifted.par_iter_mut().zip(dem.particles.pos.par_iter()).with_min_len(4096).for_each(|(y, x)| *y = x - shift);
             self.spreader.prepare(&self.shifted)
         };
         if empty > 0 {
@@ -195,12 +194,12 @@ impl Exchange {
             }
         }
         let at = &self.at;
-        for (i, smp) in self.samples.iter_mut().enumerate() {
+        self.samples.par_iter_mut().enumerate().with_min_len(4096).for_each(|(i, smp)| {
             smp.u = Vec3::new(at[0][i], at[1][i], at[2][i]);
             smp.vorticity = Vec3::new(at[3][i], at[4][i], at[5][i]);
             smp.void_fraction = (1.0 - at[6][i]).max(MIN_VOID_FRACTION);
             smp.accel = if accel.is_some() { Vec3::new(at[7][i], at[8][i], at[9][i]) } else { Vec3::zeros() };
-        }
+        });
         let t1 = std::time::Instant::now();
         self.timing.stencils += (t_st - t0).as_secs_f64();
         self.timing.concentration += (t_c - t_st).as_secs_f64();
@@ -217,15 +216,34 @@ impl Exchange {
     /// spread onto the grid (`out` is overwritten).
     pub fn spread_reaction(&mut self, density: f64, out: [&mut [f64]; 3]) {
         let t0 = std::time::Instant::now();
+        self.scale_reaction(density);
+        let [a, b, c, ..] = &self.at;
+        self.spreader.spread_many([a, b, c], out);
+        self.timing.spread += t0.elapsed().as_secs_f64();
+    }
+
+    /// Step 5 as a source of grid rows: the reaction that
+    /// [`Exchange::spread_reaction`] would write, handed out row by row
+    /// for a pass over the grid's x planes ([`BlobSpreader::plane_rows`]:
+    /// each thread spreads a plane once, the field is never stored). The
+    /// spreading then runs inside that pass; `timing.spread` has only the
+    /// scaling of the impulses.
+    pub fn reaction_rows(&mut self, density: f64) -> PlaneRows<'_, 3> {
+        let t0 = std::time::Instant::now();
+        self.scale_reaction(density);
+        self.timing.spread += t0.elapsed().as_secs_f64();
+        let [a, b, c, ..] = &self.at;
+        self.spreader.plane_rows([a, b, c])
+    }
+
+    /// The reaction per unit mass `−J/(Δt ρf)` of the last step into `at[0..3]`.
+    fn scale_reaction(&mut self, density: f64) {
         let scale = -1.0 / (self.dt * density);
         for (i, j) in self.impulse.iter().enumerate() {
             for c in 0..3 {
                 self.at[c][i] = j[c] * scale;
             }
         }
-        let [a, b, c, ..] = &self.at;
-        self.spreader.spread_many([a, b, c], out);
-        self.timing.spread += t0.elapsed().as_secs_f64();
     }
 
     /// The void fraction at the particles of the last step (min, mean);
@@ -311,7 +329,7 @@ impl VoidFraction {
 /// The blow-up check on the particles: every speed at most [`BLOW_UP_SPEED`]
 /// (a NaN fails it).
 pub fn check_particles(dem: &DemSystem) -> Result<(), ExchangeError> {
-    match dem.particles.vel.iter().position(|v| !(v.norm() <= BLOW_UP_SPEED)) {
+    match dem.particles.vel.par_iter().with_min_len(4096).position_first(|v| !(v.norm() <= BLOW_UP_SPEED)) {
         None => Ok(()),
         Some(i) => Err(ExchangeError::BlowUp { particle: i, velocity: dem.particles.vel[i], position: dem.particles.pos[i] }),
     }

@@ -7,5 +7,5 @@ pub mod accel;
 pub mod blob;
 pub mod exchange;
 
-pub use blob::{BlobSpreader, GridValue, MAX_WIDTH as MAX_STENCIL_WIDTH};
+pub use blob::{BlobSpreader, GridValue, PlaneRows, MAX_WIDTH as MAX_STENCIL_WIDTH};
 pub use exchange::{Exchange, ExchangeError, VoidFraction, BLOB_CUTOFF, BLOW_UP_SPEED, MIN_VOID_FRACTION, SUBSTEPS_PER_CONTACT};

@@ -92,6 +92,14 @@ pub trait Coupling {
     /// Write the body force per unit mass on the shifted grid into `out`;
     /// false: no force (one-way coupling).
     fn spread(&mut self, out: [&mut [f64]; 3]) -> bool;
+    /// The body force per unit mass on the shifted grid as a source of
+    /// grid rows for its forward transforms (the spreading then runs
+    /// inside their x-slab pass and the field is never stored; the same
+    /// values as [`Coupling::spread`] writes). None: the solver calls
+    /// [`Coupling::spread`] instead.
+    fn force_rows(&mut self) -> Option<dem::coupling::PlaneRows<'_, 3>> {
+        None
+    }
 }
 
 /// A grid field shared by the tasks of one parallel pass, each writing its
@@ -156,7 +164,8 @@ pub struct SpectralNs {
     /// fields), and [`SpectralNs::diagonal_gradients`]' output; use
     /// [`SpectralNs::velocity`] for the physical velocity.
     pub phys: [Vec<f64>; 6],
-    /// The particles' body force on the shifted grid (first stage).
+    /// The particles' body force on the shifted grid (first stage), for a
+    /// coupling without [`Coupling::force_rows`] (allocated on first use).
     fphys: [Vec<f64>; 3],
     /// Whether the x line `(kz, ky)` holds any kept mode.
     line_kept: Vec<bool>,
@@ -238,7 +247,7 @@ impl SpectralNs {
             u_hat: [z(), z(), z()],
             fp_hat: [z(), z(), z()],
             phys: std::array::from_fn(|_| dem::mem::field_vec(lp, 0.0)),
-            fphys: std::array::from_fn(|_| dem::mem::field_vec(lp, 0.0)),
+            fphys: std::array::from_fn(|_| Vec::new()),
             line_kept: vec![false; s_len(p.n)],
             acc: [z(), z(), z()],
             stage: [z(), z(), z()],
@@ -738,12 +747,23 @@ impl SpectralNs {
             _ => None,
         };
         cp.sample_and_advance(shift, [u0, u1, u2], [w0, w1, w2], accel, self.dt)?;
-        let [f0, f1, f2] = &mut self.fphys;
-        if cp.spread([f0, f1, f2]) {
+        if let Some(rows) = cp.force_rows() {
             self.fp_on = true;
             let tf = std::time::Instant::now();
-            self.body_force_spectrum();
+            self.body_force_spectrum(Some(&rows));
             self.profile.force_spectrum += tf.elapsed().as_secs_f64();
+        } else {
+            if self.fphys[0].is_empty() {
+                let lp = self.fft.physical_len();
+                self.fphys = std::array::from_fn(|_| dem::mem::field_vec(lp, 0.0));
+            }
+            let [f0, f1, f2] = &mut self.fphys;
+            if cp.spread([f0, f1, f2]) {
+                self.fp_on = true;
+                let tf = std::time::Instant::now();
+                self.body_force_spectrum(None);
+                self.profile.force_spectrum += tf.elapsed().as_secs_f64();
+            }
         }
         self.profile.particles += tp.elapsed().as_secs_f64();
         let t4 = std::time::Instant::now();
@@ -792,10 +812,11 @@ impl SpectralNs {
         dem::coupling::accel::add_convective(&g, [&self.phys[0], &self.phys[1], &self.phys[2]], [a0, a1, a2]);
     }
 
-    /// The spectrum of the particles' body force in `fphys` (on the
-    /// stage's shifted grid) into `fp_hat`: normalised, unshifted and
-    /// truncated to the kept modes; the solver holds it over the step.
-    fn body_force_spectrum(&mut self) {
+    /// The spectrum of the particles' body force on the stage's shifted
+    /// grid — from `rows` ([`Coupling::force_rows`]), else from `fphys` —
+    /// into `fp_hat`: normalised, unshifted and truncated to the kept
+    /// modes; the solver holds it over the step.
+    fn body_force_spectrum(&mut self, rows: Option<&dem::coupling::PlaneRows<'_, 3>>) {
         let n = self.p.n;
         let pl = n * n;
         let inv_n3 = 1.0 / self.fft.physical_len() as f64;
@@ -804,10 +825,13 @@ impl SpectralNs {
         let fp = ptrs(&mut self.fp_hat);
         self.fft.forward_with::<3>(
             Some(line_kept),
-            |ix, iy0, lines| {
-                let o = (ix * n + iy0) * n;
-                for (c, l) in lines.into_iter().enumerate() {
-                    l.copy_from_slice(&fph[c][o..o + l.len()]);
+            |ix, iy0, lines| match rows {
+                Some(r) => r.rows(ix, iy0, lines),
+                None => {
+                    let o = (ix * n + iy0) * n;
+                    for (c, l) in lines.into_iter().enumerate() {
+                        l.copy_from_slice(&fph[c][o..o + l.len()]);
+                    }
                 }
             },
             |kz, planes| {
