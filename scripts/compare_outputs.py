@@ -11,8 +11,9 @@ equal bit for bit, except the `version` attribute (the build) and strings
 that differ only by the two directories' paths. Other files: equal after
 replacing each tree's path by a placeholder, except `timing.json` and the
 reports (`report.md`, `report.html`: wall times and dates), which are skipped.
-Prints each difference; exit status 0 when there is none, 1 otherwise,
-2 on bad arguments. Needs h5py and numpy (`pip install h5py numpy`).
+Prints each difference (for float datasets also the largest difference
+relative to the largest value, to tell round-off from a change); exit
+status 0 when there is none, 1 otherwise, 2 on bad arguments. Needs h5py and numpy (`pip install h5py numpy`).
 """
 import os
 import sys
@@ -41,6 +42,20 @@ def same_value(a, b, old, new):
     return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
 
 
+def size_of_difference(a, b):
+    """For float arrays of one shape: the largest difference relative to
+    the largest magnitude (how far from round-off a difference is)."""
+    import numpy as np
+
+    a, b = np.asarray(a), np.asarray(b)
+    if a.shape != b.shape or a.dtype.kind != "f" or b.dtype.kind != "f" or a.size == 0:
+        return ""
+    scale = float(np.nanmax(np.abs(a))) if np.isfinite(a).any() else 0.0
+    d = np.abs(a.astype(float) - b.astype(float))
+    worst = float(np.nanmax(d)) if np.isfinite(d).any() else float("nan")
+    return f" (largest difference {worst:.3g}, {worst / scale:.3g} of the largest value)" if scale > 0 else f" (largest difference {worst:.3g})"
+
+
 def compare_h5(pa, pb, old, new):
     import h5py
 
@@ -61,7 +76,7 @@ def compare_h5(pa, pb, old, new):
             if isinstance(oa, h5py.Dataset) != isinstance(ob, h5py.Dataset):
                 diffs.append(f"{name}: a dataset in one file only")
             elif isinstance(oa, h5py.Dataset) and not same_value(oa[()], ob[()], old, new):
-                diffs.append(f"{name}: data differ")
+                diffs.append(f"{name}: data differ{size_of_difference(oa[()], ob[()])}")
     return diffs
 
 

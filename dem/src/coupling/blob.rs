@@ -92,6 +92,62 @@ pub struct BlobSpreader {
     sort_keys: Vec<(u64, u32)>,
     /// Per thread, the plane of sums of [`BlobSpreader::plane_rows`].
     row_planes: Vec<RowPlane>,
+    /// Per axis, the constant factors of the weight recurrence.
+    ratios: [WeightRatios; 3],
+}
+
+/// The 1-D Gaussian weights `f_k = exp(−(δ + (k − h) Δ)²/R²)` of a
+/// stencil row (`k = 0..2h`, `δ` the particle's offset from its base node,
+/// `Δ` the node spacing) by a recurrence, two exponentials and a division
+/// a row instead of `2h + 1` exponentials: `f_{k±1} = f_k q^{±1} c_k^±`
+/// with `q = exp(−2δΔ/R²)` and the constants `c_k^± = exp(−(1 ± 2(k − h))
+/// Δ²/R²)`. Each weight is within a few units in the last place times
+/// `h` of its exponential (the stencils' exponentials were about 70 % of
+/// their time); for blobs narrower than Δ/4 (where `q` could overflow)
+/// every weight is its own exponential.
+#[derive(Clone, Debug, Default)]
+struct WeightRatios {
+    /// `c_k^+` for the step from k to k + 1.
+    up: Vec<f64>,
+    /// `c_k^−` for the step from k to k − 1.
+    down: Vec<f64>,
+    /// Δ/R² · 2 (the exponent of q per unit of δ).
+    two_spacing: f64,
+    /// Whether the recurrence is used (Δ²/R² ≤ 16).
+    on: bool,
+}
+
+impl WeightRatios {
+    fn new(spacing: f64, radius: f64, half: i64) -> Self {
+        let (r2, s2) = (radius * radius, spacing * spacing);
+        let up = (-half..=half).map(|d| (-(1.0 + 2.0 * d as f64) * s2 / r2).exp()).collect();
+        let down = (-half..=half).map(|d| (-(1.0 - 2.0 * d as f64) * s2 / r2).exp()).collect();
+        Self { up, down, two_spacing: 2.0 * spacing / r2, on: s2 / r2 <= 16.0 }
+    }
+
+    /// The row's weights into `f` (length `2h + 1`): `delta` the offset of
+    /// the base node from the particle, `dist(d)` that of node `d` (for the
+    /// direct exponentials).
+    #[inline]
+    fn weights(&self, delta: f64, r2: f64, f: &mut [f64], dist: impl Fn(i64) -> f64) {
+        let h = f.len() / 2;
+        if !self.on {
+            for (k, v) in f.iter_mut().enumerate() {
+                let d = dist(k as i64 - h as i64);
+                *v = (-d * d / r2).exp();
+            }
+            return;
+        }
+        let q = (-delta * self.two_spacing).exp();
+        let qi = 1.0 / q;
+        f[h] = (-delta * delta / r2).exp();
+        for k in h + 1..f.len() {
+            f[k] = f[k - 1] * q * self.up[k - 1];
+        }
+        for k in (0..h).rev() {
+            f[k] = f[k + 1] * qi * self.down[k + 1];
+        }
+    }
 }
 
 /// One thread's plane of [`PlaneRows`]: the x plane it holds (`usize::MAX`: none yet).
@@ -239,6 +295,7 @@ impl BlobSpreader {
             band_bufs: Vec::new(),
             sort_keys: Vec::new(),
             row_planes: Vec::new(),
+            ratios: [0, 1, 2].map(|a| WeightRatios::new(grid.spacing[a], radius, half[a])),
         }
     }
 
@@ -298,6 +355,7 @@ impl BlobSpreader {
             }
         });
         // The stencils, slot by slot.
+        let ratios = &self.ratios;
         self.weights.resize(slots * stride, 0.0);
         self.nodes.resize(slots * stride, 0);
         self.span.resize(slots, [[0; 2]; 3]);
@@ -312,20 +370,22 @@ impl BlobSpreader {
                 let (x, b) = (pos[p as usize], base[p as usize]);
                 let mut norm = 1.0;
                 let mut off = 0;
+                let mut f = [0.0; MAX_WIDTH];
                 for a in 0..3 {
                     let c = b[a];
                     let na = g.n[a] as i64;
+                    let width = 2 * half[a] as usize + 1;
+                    ratios[a].weights(g.coord(a, c) - x[a], r2, &mut f[..width], |d| g.coord(a, c + d) - x[a]);
                     // The first node of the row, wrapped once; the rest follow it.
                     let mut i = if g.periodic[a] { (c - half[a]).rem_euclid(na) } else { c - half[a] };
                     let (mut lo, mut hi) = (usize::MAX, 0);
                     let mut sum = 0.0;
-                    for (k, d) in (-half[a]..=half[a]).enumerate() {
+                    for k in 0..width {
                         let v = if (0..na).contains(&i) {
-                            let dist = g.coord(a, c + d) - x[a];
                             nd[off + k] = i as u32;
                             lo = lo.min(k);
                             hi = k + 1;
-                            (-dist * dist / r2).exp()
+                            f[k]
                         } else {
                             nd[off + k] = 0;
                             0.0
@@ -339,7 +399,7 @@ impl BlobSpreader {
                     }
                     sp[a] = if hi == 0 { [0, 0] } else { [lo as u8, hi as u8] };
                     norm *= sum;
-                    off += 2 * half[a] as usize + 1;
+                    off += width;
                 }
                 *inv = if norm > 0.0 { 1.0 / norm } else { 0.0 };
             });
@@ -962,6 +1022,35 @@ mod tests {
                 let (mut a, mut b) = (vec![1.0; grid.len()], vec![1.0; grid.len()]);
                 pool.install(|| sp.spread_many([&v[0], &v[1]], [&mut a, &mut b]));
                 assert_eq!([a, b].to_vec(), one, "bitwise the same on {threads} threads, grid {:?}", grid.n);
+            }
+        }
+    }
+
+    /// The recurrence's weights are the Gaussian's exponentials to round-off,
+    /// for the stages' radii (Δx, 3 Δx, 6 Δx) and a narrow one that takes
+    /// the exponentials directly. The bound: rounding the exponent `x` of
+    /// `e^(−x)` costs about `x` units in the last place in either way of
+    /// computing a weight (the direct one included), and each of the `|d|`
+    /// steps of the recurrence a few more.
+    #[test]
+    fn recurrence_weights_match_the_exponentials() {
+        let spacing: f64 = 0.049;
+        for (radius, cutoff) in [(spacing, 3.0f64), (3.0 * spacing, 3.0), (6.0 * spacing, 3.0), (0.2 * spacing, 3.0)] {
+            let half = ((cutoff * radius / spacing).ceil() as i64).max(1);
+            let r = WeightRatios::new(spacing, radius, half);
+            assert_eq!(r.on, radius >= 0.25 * spacing);
+            let width = 2 * half as usize + 1;
+            for delta in [-0.5 * spacing, -0.31 * spacing, 0.0, 0.07 * spacing, 0.4999 * spacing] {
+                let dist = |d: i64| delta + d as f64 * spacing;
+                let mut f = vec![0.0; width];
+                r.weights(delta, radius * radius, &mut f, dist);
+                for (k, v) in f.iter().enumerate() {
+                    let (steps, d) = ((k as i64 - half).abs() as f64, dist(k as i64 - half));
+                    let x = d * d / (radius * radius);
+                    let exact = (-x).exp();
+                    let bound = (4.0 + 8.0 * steps + 4.0 * x) * f64::EPSILON * exact;
+                    assert!((v - exact).abs() <= bound, "R = {radius}, δ = {delta}, node {k}: {v} vs {exact}");
+                }
             }
         }
     }
