@@ -659,52 +659,50 @@ impl BlobSpreader {
         // Sweep positions s; the plane of s is s wrapped (periodic x) or s.
         // A particle of base node b reaches s with x-weight index s − b + hx.
         let (sweep, bases) = if g.periodic[0] { (-hx..nx + hx, 0..nx) } else { (0..nx, -hx..nx + hx) };
-        for s in sweep {
-            let ix = s.rem_euclid(nx) as usize;
-            let planes: [&[f64]; K] = std::array::from_fn(|k| &fields[k][ix * plane..(ix + 1) * plane]);
-            let mut bins = [(0usize, 0usize, 0usize); MAX_WIDTH];
-            let mut nb = 0;
-            for kx in 0..=2 * hx {
-                let b = s - kx + hx;
-                if bases.contains(&b) {
-                    let r = this.bin(b).expect("bins cover the swept bases");
-                    bins[nb] = (kx as usize, r.start, r.end);
-                    nb += 1;
-                }
-            }
-            // Bands of y base nodes, each through all the plane's bins: a
-            // band first gathers the plane's rows its stencils reach into
-            // its own buffer, the K values of a node side by side (so a
-            // node's K terms are a few vector operations, and the rows
-            // stay in cache while the band's bins are visited).
-            let bins = &bins[..nb];
-            bufs.par_iter_mut().enumerate().for_each(|(band, buf)| {
-                let (y_lo, y_hi) = (y_min + (band * Y_BAND) as i64, y_min + ((band + 1) * Y_BAND) as i64);
-                let y_of = |p: &u32| this.base[*p as usize][1];
+        // Bands of y base nodes in parallel, each sweeping every plane in
+        // turn (its particles meet their planes in increasing x-weight
+        // index): at each plane a band first gathers the plane's rows its
+        // stencils reach into its own buffer, the K values of a node side by
+        // side (so a node's K terms are a few vector operations, and the
+        // rows stay in cache while the band's bins are visited). One
+        // parallel pass: no hand-off per plane, and a band never waits for
+        // the others.
+        bufs.par_iter_mut().enumerate().for_each(|(band, buf)| {
+            let (y_lo, y_hi) = (y_min + (band * Y_BAND) as i64, y_min + ((band + 1) * Y_BAND) as i64);
+            let y_of = |p: &u32| this.base[*p as usize][1];
+            let rows = band_rows.at(y_lo - hy);
+            for s in sweep.clone() {
+                let ix = s.rem_euclid(nx) as usize;
+                // The bins reaching plane s and the band's slots in each.
                 let mut ranges = [(0usize, 0usize, 0usize); MAX_WIDTH];
-                let mut any = false;
-                for (r, &(kx, lo, hi)) in ranges.iter_mut().zip(bins) {
-                    let bin = &this.order[lo..hi];
-                    *r = (kx, lo + bin.partition_point(|p| y_of(p) < y_lo), lo + bin.partition_point(|p| y_of(p) < y_hi));
-                    any |= r.1 < r.2;
+                let (mut nb, mut any) = (0, false);
+                for kx in 0..=2 * hx {
+                    let b = s - kx + hx;
+                    if bases.contains(&b) {
+                        let r = this.bin(b).expect("bins cover the swept bases");
+                        let bin = &this.order[r.clone()];
+                        ranges[nb] = (kx as usize, r.start + bin.partition_point(|p| y_of(p) < y_lo), r.start + bin.partition_point(|p| y_of(p) < y_hi));
+                        any |= ranges[nb].1 < ranges[nb].2;
+                        nb += 1;
+                    }
                 }
                 if !any {
-                    return;
+                    continue;
                 }
-                let rows = band_rows.at(y_lo - hy);
+                let planes: [&[f64]; K] = std::array::from_fn(|k| &fields[k][ix * plane..(ix + 1) * plane]);
                 rows.gather(&planes, nz, buf);
                 for &(kx, lo, hi) in &ranges[..nb] {
                     for j in lo..hi {
                         let st = this.stencil(j);
-                        // SAFETY: each slot is in one bin and one band, and each bin is visited once per plane.
+                        // SAFETY: each slot is in one bin and one band, and each band is one task.
                         let acc = unsafe { &mut *sums.get().add(j) };
                         let mut a: [f64; K] = std::array::from_fn(|k| acc[k]);
                         plane_terms(&mut a, buf, &rows, st.w[0][kx], &st, nz);
                         acc[..K].copy_from_slice(&a);
                     }
                 }
-            });
-        }
+            }
+        });
         self.band_bufs = bufs;
         let this = &*self;
         for (k, o) in out.into_iter().enumerate() {
