@@ -10,7 +10,8 @@
 //! periodic axes wrap, bounded axes clip it to the domain and the
 //! normalisation runs over the clipped support (still conservative).
 //! Because the Gaussian factorises, the weights are products of three 1-D
-//! weight rows, and so is the normalisation.
+//! weight rows, and so is the normalisation; each row comes from a
+//! recurrence with two exponentials (`WeightRatios`).
 //!
 //! **Blob radius.** The caller chooses `R`; agglo's stages take it from
 //! their config in units of Δx (`blob_radius`, default 1: `R = Δx`), with
@@ -101,10 +102,12 @@ pub struct BlobSpreader {
 /// `Δ` the node spacing) by a recurrence, two exponentials and a division
 /// a row instead of `2h + 1` exponentials: `f_{k±1} = f_k q^{±1} c_k^±`
 /// with `q = exp(−2δΔ/R²)` and the constants `c_k^± = exp(−(1 ± 2(k − h))
-/// Δ²/R²)`. Each weight is within a few units in the last place times
-/// `h` of its exponential (the stencils' exponentials were about 70 % of
-/// their time); for blobs narrower than Δ/4 (where `q` could overflow)
-/// every weight is its own exponential.
+/// Δ²/R²)`. A weight `e^(−x)` `|d|` nodes from the base node is within
+/// `(4 + 8|d| + 4x)` units in the last place of its exponential (rounding
+/// `x` costs about `x` of them either way), which only changes round-off
+/// (METHODS §3's blob is unchanged; the stencils' exponentials were about
+/// 70 % of their time); for blobs narrower than Δ/4 (where `q` could
+/// overflow) every weight is its own exponential.
 #[derive(Clone, Debug, Default)]
 struct WeightRatios {
     /// `c_k^+` for the step from k to k + 1.
@@ -1021,6 +1024,57 @@ mod tests {
                 pool.install(|| sp.spread_many([&v[0], &v[1]], [&mut a, &mut b]));
                 assert_eq!([a, b].to_vec(), one, "bitwise the same on {threads} threads, grid {:?}", grid.n);
             }
+        }
+    }
+
+    /// The spread handed out as rows equals the spread fields bitwise, when
+    /// the planes' rows are asked for in chunks from the pool's threads (a
+    /// plane per task, as the forward transforms do), in any order, and from
+    /// a thread outside the pool.
+    #[test]
+    fn spread_rows_equal_the_spread_fields() {
+        let grid = UniformGrid { n: [10, 9, 12], origin: [0.0, -0.5, 0.0], spacing: [0.1; 3], periodic: [true, false, true] };
+        let mut rng = Rng::new(8);
+        let pos: Vec<Vec3> = (0..300).map(|_| Vec3::new(rng.uniform(), rng.uniform() * 0.8 - 0.45, rng.uniform() * 1.2)).collect();
+        let v: Vec<Vec<f64>> = (0..3).map(|_| pos.iter().map(|_| rng.uniform() - 0.5).collect()).collect();
+        let mut sp = BlobSpreader::new(grid, grid.spacing[0], 3.0);
+        sp.prepare(&pos);
+        let mut fields = vec![vec![0.0; grid.len()]; 3];
+        {
+            let [a, b, c] = &mut fields[..] else { unreachable!() };
+            sp.spread_many([&v[0], &v[1], &v[2]], [a, b, c]);
+        }
+        let (plane, nz) = (grid.n[1] * grid.n[2], grid.n[2]);
+        for threads in [1, 3] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let got: Vec<Vec<Vec<f64>>> = pool.install(|| {
+                let rows = sp.plane_rows([&v[0], &v[1], &v[2]]);
+                // Planes in reverse order, rows in chunks of 4 (the last one short).
+                (0..grid.n[0]).into_par_iter().rev().map(|ix| {
+                    let mut out = vec![vec![0.0; plane]; 3];
+                    for iy0 in (0..grid.n[1]).step_by(4) {
+                        let r = iy0 * nz..(iy0 + 4).min(grid.n[1]) * nz;
+                        let [a, b, c] = &mut out[..] else { unreachable!() };
+                        rows.rows(ix, iy0, [&mut a[r.clone()], &mut b[r.clone()], &mut c[r]]);
+                    }
+                    out
+                }).collect::<Vec<_>>().into_iter().rev().collect()
+            });
+            for (ix, planes) in got.iter().enumerate() {
+                for k in 0..3 {
+                    assert_eq!(planes[k], fields[k][ix * plane..(ix + 1) * plane], "value {k}, plane {ix}, {threads} threads");
+                }
+            }
+        }
+        // From outside any pool the calling thread spreads a plane of its own.
+        let rows = sp.plane_rows([&v[0], &v[1], &v[2]]);
+        let mut out = vec![vec![0.0; plane]; 3];
+        let [a, b, c] = &mut out[..] else { unreachable!() };
+        std::thread::scope(|s| {
+            s.spawn(|| rows.rows(4, 0, [a, b, c]));
+        });
+        for k in 0..3 {
+            assert_eq!(out[k], fields[k][4 * plane..5 * plane]);
         }
     }
 
