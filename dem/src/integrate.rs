@@ -329,30 +329,14 @@ impl DemSystem {
         if rebuild {
             self.pairs.rebuild(&self.particles, &self.domain, &self.model);
         }
-        let par = self.particles.len() + self.pairs.pairs.len() >= self.par_min_work;
-        let pl = &mut self.pairs;
         if busy_only {
             // The busy particles' gathered state (free ones have no listed
             // pair and keep their zero force).
-            let bs = &mut self.busy;
-            debug_assert!(bs.live, "busy particles gathered");
-            evaluate_pairs(&self.model, &self.domain, &mut self.pair_force, &mut pl.state, &pl.consts, &bs.pairs, [&bs.pos, &bs.vel, &bs.omega], par, dt);
-            let (pl, pf, walls) = (&self.pairs, &self.pair_force, &self.walls);
-            let (index, pos, vel, radius, mass) = (&bs.index, &bs.pos, &bs.vel, &bs.radius, &bs.mass);
-            let body = |(c, (fs, ts)): (usize, (&mut [Vec3], &mut [Vec3]))| {
-                for q in 0..fs.len() {
-                    let b = c * CHUNK + q;
-                    (fs[q], ts[q]) = contact_sum(pl, pf, walls, index[b] as usize, &pos[b], &vel[b], radius[b], mass[b]);
-                }
-            };
-            if index.len() + pl.pairs.len() >= self.par_min_work {
-                bs.force.par_chunks_mut(CHUNK).zip(bs.torque.par_chunks_mut(CHUNK)).enumerate().for_each(body);
-            } else {
-                bs.force.chunks_mut(CHUNK).zip(bs.torque.chunks_mut(CHUNK)).enumerate().for_each(body);
-            }
-            self.forces_current = true;
+            self.busy_forces(dt, false);
             return;
         }
+        let par = self.particles.len() + self.pairs.pairs.len() >= self.par_min_work;
+        let pl = &mut self.pairs;
         let p = &self.particles;
         evaluate_pairs(&self.model, &self.domain, &mut self.pair_force, &mut pl.state, &pl.consts, &pl.pairs, [&p.pos, &p.vel, &p.omega], par, dt);
         let (pl, pf, walls) = (&self.pairs, &self.pair_force, &self.walls);
@@ -448,7 +432,7 @@ impl DemSystem {
                 rebuild = true;
             }
             if free_on && !rebuild && s + 1 < n_sub {
-                moved_next = Some(self.busy_forces_then_kick_drift(h));
+                moved_next = Some(self.busy_forces(h, true));
             } else {
                 self.contact_forces(h, rebuild, free_on && !rebuild);
             }
@@ -470,14 +454,15 @@ impl DemSystem {
         }
     }
 
-    /// The busy particles' contact forces ([`DemSystem::contact_forces`]
-    /// with `busy_only`, no rebuild) and, particle by particle in the same
-    /// pass once its force is summed, the next sub-step's closing and
-    /// opening half kicks and drift ([`DemSystem::kick_drift`] with
-    /// `skip_free`): the same operations on each particle in the same
-    /// order, one pass over the gathered state instead of two. Returns
-    /// whether a busy particle moved too far for the list.
-    fn busy_forces_then_kick_drift(&mut self, h: f64) -> bool {
+    /// The busy particles' contact forces on their gathered state
+    /// ([`BusySet`]; the pairs' history advanced by `h`) and, with `drift`,
+    /// particle by particle in the same pass once its force is summed, the
+    /// next sub-step's closing and opening half kicks and drift
+    /// ([`DemSystem::kick_drift`] with `skip_free`): the same operations on
+    /// each particle in the same order, one pass over the gathered state
+    /// instead of two. Returns whether a busy particle moved too far for
+    /// the list (false without `drift`).
+    fn busy_forces(&mut self, h: f64, drift: bool) -> bool {
         let domain = self.domain;
         let par = self.particles.len() + self.pairs.pairs.len() >= self.par_min_work;
         let bs = &mut self.busy;
@@ -491,8 +476,10 @@ impl DemSystem {
             for q in 0..fs.len() {
                 let b = c * CHUNK + q;
                 (fs[q], ts[q]) = contact_sum(pl, pf, walls, index[b] as usize, &xs[q], &vs[q], radius[b], mass[b]);
-                sub_step(&mut xs[q], &mut vs[q], &mut ws[q], &mut js[q], &fs[q], &ts[q], &held[b], h, 2, &domain);
-                moved = moved || pl.displaced_too_far(&reference[b], &xs[q], &domain);
+                if drift {
+                    sub_step(&mut xs[q], &mut vs[q], &mut ws[q], &mut js[q], &fs[q], &ts[q], &held[b], h, 2, &domain);
+                    moved = moved || pl.displaced_too_far(&reference[b], &xs[q], &domain);
+                }
             }
             moved
         };

@@ -85,13 +85,12 @@ pub struct BlobSpreader {
     bin_fill: Vec<usize>,
     /// Running sums of [`BlobSpreader::interpolate_many`], per slot.
     sums: Vec<[f64; LANES]>,
-    /// One plane of node sums per thread for [`BlobSpreader::spread_many`].
-    plane_sums: Vec<[f64; 4]>,
     /// Per y band of [`BlobSpreader::interpolate_many`], its gathered rows.
     band_bufs: Vec<Vec<f64>>,
     /// Per slot, the sort key of [`BlobSpreader::prepare`] ((y, z) base node, particle).
     sort_keys: Vec<(u64, u32)>,
-    /// Per thread, the plane of sums of [`BlobSpreader::plane_rows`].
+    /// Per thread, a plane of sums ([`BlobSpreader::spread_many`],
+    /// [`BlobSpreader::plane_rows`]).
     row_planes: Vec<RowPlane>,
     /// Per axis, the constant factors of the weight recurrence.
     ratios: [WeightRatios; 3],
@@ -153,7 +152,7 @@ impl WeightRatios {
     }
 }
 
-/// One thread's plane of [`PlaneRows`]: the x plane it holds (`usize::MAX`: none yet).
+/// One thread's plane of sums: the x plane [`PlaneRows`] holds in it (`usize::MAX`: none).
 #[derive(Clone, Debug)]
 struct RowPlane {
     ix: usize,
@@ -294,7 +293,6 @@ impl BlobSpreader {
             order: Vec::new(),
             bin_fill: Vec::new(),
             sums: Vec::new(),
-            plane_sums: Vec::new(),
             band_bufs: Vec::new(),
             sort_keys: Vec::new(),
             row_planes: Vec::new(),
@@ -476,14 +474,12 @@ impl BlobSpreader {
             assert_eq!(o.len(), g.len(), "output field size");
         }
         let plane = g.n[1] * g.n[2];
-        let threads = rayon::current_num_threads().min(g.n[0]);
-        if self.plane_sums.len() != threads * plane {
-            self.plane_sums = vec![[0.0; 4]; threads * plane];
-        }
+        let threads = self.thread_planes().min(g.n[0]);
         let ptrs: [SendPtr<f64>; K] = std::array::from_fn(|k| SendPtr(out[k].as_ptr() as *mut f64));
-        let mut sums = std::mem::take(&mut self.plane_sums);
+        let mut sums = std::mem::take(&mut self.row_planes);
         let this = &*self;
-        sums.par_chunks_mut(plane).enumerate().for_each(|(t, acc)| {
+        sums[..threads].par_iter_mut().enumerate().for_each(|(t, rp)| {
+            let acc = &mut rp.acc;
             for ix in (t..g.n[0]).step_by(threads) {
                 this.spread_plane(values, ix, acc);
                 for k in 0..K {
@@ -495,7 +491,22 @@ impl BlobSpreader {
                 }
             }
         });
-        self.plane_sums = sums;
+        self.row_planes = sums;
+    }
+
+    /// One plane of sums per thread of the current pool (for
+    /// [`BlobSpreader::spread_many`] and [`BlobSpreader::plane_rows`]),
+    /// none holding a plane yet; returns the thread count.
+    fn thread_planes(&mut self) -> usize {
+        let plane = self.grid.n[1] * self.grid.n[2];
+        let threads = rayon::current_num_threads();
+        if self.row_planes.len() != threads || self.row_planes.first().is_some_and(|p| p.acc.len() != plane) {
+            self.row_planes = (0..threads).map(|_| RowPlane { ix: usize::MAX, acc: vec![[0.0; 4]; plane] }).collect();
+        }
+        for p in &mut self.row_planes {
+            p.ix = usize::MAX;
+        }
+        threads
     }
 
     /// The K ≤ 4 per-particle value arrays of a spread: one value per prepared particle.
@@ -577,14 +588,7 @@ impl BlobSpreader {
     /// as [`BlobSpreader::spread_many`] writes.
     pub fn plane_rows<'a, const K: usize>(&'a mut self, values: [&'a [f64]; K]) -> PlaneRows<'a, K> {
         self.check_values(&values);
-        let plane = self.grid.n[1] * self.grid.n[2];
-        let threads = rayon::current_num_threads();
-        if self.row_planes.len() != threads || self.row_planes.first().is_some_and(|p| p.acc.len() != plane) {
-            self.row_planes = (0..threads).map(|_| RowPlane { ix: usize::MAX, acc: vec![[0.0; 4]; plane] }).collect();
-        }
-        for p in &mut self.row_planes {
-            p.ix = usize::MAX;
-        }
+        let threads = self.thread_planes();
         let planes = SendPtr(self.row_planes.as_mut_ptr());
         PlaneRows { spreader: &*self, values, planes, threads }
     }

@@ -748,10 +748,7 @@ impl SpectralNs {
         };
         cp.sample_and_advance(shift, [u0, u1, u2], [w0, w1, w2], accel, self.dt)?;
         if let Some(rows) = cp.force_rows() {
-            self.fp_on = true;
-            let tf = std::time::Instant::now();
             self.body_force_spectrum(Some(&rows));
-            self.profile.force_spectrum += tf.elapsed().as_secs_f64();
         } else {
             if self.fphys[0].is_empty() {
                 let lp = self.fft.physical_len();
@@ -759,10 +756,7 @@ impl SpectralNs {
             }
             let [f0, f1, f2] = &mut self.fphys;
             if cp.spread([f0, f1, f2]) {
-                self.fp_on = true;
-                let tf = std::time::Instant::now();
                 self.body_force_spectrum(None);
-                self.profile.force_spectrum += tf.elapsed().as_secs_f64();
             }
         }
         self.profile.particles += tp.elapsed().as_secs_f64();
@@ -815,8 +809,11 @@ impl SpectralNs {
     /// The spectrum of the particles' body force on the stage's shifted
     /// grid — from `rows` ([`Coupling::force_rows`]), else from `fphys` —
     /// into `fp_hat`: normalised, unshifted and truncated to the kept
-    /// modes; the solver holds it over the step.
+    /// modes; the solver holds it over the step (`fp_on`). Timed in
+    /// `profile.force_spectrum`.
     fn body_force_spectrum(&mut self, rows: Option<&dem::coupling::PlaneRows<'_, 3>>) {
+        let tf = std::time::Instant::now();
+        self.fp_on = true;
         let n = self.p.n;
         let pl = n * n;
         let inv_n3 = 1.0 / self.fft.physical_len() as f64;
@@ -849,6 +846,7 @@ impl SpectralNs {
                 }
             },
         );
+        self.profile.force_spectrum += tf.elapsed().as_secs_f64();
     }
 
     /// Largest |k·û| / |k| |û| over the modes: the divergence left (round-off).
