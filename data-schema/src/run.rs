@@ -8,7 +8,8 @@
 //! /run                      @case @kind ("single" | "pair") @config (JSON) @tool @version (strings)
 //!                           @ad @gamma @da_over_rg0 @x0 @nu @dt @t_end @shear_rate (f64), @grid (u32)
 //!                           @particle_radius (f64, v2)
-//!                           @relaxation (JSON, optional: what the relaxation at the case's material did before t = 0)
+//!                           @relaxation (JSON, optional: what the relaxation before t = 0 did)
+//!                           @initial_state (JSON, optional: the initial contact state, its contact-state report)
 //! /timeseries/agglomerates  (M, 10) f64: time, label, N, cx, cy, cz, Rg, coordination, mean|v|, mean|w|
 //!                           @columns (the names, comma-separated)
 //! /timeseries/pair          (T, 3) f64: time, cross-origin touching pairs, compressive force between origins
@@ -186,6 +187,15 @@ pub struct RunConfigRecord {
     /// t = 0 (METHODS §4; runs written before it was recorded were not).
     #[serde(default)]
     pub relaxed: bool,
+    /// The initial contact state (None in runs written before it was a
+    /// parameter: those were relaxed at the case's material when `relaxed`,
+    /// else as grown; [`RunConfigRecord::initial_state`]).
+    #[serde(default, rename = "initial_state")]
+    pub initial_state_recorded: Option<crate::InitialState>,
+    /// The Rg0/d that set γ from Ad (None: the agglomerate's own Rg0, as
+    /// runs written before it was recorded did).
+    #[serde(default)]
+    pub rg0_over_d: Option<f64>,
     /// [`crate::AgglomerateFile::digest`] of the agglomerate file the run
     /// started from (None in runs written before it was recorded): a
     /// finished run on another agglomerate of the same name is told apart.
@@ -205,6 +215,11 @@ impl RunConfigRecord {
     /// The JSON stored in the run file.
     pub fn to_json(&self) -> String {
         serde_json::to_string(self).expect("plain data serialises")
+    }
+
+    /// The initial contact state the run started from.
+    pub fn initial_state(&self) -> crate::InitialState {
+        self.initial_state_recorded.unwrap_or_else(|| crate::InitialState::from_legacy_relax(self.relaxed))
     }
 
     /// Parse `/run@config` of `path`.
@@ -237,6 +252,10 @@ pub struct RunInfo {
     /// The relaxation before t = 0 as JSON (steps, Rg and coordination
     /// before and after; None when the run did not relax).
     pub relaxation: Option<String>,
+    /// The initial contact state as JSON (the variant, the surface energy it
+    /// was relaxed at, the contact state as read and at t = 0; None in runs
+    /// written before it was recorded).
+    pub initial_state: Option<String>,
 }
 
 /// One particle snapshot.
@@ -296,6 +315,9 @@ impl RunFile {
             }
             if let Some(rx) = &i.relaxation {
                 write_attr_str(&r, "relaxation", rx).map_err(werr(path, "/run@relaxation"))?;
+            }
+            if let Some(st) = &i.initial_state {
+                write_attr_str(&r, "initial_state", st).map_err(werr(path, "/run@initial_state"))?;
             }
             let ts = create_group(&f, "timeseries").map_err(werr(path, "/timeseries"))?;
             macro_rules! series {
@@ -364,6 +386,7 @@ impl RunFile {
             grid: read_attr_u32(&r, path, "/run", "grid")?,
             particle_radius: if v2 { Some(x("particle_radius")?) } else { None },
             relaxation: if r.attr("relaxation").is_ok() { Some(s("relaxation")?) } else { None },
+            initial_state: if r.attr("initial_state").is_ok() { Some(s("initial_state")?) } else { None },
         };
         let agglomerates: Vec<[f64; AgglomerateRow::WIDTH]> = read_rows(&f, path, "/timeseries/agglomerates", None)?;
         check_finite(path, "/timeseries/agglomerates", &agglomerates)?;
@@ -405,7 +428,7 @@ mod tests {
 
     #[test]
     fn recorded_configs_compare_as_values_whatever_their_formatting() {
-        let r = RunConfigRecord { agglomerate: "a/G1.h5".into(), ad: 133.0, da_over_rg0: 0.0, x0: 0.12075036270884143, grid: 24, t_end: 6.0, young: 200000.0, theta_crit: None, blob_radius: 1.0, secondary_forces: crate::SecondaryForces::NONE, relaxed: false, agglomerate_digest: None };
+        let r = RunConfigRecord { agglomerate: "a/G1.h5".into(), ad: 133.0, da_over_rg0: 0.0, x0: 0.12075036270884143, grid: 24, t_end: 6.0, young: 200000.0, theta_crit: None, blob_radius: 1.0, secondary_forces: crate::SecondaryForces::NONE, relaxed: false, initial_state_recorded: None, rg0_over_d: None, agglomerate_digest: None };
         let p = Path::new("run.h5");
         assert_eq!(RunConfigRecord::parse(p, &r.to_json()).unwrap(), r);
         // As written by builds before the serde record (format! with spaces, integers without ".0").

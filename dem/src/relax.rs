@@ -56,6 +56,63 @@ pub struct RelaxReport {
     pub max_force: f64,
 }
 
+/// The state of an agglomerate's contacts under a contact model: how many
+/// springs sit at (or beyond) their yield limit and how far the overlaps
+/// are from the model's equilibrium (docs/methods.md, "Initial contact
+/// state"; recorded per case at t = 0).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ContactState {
+    /// Live contacts.
+    pub contacts: usize,
+    /// Fraction of them whose rolling spring is at its limit
+    /// `|ξ_R| = θ_crit R*` (or beyond).
+    pub at_rolling_yield: f64,
+    /// Fraction whose sliding force `k_T a |ξ_s|` is at the Coulomb limit
+    /// `μ_f |F_ne + 2F_c|` (or beyond).
+    pub at_sliding_yield: f64,
+    /// Largest `|δ − δ0| / δ_c` over them (δ0 the zero-force overlap, δ_c
+    /// the critical overlap, both of the model).
+    pub max_overlap_offset: f64,
+    /// Median `|δ − δ0| / δ_c`.
+    pub median_overlap_offset: f64,
+}
+
+/// Relative margin below a limit at which a spring counts as at its limit
+/// (a spring truncated to its limit sits there to round-off).
+const AT_LIMIT: f64 = 1.0 - 1e-9;
+
+/// The [`ContactState`] of the live `contacts` among particles `p` under `model`.
+pub fn contact_state(p: &Particles, contacts: &[([u32; 2], PairState)], model: &ContactModel) -> ContactState {
+    let mut rolling = 0usize;
+    let mut sliding = 0usize;
+    let mut offsets = Vec::with_capacity(contacts.len());
+    for ([i, j], st) in contacts.iter().filter(|(_, s)| s.alive) {
+        let (i, j) = (*i as usize, *j as usize);
+        let pc = model.pair_constants(p.radius[i], p.radius[j], p.mass[i], p.mass[j]);
+        let delta = p.radius[i] + p.radius[j] - (p.pos[j] - p.pos[i]).norm();
+        let (a, f_ne) = pc.jkr.force(delta);
+        if st.xi_r.norm() >= AT_LIMIT * pc.xi_crit {
+            rolling += 1;
+        }
+        let f_crit = crate::contact::sliding::critical_force(model.material.friction, f_ne, pc.jkr.f_c);
+        if pc.k_t_per_a * a * st.xi_s.norm() >= AT_LIMIT * f_crit {
+            sliding += 1;
+        }
+        if pc.jkr.delta_c > 0.0 {
+            offsets.push((delta - pc.jkr.equilibrium_overlap()).abs() / pc.jkr.delta_c);
+        }
+    }
+    let live = contacts.iter().filter(|(_, s)| s.alive).count();
+    offsets.sort_by(f64::total_cmp);
+    ContactState {
+        contacts: live,
+        at_rolling_yield: rolling as f64 / live.max(1) as f64,
+        at_sliding_yield: sliding as f64 / live.max(1) as f64,
+        max_overlap_offset: offsets.last().copied().unwrap_or(0.0),
+        median_overlap_offset: offsets.get(offsets.len() / 2).copied().unwrap_or(0.0),
+    }
+}
+
 /// FIRE constants (Bitzek et al. 2006).
 const ALPHA0: f64 = 0.1;
 const F_ALPHA: f64 = 0.99;

@@ -147,10 +147,17 @@ pub struct Stage2 {
     /// study), e.g. `{"saffman": false}`.
     #[serde(default)]
     pub forces: data_schema::SecondaryForces,
-    /// Relax each agglomerate at its case's material before t = 0 (METHODS
-    /// §4; default true).
-    #[serde(default = "shear_collide::run::defaults::relax")]
-    pub relax: bool,
+    /// How each agglomerate's contacts are prepared before t = 0:
+    /// "relaxed_at_growth" (default: relaxed at rest at the agglomerate
+    /// file's own γ, then given the case's), "relaxed_at_case", "as_grown",
+    /// or {"relaxed_at": {"gamma": G, "max_steps": N}} (docs/methods.md).
+    #[serde(default = "shear_collide::run::defaults::initial_state")]
+    pub initial_state: data_schema::InitialState,
+    /// Which Rg0 turns a case's Ad into γ = Ad μ S Rg0: "study" (default:
+    /// the case table's Rg0/d, so every agglomerate sees the study's five
+    /// surface energies) or "agglomerate" (the agglomerate's own Rg0).
+    #[serde(default)]
+    pub ad_rg0: AdRg0,
     /// Young's modulus E of the particles in every case (default: the
     /// agglomerate file's; METHODS §1.3 asks for the outcomes at E/4 and 4E).
     #[serde(default)]
@@ -160,6 +167,17 @@ pub struct Stage2 {
     /// carry their growth's 0.01, the synthetic ones METHODS §1.3's 0.04).
     #[serde(default)]
     pub theta_crit: Option<f64>,
+}
+
+/// Which Rg0 sets γ from a case's Ad (`stage2.ad_rg0`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AdRg0 {
+    /// The study's Rg0 of the case's agglomerate (the case table's `Rg0_over_d`).
+    #[default]
+    Study,
+    /// The Rg0 of the agglomerate file the case runs on.
+    Agglomerate,
 }
 
 /// What the report draws.

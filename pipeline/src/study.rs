@@ -203,7 +203,8 @@ pub fn case_state(study: &Study, c: &Case) -> CaseState {
 /// result, if it is not: it ran on another agglomerate of the same name
 /// (its recorded [`AgglomerateFile::digest`] differs from the file the
 /// case would run on now, or it recorded none), or with another grid, end
-/// time, Ad, D_a/Rg0, E, θ_crit, blob radius, set of fluid forces or relaxation.
+/// time, Ad, D_a/Rg0, E, θ_crit, blob radius, set of fluid forces, initial
+/// contact state or the Rg0 that set γ.
 /// Before stage 1 has made the agglomerate file, only the settings count.
 fn stale_reason(study: &Study, c: &Case, path: &Path, run: &RunFile) -> Option<String> {
     let rec = match data_schema::RunConfigRecord::parse(path, &run.info.config) {
@@ -236,7 +237,8 @@ fn stale_reason(study: &Study, c: &Case, path: &Path, run: &RunFile) -> Option<S
     }
     check("blob radius", rec.blob_radius.to_string(), cfg.blob_radius_dx().to_string());
     check("fluid forces", format!("{:?}", rec.secondary_forces), format!("{:?}", cfg.forces));
-    check("relaxation", rec.relaxed.to_string(), cfg.relax.to_string());
+    check("initial state", rec.initial_state().label(), cfg.initial_state.label());
+    check("Rg0/d setting γ", format!("{:?}", rec.rg0_over_d), format!("{:?}", cfg.rg0_over_d));
     match (&rec.agglomerate_digest, &file) {
         (None, _) => differ.push(format!("no record of which {} it ran on (written before runs recorded it)", c.agglomerate)),
         (Some(d), Some(f)) if *d != f.digest() => differ.push(format!("another {} (digest {d}; {} is {})", c.agglomerate, agglomerate.display(), f.digest())),
@@ -273,7 +275,11 @@ pub fn run_config(study: &Study, c: &Case) -> RunConfig {
         theta_crit: s2.theta_crit,
         blob_radius: s2.blob_radius,
         forces: s2.forces,
-        relax: s2.relax,
+        initial_state: s2.initial_state,
+        rg0_over_d: match s2.ad_rg0 {
+            crate::config::AdRg0::Study => study.agglomerates.get(&c.agglomerate).map(|a| a.rg0_over_d),
+            crate::config::AdRg0::Agglomerate => None,
+        },
     }
 }
 
@@ -343,12 +349,22 @@ pub fn run_case(study: &Study, c: &Case, force: bool, say: impl Fn(&str), mut pr
     // The set-up as placed: X0 and the copies' ballistic first pass
     // (shear_collide::run::ballistic_pass); a pass without contact is said
     // at once, as its outcome will be of a late periodic encounter.
-    if let Some(b) = sim.ballistic {
-        let setup = serde_json::json!({ "case": c.id, "x0": sim.x0, "rg0": sim.rg0, "ballistic_pass": b });
-        let _ = data_schema::atomic::write_text_atomic(&dir.join("setup.json"), &(setup.to_string() + "\n"));
-        if b.contact_time.is_none() {
-            say(&format!("case {}: warning: {}", c.id, b.describe(sim.dem.model.material.diameter)));
-        }
+    // The set-up of every case: the material and γ it ran at, the initial
+    // contact state, and for pairs X0 and the ballistic pass.
+    let setup = serde_json::json!({
+        "case": c.id,
+        "rg0": sim.rg0,
+        "gamma": sim.gamma,
+        "ad": c.ad,
+        "ad_own_rg0": sim.ad_own(),
+        "material": sim.dem.model.material,
+        "initial_state": sim.initial_state(),
+        "x0": sim.ballistic.map(|_| sim.x0),
+        "ballistic_pass": sim.ballistic,
+    });
+    let _ = data_schema::atomic::write_text_atomic(&dir.join("setup.json"), &(serde_json::to_string_pretty(&setup).unwrap_or_default() + "\n"));
+    if let Some(b) = sim.ballistic.filter(|b| b.contact_time.is_none()) {
+        say(&format!("case {}: warning: {}", c.id, b.describe(sim.dem.model.material.diameter)));
     }
     let first = sim.flow.step;
     let t_end = sim.cfg.t_end;

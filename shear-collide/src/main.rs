@@ -100,9 +100,12 @@ struct Common {
     /// Secondary fluid forces (METHODS §1.4): all (the study), none, or a comma-separated list of added_mass, pressure_gradient, saffman, magnus.
     #[arg(long, default_value = "all", value_parser = data_schema::SecondaryForces::parse_list)]
     forces: data_schema::SecondaryForces,
-    /// Skip the relaxation at the case's material before t = 0 (METHODS §4; to compare with unrelaxed starts).
+    /// Initial contact state (docs/methods.md): relaxed_at_growth (relaxed at rest at the agglomerate file's own γ, then given the case's), relaxed_at_case, as_grown, or relaxed_at=GAMMA[:MAX_STEPS].
+    #[arg(long, default_value = "relaxed_at_growth", value_parser = data_schema::InitialState::parse_arg)]
+    initial_state: data_schema::InitialState,
+    /// Rg0/d that sets γ = Ad μ S Rg0 (`case` takes the study's from the table; default: the agglomerate's own Rg0).
     #[arg(long)]
-    no_relax: bool,
+    rg0_over_d: Option<f64>,
     /// Time between diagnostics records.
     #[arg(long, default_value_t = defaults::diag_every())]
     diag_every: f64,
@@ -167,13 +170,18 @@ fn config(c: Common, kind: Kind, da: f64, x0: Option<f64>, x0_offset: Option<f64
         theta_crit: c.theta_crit,
         blob_radius: c.blob_radius,
         forces: c.forces,
-        relax: !c.no_relax,
+        initial_state: c.initial_state,
+        rg0_over_d: c.rg0_over_d,
     }, control))
 }
 
 /// Case `id` of the study's table.
-fn lookup_case(path: &std::path::Path, id: &str) -> Result<data_schema::Case, String> {
-    data_schema::CaseTable::read(path)?.case(id).ok_or_else(|| format!("{}: no case \"{id}\" (cases are A.1–A.12 and B.1–B.30)", path.display()))
+/// Case `id` of the study's table and the study's Rg0/d of its agglomerate.
+fn lookup_case(path: &std::path::Path, id: &str) -> Result<(data_schema::Case, f64), String> {
+    let table = data_schema::CaseTable::read(path)?;
+    let c = table.case(id).ok_or_else(|| format!("{}: no case \"{id}\" (cases are A.1–A.12 and B.1–B.30)", path.display()))?;
+    let rg0 = table.agglomerates[&c.agglomerate].rg0_over_d;
+    Ok((c, rg0))
 }
 
 fn main() -> ExitCode {
@@ -204,9 +212,10 @@ fn main() -> ExitCode {
         Cmd::Single(c) => config(c, Kind::Single, 0.0, None, None),
         Cmd::Pair { common, da_over_rg0, x0, x0_offset } => config(common, Kind::Pair, da_over_rg0, x0, x0_offset),
         Cmd::Case { id, cases, agglomerates, mut common } => match lookup_case(&cases, &id) {
-            Ok(c) => {
+            Ok((c, rg0_over_d)) => {
                 common.agglomerate = Some(agglomerates.join(format!("{}.h5", c.agglomerate)));
                 common.ad = Some(c.ad);
+                common.rg0_over_d = common.rg0_over_d.or(Some(rg0_over_d));
                 common.case = id;
                 config(common, c.kind, c.da_over_rg0, None, Some(c.x0_offset).filter(|_| c.kind == Kind::Pair))
             }
@@ -254,25 +263,16 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    match sim.relaxation() {
-        Some(r) => eprintln!(
-            "shear-collide: relaxed at the case's γ{}: {} DEM steps, Rg/d {:.4} → {:.4}, coordination {:.3} → {:.3}, largest displacement {:.2e} d",
-            if r.converged { "" } else { " (NOT converged: step limit reached)" },
-            r.steps,
-            r.rg_before / sim.dem.model.material.diameter,
-            r.rg_after / sim.dem.model.material.diameter,
-            r.coordination_before,
-            r.coordination_after,
-            r.max_displacement / sim.dem.model.material.diameter
-        ),
-        None => eprintln!("shear-collide: not relaxed before t = 0 (--no-relax)"),
+    if let Some(r) = sim.initial_state() {
+        eprintln!("shear-collide: {}", r.describe(sim.dem.model.material.diameter));
     }
     eprintln!(
-        "shear-collide {}: {} particles, Rg0/d = {:.3}, γ = {:.5}{}, grid {}³, blob radius {:.3} Δx, {} collision sub-steps per fluid step; secondary forces: {}",
+        "shear-collide {}: {} particles, Rg0/d = {:.3}, γ = {:.5} (Ad {:.1} on its own Rg0){}, grid {}³, blob radius {:.3} Δx, {} collision sub-steps per fluid step; secondary forces: {}",
         sim.record.info.kind,
         sim.dem.len(),
         sim.rg0 / sim.dem.model.material.diameter,
         sim.gamma,
+        sim.ad_own(),
         // Pair runs, and only they, have a ballistic pass.
         sim.ballistic.map(|b| format!(", X0 = {:.3} ({})", sim.x0, b.describe(sim.dem.model.material.diameter))).unwrap_or_default(),
         sim.cfg.grid,

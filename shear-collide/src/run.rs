@@ -79,9 +79,10 @@ pub mod defaults {
     /// 0.913 for G1–G3 at 128³; 5 Δx leaves G3 at 0.885; docs/blob-radius.md).
     pub const BLOB_RADIUS: f64 = 6.0 * 4.0 / 128.0;
 
-    /// Relax before t = 0 (METHODS §4).
-    pub fn relax() -> bool {
-        true
+    /// The initial contact state (docs/methods.md, "Initial contact state"):
+    /// relaxed at rest at the growth's own adhesion, then given the case's.
+    pub fn initial_state() -> data_schema::InitialState {
+        data_schema::InitialState::RelaxedAtGrowth
     }
 
     /// The default blob radius in units of Δx of a `grid`³ run: the same
@@ -177,10 +178,15 @@ pub struct RunConfig {
     /// The secondary fluid forces (METHODS §1.4; default: all, as the study).
     #[serde(default)]
     pub forces: SecondaryForces,
-    /// Relax the agglomerate at the case's material before t = 0 (METHODS
-    /// §4; default on, [`dem::relax`]).
-    #[serde(default = "defaults::relax")]
-    pub relax: bool,
+    /// How the agglomerate's contacts are prepared before t = 0
+    /// ([`prepare_contacts`]; default [`defaults::initial_state`]).
+    #[serde(default = "defaults::initial_state")]
+    pub initial_state: data_schema::InitialState,
+    /// Rg0/d of the study's agglomerate, which sets γ = Ad μ S Rg0 (the
+    /// case table's `Rg0_over_d`, so every agglomerate sees the study's
+    /// surface energies); None: the agglomerate's own Rg0.
+    #[serde(default)]
+    pub rg0_over_d: Option<f64>,
 }
 
 impl RunConfig {
@@ -223,6 +229,78 @@ impl std::fmt::Display for RunError {
             RunError::Interrupted { signal, time, step } => write!(f, "stopped by {signal} at t = {time:.4} (step {step}); the checkpoint and the run file were written"),
         }
     }
+}
+
+/// How an agglomerate's contacts were prepared before t = 0 (the run
+/// file's `/run@initial_state`, JSON).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct InitialStateReport {
+    pub state: data_schema::InitialState,
+    /// The surface energy it was relaxed at (None: not relaxed).
+    pub relax_gamma: Option<f64>,
+    /// The case's surface energy, acting from t = 0.
+    pub case_gamma: f64,
+    /// What the relaxation did (None: not relaxed).
+    pub relaxation: Option<dem::relax::RelaxReport>,
+    /// The contacts as the file holds them, judged at the case's material.
+    pub as_read: dem::relax::ContactState,
+    /// The contacts at t = 0, judged at the case's material.
+    pub at_start: dem::relax::ContactState,
+}
+
+impl InitialStateReport {
+    /// One line for the log (lengths in units of the particle diameter `d`).
+    pub fn describe(&self, d: f64) -> String {
+        let prep = match (&self.relaxation, self.relax_gamma) {
+            (Some(r), Some(g)) => format!(
+                "relaxed at γ = {g:.4}{} in {} DEM steps (Rg/d {:.4} → {:.4}, coordination {:.3} → {:.3}, largest displacement {:.2e} d)",
+                if r.converged { "" } else { ", NOT converged: step limit reached" },
+                r.steps,
+                r.rg_before / d,
+                r.rg_after / d,
+                r.coordination_before,
+                r.coordination_after,
+                r.max_displacement / d
+            ),
+            _ => "contacts as grown (not relaxed)".into(),
+        };
+        let s = &self.at_start;
+        format!(
+            "initial state {}: {prep}; at t = 0 under the case's γ = {:.5}: {} contacts, {:.1} % at their rolling and {:.1} % at their sliding yield, |δ − δ0|/δ_c up to {:.3} (median {:.3})",
+            self.state.label(),
+            self.case_gamma,
+            s.contacts,
+            100.0 * s.at_rolling_yield,
+            100.0 * s.at_sliding_yield,
+            s.max_overlap_offset,
+            s.median_overlap_offset
+        )
+    }
+}
+
+/// Prepare the contacts of agglomerate `p` for a run at `case` (the
+/// stage-2 material with the case's γ) as `state` says (docs/methods.md,
+/// "Initial contact state"): relax it at rest, without fluid, at `case`'s
+/// material with the surface energy of the variant (the growth's
+/// `growth_gamma`, the case's, or a given one), or leave it as grown.
+/// `wall_speed` sets the collision step of the relaxation.
+pub fn prepare_contacts(p: &mut Particles, contacts: &mut Vec<([u32; 2], PairState)>, case: &ContactModel, growth_gamma: f64, state: data_schema::InitialState, wall_speed: f64) -> Result<InitialStateReport, String> {
+    state.check()?;
+    let as_read = dem::relax::contact_state(p, contacts, case);
+    let relax_gamma = state.relax_gamma(growth_gamma, case.material.surface_energy);
+    let relaxation = match relax_gamma {
+        Some(g) => {
+            let model = ContactModel::new(data_schema::Material { surface_energy: g, ..case.material });
+            let dt = Exchange::collision_dt(&model, 2.0 * wall_speed);
+            let mut opts = dem::relax::RelaxOptions::default();
+            if let Some(n) = state.max_steps() {
+                opts.max_steps = n;
+            }
+            Some(dem::relax::relax(p, contacts, &model, dt, &opts)?)
+        }
+        None => None,
+    };
+    Ok(InitialStateReport { state, relax_gamma, case_gamma: case.material.surface_energy, relaxation, as_read, at_start: dem::relax::contact_state(p, contacts, case) })
 }
 
 /// The coupled system.
@@ -300,13 +378,17 @@ impl Simulation {
         let file = AgglomerateFile::read(&cfg.agglomerate).map_err(|e| RunError::Input(e.to_string()))?;
         let s_rate = cfg.flow.shear_rate();
         let (mut one, mut contacts) = dem::io::particles_from_file(&file);
-        // Rg0 as the file has it: Ad = γ/(μ S Rg0) sets γ.
+        // The agglomerate's own Rg0 (D_a/Rg0 and X0 scale with it); γ from
+        // Ad = γ/(μ S Rg0) with the study's Rg0 when given.
         let rg0 = radius_of_gyration(&one.pos);
         let mu = cfg.flow.nu * file.material.density_fluid;
-        let gamma = cfg.ad * mu * s_rate * rg0;
-        if !(cfg.ad > 0.0) {
-            return Err(RunError::Input(format!("Ad must be > 0, found {}", cfg.ad)));
+        if !(cfg.ad > 0.0 && cfg.ad.is_finite()) {
+            return Err(RunError::Input(format!("Ad must be a positive number, found {}", cfg.ad)));
         }
+        if let Some(r) = cfg.rg0_over_d.filter(|r| !(*r > 0.0 && r.is_finite())) {
+            return Err(RunError::Input(format!("rg0_over_d must be a positive number, found {r}")));
+        }
+        let gamma = cfg.ad * mu * s_rate * cfg.rg0_over_d.map_or(rg0, |r| r * file.material.diameter);
         if let Some(t) = cfg.theta_crit.filter(|t| !data_schema::Material::theta_crit_override_ok(*t)) {
             return Err(RunError::Input(format!("θ_crit must be in (0, π/2) rad, found {t}")));
         }
@@ -320,14 +402,8 @@ impl Simulation {
         for (_, st) in contacts.iter_mut() {
             (st.xi_s, st.xi_r) = (axes * st.xi_s, axes * st.xi_r);
         }
-        // Equilibrium at the case's γ and E before t = 0 (METHODS §4), in
-        // that frame.
-        let relaxation = if cfg.relax {
-            let r = dem::relax::relax(&mut one, &mut contacts, &model, collision_dt, &dem::relax::RelaxOptions::default()).map_err(|e| RunError::Input(format!("{}: {e}", cfg.agglomerate.display())))?;
-            Some(r)
-        } else {
-            None
-        };
+        // The initial contact state, in that frame.
+        let prepared = prepare_contacts(&mut one, &mut contacts, &model, file.material.surface_energy, cfg.initial_state, cfg.flow.wall_speed).map_err(|e| RunError::Input(format!("{}: {e}", cfg.agglomerate.display())))?;
         let rel = one.pos.clone();
         let da = cfg.da_over_rg0 * rg0;
         let x0 = match cfg.x0 {
@@ -391,7 +467,9 @@ impl Simulation {
                 theta_crit: Some(material.theta_crit),
                 blob_radius,
                 secondary_forces: cfg.forces,
-                relaxed: cfg.relax,
+                relaxed: cfg.initial_state == data_schema::InitialState::RelaxedAtCase,
+                initial_state_recorded: Some(cfg.initial_state),
+                rg0_over_d: cfg.rg0_over_d,
                 agglomerate_digest: Some(file.digest()),
             }
             .to_json(),
@@ -407,7 +485,8 @@ impl Simulation {
             shear_rate: s_rate,
             grid: cfg.grid as u32,
             particle_radius: Some(material.radius()),
-            relaxation: relaxation.map(|r| serde_json::to_string(&r).expect("a report serialises")),
+            relaxation: prepared.relaxation.map(|r| serde_json::to_string(&r).expect("a report serialises")),
+            initial_state: Some(serde_json::to_string(&prepared).expect("a report serialises")),
         };
         let len = g.len();
         let ballistic = (cfg.kind == Kind::Pair).then(|| ballistic_pass(&rel, one.radius[0], da, x0, s_rate));
@@ -440,6 +519,18 @@ impl Simulation {
     /// What the relaxation before t = 0 did (None: not relaxed).
     pub fn relaxation(&self) -> Option<dem::relax::RelaxReport> {
         self.record.info.relaxation.as_deref().and_then(|j| serde_json::from_str(j).ok())
+    }
+
+    /// How the contacts were prepared before t = 0 (None in runs resumed
+    /// from files written before it was recorded).
+    pub fn initial_state(&self) -> Option<InitialStateReport> {
+        self.record.info.initial_state.as_deref().and_then(|j| serde_json::from_str(j).ok())
+    }
+
+    /// The adhesion number on the agglomerate's own Rg0, `γ/(μ S Rg0)`
+    /// (the configured Ad when γ is set from the agglomerate's own Rg0).
+    pub fn ad_own(&self) -> f64 {
+        self.gamma / (self.fluid_model.viscosity * self.cfg.flow.shear_rate() * self.rg0)
     }
 
     /// The x slabs on which [`Simulation::acceleration`] was formed.

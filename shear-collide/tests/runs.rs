@@ -1,5 +1,5 @@
 //! Coupled runs on reduced grids.
-use data_schema::{Material, Provenance, RunFile};
+use data_schema::{InitialState, Material, Provenance, RunFile};
 use shear_collide::flow::FlowParams;
 use shear_collide::run::{ballistic_pass, cross_pairs, default_x0, Kind, RunConfig, Simulation};
 use std::path::PathBuf;
@@ -57,7 +57,10 @@ fn config(kind: Kind, agg: PathBuf, out: PathBuf, t_end: f64) -> RunConfig {
         theta_crit: None,
         blob_radius: None,
         forces: Default::default(),
-        relax: true,
+        // The old default, which these tests were written for; the
+        // initial-state tests below cover the others.
+        initial_state: InitialState::RelaxedAtCase,
+        rg0_over_d: None,
     }
 }
 
@@ -147,7 +150,7 @@ fn a_single_run_writes_a_readable_run_file() {
     // file (so here unrelaxed), and it is below 1 (the particles' own
     // volume) and above the floor.
     let at_start = shear_collide::run::void_fraction_of(&dir.join("small.h5"), 32, &[1.5]).unwrap()[0].1;
-    let mut unrelaxed = Simulation::new(RunConfig { relax: false, t_end: 0.005, ..config(Kind::Single, dir.join("small.h5"), dir.join("unrelaxed"), 0.005) }).unwrap();
+    let mut unrelaxed = Simulation::new(RunConfig { initial_state: InitialState::AsGrown, t_end: 0.005, ..config(Kind::Single, dir.join("small.h5"), dir.join("unrelaxed"), 0.005) }).unwrap();
     unrelaxed.run(0, |_| {}).unwrap();
     let g0 = &unrelaxed.record.global[0];
     assert!((g0.eps_min - at_start.min).abs() < 1e-12 && (g0.eps_mean - at_start.mean).abs() < 1e-12, "{g0:?} vs {at_start:?}");
@@ -263,7 +266,7 @@ fn the_pair_set_up_does_not_depend_on_the_files_frame() {
     turned.write(&turned_path).unwrap();
     // The set-up itself, to round-off (without the relaxation, whose
     // minimiser amplifies round-off: see below).
-    let unrelaxed = |p: &PathBuf, out: &str| Simulation::new(RunConfig { relax: false, ..config(Kind::Pair, p.clone(), dir.join(out), 1.0) }).unwrap();
+    let unrelaxed = |p: &PathBuf, out: &str| Simulation::new(RunConfig { initial_state: InitialState::AsGrown, ..config(Kind::Pair, p.clone(), dir.join(out), 1.0) }).unwrap();
     let a = unrelaxed(&path, "a");
     let b = unrelaxed(&turned_path, "b");
     assert!((a.x0 - b.x0).abs() < 1e-12, "X0 {} vs {}", a.x0, b.x0);
@@ -456,9 +459,10 @@ fn the_agglomerate_is_relaxed_at_the_cases_material_and_the_run_file_says_so() {
     let cfg = serde_json::from_str::<serde_json::Value>(&sim.record.info.config).unwrap();
     assert_eq!(cfg["relaxed"], true);
     // Switched off: the file's positions, recorded as such.
-    let off = Simulation::new(RunConfig { relax: false, ..config(Kind::Single, agg, dir.join("off"), 1.0) }).unwrap();
+    let off = Simulation::new(RunConfig { initial_state: InitialState::AsGrown, ..config(Kind::Single, agg, dir.join("off"), 1.0) }).unwrap();
     assert!(off.relaxation().is_none() && off.record.info.relaxation.is_none());
     assert_eq!(serde_json::from_str::<serde_json::Value>(&off.record.info.config).unwrap()["relaxed"], false);
+    assert_eq!(serde_json::from_str::<serde_json::Value>(&off.record.info.config).unwrap()["initial_state"], "as_grown");
 }
 
 /// Issue #20 item 5: a whole run gives the same files on one and two
