@@ -4,6 +4,7 @@
 #   make smoke  the whole pipeline at reduced size (configs/smoke.json)
 #   make all    the full study (configs/paper.json); prints its expected wall time first
 #   make bench  performance figures
+#   make fuzz   5,000 seeded mutations of each input file and config (CI runs a few hundred)
 # Each target first makes sure the system libraries are present (HDF5 via
 # Debian's libhdf5-dev, found through pkg-config), installing them if not.
 
@@ -14,7 +15,7 @@ SMOKE_OUT ?= smoke-out
 STUDY_OUT ?= study-out
 JOBS ?= 1
 
-.PHONY: all demo smoke test bench deps build clean paraview-check paraview-install
+.PHONY: all demo smoke test bench fuzz deps build clean paraview-check paraview-install
 
 deps:
 	@if ! pkg-config --exists hdf5 2>/dev/null; then \
@@ -49,6 +50,14 @@ bench: deps
 	$(CARGO) bench -p dem --bench exchange
 	$(CARGO) bench -p shear-collide --bench flow_step
 	$(CARGO) bench -p turb-agglom --bench spectral_step
+
+# Damaged inputs: seeded mutations (flips, overwrites, truncations, zeroed
+# blocks, swapped blocks, header bytes) of the shipped G1 file, a run file, a
+# checkpoint and an unsealed file of an earlier build, and of the JSON
+# configs; prints per reader what was tried, refused and accepted.
+FUZZ_MUTATIONS ?= 5000
+fuzz: deps
+	AGGLO_FUZZ_MUTATIONS=$(FUZZ_MUTATIONS) $(CARGO) test --release -p pipeline --test fuzz_files --test corrupt_json -- --nocapture --test-threads 1
 
 # ParaView (pvbatch) for the headless check that the XDMF files open:
 # Debian's paraview + python3-paraview, installed when missing.

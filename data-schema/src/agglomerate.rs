@@ -205,8 +205,13 @@ impl AgglomerateFile {
         crate::h5util::commit_sealed(&tmp, path)
     }
 
-    /// Read and validate an agglomerate file.
+    /// Read and validate an agglomerate file (no damage to it can crash the
+    /// process: [`crate::h5util::read_guarded`]).
     pub fn read(path: &Path) -> Result<Self, SchemaError> {
+        crate::h5util::read_guarded(path, Self::read_unguarded)
+    }
+
+    fn read_unguarded(path: &Path) -> Result<Self, SchemaError> {
         let f = open(path)?;
         check_schema(&f, path, AGGLOMERATE_SCHEMA, AGGLOMERATE_SCHEMA_VERSION)?;
         let position: Vec<[f64; 3]> = read_rows(&f, path, "/particles/position", None)?;

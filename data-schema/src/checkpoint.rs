@@ -80,7 +80,13 @@ impl Checkpoint {
         crate::h5util::commit_sealed(&tmp, path)
     }
 
+    /// Read and validate a checkpoint (no damage to it can crash the
+    /// process: [`crate::h5util::read_guarded`]).
     pub fn read(path: &Path) -> Result<Self, SchemaError> {
+        crate::h5util::read_guarded(path, Self::read_unguarded)
+    }
+
+    fn read_unguarded(path: &Path) -> Result<Self, SchemaError> {
         let f = open(path)?;
         check_schema(&f, path, CHECKPOINT_SCHEMA, CHECKPOINT_SCHEMA_VERSION)?;
         let mut out = Checkpoint::new(&read_attr_str(&f, path, "/", "tool")?);

@@ -68,15 +68,30 @@ pub fn commit_sealed(tmp: &Path, target: &Path) -> Result<(), SchemaError> {
     crate::atomic::commit_atomic(tmp, target).map_err(|e| SchemaError::new(target, "/", format!("cannot rename from {} ({e})", tmp.display())))
 }
 
-/// Check a file's seal ([`seal`]); a file without one (written by another
-/// tool, or before seals) passes unchecked.
-fn check_seal(path: &Path) -> Result<(), SchemaError> {
-    use std::io::Read;
+/// The HDF5 format signature, at the start of the superblock.
+const HDF5_SIGNATURE: &[u8; 8] = b"\x89HDF\r\n\x1a\n";
+
+/// Check a file's seal ([`seal`]): Ok(true) for a sealed file whose content
+/// matches its seal, Ok(false) for a file without a seal (written by
+/// another tool, or by agglo before seals: its HDF5 superblock is at byte
+/// 0). A file laid out as agglo writes them (the superblock after a
+/// [`USERBLOCK`]) but without a valid seal mark is refused: its seal is
+/// damaged, and its content cannot be trusted.
+fn check_seal(path: &Path) -> Result<bool, SchemaError> {
+    use std::io::{Read, Seek, SeekFrom};
     let io = |e: std::io::Error| SchemaError::new(path, "/", format!("cannot read ({e})"));
     let mut f = std::fs::File::open(path).map_err(io)?;
     let mut head = [0u8; 20];
-    if f.read_exact(&mut head).is_err() || &head[..8] != SEAL_MAGIC {
-        return Ok(());
+    if f.read_exact(&mut head).is_err() {
+        return Err(SchemaError::new(path, "/", format!("not a readable HDF5 file ({} bytes)", f.metadata().map(|m| m.len()).unwrap_or(0))));
+    }
+    if &head[..8] != SEAL_MAGIC {
+        let mut sig = [0u8; 8];
+        let agglo_layout = &head[..8] != HDF5_SIGNATURE && f.seek(SeekFrom::Start(USERBLOCK)).is_ok() && f.read_exact(&mut sig).is_ok() && &sig == HDF5_SIGNATURE;
+        if agglo_layout {
+            return Err(SchemaError::new(path, "/", format!("damaged file: its HDF5 content starts after a {USERBLOCK}-byte user block, as agglo writes it, but the seal at its start is damaged")));
+        }
+        return Ok(false);
     }
     let want_len = u64::from_le_bytes(head[8..16].try_into().expect("8 bytes"));
     let want_crc = u32::from_le_bytes(head[16..20].try_into().expect("4 bytes"));
@@ -87,7 +102,85 @@ fn check_seal(path: &Path) -> Result<(), SchemaError> {
     if crc != want_crc {
         return Err(SchemaError::new(path, "/", format!("damaged file: the CRC-32 of its content is {crc:08x}, written with {want_crc:08x}")));
     }
-    Ok(())
+    Ok(true)
+}
+
+/// Read `path` with `read` so that no damage to it can crash the process.
+///
+/// A sealed file ([`seal`]) whose content matches its seal is read at once:
+/// its bytes are the ones agglo wrote. A file without a seal (another
+/// tool's, or an earlier build's) may carry damage the HDF5 library does not
+/// survive (segmentation faults on damaged metadata are known), so `read`
+/// first runs in a forked child process; if the child is killed by a
+/// signal, the file is refused with that reason and the library is never
+/// trusted with it here. Otherwise `read` runs again in this process on the
+/// same bytes, which gives the child's result (the library is
+/// deterministic), now with its data or its error message.
+pub fn read_guarded<T>(path: &Path, read: impl Fn(&Path) -> Result<T, SchemaError>) -> Result<T, SchemaError> {
+    if !path.exists() {
+        return Err(SchemaError::new(path, "/", "file does not exist"));
+    }
+    if !check_seal(path)? {
+        probe_in_child(path, || read(path).is_ok())?;
+    }
+    read(path)
+}
+
+/// How long a child reading a file of `bytes` may take before it is
+/// stopped (damaged metadata can send the library into an endless loop):
+/// 10 s plus 1 s per 10 MB, far beyond what reading takes on a local disk.
+fn probe_timeout(bytes: u64) -> std::time::Duration {
+    std::time::Duration::from_secs(10 + bytes / 10_000_000)
+}
+
+/// Run `read` in a forked child process and report whether the child was
+/// killed by a signal (or hung); its own result does not matter here.
+///
+/// The fork happens while holding the HDF5 library's lock, so no other
+/// thread is inside the library at that moment and the child, which has
+/// only the forking thread, can take the (re-entrant) lock again. The child
+/// only reads and leaves with `_exit`.
+fn probe_in_child(path: &Path, read: impl FnOnce() -> bool) -> Result<(), SchemaError> {
+    let timeout = probe_timeout(std::fs::metadata(path).map(|m| m.len()).unwrap_or(0));
+    hdf5::sync::sync(|| {
+        // SAFETY: fork(2); the child runs `read` (HDF5 reads under the lock
+        // this thread holds, and allocation, which glibc keeps fork-safe)
+        // and leaves by _exit without unwinding into the parent's state.
+        let pid = unsafe { libc::fork() };
+        if pid < 0 {
+            return Err(SchemaError::new(path, "/", format!("cannot check the file in a child process (fork: {})", std::io::Error::last_os_error())));
+        }
+        if pid == 0 {
+            let ok = std::panic::catch_unwind(std::panic::AssertUnwindSafe(read)).unwrap_or(false);
+            // SAFETY: ends the child at once.
+            unsafe { libc::_exit(if ok { 0 } else { 1 }) }
+        }
+        let start = std::time::Instant::now();
+        let mut status = 0;
+        loop {
+            // SAFETY: waits for the child forked above.
+            let r = unsafe { libc::waitpid(pid, &mut status, libc::WNOHANG) };
+            if r == pid {
+                break;
+            }
+            if r < 0 {
+                return Err(SchemaError::new(path, "/", format!("cannot check the file in a child process (waitpid: {})", std::io::Error::last_os_error())));
+            }
+            if start.elapsed() > timeout {
+                // SAFETY: stops and reaps the child forked above.
+                unsafe {
+                    libc::kill(pid, libc::SIGKILL);
+                    libc::waitpid(pid, &mut status, 0);
+                }
+                return Err(SchemaError::new(path, "/", format!("damaged file: reading it did not finish within {} s (in a child process that checks files without an agglo seal)", timeout.as_secs())));
+            }
+            std::thread::sleep(std::time::Duration::from_millis(2));
+        }
+        if libc::WIFSIGNALED(status) {
+            return Err(SchemaError::new(path, "/", format!("damaged file: the HDF5 library crashed reading it (signal {}, in a child process that checks files without an agglo seal)", libc::WTERMSIG(status))));
+        }
+        Ok(())
+    })
 }
 
 /// Create a group without time tracking (see [`create_file`]).
@@ -96,6 +189,8 @@ pub fn create_group(parent: &Group, name: &str) -> hdf5::Result<Group> {
 }
 
 /// Open an HDF5 file for reading, after checking its seal ([`seal`]).
+/// Readers run inside [`read_guarded`], which protects them from files
+/// without a seal.
 pub fn open(path: &Path) -> Result<File, SchemaError> {
     if !path.exists() {
         return Err(SchemaError::new(path, "/", "file does not exist"));
@@ -190,16 +285,35 @@ pub fn check_finite<const C: usize>(path: &Path, name: &str, rows: &[[f64; C]]) 
     Ok(())
 }
 
-/// Write an `n × C` dataset.
+/// Largest chunk of a checksummed dataset, in bytes.
+const CHUNK_BYTES: usize = 8 << 20;
+
+/// Write a dataset with HDF5's Fletcher-32 checksum filter, so that the
+/// library itself detects a damaged chunk when any tool reads it (h5py,
+/// ParaView). Chunks are whole slices along the first axis, at most
+/// [`CHUNK_BYTES`]; an empty dataset (nothing to protect, and chunks must
+/// not be empty) is written contiguous.
+pub fn write_checked<T: H5Type, D: ndarray::Dimension>(g: &Group, name: &str, arr: ndarray::ArrayView<T, D>) -> hdf5::Result<Dataset> {
+    let shape = arr.shape().to_vec();
+    if shape.iter().any(|&n| n == 0) {
+        return g.new_dataset_builder().with_data(arr).create(name);
+    }
+    let slice: usize = shape[1..].iter().product::<usize>() * std::mem::size_of::<T>();
+    let mut chunk = shape.clone();
+    chunk[0] = shape[0].min((CHUNK_BYTES / slice.max(1)).max(1));
+    g.new_dataset_builder().with_data(arr).chunk(chunk).fletcher32().create(name)
+}
+
+/// Write an `n × C` dataset (checksummed, [`write_checked`]).
 pub fn write_rows<T: H5Type + Copy, const C: usize>(g: &Group, name: &str, rows: &[[T; C]]) -> hdf5::Result<Dataset> {
     let flat: Vec<T> = rows.iter().flat_map(|r| r.iter().copied()).collect();
     let arr = ndarray::Array2::from_shape_vec((rows.len(), C), flat).expect("shape matches by construction");
-    g.new_dataset_builder().with_data(&arr).create(name)
+    write_checked(g, name, arr.view())
 }
 
-/// Write a 1-D dataset.
+/// Write a 1-D dataset (checksummed, [`write_checked`]).
 pub fn write_vec<T: H5Type + Copy>(g: &Group, name: &str, v: &[T]) -> hdf5::Result<Dataset> {
-    g.new_dataset_builder().with_data(v).create(name)
+    write_checked(g, name, ndarray::ArrayView1::from(v))
 }
 
 /// Write a scalar f64 attribute.

@@ -106,15 +106,15 @@ pub fn write_grid_fields(h5: &Path, xmf: &Path, grid: &GridGeometry, fields: &[A
             let r = match &a.values {
                 Values::Scalar(v) => {
                     let arr = ndarray::Array3::from_shape_fn(shape3, |(iz, iy, ix)| v[src(ix, iy, iz)]);
-                    f.new_dataset_builder().with_data(&arr).create(a.name).map(|_| ())
+                    crate::h5util::write_checked(&f, a.name, arr.view()).map(|_| ())
                 }
                 Values::Int(v) => {
                     let arr = ndarray::Array3::from_shape_fn(shape3, |(iz, iy, ix)| v[src(ix, iy, iz)]);
-                    f.new_dataset_builder().with_data(&arr).create(a.name).map(|_| ())
+                    crate::h5util::write_checked(&f, a.name, arr.view()).map(|_| ())
                 }
                 Values::Vector(v) => {
                     let arr = ndarray::Array4::from_shape_fn((nz, ny, nx, 3), |(iz, iy, ix, c)| v[src(ix, iy, iz)][c]);
-                    f.new_dataset_builder().with_data(&arr).create(a.name).map(|_| ())
+                    crate::h5util::write_checked(&f, a.name, arr.view()).map(|_| ())
                 }
             };
             r.map_err(|e| h5_err(h5, a.name, e))?;
@@ -152,6 +152,10 @@ pub enum GridData {
 /// Read field `name` of a file written by [`write_grid_fields`], with the
 /// grid geometry and the time (if one was written).
 pub fn read_grid_field(h5: &Path, name: &str) -> Result<(GridGeometry, Option<f64>, GridData), SchemaError> {
+    crate::h5util::read_guarded(h5, |p| read_grid_field_unguarded(p, name))
+}
+
+fn read_grid_field_unguarded(h5: &Path, name: &str) -> Result<(GridGeometry, Option<f64>, GridData), SchemaError> {
     let f = crate::h5util::open(h5)?;
     let rd = |k: &str| -> Result<[f64; 3], SchemaError> {
         let v: Vec<f64> = f

@@ -117,11 +117,21 @@ fn the_seal_refuses_damaged_copies_and_lets_unsealed_files_through() {
     std::fs::write(&bad, &bytes[..bytes.len() - 100]).unwrap();
     let e = AgglomerateFile::read(&bad).unwrap_err().to_string();
     assert!(e.contains("damaged file") && e.contains("truncated"), "{e}");
-    // Without the mark the file is read as HDF5 alone.
+    // Without the mark, a file laid out as agglo writes them (the HDF5
+    // superblock after the user block) has a damaged seal: refused.
     let mut b = bytes.clone();
     b[..8].copy_from_slice(&[0; 8]);
     std::fs::write(&bad, &b).unwrap();
-    assert_eq!(AgglomerateFile::read(&bad).unwrap(), sample());
+    let e = AgglomerateFile::read(&bad).unwrap_err().to_string();
+    assert!(e.contains(bad.to_str().unwrap()) && e.contains("the seal at its start is damaged"), "{e}");
+    // A file without a seal and without the user block (as earlier builds
+    // and other tools write them: the superblock at byte 0) is read, its
+    // damage checked in a child process first (h5util::read_guarded).
+    let old = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/G1-unsealed.h5");
+    let old_bytes = std::fs::read(&old).unwrap();
+    assert_eq!(&old_bytes[..8], b"\x89HDF\r\n\x1a\n");
+    let a = AgglomerateFile::read(&old).unwrap();
+    assert_eq!((a.position.len(), a.contacts.len()), (341, 687));
 }
 
 fn replace_f64(f: &hdf5::File, group: &str, name: &str, data: ndarray::ArrayD<f64>) {

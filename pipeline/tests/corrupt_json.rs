@@ -69,7 +69,8 @@ fn mutated_study_configs_case_tables_references_and_stage1_configs_never_panic()
     restore();
     let study = dir.join("paper.json");
     assert!(pipeline::config::Study::load(&study, None).is_ok(), "the undamaged study loads");
-    let n = 150;
+    // AGGLO_FUZZ_MUTATIONS per file (default 150; `make fuzz`: 5,000).
+    let n = std::env::var("AGGLO_FUZZ_MUTATIONS").ok().and_then(|s| s.parse().ok()).unwrap_or(150u64);
     for (f, text) in files.iter().zip(&good) {
         let (mut ok, mut refused) = (0, 0);
         for k in 0..n {
