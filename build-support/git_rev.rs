@@ -23,7 +23,13 @@ fn main() {
         None => "unknown".into(),
     };
     println!("cargo:rustc-env=AGGLO_GIT_REV={rev}");
-    for p in ["../.git/HEAD", "../.git/index", "../.git/refs/heads"] {
+    // Again after a commit or checkout, and after any edit of the
+    // workspace's sources, so that "+changes" is never stale.
+    for p in ["../.git/HEAD", "../.git/index", "../.git/refs/heads", "../Cargo.toml", "../Cargo.lock"] {
         println!("cargo:rerun-if-changed={p}");
+    }
+    for krate in ["data-schema", "dem", "turb-agglom", "shear-collide", "postproc", "pipeline"] {
+        println!("cargo:rerun-if-changed=../{krate}/src");
+        println!("cargo:rerun-if-changed=../{krate}/Cargo.toml");
     }
 }

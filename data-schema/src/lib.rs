@@ -28,4 +28,4 @@ pub use error::SchemaError;
 pub use forces::SecondaryForces;
 pub use initial_state::InitialState;
 pub use material::Material;
-pub use run::{AgglomerateRow, GlobalRow, PairRow, ParticleSnapshot, RunConfigRecord, RunFile, RunInfo, RunKind};
+pub use run::{AgglomerateRow, ContactRow, GlobalRow, PairRow, ParticleSnapshot, RunConfigRecord, RunFile, RunInfo, RunKind};

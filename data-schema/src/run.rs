@@ -13,7 +13,9 @@
 //! /timeseries/agglomerates  (M, 10) f64: time, label, N, cx, cy, cz, Rg, coordination, mean|v|, mean|w|
 //!                           @columns (the names, comma-separated)
 //! /timeseries/pair          (T, 3) f64: time, cross-origin touching pairs, compressive force between origins
-//! /timeseries/global        (T, 4) f64: time, agglomerate count, max |D u|, particle kinetic energy
+//! /timeseries/global        (T, 6) f64: time, agglomerate count, max |D u|, particle kinetic energy, ε min and mean
+//! /timeseries/contacts      (T, 6) f64: time, live contacts, broken and formed since the previous row,
+//!                           at their sliding yield, at their rolling yield (optional: absent in earlier builds' files)
 //! /snapshots/NNNNNN/        @time (f64)
 //!     position, velocity    (N, 3) f64
 //!     origin                (N,) u32
@@ -99,6 +101,25 @@ series_row!(
         cross_pairs => "cross_pairs",
         /// Total compressive normal force between the two origins.
         compressive_force => "compressive_force",
+    }
+);
+
+series_row!(
+    /// The contact network at one diagnostic time (`/timeseries/contacts`):
+    /// which mechanism acts — contacts breaking and forming, springs at
+    /// their sliding and rolling yield.
+    ContactRow {
+        time => "time",
+        /// Live contacts.
+        contacts => "contacts",
+        /// Contacts broken since the previous row (0 in the first row).
+        broken => "broken",
+        /// Contacts formed since the previous row (0 in the first row).
+        formed => "formed",
+        /// Contacts whose sliding force is at the Coulomb limit μ_f |F_ne + 2F_c|.
+        sliding => "sliding",
+        /// Contacts whose rolling spring is at its limit θ_crit R*.
+        rolling => "rolling",
     }
 );
 
@@ -285,6 +306,9 @@ pub struct RunFile {
     pub agglomerates: Vec<AgglomerateRow>,
     pub pair: Vec<PairRow>,
     pub global: Vec<GlobalRow>,
+    /// The contact network over time (empty in files of builds before it
+    /// was recorded).
+    pub contacts: Vec<ContactRow>,
     pub snapshots: Vec<ParticleSnapshot>,
     pub field_files: Vec<String>,
 }
@@ -330,6 +354,7 @@ impl RunFile {
             series!("agglomerates", self.agglomerates, AgglomerateRow);
             series!("pair", self.pair, PairRow);
             series!("global", self.global, GlobalRow);
+            series!("contacts", self.contacts, ContactRow);
             let sg = create_group(&f, "snapshots").map_err(werr(path, "/snapshots"))?;
             for (k, s) in self.snapshots.iter().enumerate() {
                 let name = format!("{k:06}");
@@ -360,8 +385,13 @@ impl RunFile {
         crate::h5util::commit_sealed(&tmp, path)
     }
 
-    /// Read and validate a run file.
+    /// Read and validate a run file (no damage to it can crash the process:
+    /// [`crate::h5util::read_guarded`]).
     pub fn read(path: &Path) -> Result<Self, SchemaError> {
+        crate::h5util::read_guarded(path, Self::read_unguarded)
+    }
+
+    fn read_unguarded(path: &Path) -> Result<Self, SchemaError> {
         let f = open(path)?;
         let version = check_schema_versions(&f, path, RUN_SCHEMA, 1..=RUN_SCHEMA_VERSION)?;
         let v2 = version >= 2;
@@ -393,6 +423,7 @@ impl RunFile {
         let agglomerates = agglomerates.into_iter().map(AgglomerateRow::from_array).collect();
         let pair = read_rows(&f, path, "/timeseries/pair", None)?.into_iter().map(PairRow::from_array).collect();
         let global = read_rows(&f, path, "/timeseries/global", None)?.into_iter().map(GlobalRow::from_array).collect();
+        let contacts = if link_exists(&f, "/timeseries/contacts") { read_rows(&f, path, "/timeseries/contacts", None)?.into_iter().map(ContactRow::from_array).collect() } else { Vec::new() };
         let mut snapshots = Vec::new();
         let sg = f.group("snapshots").map_err(|_| SchemaError::new(path, "/snapshots", "missing group"))?;
         let mut names = sg.member_names().map_err(|e| SchemaError::new(path, "/snapshots", format!("cannot list ({e})")))?;
@@ -418,7 +449,7 @@ impl RunFile {
         let fg = f.group("fields").map_err(|_| SchemaError::new(path, "/fields", "missing group"))?;
         let files = read_attr_str(&fg, path, "/fields", "files")?;
         let field_files = files.split(',').filter(|s| !s.is_empty()).map(String::from).collect();
-        Ok(Self { info, finished, agglomerates, pair, global, snapshots, field_files })
+        Ok(Self { info, finished, agglomerates, pair, global, contacts, snapshots, field_files })
     }
 }
 

@@ -113,6 +113,37 @@ pub fn contact_state(p: &Particles, contacts: &[([u32; 2], PairState)], model: &
     }
 }
 
+/// Contacts broken and formed between two states of the contact graph:
+/// `(broken, formed)` = (pairs in `before` but not in `after`, pairs in
+/// `after` but not in `before`). Both lists hold pairs `[i, j]` with
+/// `i < j`, in any order. A contact that breaks and re-forms between the two
+/// states counts in neither.
+pub fn contact_changes(before: &[[u32; 2]], after: &[[u32; 2]]) -> (usize, usize) {
+    let sorted = |v: &[[u32; 2]]| {
+        let mut v = v.to_vec();
+        v.sort_unstable();
+        v.dedup();
+        v
+    };
+    let (a, b) = (sorted(before), sorted(after));
+    let common = {
+        let (mut i, mut j, mut n) = (0, 0, 0);
+        while i < a.len() && j < b.len() {
+            match a[i].cmp(&b[j]) {
+                std::cmp::Ordering::Less => i += 1,
+                std::cmp::Ordering::Greater => j += 1,
+                std::cmp::Ordering::Equal => {
+                    n += 1;
+                    i += 1;
+                    j += 1;
+                }
+            }
+        }
+        n
+    };
+    (a.len() - common, b.len() - common)
+}
+
 /// FIRE constants (Bitzek et al. 2006).
 const ALPHA0: f64 = 0.1;
 const F_ALPHA: f64 = 0.99;

@@ -155,13 +155,43 @@ fn oscillation(v: &[f64]) -> f64 {
     100.0 * (hi - lo) / (2.0 * v.iter().sum::<f64>() / v.len() as f64)
 }
 
-/// Case A.4's diagnostics beside the study's (METHODS §7): of the largest
+/// The A.4-style diagnostics of a single run, as numbers: of the largest
 /// agglomerate of each particle snapshot from a third of the run on (the
 /// window of the rigid-body fit), the mean coordination, the oscillations
 /// `(max − min)/(2 · mean)` of Rg and c_agg, the second moments; the
 /// rotation frequency of labelled particles over the whole run, and the
 /// rigid-body rate.
-pub fn a4_rows(run: &Run, reference: &Reference) -> Vec<A4Row> {
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct SingleDiagnostics {
+    /// Start of the window.
+    pub window_from: f64,
+    pub coordination_t0: f64,
+    pub coordination_mean: f64,
+    /// Rg oscillation, % of the mean Rg.
+    pub rg_oscillation_pct: f64,
+    pub rg_mean: f64,
+    pub rg0: f64,
+    /// c_agg oscillation, % of the mean.
+    pub c_agg_oscillation_pct: f64,
+    /// The labelled-particle rotation frequency, its standard error, and
+    /// its ratio to the fluid element's (S/2)/2π (None: not measurable).
+    pub frequency: Option<f64>,
+    pub frequency_err: Option<f64>,
+    pub frequency_ratio: Option<f64>,
+    pub fluid_frequency: f64,
+    pub labelled_particles: usize,
+    /// The rigid-body fit's Ω_z/(−S/2) (None: not measurable).
+    pub rigid_ratio: Option<f64>,
+    /// Second moment of coordination: mean, lowest, highest.
+    pub mu_coordination: [f64; 3],
+    /// Second moment of the slip magnitude: lowest, highest.
+    pub mu_slip: [f64; 2],
+    /// Second moment of the relative rotation: at t = 0, mean over the window.
+    pub mu_rotation: [f64; 2],
+}
+
+/// [`SingleDiagnostics`] of a run (None: no snapshot in the window).
+pub fn single_diagnostics(run: &Run) -> Option<SingleDiagnostics> {
     let t0 = run.file.info.t_end / 3.0;
     let largest: Vec<crate::runs::SnapshotDiag> = run
         .file
@@ -170,36 +200,60 @@ pub fn a4_rows(run: &Run, reference: &Reference) -> Vec<A4Row> {
         .filter(|s| s.time >= t0 - 1e-9)
         .filter_map(|s| crate::runs::snapshot_diagnostics(s, run.d).into_iter().next())
         .collect();
-    let mean = |f: &dyn Fn(&crate::runs::SnapshotDiag) -> f64| largest.iter().map(f).sum::<f64>() / largest.len().max(1) as f64;
+    if largest.is_empty() {
+        return None;
+    }
+    let mean = |f: &dyn Fn(&crate::runs::SnapshotDiag) -> f64| largest.iter().map(f).sum::<f64>() / largest.len() as f64;
     let range = |f: &dyn Fn(&crate::runs::SnapshotDiag) -> f64| largest.iter().map(f).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
-    let published = |k: &str| reference.a4.get(k).cloned().unwrap_or_else(|| "no reference entry".into());
     let first = run.file.snapshots.first().and_then(|s| crate::runs::snapshot_diagnostics(s, run.d).into_iter().next());
+    let rg: Vec<f64> = largest.iter().map(|d| d.rg).collect();
+    let c: Vec<f64> = largest.iter().map(|d| d.c_agg).collect();
+    let labelled = crate::runs::labelled_rotation(run);
+    let last = run.last_snapshot().time;
+    let (c_lo, c_hi) = range(&|d| d.mu_coordination);
+    let (w_lo, w_hi) = range(&|d| d.mu_w);
+    Some(SingleDiagnostics {
+        window_from: t0,
+        coordination_t0: first.as_ref().map(|d| d.coordination).unwrap_or(f64::NAN),
+        coordination_mean: mean(&|d| d.coordination),
+        rg_oscillation_pct: oscillation(&rg),
+        rg_mean: rg.iter().sum::<f64>() / rg.len() as f64,
+        rg0: run.rg0,
+        c_agg_oscillation_pct: oscillation(&c),
+        frequency: labelled.as_ref().map(|l| l.frequency),
+        frequency_err: labelled.as_ref().map(|l| l.frequency_err),
+        frequency_ratio: labelled.as_ref().map(|l| l.ratio),
+        fluid_frequency: 0.5 * run.file.info.shear_rate / (2.0 * std::f64::consts::PI),
+        labelled_particles: labelled.as_ref().map_or(0, |l| l.particles),
+        rigid_ratio: crate::runs::rotation_summary(run, t0, last).map(|r| r.ratio),
+        mu_coordination: [mean(&|d| d.mu_coordination), c_lo, c_hi],
+        mu_slip: [w_lo, w_hi],
+        mu_rotation: [first.as_ref().map(|d| d.mu_rotation).unwrap_or(f64::NAN), mean(&|d| d.mu_rotation)],
+    })
+}
+
+/// Case A.4's diagnostics ([`single_diagnostics`]) beside the study's (METHODS §7).
+pub fn a4_rows(run: &Run, reference: &Reference) -> Vec<A4Row> {
+    let Some(d) = single_diagnostics(run) else { return Vec::new() };
+    let published = |k: &str| reference.a4.get(k).cloned().unwrap_or_else(|| "no reference entry".into());
+    let t0 = d.window_from;
     let mut rows = Vec::new();
     let mut push = |q: &str, computed: String, key: &str| rows.push(A4Row { quantity: q.into(), computed, published: published(key) });
-    if largest.is_empty() {
-        return rows;
-    }
-    push("coordination number", format!("{:.2} (t = 0: {:.2}; mean over t ≥ {t0:.1})", mean(&|d| d.coordination), first.as_ref().map(|d| d.coordination).unwrap_or(f64::NAN)), "coordination_number");
-    let rg: Vec<f64> = largest.iter().map(|d| d.rg).collect();
-    push("Rg oscillation", format!("{:.1} % of the mean Rg {:.4} (Rg0 {:.4})", oscillation(&rg), rg.iter().sum::<f64>() / rg.len() as f64, run.rg0), "Rg_oscillation_amplitude");
-    let c: Vec<f64> = largest.iter().map(|d| d.c_agg).collect();
-    push("c_agg oscillation", format!("{:.1} % of the mean", oscillation(&c)), "c_agg_oscillation_amplitude");
-    let f = crate::runs::labelled_rotation(run)
-        .map(|l| format!("f = {:.4} ± {:.4} ({:.3} of the fluid element's {:.4}; {} particles)", l.frequency, l.frequency_err, l.ratio, l.fluid_frequency, l.particles))
-        .unwrap_or_else(|| "not measurable".into());
+    push("coordination number", format!("{:.2} (t = 0: {:.2}; mean over t ≥ {t0:.1})", d.coordination_mean, d.coordination_t0), "coordination_number");
+    push("Rg oscillation", format!("{:.1} % of the mean Rg {:.4} (Rg0 {:.4})", d.rg_oscillation_pct, d.rg_mean, d.rg0), "Rg_oscillation_amplitude");
+    push("c_agg oscillation", format!("{:.1} % of the mean", d.c_agg_oscillation_pct), "c_agg_oscillation_amplitude");
+    let f = match (d.frequency, d.frequency_err, d.frequency_ratio) {
+        (Some(f), Some(e), Some(r)) => format!("f = {f:.4} ± {e:.4} ({r:.3} of the fluid element's {:.4}; {} particles)", d.fluid_frequency, d.labelled_particles),
+        _ => "not measurable".into(),
+    };
     push("rotation frequency (labelled particles)", f, "rotation_frequency");
-    let last = run.last_snapshot().time;
-    let rigid = crate::runs::rotation_summary(run, t0, last).map(|r| format!("Ω_z/(−S/2) = {:.3}", r.ratio)).unwrap_or_else(|| "not measurable".into());
-    push("rotation rate (rigid-body fit)", rigid, "rigid_body_rate");
-    let (lo, hi) = range(&|d| d.mu_coordination);
-    push("second moment of coordination", format!("mean {:.3}, {lo:.3}–{hi:.3}", mean(&|d| d.mu_coordination)), "second_moment_coordination");
-    let (lo, hi) = range(&|d| d.mu_w);
+    push("rotation rate (rigid-body fit)", d.rigid_ratio.map(|r| format!("Ω_z/(−S/2) = {r:.3}")).unwrap_or_else(|| "not measurable".into()), "rigid_body_rate");
+    let [m, lo, hi] = d.mu_coordination;
+    push("second moment of coordination", format!("mean {m:.3}, {lo:.3}–{hi:.3}"), "second_moment_coordination");
+    let [lo, hi] = d.mu_slip;
     push("second moment of slip magnitude", format!("{lo:.2}–{hi:.2}"), "second_moment_slip_magnitude");
-    push(
-        "second moment of relative rotation",
-        format!("{:.2} at t = 0, mean {:.2} over t ≥ {t0:.1}", first.as_ref().map(|d| d.mu_rotation).unwrap_or(f64::NAN), mean(&|d| d.mu_rotation)),
-        "second_moment_relative_rotation",
-    );
+    let [r0, rm] = d.mu_rotation;
+    push("second moment of relative rotation", format!("{r0:.2} at t = 0, mean {rm:.2} over t ≥ {t0:.1}"), "second_moment_relative_rotation");
     rows
 }
 

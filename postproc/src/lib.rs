@@ -9,3 +9,4 @@ pub mod fields;
 pub mod figures;
 pub mod outcome;
 pub mod runs;
+pub mod summary;

@@ -49,6 +49,28 @@ enum Cmd {
         #[command(flatten)]
         common: Common,
     },
+    /// One small JSON summary per finished case (outcome, sizes, first encounter, diagnostics, revision, config and agglomerate digests), written as <case>.json into --into: what a campaign commits under results/
+    Summarize {
+        /// Run files (run.h5) or folders holding them
+        #[arg(required = true)]
+        runs: Vec<PathBuf>,
+        /// Folder for the summaries, e.g. results/calibration64
+        #[arg(long)]
+        into: PathBuf,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// The tables of a campaign from its committed summaries: printed for one folder, or regenerated in place in Markdown pages between their `<!-- BEGIN generated … -->` and `<!-- END generated -->` marks (--update)
+    SummaryTable {
+        /// A folder of summaries (print its tables)
+        dir: Option<PathBuf>,
+        /// The study's results as data (with DIR)
+        #[arg(long, default_value = "configs/study_reference.json")]
+        reference: PathBuf,
+        /// Markdown pages whose generated blocks to regenerate (paths in the marks are relative to the current folder)
+        #[arg(long)]
+        update: Vec<PathBuf>,
+    },
     /// The study's two tables (single runs, pair runs) from folders of runs: CSV, Markdown, JSON
     Table {
         #[arg(required = true)]
@@ -221,6 +243,35 @@ fn run(cli: Cli) -> Result<(), PostError> {
             }
             print!("{}", c.markdown());
             println!("\nwrote {}/{}", out.display(), files.iter().map(|f| f.0).collect::<Vec<_>>().join(", "));
+        }
+        Cmd::Summarize { runs, into, common } => {
+            let rs = load_all(&runs, common.allow_unfinished)?;
+            for r in &rs {
+                let s = postproc::summary::CaseSummary::of(r)?;
+                let path = into.join(format!("{}.json", s.case));
+                write(&path, &s.to_text())?;
+                println!("{}: {} {:?} → {}", s.case, s.outcome.as_deref().unwrap_or("single"), s.sizes, path.display());
+            }
+        }
+        Cmd::SummaryTable { dir, reference, update } => {
+            if update.is_empty() && dir.is_none() {
+                return Err(PostError::Input("give a folder of summaries, or --update PAGE".into()));
+            }
+            if let Some(dir) = dir {
+                let summaries = postproc::summary::read_campaign(&dir)?;
+                let reference = postproc::compare::Reference::read(&reference)?;
+                print!("{}", postproc::summary::campaign_tables(&summaries, &reference));
+            }
+            for page in update {
+                let text = std::fs::read_to_string(&page).map_err(|e| PostError::Input(format!("{}: cannot read ({e})", page.display())))?;
+                let new = postproc::summary::update_generated_blocks(&text, Path::new(".")).map_err(|e| PostError::Input(format!("{}: {e}", page.display())))?;
+                if new != text {
+                    write(&page, &new)?;
+                    println!("{}: generated blocks updated", page.display());
+                } else {
+                    println!("{}: generated blocks current", page.display());
+                }
+            }
         }
         Cmd::Table { runs, out, common } => {
             let rs = load_all(&runs, common.allow_unfinished)?;

@@ -25,7 +25,7 @@ use crate::flow::{FlowParams, FlowSolver};
 use crate::operators::{vorticity, ShearGrid};
 use rayon::prelude::*;
 use data_schema::xdmf::{write_grid_fields, Attribute, GridGeometry, Values};
-use data_schema::{AgglomerateFile, AgglomerateRow, Checkpoint, GlobalRow, PairRow, ParticleSnapshot, RunConfigRecord, RunFile, RunInfo};
+use data_schema::{AgglomerateFile, AgglomerateRow, Checkpoint, ContactRow, GlobalRow, PairRow, ParticleSnapshot, RunConfigRecord, RunFile, RunInfo};
 use dem::agglomerate::{agglomerates, radius_of_gyration};
 use dem::coupling::{Exchange, BLOW_UP_SPEED};
 use dem::history::PairState;
@@ -327,6 +327,9 @@ pub struct Simulation {
     pub record: RunFile,
     /// The time loop's callbacks and their schedules.
     pub callbacks: Callbacks,
+    /// The live contacts at the last diagnostics row (for the contacts
+    /// broken and formed since; kept in the checkpoint).
+    contacts_at_last_row: Option<Vec<[u32; 2]>>,
 }
 
 /// The callbacks of a run's time loop, each on its schedule
@@ -504,6 +507,7 @@ impl Simulation {
             accel_slabs: Vec::new(),
             record: RunFile { info, ..RunFile::default() },
             callbacks: Callbacks::new(&cfg),
+            contacts_at_last_row: None,
             cfg,
             flow,
             dem,
@@ -661,6 +665,12 @@ impl Simulation {
                 let (cross, force) = cross_pairs(&self.dem);
                 self.record.pair.push(PairRow { time: t, cross_pairs: cross as f64, compressive_force: force });
             }
+            let (broken, formed) = self.contacts_at_last_row.as_deref().map_or((0, 0), |before| dem::relax::contact_changes(before, &edges));
+            let live = self.dem.live_contacts();
+            let state = dem::relax::contact_state(p, &live, &self.dem.model);
+            let yielded = |f: f64| (f * state.contacts as f64).round();
+            self.record.contacts.push(ContactRow { time: t, contacts: state.contacts as f64, broken: broken as f64, formed: formed as f64, sliding: yielded(state.at_sliding_yield), rolling: yielded(state.at_rolling_yield) });
+            self.contacts_at_last_row = Some(edges.clone());
             let flow_div = if self.flow.step > 0 { self.flow.max_divergence() } else { 0.0 };
             self.record.global.push(GlobalRow { time: t, agglomerates: stats.len() as f64, max_div: flow_div, kinetic_energy: p.kinetic_energy(), eps_min: eps.min, eps_mean: eps.mean });
         }
@@ -773,6 +783,9 @@ impl Simulation {
             }
         }
         dem::io::save_state(&self.dem, &mut c);
+        if let Some(edges) = &self.contacts_at_last_row {
+            c.u32s.insert("contacts_at_last_row".into(), edges.iter().flatten().copied().collect());
+        }
         for (k, v) in [
             ("time", self.flow.time),
             ("step", self.flow.step as f64),
@@ -833,6 +846,13 @@ impl Simulation {
         sim.flow.step = sc("step")? as u64;
         sim.callbacks.diagnostics.resume_at(sc("next_diag")?);
         sim.callbacks.snapshots.resume_at(sc("next_snapshot")?);
+        // Checkpoints of builds before it was kept: the contacts broken and
+        // formed count from the restored state.
+        sim.contacts_at_last_row = match c.u32s.get("contacts_at_last_row") {
+            Some(flat) if flat.len() % 2 == 0 => Some(flat.chunks_exact(2).map(|p| [p[0], p[1]]).collect()),
+            Some(_) => return Err(RunError::Input(format!("{}: /u32/contacts_at_last_row: an odd number of particle indices", path.display()))),
+            None => Some(sim.dem.contact_edges()),
+        };
         sim.record = RunFile { finished: false, ..run };
         Ok(sim)
     }
