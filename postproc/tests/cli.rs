@@ -123,6 +123,7 @@ fn write_pair(dir: &Path) -> PathBuf {
         agglomerates: series(&snaps),
         pair,
         global,
+        contacts: vec![],
         snapshots: snaps,
         field_files: vec!["fields_t0002.000.xmf".into()],
     };
@@ -141,7 +142,7 @@ fn write_single(dir: &Path, case: &str, ad: f64, pieces: usize, finished: bool) 
         *l = ((i / 16) % pieces) as i64;
     }
     let snaps = vec![s0, s1];
-    let r = RunFile { info: info(case, "single", ad, 0.0), finished, agglomerates: series(&snaps), pair: vec![], global: vec![], snapshots: snaps, field_files: vec![] };
+    let r = RunFile { info: info(case, "single", ad, 0.0), finished, agglomerates: series(&snaps), pair: vec![], global: vec![], contacts: vec![], snapshots: snaps, field_files: vec![] };
     let path = dir.join("run.h5");
     r.write(&path).unwrap();
     path
