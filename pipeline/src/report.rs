@@ -33,7 +33,7 @@ impl Collected {
 /// Everything postproc makes for the study; returns the report's path.
 pub fn postprocess(study: &Study, rep: &Reporter, wall: Option<f64>) -> Result<PathBuf, String> {
     let res = study.results_dir();
-    std::fs::create_dir_all(&res).map_err(|e| format!("{}: cannot create ({e})", res.display()))?;
+    std::fs::create_dir_all(res.join("summaries")).map_err(|e| format!("{}: cannot create ({e})", res.join("summaries").display()))?;
     let paths = finished_runs(study);
     let missing: Vec<&str> = study.cases.iter().filter(|c| !paths.contains(&study.case_dir(c).join("run.h5"))).map(|c| c.id.as_str()).collect();
     let runs: Vec<Run> = paths.iter().map(|p| Run::load(p, false).map_err(|e| e.to_string())).collect::<Result<_, _>>()?;
@@ -44,6 +44,11 @@ pub fn postprocess(study: &Study, rep: &Reporter, wall: Option<f64>) -> Result<P
     w("single_runs.csv", &single)?;
     w("pair_runs.csv", &pair)?;
     w("tables.json", &(serde_json::to_string_pretty(&rows).unwrap() + "\n"))?;
+    // One summary per finished case (what a campaign commits under results/).
+    for r in &runs {
+        let s = postproc::summary::CaseSummary::of(r).map_err(|e| e.to_string())?;
+        w(&format!("summaries/{}.json", s.case), &s.to_text())?;
+    }
     let mut o = Collected { figs: Vec::new(), notes: Vec::new() };
     // Study figures.
     let agg_files: Vec<PathBuf> = study.agglomerates.keys().map(|g| study.agglomerate_dir().join(format!("{g}.h5"))).collect();
