@@ -78,6 +78,14 @@ enum Cmd {
         #[command(flatten)]
         target: Target,
     },
+    /// Which cases of the study have a current summary in a campaign's results folder (e.g. results/calibration64): missing, stale (another configuration), made by another build, or current. Exit 0 when none is missing or stale, 1 otherwise
+    Campaign {
+        #[command(flatten)]
+        target: Target,
+        /// The campaign's folder of committed summaries.
+        #[arg(long)]
+        results: PathBuf,
+    },
     /// Expected wall time of the study on this machine, from a measured step rate
     Estimate {
         #[command(flatten)]
@@ -265,6 +273,32 @@ fn main() -> ExitCode {
                     println!("{k:3} {:6} {:6} {} Ad = {:<6} D_a/Rg0 = {:<5} {name}{at}", c.id, c.kind, c.agglomerate, c.ad, c.da_over_rg0);
                 }
                 ExitCode::SUCCESS
+            }
+            Err(c) => c,
+        },
+        Cmd::Campaign { target, results } => match load(&target) {
+            Ok(s) => {
+                let mut counts = [0usize; 4];
+                for c in &s.cases {
+                    let state = match study::summary_state(&s, c, &results) {
+                        Ok(st) => st,
+                        Err(e) => return fail(e),
+                    };
+                    let (k, text) = match state {
+                        study::SummaryState::Missing => (0, "missing".to_string()),
+                        study::SummaryState::Stale(why) => (1, format!("stale: ran with {why}")),
+                        study::SummaryState::OtherBuild(rev) => (2, format!("current settings, made by {rev}")),
+                        study::SummaryState::Current => (3, "current".to_string()),
+                    };
+                    counts[k] += 1;
+                    println!("{:6} {text}", c.id);
+                }
+                println!("{}: {} cases: {} missing, {} stale, {} by another build, {} current (this build: {})", results.display(), s.cases.len(), counts[0], counts[1], counts[2], counts[3], shear_collide::VERSION);
+                if counts[0] + counts[1] > 0 {
+                    ExitCode::from(1)
+                } else {
+                    ExitCode::SUCCESS
+                }
             }
             Err(c) => c,
         },

@@ -211,6 +211,13 @@ fn stale_reason(study: &Study, c: &Case, path: &Path, run: &RunFile) -> Option<S
         Ok(r) => r,
         Err(e) => return Some(e.to_string()),
     };
+    let differ = record_differences(study, c, &rec);
+    (!differ.is_empty()).then(|| format!("{} finished with {}", c.id, differ.join(", ")))
+}
+
+/// How the recorded configuration `rec` of a run of case `c` differs from
+/// what the study would run now (empty: it is this study's result).
+pub fn record_differences(study: &Study, c: &Case, rec: &data_schema::RunConfigRecord) -> Vec<String> {
     let cfg = run_config(study, c);
     let agglomerate = if study.config.stage1.mode == crate::config::Stage1Mode::Files { study.agglomerate_source(&c.agglomerate).unwrap_or(cfg.agglomerate.clone()) } else { cfg.agglomerate.clone() };
     let file = AgglomerateFile::read(&agglomerate).ok();
@@ -244,7 +251,38 @@ fn stale_reason(study: &Study, c: &Case, path: &Path, run: &RunFile) -> Option<S
         (Some(d), Some(f)) if *d != f.digest() => differ.push(format!("another {} (digest {d}; {} is {})", c.agglomerate, agglomerate.display(), f.digest())),
         _ => {}
     }
-    (!differ.is_empty()).then(|| format!("{} finished with {}", c.id, differ.join(", ")))
+    differ
+}
+
+/// The state of a case's committed summary in a campaign folder.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SummaryState {
+    /// No summary.
+    Missing,
+    /// Another configuration than the study's now (the differences).
+    Stale(String),
+    /// This configuration, made by another build (its revision).
+    OtherBuild(String),
+    /// This configuration, made by this build.
+    Current,
+}
+
+/// The state of case `c`'s summary in `dir` (`<dir>/<id>.json`).
+pub fn summary_state(study: &Study, c: &Case, dir: &Path) -> Result<SummaryState, String> {
+    let path = dir.join(format!("{}.json", c.id));
+    if !path.exists() {
+        return Ok(SummaryState::Missing);
+    }
+    let s = postproc::summary::CaseSummary::read(&path).map_err(|e| e.to_string())?;
+    let rec: data_schema::RunConfigRecord = serde_json::from_value(s.config.clone()).map_err(|e| format!("{}: config: not a stage-2 run configuration ({e})", path.display()))?;
+    let differ = record_differences(study, c, &rec);
+    Ok(if !differ.is_empty() {
+        SummaryState::Stale(differ.join(", "))
+    } else if s.revision != shear_collide::VERSION {
+        SummaryState::OtherBuild(s.revision)
+    } else {
+        SummaryState::Current
+    })
 }
 
 /// How far an interrupted case got: the time of its last diagnostics row

@@ -140,6 +140,22 @@ fn finished_cases_are_skipped_and_an_interrupted_run_resumes_to_the_same_result(
     let t = text(&r);
     assert_eq!(r.status.code(), Some(0), "{t}");
     assert!(t.contains("case A.1: finished earlier, skipped") && t.contains("case B.2: finished earlier, skipped"), "{t}");
+    // The case summaries as a campaign folder: every case current; a summary
+    // of another configuration is stale, a deleted one missing (exit 1).
+    let results = a.join("results/summaries");
+    let camp = |r: &Path| pipeline(&["campaign", "--config", c, "--results", r.to_str().unwrap()]);
+    let o = camp(&results);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    assert!(text(&o).contains("2 cases: 0 missing, 0 stale, 0 by another build, 2 current"), "{}", text(&o));
+    let edited = d.join("edited");
+    std::fs::create_dir_all(&edited).unwrap();
+    let mut b2: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(results.join("B.2.json")).unwrap()).unwrap();
+    b2["config"]["grid"] = 24.into();
+    std::fs::write(edited.join("B.2.json"), b2.to_string()).unwrap();
+    let o = camp(&edited);
+    let t = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{t}");
+    assert!(t.contains("A.1    missing") && t.contains("B.2    stale: ran with grid 24 (now 16)") && t.contains("1 missing, 1 stale"), "{t}");
     // Interrupted: kill the runner once the pair case has written a checkpoint.
     let b = d.join("b");
     let mut child = Command::new(env!("CARGO_BIN_EXE_pipeline")).args(["run", "--config", c, "--out", b.to_str().unwrap()]).env("HDF5_USE_FILE_LOCKING", "FALSE").stderr(std::process::Stdio::null()).spawn().unwrap();
