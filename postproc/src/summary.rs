@@ -289,6 +289,29 @@ pub fn campaign_tables(summaries: &[CaseSummary], reference: &Reference) -> Stri
             );
         }
     }
+    // The initial contact state of each case (its report's numbers).
+    let states: Vec<(&CaseSummary, &serde_json::Value)> = summaries.iter().filter_map(|s| s.initial_state.as_ref().map(|v| (s, v))).collect();
+    if !states.is_empty() {
+        md += "\n| case | γ of the case | relaxed at γ | DEM steps | converged | contacts at t = 0 | at rolling yield | at sliding yield | largest \\|δ − δ0\\|/δ_c | median |\n|---|---|---|---|---|---|---|---|---|---|\n";
+        for (s, v) in states {
+            let f = |path: &[&str]| path.iter().try_fold(v, |x, k| x.get(*k)).and_then(|x| x.as_f64());
+            let b = |path: &[&str]| path.iter().try_fold(v, |x, k| x.get(*k)).and_then(|x| x.as_bool());
+            let opt = |x: Option<f64>, p: usize| x.map(|x| format!("{x:.p$}")).unwrap_or_else(|| "–".into());
+            md += &format!(
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+                s.case,
+                opt(f(&["case_gamma"]), 5),
+                opt(f(&["relax_gamma"]), 4),
+                opt(f(&["relaxation", "steps"]), 0),
+                b(&["relaxation", "converged"]).map_or("–", |c| if c { "yes" } else { "no" }),
+                opt(f(&["at_start", "contacts"]), 0),
+                f(&["at_start", "at_rolling_yield"]).map(|x| format!("{:.1} %", 100.0 * x)).unwrap_or_default(),
+                f(&["at_start", "at_sliding_yield"]).map(|x| format!("{:.1} %", 100.0 * x)).unwrap_or_default(),
+                opt(f(&["at_start", "max_overlap_offset"]), 2),
+                opt(f(&["at_start", "median_overlap_offset"]), 2)
+            );
+        }
+    }
     let mut builds: Vec<&str> = summaries.iter().map(|s| s.revision.as_str()).collect();
     builds.sort();
     builds.dedup();
