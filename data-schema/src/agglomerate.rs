@@ -91,12 +91,8 @@ impl AgglomerateFile {
     /// record it, so a finished run can be told from one the changed
     /// agglomerate file would give.
     pub fn digest(&self) -> String {
-        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-        let mut eat = |bits: u64| {
-            for b in bits.to_le_bytes() {
-                h = (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
-            }
-        };
+        let mut h = crate::digest::Fnv64::new();
+        let mut eat = |bits: u64| h.write(&bits.to_le_bytes());
         eat(self.len() as u64);
         for (((x, v), w), (r, o)) in self.position.iter().zip(&self.velocity).zip(&self.angular_velocity).zip(self.radius.iter().zip(&self.origin)) {
             x.iter().chain(v).chain(w).chain([r]).for_each(|c| eat(c.to_bits()));
@@ -109,7 +105,7 @@ impl AgglomerateFile {
             eat(c.alive as u64);
         }
         serde_json::to_string(&self.material).expect("plain data serialises").bytes().for_each(|b| eat(b as u64));
-        format!("{h:016x}")
+        h.hex()
     }
 
     pub fn is_empty(&self) -> bool {

@@ -10,6 +10,7 @@ pub mod agglomerate;
 pub mod atomic;
 pub mod cases;
 pub mod checkpoint;
+pub mod digest;
 pub mod error;
 pub mod forces;
 pub mod h5util;

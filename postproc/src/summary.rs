@@ -110,14 +110,6 @@ pub struct CaseSummary {
     pub initial_state: Option<serde_json::Value>,
 }
 
-fn fnv1a(text: &str) -> String {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in text.bytes() {
-        h = (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    format!("{h:016x}")
-}
-
 impl CaseSummary {
     /// The summary of a loaded run.
     pub fn of(run: &Run) -> Result<Self, PostError> {
@@ -155,7 +147,7 @@ impl CaseSummary {
             diagnostics: if run.is_pair() { None } else { crate::compare::single_diagnostics(run) },
             contact_events: ContactEvents::of(&run.file.contacts),
             revision: info.version.clone(),
-            config_digest: fnv1a(&config.to_string()),
+            config_digest: data_schema::digest::fnv1a_hex(config.to_string().as_bytes()),
             config,
             agglomerate_digest: record.agglomerate_digest,
             initial_state,
