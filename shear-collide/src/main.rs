@@ -175,7 +175,6 @@ fn config(c: Common, kind: Kind, da: f64, x0: Option<f64>, x0_offset: Option<f64
     }, control))
 }
 
-/// Case `id` of the study's table.
 /// Case `id` of the study's table and the study's Rg0/d of its agglomerate.
 fn lookup_case(path: &std::path::Path, id: &str) -> Result<(data_schema::Case, f64), String> {
     let table = data_schema::CaseTable::read(path)?;

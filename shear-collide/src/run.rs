@@ -16,7 +16,9 @@
 //! contact springs too. The default X0 is one value per agglomerate: the
 //! copies at the middle offset of its cases (`x0_offset`) first touch near
 //! t ≈ 5 in ballistic motion ([`pair_x0`]). Surface energy from
-//! `Ad = γ/(μ S Rg0)`.
+//! `Ad = γ/(μ S Rg0)` with the study's Rg0 when the config gives it
+//! (`rg0_over_d`), and the contacts prepared as `initial_state` says
+//! ([`prepare_contacts`]; docs/methods.md).
 //!
 //! Walls (§4): a particle reaching `y = ±2` has an elastic, damped,
 //! non-adhesive contact with it ([`dem::contact::Wall`], the particles'
