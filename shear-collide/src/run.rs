@@ -654,7 +654,8 @@ impl Simulation {
         let t = self.flow.time;
         let eps = if diagnostics { self.exchange.void_fraction_at(&self.dem.particles.pos, &self.dem.particles.radius) } else { Default::default() };
         let u_p = self.fluid_velocity_at_particles();
-        let edges = self.dem.contact_edges();
+        let live = self.dem.live_contacts();
+        let edges: Vec<[u32; 2]> = live.iter().map(|(pair, _)| *pair).collect();
         let p = &self.dem.particles;
         let (labels, stats) = agglomerates(&p.pos, &edges, &self.dem.domain);
         if diagnostics {
@@ -668,7 +669,6 @@ impl Simulation {
                 self.record.pair.push(PairRow { time: t, cross_pairs: cross as f64, compressive_force: force });
             }
             let (broken, formed) = self.contacts_at_last_row.as_deref().map_or((0, 0), |before| dem::relax::contact_changes(before, &edges));
-            let live = self.dem.live_contacts();
             let state = dem::relax::contact_state(p, &live, &self.dem.model);
             let yielded = |f: f64| (f * state.contacts as f64).round();
             self.record.contacts.push(ContactRow { time: t, contacts: state.contacts as f64, broken: broken as f64, formed: formed as f64, sliding: yielded(state.at_sliding_yield), rolling: yielded(state.at_rolling_yield) });
