@@ -30,7 +30,7 @@ enum Cmd {
         #[arg(required = true)]
         runs: Vec<PathBuf>,
         /// Output folder for classify.csv and classify.json
-        #[arg(long, default_value = "results")]
+        #[arg(long, default_value = "postproc-out")]
         out: PathBuf,
         #[command(flatten)]
         common: Common,
@@ -44,7 +44,7 @@ enum Cmd {
         #[arg(required = true)]
         runs: Vec<PathBuf>,
         /// Output folder for compare_*.csv, compare.md and compare.json
-        #[arg(long, default_value = "results")]
+        #[arg(long, default_value = "postproc-out")]
         out: PathBuf,
         #[command(flatten)]
         common: Common,
@@ -75,7 +75,7 @@ enum Cmd {
     Table {
         #[arg(required = true)]
         runs: Vec<PathBuf>,
-        #[arg(long, default_value = "results")]
+        #[arg(long, default_value = "postproc-out")]
         out: PathBuf,
         #[command(flatten)]
         common: Common,
@@ -83,7 +83,7 @@ enum Cmd {
     /// Diagnostics over time for one run: per-agglomerate CSV, second moments, rotation rate vs S/2
     Diagnostics {
         run: PathBuf,
-        #[arg(long, default_value = "results")]
+        #[arg(long, default_value = "postproc-out")]
         out: PathBuf,
         /// Start of the window for the mean rotation rate (default: a third of the run)
         #[arg(long)]
@@ -105,7 +105,7 @@ enum Cmd {
         /// Time (the nearest field and particle snapshots are used)
         #[arg(long)]
         time: f64,
-        #[arg(long, default_value = "results")]
+        #[arg(long, default_value = "postproc-out")]
         out: PathBuf,
         #[command(flatten)]
         common: Common,
