@@ -28,5 +28,5 @@ pub use checkpoint::Checkpoint;
 pub use error::SchemaError;
 pub use forces::SecondaryForces;
 pub use initial_state::InitialState;
-pub use material::Material;
+pub use material::{Material, SlidingStiffness};
 pub use run::{AgglomerateRow, ContactRow, GlobalRow, PairRow, ParticleSnapshot, RunConfigRecord, RunFile, RunInfo, RunKind};

@@ -52,6 +52,32 @@ pub struct Material {
     pub damping: f64,
 }
 
+/// The stiffness of the sliding spring per unit contact radius
+/// (docs/methods.md, "Sliding"): METHODS §1.2's `k_T = 8 G* a` with
+/// Marshall's effective shear modulus, or `8 G a` with the particles' own
+/// shear modulus `G = E/(2(1+σ))`, as the study prints it (for σ = 0.25 the
+/// second is 2(2 − σ) = 3.5 times stiffer). Stage 2's `sliding_stiffness`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum SlidingStiffness {
+    /// `k_T = 8 G* a`, `1/G* = (2−σi)/Gi + (2−σj)/Gj` (the default).
+    #[default]
+    #[serde(rename = "8G*a")]
+    EffectiveShearModulus,
+    /// `k_T = 8 G a`, `G = E/(2(1+σ))`: the study's printed form.
+    #[serde(rename = "8Ga")]
+    ShearModulus,
+}
+
+impl SlidingStiffness {
+    /// The name used in configs and run files.
+    pub fn label(self) -> &'static str {
+        match self {
+            SlidingStiffness::EffectiveShearModulus => "8G*a",
+            SlidingStiffness::ShearModulus => "8Ga",
+        }
+    }
+}
+
 pub mod defaults {
     pub fn diameter() -> f64 {
         0.04
@@ -104,6 +130,12 @@ impl Material {
     /// (false for NaN). The one bound of that override.
     pub fn theta_crit_override_ok(theta: f64) -> bool {
         theta > 0.0 && theta < std::f64::consts::FRAC_PI_2
+    }
+
+    /// Whether `mu` is a sliding friction coefficient a run may set for its
+    /// cases (`stage2.friction`, `--friction`): finite and ≥ 0 (false for NaN).
+    pub fn friction_override_ok(mu: f64) -> bool {
+        mu >= 0.0 && mu.is_finite()
     }
 
     /// The attribute names used in files, in a fixed order, with their values.
@@ -192,6 +224,24 @@ mod tests {
         for bad in [0.0, -0.01, std::f64::consts::FRAC_PI_2, 2.0, f64::NAN, f64::INFINITY] {
             assert!(!Material::theta_crit_override_ok(bad), "{bad}");
         }
+    }
+
+    #[test]
+    fn a_friction_override_is_finite_and_not_negative() {
+        assert!(Material::friction_override_ok(0.0) && Material::friction_override_ok(0.3) && Material::friction_override_ok(2.0));
+        for bad in [-0.1, f64::NAN, f64::INFINITY] {
+            assert!(!Material::friction_override_ok(bad), "{bad}");
+        }
+    }
+
+    #[test]
+    fn the_sliding_stiffness_is_named_as_printed() {
+        for (s, name) in [(SlidingStiffness::EffectiveShearModulus, "8G*a"), (SlidingStiffness::ShearModulus, "8Ga")] {
+            assert_eq!(serde_json::to_string(&s).unwrap(), format!("\"{name}\""));
+            assert_eq!(serde_json::from_str::<SlidingStiffness>(&format!("\"{name}\"")).unwrap(), s);
+            assert_eq!(s.label(), name);
+        }
+        assert_eq!(SlidingStiffness::default(), SlidingStiffness::EffectiveShearModulus);
     }
 
     #[test]

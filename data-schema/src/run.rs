@@ -196,6 +196,14 @@ pub struct RunConfigRecord {
     /// before it was recorded: those rolled at the agglomerate file's).
     #[serde(default)]
     pub theta_crit: Option<f64>,
+    /// Sliding friction μ_f actually used (None in runs written before it
+    /// was recorded: those slid at the agglomerate file's).
+    #[serde(default)]
+    pub friction: Option<f64>,
+    /// The sliding spring's stiffness (runs written before it was recorded
+    /// used `8G*a`, the default).
+    #[serde(default)]
+    pub sliding_stiffness: crate::SlidingStiffness,
     /// Blob radius of the coupling in units of Δx (runs written before it
     /// was recorded used Δx).
     #[serde(default = "unit")]
@@ -459,7 +467,7 @@ mod tests {
 
     #[test]
     fn recorded_configs_compare_as_values_whatever_their_formatting() {
-        let r = RunConfigRecord { agglomerate: "a/G1.h5".into(), ad: 133.0, da_over_rg0: 0.0, x0: 0.12075036270884143, grid: 24, t_end: 6.0, young: 200000.0, theta_crit: None, blob_radius: 1.0, secondary_forces: crate::SecondaryForces::NONE, relaxed: false, initial_state_recorded: None, rg0_over_d: None, agglomerate_digest: None };
+        let r = RunConfigRecord { agglomerate: "a/G1.h5".into(), ad: 133.0, da_over_rg0: 0.0, x0: 0.12075036270884143, grid: 24, t_end: 6.0, young: 200000.0, theta_crit: None, friction: None, sliding_stiffness: crate::SlidingStiffness::EffectiveShearModulus, blob_radius: 1.0, secondary_forces: crate::SecondaryForces::NONE, relaxed: false, initial_state_recorded: None, rg0_over_d: None, agglomerate_digest: None };
         let p = Path::new("run.h5");
         assert_eq!(RunConfigRecord::parse(p, &r.to_json()).unwrap(), r);
         // As written by builds before the serde record (format! with spaces, integers without ".0").

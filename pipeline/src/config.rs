@@ -167,6 +167,15 @@ pub struct Stage2 {
     /// carry their growth's 0.01, the synthetic ones METHODS §1.3's 0.04).
     #[serde(default)]
     pub theta_crit: Option<f64>,
+    /// Sliding friction coefficient μ_f of the particles in every case
+    /// (default: the agglomerate file's; METHODS §1.3 gives 0.3).
+    #[serde(default)]
+    pub friction: Option<f64>,
+    /// The sliding spring's stiffness: "8G*a" (Marshall's effective shear
+    /// modulus, METHODS §1.2, the default) or "8Ga" (the particles' own
+    /// shear modulus, as the study prints it; 3.5 times stiffer at σ = 0.25).
+    #[serde(default)]
+    pub sliding_stiffness: data_schema::SlidingStiffness,
 }
 
 /// Which Rg0 sets γ from a case's Ad (`stage2.ad_rg0`).
@@ -268,6 +277,9 @@ impl Study {
         }
         if let Some(t) = s2.theta_crit.filter(|t| !data_schema::Material::theta_crit_override_ok(*t)) {
             return Err(err(path, "stage2.theta_crit", format!("expected an angle in (0, π/2) rad, found {t}")));
+        }
+        if let Some(mu) = s2.friction.filter(|mu| !data_schema::Material::friction_override_ok(*mu)) {
+            return Err(err(path, "stage2.friction", format!("expected a number ≥ 0, found {mu}")));
         }
         if let Some(t) = s2.field_times.iter().find(|t| !(**t >= 0.0 && **t <= s2.t_end)) {
             return Err(err(path, "stage2.field_times", format!("{t} is outside 0..t_end = {}", s2.t_end)));

@@ -242,6 +242,12 @@ pub fn record_differences(study: &Study, c: &Case, rec: &data_schema::RunConfigR
         let ran = rec.theta_crit.or(file.as_ref().map(|f| f.material.theta_crit));
         check("θ_crit", ran.map_or("the agglomerate file's".into(), |r| r.to_string()), t.to_string());
     }
+    // Likewise μ_f.
+    if let Some(mu) = cfg.friction.or(file.as_ref().map(|f| f.material.friction)) {
+        let ran = rec.friction.or(file.as_ref().map(|f| f.material.friction));
+        check("μ_f", ran.map_or("the agglomerate file's".into(), |r| r.to_string()), mu.to_string());
+    }
+    check("sliding stiffness", rec.sliding_stiffness.label().into(), cfg.sliding_stiffness.label().into());
     check("blob radius", rec.blob_radius.to_string(), cfg.blob_radius_dx().to_string());
     check("fluid forces", format!("{:?}", rec.secondary_forces), format!("{:?}", cfg.forces));
     check("initial state", rec.initial_state().label(), cfg.initial_state.label());
@@ -311,6 +317,8 @@ pub fn run_config(study: &Study, c: &Case) -> RunConfig {
         out: study.case_dir(c),
         young: s2.young,
         theta_crit: s2.theta_crit,
+        friction: s2.friction,
+        sliding_stiffness: s2.sliding_stiffness,
         blob_radius: s2.blob_radius,
         forces: s2.forces,
         initial_state: s2.initial_state,

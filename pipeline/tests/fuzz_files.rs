@@ -201,6 +201,8 @@ fn run_outputs() -> (PathBuf, PathBuf) {
         out: dir.clone(),
         young: None,
         theta_crit: None,
+        friction: None,
+        sliding_stiffness: Default::default(),
         blob_radius: Some(1.0),
         forces: Default::default(),
         initial_state: data_schema::InitialState::AsGrown,

@@ -75,6 +75,8 @@ fn main() {
                         out,
                         young: None,
                         theta_crit: None,
+                        friction: None,
+                        sliding_stiffness: Default::default(),
                         blob_radius,
                         forces,
                         relax: true,

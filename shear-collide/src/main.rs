@@ -94,6 +94,12 @@ struct Common {
     /// Critical rolling angle θ_crit in rad (METHODS §1.3; default: the agglomerate file's, the material it was grown or built with).
     #[arg(long)]
     theta_crit: Option<f64>,
+    /// Sliding friction coefficient μ_f (METHODS §1.3; default: the agglomerate file's).
+    #[arg(long)]
+    friction: Option<f64>,
+    /// Sliding spring stiffness: 8G*a (Marshall's effective shear modulus, the default) or 8Ga (the particles' own shear modulus, as the study prints it).
+    #[arg(long, default_value = "8G*a", value_parser = parse_sliding_stiffness)]
+    sliding_stiffness: data_schema::SlidingStiffness,
     /// Blob radius of the particle–fluid coupling, in units of Δx (METHODS §3; default: 6 at 128³, the same length on other grids, so ε > 0.9 at the study's agglomerates).
     #[arg(long)]
     blob_radius: Option<f64>,
@@ -132,6 +138,10 @@ struct Common {
     force: bool,
 }
 
+fn parse_sliding_stiffness(s: &str) -> Result<data_schema::SlidingStiffness, String> {
+    serde_json::from_value(serde_json::Value::String(s.into())).map_err(|_| format!("expected 8G*a or 8Ga, found {s}"))
+}
+
 /// Run options that are not part of the physics configuration.
 struct Control {
     checkpoint_every: u64,
@@ -148,6 +158,9 @@ fn config(c: Common, kind: Kind, da: f64, x0: Option<f64>, x0_offset: Option<f64
     }
     if let Some(t) = c.theta_crit.filter(|t| !data_schema::Material::theta_crit_override_ok(*t)) {
         return Err(format!("--theta-crit must be in (0, π/2) rad, found {t}"));
+    }
+    if let Some(mu) = c.friction.filter(|mu| !data_schema::Material::friction_override_ok(*mu)) {
+        return Err(format!("--friction must be a number ≥ 0, found {mu}"));
     }
     let field_times = if c.field_times.is_empty() { vec![c.t_end] } else { c.field_times };
     let control = Control { checkpoint_every: c.checkpoint_every, resume: c.resume, force: c.force };
@@ -168,6 +181,8 @@ fn config(c: Common, kind: Kind, da: f64, x0: Option<f64>, x0_offset: Option<f64
         out: c.out,
         young: c.young,
         theta_crit: c.theta_crit,
+        friction: c.friction,
+        sliding_stiffness: c.sliding_stiffness,
         blob_radius: c.blob_radius,
         forces: c.forces,
         initial_state: c.initial_state,

@@ -173,6 +173,13 @@ pub struct RunConfig {
     /// agglomerate file's, i.e. the material it was grown or built with).
     #[serde(default)]
     pub theta_crit: Option<f64>,
+    /// Sliding friction μ_f override (None: the agglomerate file's).
+    #[serde(default)]
+    pub friction: Option<f64>,
+    /// The sliding spring's stiffness, `8G*a` (default) or the study's
+    /// printed `8Ga` (docs/methods.md, "Sliding").
+    #[serde(default)]
+    pub sliding_stiffness: data_schema::SlidingStiffness,
     /// Blob radius of the coupling in units of Δx (METHODS §3); None:
     /// [`defaults::blob_radius`] of the grid ([`RunConfig::blob_radius_dx`]).
     #[serde(default)]
@@ -397,8 +404,17 @@ impl Simulation {
         if let Some(t) = cfg.theta_crit.filter(|t| !data_schema::Material::theta_crit_override_ok(*t)) {
             return Err(RunError::Input(format!("θ_crit must be in (0, π/2) rad, found {t}")));
         }
-        let material = data_schema::Material { surface_energy: gamma, young: cfg.young.unwrap_or(file.material.young), theta_crit: cfg.theta_crit.unwrap_or(file.material.theta_crit), ..file.material };
-        let model = ContactModel::new(material);
+        if let Some(mu) = cfg.friction.filter(|mu| !data_schema::Material::friction_override_ok(*mu)) {
+            return Err(RunError::Input(format!("μ_f must be a number ≥ 0, found {mu}")));
+        }
+        let material = data_schema::Material {
+            surface_energy: gamma,
+            young: cfg.young.unwrap_or(file.material.young),
+            theta_crit: cfg.theta_crit.unwrap_or(file.material.theta_crit),
+            friction: cfg.friction.unwrap_or(file.material.friction),
+            ..file.material
+        };
+        let model = ContactModel { sliding_stiffness: cfg.sliding_stiffness, ..ContactModel::new(material) };
         let collision_dt = Exchange::collision_dt(&model, 2.0 * cfg.flow.wall_speed);
         // The principal axes along x, y, z (METHODS §4), so the set-up does
         // not depend on the file's frame; the springs turn with the positions.
@@ -470,6 +486,8 @@ impl Simulation {
                 t_end: cfg.t_end,
                 young: material.young,
                 theta_crit: Some(material.theta_crit),
+                friction: Some(material.friction),
+                sliding_stiffness: cfg.sliding_stiffness,
                 blob_radius,
                 secondary_forces: cfg.forces,
                 relaxed: cfg.initial_state == data_schema::InitialState::RelaxedAtCase,
@@ -816,6 +834,11 @@ impl Simulation {
         // agglomerate file's, which is this run's when it sets none.
         let recorded = match (recorded.theta_crit, sim.cfg.theta_crit) {
             (None, None) => RunConfigRecord { theta_crit: this.theta_crit, ..recorded },
+            _ => recorded,
+        };
+        // Likewise μ_f, recorded since the friction override.
+        let recorded = match (recorded.friction, sim.cfg.friction) {
+            (None, None) => RunConfigRecord { friction: this.friction, ..recorded },
             _ => recorded,
         };
         if recorded != this || run.info.case != sim.record.info.case || run.info.kind != sim.record.info.kind {

@@ -55,6 +55,8 @@ fn config(kind: Kind, agg: PathBuf, out: PathBuf, t_end: f64) -> RunConfig {
         out,
         young: None,
         theta_crit: None,
+        friction: None,
+        sliding_stiffness: Default::default(),
         blob_radius: None,
         forces: Default::default(),
         // The old default, which these tests were written for; the
@@ -187,9 +189,10 @@ fn resume_after_an_interruption_is_bitwise_identical() {
     }
     b.write_checkpoint().unwrap();
     drop(b);
-    // The same checkpoint as written by a build that did not record θ_crit
-    // (a copy whose run file's record lacks it): it rolled at the file's
-    // θ_crit, so it resumes without an override and not with one.
+    // The same checkpoint as written by a build that recorded neither θ_crit
+    // nor μ_f nor the sliding stiffness (a copy whose run file's record
+    // lacks them): it rolled and slid at the file's, with 8G*a, so it
+    // resumes without an override and not with one.
     let dir_c = tmp("resume-c");
     for f in ["run.h5", "checkpoint.h5"] {
         std::fs::copy(dir_b.join(f), dir_c.join(f)).unwrap();
@@ -198,12 +201,16 @@ fn resume_after_an_interruption_is_bitwise_identical() {
     let mut old = data_schema::RunFile::read(&run_c).unwrap();
     let mut rec = data_schema::RunConfigRecord::parse(&run_c, &old.info.config).unwrap();
     assert_eq!(rec.theta_crit, Some(Material::default().theta_crit), "the file's θ_crit is recorded");
+    assert_eq!(rec.friction, Some(Material::default().friction), "the file's μ_f is recorded");
     rec.theta_crit = None;
-    old.info.config = rec.to_json().replace(",\"theta_crit\":null", "");
-    assert!(!old.info.config.contains("theta_crit"));
+    rec.friction = None;
+    old.info.config = rec.to_json().replace(",\"theta_crit\":null", "").replace(",\"friction\":null", "").replace(",\"sliding_stiffness\":\"8G*a\"", "");
+    assert!(!old.info.config.contains("theta_crit") && !old.info.config.contains("friction") && !old.info.config.contains("sliding"), "{}", old.info.config);
     old.write(&run_c).unwrap();
     let cfg_c = RunConfig { out: dir_c.clone(), ..cfg_b.clone() };
     assert!(Simulation::resume(RunConfig { theta_crit: Some(0.02), ..cfg_c.clone() }).is_err(), "another θ_crit refuses");
+    assert!(Simulation::resume(RunConfig { friction: Some(0.1), ..cfg_c.clone() }).is_err(), "another μ_f refuses");
+    assert!(Simulation::resume(RunConfig { sliding_stiffness: data_schema::SlidingStiffness::ShearModulus, ..cfg_c.clone() }).is_err(), "another sliding stiffness refuses");
     let mut c = Simulation::resume(cfg_c).unwrap();
     c.run(0, |_| {}).unwrap();
     let mut b = Simulation::resume(cfg_b).unwrap();

@@ -13,7 +13,7 @@ pub mod wall;
 
 use crate::history::PairState;
 use crate::Vec3;
-use data_schema::Material;
+use data_schema::{Material, SlidingStiffness};
 pub use damping::Damping;
 pub use jkr::Jkr;
 pub use rolling::Rolling;
@@ -38,6 +38,8 @@ pub struct ContactModel {
     pub normal: Normal,
     pub damping: Damping,
     pub tangential: Tangential,
+    /// Which shear modulus sets the sliding spring `k_T = 8 (G* or G) a`.
+    pub sliding_stiffness: SlidingStiffness,
     pub rolling: Rolling,
 }
 /// Constants of one pair, computed when the pair enters the neighbour list.
@@ -48,7 +50,8 @@ pub struct PairConstants {
     pub r_j: f64,
     /// Reduced mass m* = m_i m_j/(m_i + m_j).
     pub m_eff: f64,
-    /// `8 G*`: the sliding stiffness per unit contact radius.
+    /// `8 G*` (or `8 G`, [`SlidingStiffness`]): the sliding stiffness per
+    /// unit contact radius.
     pub k_t_per_a: f64,
     /// Rolling cap ξ_crit = θ_crit R.
     pub xi_crit: f64,
@@ -98,7 +101,7 @@ pub fn project_to_plane(xi: &mut Vec3, n: &Vec3) {
 impl ContactModel {
     /// All sub-models on, with the material's parameters.
     pub fn new(material: Material) -> Self {
-        Self { material, normal: Normal::Jkr, damping: Damping::Tsuji, tangential: Tangential::Mindlin, rolling: Rolling::DominikTielens }
+        Self { material, normal: Normal::Jkr, damping: Damping::Tsuji, tangential: Tangential::Mindlin, sliding_stiffness: SlidingStiffness::EffectiveShearModulus, rolling: Rolling::DominikTielens }
     }
 
     /// Surface energy in effect (0 for Hertz).
@@ -115,7 +118,10 @@ impl ContactModel {
         let r = jkr::reduced_radius(r_i, r_j);
         let e_star = jkr::effective_modulus(m.young, m.poisson, m.young, m.poisson);
         let jkr = Jkr::new(r, e_star, self.gamma());
-        let g_star = sliding::effective_shear_modulus(m.young, m.poisson, m.young, m.poisson);
+        let g_star = match self.sliding_stiffness {
+            SlidingStiffness::EffectiveShearModulus => sliding::effective_shear_modulus(m.young, m.poisson, m.young, m.poisson),
+            SlidingStiffness::ShearModulus => sliding::shear_modulus(m.young, m.poisson),
+        };
         PairConstants {
             jkr,
             r_i,
@@ -198,6 +204,19 @@ mod tests {
 
     fn model() -> ContactModel {
         ContactModel::new(Material { surface_energy: 0.03, young: 1e6, ..Material::default() })
+    }
+
+    #[test]
+    fn the_sliding_stiffness_per_contact_radius_is_8_g_star_or_8_g() {
+        let m = model();
+        let (e, sigma) = (m.material.young, m.material.poisson);
+        let g = e / (2.0 * (1.0 + sigma));
+        let mass = Material::default().particle_mass();
+        let star = m.pair_constants(0.02, 0.02, mass, mass).k_t_per_a;
+        // Like particles: 1/G* = 2 (2 − σ)/G.
+        assert!((star - 8.0 * g / (2.0 * (2.0 - sigma))).abs() < 1e-12 * star, "{star}");
+        let printed = ContactModel { sliding_stiffness: SlidingStiffness::ShearModulus, ..m }.pair_constants(0.02, 0.02, mass, mass).k_t_per_a;
+        assert!((printed - 8.0 * g).abs() < 1e-12 * printed, "{printed}");
     }
 
     #[test]

@@ -1,17 +1,22 @@
 //! Mindlin sliding spring with the Thornton friction cap (METHODS.md §1.2).
 //!
 //! `F_s = −k_T ξ_s`, `k_T = 8 G* a`, with the effective shear modulus
-//! `1/G* = (2−σi)/Gi + (2−σj)/Gj`, `G = E/(2(1+σ))` (Marshall 2009).
+//! `1/G* = (2−σi)/Gi + (2−σj)/Gj`, `G = E/(2(1+σ))` (Marshall 2009), or
+//! `k_T = 8 G a` as the study prints it ([`data_schema::SlidingStiffness`]).
 //! `ξ_s` integrates the tangential relative surface velocity at the contact
 //! point and is kept in the contact plane. The contact slips when
 //! `|F_s| ≥ F_crit = μ_f |F_ne + 2F_c|`; then `|F_s| = F_crit` and `ξ_s` is
 //! truncated to match.
 use crate::Vec3;
 
+/// The shear modulus `G = E/(2(1+σ))` of one material.
+pub fn shear_modulus(e: f64, sigma: f64) -> f64 {
+    e / (2.0 * (1.0 + sigma))
+}
+
 /// Effective shear modulus `1/G* = (2−σi)/Gi + (2−σj)/Gj`.
 pub fn effective_shear_modulus(e_i: f64, sigma_i: f64, e_j: f64, sigma_j: f64) -> f64 {
-    let g_i = e_i / (2.0 * (1.0 + sigma_i));
-    let g_j = e_j / (2.0 * (1.0 + sigma_j));
+    let (g_i, g_j) = (shear_modulus(e_i, sigma_i), shear_modulus(e_j, sigma_j));
     1.0 / ((2.0 - sigma_i) / g_i + (2.0 - sigma_j) / g_j)
 }
 
