@@ -15,12 +15,16 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 /// Size of one agglomerate: `N0` particles, `Rg0/d`.
-#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq)]
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct AgglomerateSpec {
+    /// Number of particles N0.
     #[serde(rename = "N0")]
+    #[schemars(extend("x-range" = "≥ 2"))]
     pub n0: usize,
+    /// Radius of gyration over the particle diameter, Rg0/d.
     #[serde(rename = "Rg0_over_d")]
+    #[schemars(extend("x-range" = "> 0"))]
     pub rg0_over_d: f64,
 }
 

@@ -4,12 +4,16 @@
 
 /// Which secondary fluid forces act (METHODS §1.4): all on by default, as
 /// in the study; each can be switched off to measure its effect.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct SecondaryForces {
+    /// The added-mass force.
     pub added_mass: bool,
+    /// The pressure-gradient (fluid acceleration) force.
     pub pressure_gradient: bool,
+    /// The Saffman lift force.
     pub saffman: bool,
+    /// The Magnus lift force.
     pub magnus: bool,
 }
 

@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 /// relaxation is at rest, without fluid, at the stage-2 material (E, θ_crit,
 /// μ_f) with the surface energy the variant names; the case's own surface
 /// energy acts from `t = 0`.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Default, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum InitialState {
     /// Relaxed at the surface energy of the agglomerate file's material
@@ -35,7 +35,9 @@ pub enum InitialState {
     /// Relaxed at a preparation surface energy `gamma`, for at most
     /// `max_steps` DEM steps when given (a limited relaxation).
     RelaxedAt {
+        /// The preparation surface energy γ (> 0).
         gamma: f64,
+        /// The most DEM steps of the relaxation (≥ 1; default: until converged).
         #[serde(default, skip_serializing_if = "Option::is_none")]
         max_steps: Option<usize>,
     },

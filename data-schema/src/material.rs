@@ -57,7 +57,7 @@ pub struct Material {
 /// Marshall's effective shear modulus, or `8 G a` with the particles' own
 /// shear modulus `G = E/(2(1+σ))`, as the study prints it (for σ = 0.25 the
 /// second is 2(2 − σ) = 3.5 times stiffer). Stage 2's `sliding_stiffness`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 pub enum SlidingStiffness {
     /// `k_T = 8 G* a`, `1/G* = (2−σi)/Gi + (2−σj)/Gj` (the default).
     #[default]

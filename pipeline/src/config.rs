@@ -2,6 +2,7 @@
 //! agglomerates, which cases, at what resolution. Validated completely
 //! before any work starts; every error names the file, the field and the
 //! problem.
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -17,7 +18,7 @@ impl std::fmt::Display for ConfigError {
 }
 
 /// The whole study.
-#[derive(Clone, Debug, Deserialize, Serialize)]
+#[derive(Clone, Debug, Deserialize, Serialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct StudyConfig {
     /// Name shown in the report.
@@ -27,8 +28,11 @@ pub struct StudyConfig {
     /// Case ids to run ("A.4", or a prefix pattern "B.*"); empty or absent: all.
     #[serde(default)]
     pub select: Vec<String>,
+    /// Stage 1: where the study's agglomerates come from.
     pub stage1: Stage1,
+    /// Stage 2: the shear-flow runs of the selected cases.
     pub stage2: Stage2,
+    /// Stage 3: what the report draws.
     #[serde(default)]
     pub postproc: Postproc,
     /// The study's published results (relative to this file; e.g.
@@ -45,18 +49,21 @@ fn default_out() -> PathBuf {
 }
 
 /// Where the agglomerates come from.
-#[derive(Clone, Debug, Deserialize, Serialize)]
+#[derive(Clone, Debug, Deserialize, Serialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Stage1 {
     /// Where the agglomerates come from.
     pub mode: Stage1Mode,
-    /// Fractal dimension of the synthetic agglomerates (mode "synthetic").
+    /// Fractal dimension of the synthetic agglomerates (mode "synthetic";
+    /// default: the case table's).
     #[serde(default)]
+    #[schemars(extend("x-range" = "1 < d_f < 3"))]
     pub df: Option<f64>,
     /// Mean coordination number of the synthetic agglomerates (closed
     /// loops; ≤ 2 builds single-contact trees). Default: the study's 3.9
     /// (METHODS §2).
     #[serde(default = "default_coordination")]
+    #[schemars(extend("x-range" = "0 < C < 6"))]
     pub coordination: f64,
     /// Random seed of the synthetic agglomerates (mode "synthetic").
     #[serde(default)]
@@ -94,6 +101,19 @@ pub enum Stage1Mode {
     Files,
 }
 
+impl JsonSchema for Stage1Mode {
+    fn schema_name() -> std::borrow::Cow<'static, str> {
+        "Stage1Mode".into()
+    }
+    fn json_schema(_: &mut schemars::SchemaGenerator) -> schemars::Schema {
+        schemars::json_schema!({
+            "description": "Where stage 1's agglomerates come from: \"synthetic\" (tunable fractal agglomerates with the table's N0 and Rg0/d, `turb-agglom synth`), \"turbulence\" (grown in forced turbulence by turb-agglom; each study agglomerate is the grown one closest to its N0 and Rg0/d) or \"files\" (the agglomerate files of `stage1.files`).",
+            "type": "string",
+            "enum": ["synthetic", "turbulence", "files"]
+        })
+    }
+}
+
 impl TryFrom<String> for Stage1Mode {
     type Error = String;
     fn try_from(s: String) -> Result<Self, String> {
@@ -119,29 +139,42 @@ impl From<Stage1Mode> for &'static str {
 pub use data_schema::{AgglomerateSpec, Case};
 
 /// The shear-flow runs.
-#[derive(Clone, Debug, Deserialize, Serialize)]
+#[derive(Clone, Debug, Deserialize, Serialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Stage2 {
-    /// Grid nodes per direction (even, ≥ 12; the study: 128).
+    /// Grid nodes per direction of the shear domain (the study: 128).
+    #[schemars(extend("x-range" = "even, ≥ 12"))]
     pub grid: usize,
-    /// End time (the study: 30).
+    /// End time of every case (the study: 30).
+    #[schemars(extend("x-unit" = "time", "x-range" = "> 0"))]
     pub t_end: f64,
+    /// Time step of the flow and the coupling (the study's).
     #[serde(default = "shear_collide::run::defaults::dt")]
+    #[schemars(extend("x-unit" = "time", "x-range" = "> 0"))]
     pub dt: f64,
+    /// Kinematic viscosity ν of the fluid (the study's).
     #[serde(default = "shear_collide::run::defaults::nu")]
+    #[schemars(extend("x-unit" = "length²/time", "x-range" = "> 0"))]
     pub nu: f64,
+    /// Time between diagnostics rows of the run file.
     #[serde(default = "shear_collide::run::defaults::diag_every")]
+    #[schemars(extend("x-unit" = "time", "x-range" = "> 0"))]
     pub diag_every: f64,
+    /// Time between particle snapshots of the run file.
     #[serde(default = "shear_collide::run::defaults::snapshot_every")]
+    #[schemars(extend("x-unit" = "time", "x-range" = "> 0"))]
     pub snapshot_every: f64,
     /// Field snapshot times (default: the end time).
     #[serde(default)]
+    #[schemars(extend("x-unit" = "time", "x-range" = "0 … t_end"))]
     pub field_times: Vec<f64>,
+    /// Steps between checkpoints of a case (0: none).
     #[serde(default = "shear_collide::run::defaults::checkpoint_every")]
     pub checkpoint_every: u64,
     /// Blob radius of the coupling in units of Δx (METHODS §3; default: the
     /// same length on every grid, 6 Δx at 128³, `shear_collide::run::defaults`).
     #[serde(default)]
+    #[schemars(extend("x-unit" = "Δx", "x-range" = "> 0, support inside the domain"))]
     pub blob_radius: Option<f64>,
     /// The secondary fluid forces (METHODS §1.4; default: all four, as the
     /// study), e.g. `{"saffman": false}`.
@@ -161,15 +194,18 @@ pub struct Stage2 {
     /// Young's modulus E of the particles in every case (default: the
     /// agglomerate file's; METHODS §1.3 asks for the outcomes at E/4 and 4E).
     #[serde(default)]
+    #[schemars(extend("x-unit" = "pressure", "x-range" = "> 0"))]
     pub young: Option<f64>,
     /// Critical rolling angle θ_crit (rad) of the particles in every case
     /// (default: the agglomerate file's — the shipped grown agglomerates
     /// carry their growth's 0.01, the synthetic ones METHODS §1.3's 0.04).
     #[serde(default)]
+    #[schemars(extend("x-unit" = "rad", "x-range" = "(0, π/2)"))]
     pub theta_crit: Option<f64>,
     /// Sliding friction coefficient μ_f of the particles in every case
     /// (default: the agglomerate file's; METHODS §1.3 gives 0.3).
     #[serde(default)]
+    #[schemars(extend("x-range" = "≥ 0"))]
     pub friction: Option<f64>,
     /// The sliding spring's stiffness: "8G*a" (Marshall's effective shear
     /// modulus, METHODS §1.2, the default) or "8Ga" (the particles' own
@@ -179,7 +215,7 @@ pub struct Stage2 {
 }
 
 /// Which Rg0 sets γ from a case's Ad (`stage2.ad_rg0`).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, Serialize, JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum AdRg0 {
     /// The study's Rg0 of the case's agglomerate (the case table's `Rg0_over_d`).
@@ -190,7 +226,7 @@ pub enum AdRg0 {
 }
 
 /// What the report draws.
-#[derive(Clone, Debug, Deserialize, Serialize, Default)]
+#[derive(Clone, Debug, Deserialize, Serialize, Default, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Postproc {
     /// Cases that get the per-run figures (default: every case).

@@ -2,6 +2,7 @@
 //! tables, figures, field files and a report (METHODS.md §0), locally with
 //! `-j N` or as a Slurm job chain.
 pub mod config;
+pub mod config_doc;
 pub mod report;
 pub mod slurm;
 pub mod study;

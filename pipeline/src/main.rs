@@ -43,6 +43,15 @@ enum Cmd {
         #[arg(long)]
         force: bool,
     },
+    /// The config reference: the JSON Schema of the study config (--schema) or the Markdown page docs/config.md is generated from (--markdown)
+    Config {
+        /// Print the JSON Schema.
+        #[arg(long, conflicts_with = "markdown")]
+        schema: bool,
+        /// Print the Markdown reference.
+        #[arg(long)]
+        markdown: bool,
+    },
     /// The embedded demo (synthetic G1, one pair collision, one single agglomerate at 32³)
     Demo {
         #[arg(long, default_value = "demo-out")]
@@ -259,6 +268,17 @@ fn main() -> ExitCode {
             },
             Err(c) => c,
         },
+        Cmd::Config { schema, markdown } => {
+            if markdown {
+                print!("{}", pipeline::config_doc::markdown());
+            } else if schema {
+                println!("{}", serde_json::to_string_pretty(&pipeline::config_doc::study_schema()).expect("a schema serialises"));
+            } else {
+                eprintln!("pipeline config: give --schema (JSON Schema) or --markdown (the reference page)");
+                return ExitCode::from(2);
+            }
+            ExitCode::SUCCESS
+        }
         Cmd::List { target } => match load(&target) {
             Ok(s) => {
                 for (k, c) in s.cases.iter().enumerate() {

@@ -14,82 +14,103 @@
 use crate::spectral::Dealias;
 use serde::{Deserialize, Serialize};
 
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+/// Stage 1's configuration (`turb-agglom default-config` prints it; every
+/// field optional).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct TurbConfig {
     /// Fourier modes per axis (N³ grid).
     #[serde(default = "d::grid")]
+    #[schemars(extend("x-range" = "even, ≥ 8"))]
     pub grid: usize,
     /// Kinematic viscosity ν. Default 0.0048, measured at 128³ with the
     /// other defaults (P = 1, phase shift, spin-up to t = 20): Re_λ =
     /// 95.6 ± 4.6 and k_max η = 1.108 over t = 10–20 (ν = 0.0067 gave
     /// 83.4 ± 3.0 and 1.42).
     #[serde(default = "d::nu")]
+    #[schemars(extend("x-unit" = "length²/time", "x-range" = "> 0"))]
     pub nu: f64,
     /// Energy injection rate P of the band forcing.
     #[serde(default = "d::power")]
+    #[schemars(extend("x-unit" = "length²/time³", "x-range" = "> 0"))]
     pub power: f64,
     /// Forcing band radius k_f.
     #[serde(default = "d::k_force")]
+    #[schemars(extend("x-unit" = "1/length", "x-range" = "> 0"))]
     pub k_force: f64,
     /// "phase_shift" (default) or "two_thirds".
     #[serde(default = "d::dealias")]
     pub dealias: Dealias,
     /// CFL number (Δt = cfl / Σ_i max|u_i|/Δx).
     #[serde(default = "d::cfl")]
+    #[schemars(extend("x-range" = "> 0"))]
     pub cfl: f64,
     /// Largest Δt.
     #[serde(default = "d::dt_max")]
+    #[schemars(extend("x-unit" = "time", "x-range" = "> 0"))]
     pub dt_max: f64,
     /// Seed of the initial field, the phase shifts and the particle positions.
     #[serde(default = "d::seed")]
     pub seed: u64,
-    /// r.m.s. velocity and peak wavenumber of the random initial field.
+    /// r.m.s. velocity of the random initial field.
     #[serde(default = "d::u0")]
+    #[schemars(extend("x-unit" = "length/time", "x-range" = "> 0"))]
     pub initial_u_rms: f64,
+    /// Peak wavenumber of the random initial field's spectrum.
     #[serde(default = "d::k_peak")]
+    #[schemars(extend("x-unit" = "1/length", "x-range" = "> 0"))]
     pub initial_k_peak: f64,
     /// Spin-up duration (no particles). Default 10: at 128³ the turbulence
     /// is stationary after a few large-eddy times (T_L ≈ 0.92); over t =
     /// 5–10 Re_λ = 96.6 ± 2.4 (docs/stage1-calibration.md).
     #[serde(default = "d::spinup_time")]
+    #[schemars(extend("x-unit" = "time", "x-range" = "≥ 0"))]
     pub spinup_time: f64,
     /// The spin-up's last `stats_window` time units are averaged.
     #[serde(default = "d::stats_window")]
+    #[schemars(extend("x-unit" = "time", "x-range" = "≥ 0"))]
     pub stats_window: f64,
     /// Time between statistics records (spin-up and growth).
     #[serde(default = "d::stats_every")]
+    #[schemars(extend("x-unit" = "time", "x-range" = "> 0"))]
     pub stats_every: f64,
     /// Number of particles.
     #[serde(default = "d::particles")]
+    #[schemars(extend("x-range" = "≥ 0"))]
     pub particles: usize,
     /// Surface energy γ of the particles (d = 0.04 and ρp/ρf = 10 are the
     /// study's; the fields below default to `data_schema::Material`'s).
     #[serde(default = "d::surface_energy")]
+    #[schemars(extend("x-unit" = "energy/length²", "x-range" = "≥ 0"))]
     pub surface_energy: f64,
     /// Young's modulus E during growth (METHODS §1.3; not stated by the study).
     #[serde(default = "data_schema::material::defaults::young")]
+    #[schemars(extend("x-unit" = "pressure", "x-range" = "> 0"))]
     pub young: f64,
     /// Sliding friction coefficient μ_f during growth (not stated by the study).
     #[serde(default = "data_schema::material::defaults::friction")]
+    #[schemars(extend("x-range" = "≥ 0"))]
     pub friction: f64,
     /// Critical rolling angle θ_crit during growth (rad; not stated by the
-    /// study). Default 0.01, calibrated (issue #17, docs/stage1-calibration.md):
+    /// study). Default 0.01, calibrated (docs/stage1-calibration.md):
     /// rolling yields four times sooner than at the shear-flow default 0.04,
     /// so colliding agglomerates restructure and close loops — the study's
     /// mean coordination 3.9 — where 0.04 leaves 3.5–3.7. It lies below
     /// the 0.02–0.06 usually quoted (`data_schema::material`), a choice the
     /// study does not state.
     #[serde(default = "d::theta_crit")]
+    #[schemars(extend("x-unit" = "rad", "x-range" = "≥ 0"))]
     pub theta_crit: f64,
     /// Tsuji normal damping coefficient α during growth (not stated by the study).
     #[serde(default = "data_schema::material::defaults::damping")]
+    #[schemars(extend("x-range" = "≥ 0"))]
     pub damping: f64,
     /// Two-way coupling (false: one-way).
     #[serde(default = "d::two_way")]
     pub two_way: bool,
     /// Blob radius of the particle–fluid coupling in units of Δx (METHODS §3).
     #[serde(default = "d::blob_radius")]
+    #[schemars(extend("x-unit" = "Δx", "x-range" = "> 0"))]
     pub blob_radius: f64,
     /// The secondary fluid forces (METHODS §1.4; default: all four, as the study).
     #[serde(default)]
@@ -101,6 +122,7 @@ pub struct TurbConfig {
     /// agglomerates exported for G1, G2, G3 lie 0.04, 0.06, 0.22 from the
     /// study's (N0, Rg0/d); the shipped `data/agglomerates/` are those.
     #[serde(default = "d::grow_time")]
+    #[schemars(extend("x-unit" = "time", "x-range" = "> 0"))]
     pub grow_time: f64,
     /// Stop the growth early once the largest agglomerate has this many particles.
     #[serde(default)]
@@ -120,9 +142,11 @@ pub struct TurbConfig {
     pub checkpoint_every: u64,
 }
 
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+/// One agglomerate to export from the grown population.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ExportTarget {
+    /// The agglomerate's name (its file is NAME.h5).
     pub name: String,
     /// The target N: the agglomerate closest to it is exported.
     #[serde(default, skip_serializing_if = "Option::is_none")]
