@@ -1,5 +1,5 @@
 """Side-by-side outcome table of several campaigns of the same cases at
-different stage-2 materials (the METHODS §1.3 sensitivity, issue #16 item 7,
+different stage-2 materials (the docs/methods.md §1.3 sensitivity, issue #16 item 7,
 and the stage-2 calibration on the study's G1/G3 cases, issue #19).
 
 Usage: python3 scripts/calibration_table.py LABEL=OUT [LABEL=OUT ...]

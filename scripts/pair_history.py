@@ -7,7 +7,7 @@ compressive force, and at t_end the number of agglomerates, the largest
 agglomerate's N, Rg and coordination (from /timeseries of run.h5).
 With --separation EVERY, a second table: the distance between the two
 origins' centroids (particles by origin, whichever agglomerate they are
-in; minimal image along the periodic x and z of METHODS §4's (−2, 2)³
+in; minimal image along the periodic x and z of docs/methods.md §4's (−2, 2)³
 box) at the particle snapshots every EVERY time units — where two
 resolutions' runs of a case part ways.
 
@@ -45,7 +45,7 @@ def history(path):
     }
 
 
-BOX = 4.0  # METHODS §4: (−2, 2)³, periodic in x and z
+BOX = 4.0  # docs/methods.md §4: (−2, 2)³, periodic in x and z
 
 
 def minimal_image(d):

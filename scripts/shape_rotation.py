@@ -2,7 +2,7 @@
 """How fast an agglomerate's shape alone would make it turn in the shear flow.
 
 The free-draining rigid body: every particle feels Stokes drag in proportion
-to its velocity relative to the undisturbed shear u = S y e_x (METHODS §4,
+to its velocity relative to the undisturbed shear u = S y e_x (docs/methods.md §4,
 S = 0.5), the fluid is not disturbed by the particles, there is no inertia,
 and the agglomerate does not deform. Zero net torque about the centroid then
 fixes the angular velocity at every instant,

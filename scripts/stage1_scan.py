@@ -1,4 +1,4 @@
-"""Stage-1 calibration scan (issue #17, METHODS §2): grow agglomerates from
+"""Stage-1 calibration scan (issue #17, docs/methods.md §2): grow agglomerates from
 one spun-up field with several sets of the parameters the study does not
 state, and tabulate what each gave against the study's population.
 
@@ -24,7 +24,7 @@ import subprocess
 import sys
 
 EXE = os.path.join(os.path.dirname(__file__), "..", "target", "release", "turb-agglom")
-# The study's population (METHODS §2; ../shared/reference/study_outcomes.json, stage1).
+# The study's population (docs/methods.md §2; configs/study_reference.json, stage1).
 STUDY = {"d_f": 2.12, "coordination": 3.9, "targets": {"G1": (328, 4.81), "G2": (269, 4.40), "G3": (577, 6.17)}}
 
 

@@ -10,7 +10,7 @@
 //! /particles/radius            (N,)   f64   > 0
 //! /particles/origin            (N,)   u32   agglomerate of origin (0 for a single one)
 //! /contacts/pairs              (M, 2) u32   i < j < N
-//! /contacts/tangential         (M, 3) f64   sliding spring ξ_s (METHODS.md §1.2)
+//! /contacts/tangential         (M, 3) f64   sliding spring ξ_s (docs/methods.md §1.2)
 //! /contacts/rolling            (M, 3) f64   rolling spring ξ_R
 //! /contacts/alive              (M,)   u8    1 while the contact persists (necking, §1.1)
 //! /material              @diameter @density_particle @density_fluid @young @poisson
@@ -36,11 +36,11 @@ pub const AGGLOMERATE_SCHEMA_VERSION: u32 = 1;
 ///
 /// 0.05 is an overlap of a tenth of a diameter for equal spheres, where the
 /// Hertz contact radius reaches a/R ≈ 0.45: far outside the small-strain
-/// regime in which the JKR law of METHODS.md §1.1 holds. Equilibrium JKR
+/// regime in which the JKR law of docs/methods.md §1.1 holds. Equilibrium JKR
 /// contacts of the study's materials overlap by less than 0.5 % of `r_i + r_j`.
 pub const MAX_OVERLAP_FRACTION: f64 = 0.05;
 
-/// One contact with its history (METHODS.md §1.2).
+/// One contact with its history (docs/methods.md §1.2).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ContactRecord {
     pub i: u32,

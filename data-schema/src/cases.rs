@@ -1,4 +1,4 @@
-//! The study's case table (`configs/cases.json`, METHODS.md §4): the
+//! The study's case table (`configs/cases.json`, docs/methods.md §4): the
 //! agglomerates with their sizes, the single-agglomerate cases A.* and the
 //! pair cases B.*. One serde type, read by `shear-collide case` and by the
 //! pipeline.
@@ -128,7 +128,7 @@ impl CaseTable {
 
     /// The middle of the distinct D_a/Rg0 of an agglomerate's pair cases
     /// (the lower of the two middle ones for an even count; None without
-    /// pair cases). METHODS.md §4: stage 2's default X0 is one value per
+    /// pair cases). docs/methods.md §4: stage 2's default X0 is one value per
     /// agglomerate, the one at which this offset first touches at t = 5.
     pub fn middle_offset(&self, agglomerate: &str) -> Option<f64> {
         let mut da: Vec<f64> = self.pair.iter().filter(|c| c.agglomerate == agglomerate).map(|c| c.da_over_rg0).collect();

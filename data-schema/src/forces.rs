@@ -1,8 +1,8 @@
-//! Which secondary fluid forces act on the particles (METHODS.md §1.4):
+//! Which secondary fluid forces act on the particles (docs/methods.md §1.4):
 //! plain data shared by the stage configs, the run files and the force law
 //! (`dem::fluid_force`).
 
-/// Which secondary fluid forces act (METHODS §1.4): all on by default, as
+/// Which secondary fluid forces act (docs/methods.md §1.4): all on by default, as
 /// in the study; each can be switched off to measure its effect.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]

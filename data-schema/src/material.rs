@@ -1,10 +1,10 @@
-//! Particle material and the units of the study (METHODS.md §1.3).
+//! Particle material and the units of the study (docs/methods.md §1.3).
 //!
 //! All quantities are dimensionless as in the reference study (Dizaji,
 //! Marshall & Grant): lengths in the units of the shear domain (−2, 2)³,
 //! velocities in units of the wall speed, fluid density 1.
 //!
-//! # Defaults (the study does not state E, σ, μ_f, θ_crit; METHODS.md §1.3)
+//! # Defaults (the study does not state E, σ, μ_f, θ_crit; docs/methods.md §1.3)
 //! | symbol | field | default | why |
 //! |---|---|---|---|
 //! | d | `diameter` | 0.04 | the study |
@@ -47,13 +47,13 @@ pub struct Material {
     /// Critical rolling angle θ_crit (rad).
     #[serde(default = "defaults::theta_crit")]
     pub theta_crit: f64,
-    /// Tsuji normal damping coefficient α (METHODS.md §1.1).
+    /// Tsuji normal damping coefficient α (docs/methods.md §1.1).
     #[serde(default = "defaults::damping")]
     pub damping: f64,
 }
 
 /// The stiffness of the sliding spring per unit contact radius
-/// (docs/methods.md, "Sliding"): METHODS §1.2's `k_T = 8 G* a` with
+/// (docs/methods.md, "Sliding"): docs/methods.md §1.2's `k_T = 8 G* a` with
 /// Marshall's effective shear modulus, or `8 G a` with the particles' own
 /// shear modulus `G = E/(2(1+σ))`, as the study prints it (for σ = 0.25 the
 /// second is 2(2 − σ) = 3.5 times stiffer). Stage 2's `sliding_stiffness`.
@@ -208,7 +208,7 @@ impl Material {
         0.5 * self.diameter
     }
 
-    /// Particle mass m = ρp π d³/6 (METHODS.md §1).
+    /// Particle mass m = ρp π d³/6 (docs/methods.md §1).
     pub fn particle_mass(&self) -> f64 {
         self.density_particle * std::f64::consts::PI * self.diameter.powi(3) / 6.0
     }

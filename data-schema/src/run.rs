@@ -29,7 +29,7 @@
 //! ```
 //!
 //! Version 2 added the per-particle slip, angular velocity, coordination and
-//! radius (needed for the second-moment measures of METHODS §5) and the
+//! radius (needed for the second-moment measures of docs/methods.md §5) and the
 //! particle radius of the run. A version-1 file reads with those vectors
 //! empty and `particle_radius = None`; consumers say what they cannot
 //! compute from it.
@@ -133,7 +133,7 @@ series_row!(
         max_div => "max_div",
         /// Kinetic energy of the particles.
         kinetic_energy => "kinetic_energy",
-        /// Smallest void fraction ε = 1 − c at a particle (METHODS §3).
+        /// Smallest void fraction ε = 1 − c at a particle (docs/methods.md §3).
         eps_min => "eps_min",
         /// Mean void fraction at the particles.
         eps_mean => "eps_mean",
@@ -213,7 +213,7 @@ pub struct RunConfigRecord {
     #[serde(default = "forces_off")]
     pub secondary_forces: crate::SecondaryForces,
     /// Whether the agglomerate was relaxed at the case's material before
-    /// t = 0 (METHODS §4; runs written before it was recorded were not).
+    /// t = 0 (docs/methods.md §4; runs written before it was recorded were not).
     #[serde(default)]
     pub relaxed: bool,
     /// The initial contact state (None in runs written before it was a

@@ -1,4 +1,4 @@
-//! The particle–fluid exchange of METHODS.md §3 on its own (`make bench`):
+//! The particle–fluid exchange of docs/methods.md §3 on its own (`make bench`):
 //! stage 1's set-up (2π periodic box, 128³ nodes, blob radius Δx, 46,656
 //! particles on a jittered 36³ lattice, so no contacts), fields that vary
 //! smoothly in space, one fluid step Δt = 3.05e-3 per exchange as in the
@@ -32,7 +32,7 @@ fn main() {
         }
     }
     let n_p = particles.len();
-    println!("particle–fluid exchange (METHODS §3): {n_p} particles, 2π box, blob radius Δx, Δt = 3.05e-3 per exchange");
+    println!("particle–fluid exchange (docs/methods.md §3): {n_p} particles, 2π box, blob radius Δx, Δt = 3.05e-3 per exchange");
     for &n in &sizes {
         let grid = UniformGrid::periodic_cube(n, l);
         let fields: Vec<Vec<f64>> = (0..6)

@@ -1,5 +1,5 @@
 //! Print the JKR force–overlap curve of two equal spheres as CSV
-//! (`delta,a,force`; METHODS.md §1.1): loading from first touch (δ = 0) to
+//! (`delta,a,force`; docs/methods.md §1.1): loading from first touch (δ = 0) to
 //! `--max-load` × δ_c, then unloading through δ = 0 along the necking branch
 //! down to the break at δ = −δ_c. Force positive = repulsive.
 //!

@@ -1,4 +1,4 @@
-//! Agglomerates: connected components of the touching graph (METHODS.md
+//! Agglomerates: connected components of the touching graph (docs/methods.md
 //! §1.6) and their geometry (§2, §5).
 //!
 //! An agglomerate is a component with at least two particles; lone particles
@@ -104,7 +104,7 @@ pub fn centroid(pos: &[Vec3]) -> Vec3 {
 }
 
 /// The rotation that aligns a set of positions with its principal axes
-/// (METHODS.md §4): the rows are the eigenvectors of the gyration tensor
+/// (docs/methods.md §4): the rows are the eigenvectors of the gyration tensor
 /// `(1/N) Σ (x − x̄)(x − x̄)ᵀ` in descending eigenvalue order (longest axis
 /// first, so `Q (x − x̄)` has its largest extent along x), each signed so
 /// that the third moment `Σ ((x − x̄)·e)³` along it is not negative, and the

@@ -1,4 +1,4 @@
-//! Fluid forces on a particle (METHODS.md §1.4).
+//! Fluid forces on a particle (docs/methods.md §1.4).
 //!
 //! With fluid velocity `u`, vorticity `ω` and void fraction `ε` at the
 //! particle centre, slip `w = v − u`, `Re_p = ρf d |w| / μ`:

@@ -1,5 +1,5 @@
 //! `UniformGrid`: a uniform, collocated grid of nodes on which the fluid
-//! lives, as the particles see it (METHODS.md §3).
+//! lives, as the particles see it (docs/methods.md §3).
 //!
 //! Node `(ix, iy, iz)` sits at `origin + (ix, iy, iz)·spacing` and is stored
 //! at `(ix·ny + iy)·nz + iz` (x slowest). Periodic axes wrap indices modulo

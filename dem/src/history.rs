@@ -1,4 +1,4 @@
-//! Per-pair contact history (METHODS.md §1.2, §1.5): the sliding spring ξ_s,
+//! Per-pair contact history (docs/methods.md §1.2, §1.5): the sliding spring ξ_s,
 //! the rolling spring ξ_R and the "in contact" flag that implements the JKR
 //! necking hysteresis. Keyed by the particle pair (i < j) in
 //! [`crate::neighbors::PairList`], which carries it across list rebuilds.

@@ -1,4 +1,4 @@
-//! The multi-time-step integrator (METHODS.md §1.5).
+//! The multi-time-step integrator (docs/methods.md §1.5).
 //!
 //! Three nested steps: the fluid step Δt (owned by the stage), the particle
 //! step Δt_p, over which the fluid forces are held (drag coefficient β,
@@ -57,7 +57,7 @@ pub struct DemSystem {
     /// microseconds, less than handing work to the thread pool costs. The
     /// chunking is the same either way, so the results are identical.
     pub par_min_work: usize,
-    /// Plane walls the particles bounce off (METHODS §4; none by default).
+    /// Plane walls the particles bounce off (docs/methods.md §4; none by default).
     pub walls: Vec<Wall>,
     /// Whether [`DemSystem::advance`] moves free particles (no listed
     /// pair, no wall within reach) through their sub-steps at once

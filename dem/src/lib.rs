@@ -1,6 +1,6 @@
 //! `dem`: the particle physics shared by both stages of agglo.
 //!
-//! Soft-sphere adhesive DEM after METHODS.md §1 and the conservative blob
+//! Soft-sphere adhesive DEM after docs/methods.md §1 and the conservative blob
 //! coupling of §3. One module a concept (ARCHITECTURE.md):
 //! - [`contact`]: JKR normal force ([`contact::jkr`]), Tsuji damping,
 //!   Mindlin sliding with the Thornton cap, Dominik–Tielens rolling, composed
@@ -13,7 +13,7 @@
 //! - [`integrate`]: the particle/collision multi-time-step integrator;
 //! - [`agglomerate`]: union-find labelling, N, centroid, Rg, coordination;
 //! - [`relax`]: an agglomerate brought to rest at a case's material before
-//!   `t = 0` (METHODS §4);
+//!   `t = 0` (docs/methods.md §4);
 //! - [`grid`] and [`coupling`]: blob spreading and interpolation on a
 //!   [`grid::UniformGrid`] with periodic and wall-clipped axes, and the
 //!   particle–fluid exchange of one fluid step that both stages use

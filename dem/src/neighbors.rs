@@ -1,5 +1,5 @@
 //! Neighbour search by cell lists and the pair list that owns contact
-//! history (METHODS.md §1.5).
+//! history (docs/methods.md §1.5).
 //!
 //! The list holds every pair closer than `r_i + r_j + δ_c + skin`, sorted by
 //! `(i, j)` with `i < j`. It is rebuilt when some particle has moved more

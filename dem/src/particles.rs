@@ -1,4 +1,4 @@
-//! Particles as a structure of arrays (METHODS.md §1).
+//! Particles as a structure of arrays (docs/methods.md §1).
 use crate::Vec3;
 use data_schema::Material;
 

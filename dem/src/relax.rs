@@ -1,5 +1,5 @@
 //! Relaxation of an agglomerate at a case's material before `t = 0`
-//! (METHODS §4): an agglomerate built or grown at another surface energy γ
+//! (docs/methods.md §4): an agglomerate built or grown at another surface energy γ
 //! (or E) carries overlaps and springs that are not in equilibrium at the
 //! case's; it is relaxed by the DEM alone — no fluid, open domain, no walls
 //! — with the contact model's own damping and a FIRE minimiser (Bitzek et

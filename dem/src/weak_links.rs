@@ -2,7 +2,7 @@
 //! when one contact breaks (behind a *bridge* of the contact graph) or when
 //! two contacts break together (behind a *minimal two-contact cut*).
 //!
-//! A diagnostic of the agglomerates handed to stage 2 (METHODS.md §1.6,
+//! A diagnostic of the agglomerates handed to stage 2 (docs/methods.md §1.6,
 //! §2), not part of the specified physics: the study's fragmentations shed
 //! pieces of 3 to 69 particles (`configs/study_reference.json`, §7), and an
 //! agglomerate in which every small piece is held by three or more contacts

@@ -1,4 +1,4 @@
-//! Relaxation before t = 0 (METHODS §4): an agglomerate built at one γ
+//! Relaxation before t = 0 (docs/methods.md §4): an agglomerate built at one γ
 //! relaxes to the JKR equilibrium of another; relaxing a relaxed
 //! agglomerate changes nothing; a relaxed agglomerate stays at rest in
 //! quiescent fluid.

@@ -61,7 +61,7 @@ pub struct Stage1 {
     pub df: Option<f64>,
     /// Mean coordination number of the synthetic agglomerates (closed
     /// loops; ≤ 2 builds single-contact trees). Default: the study's 3.9
-    /// (METHODS §2).
+    /// (docs/methods.md §2).
     #[serde(default = "default_coordination")]
     #[schemars(extend("x-range" = "0 < C < 6"))]
     pub coordination: f64,
@@ -82,7 +82,7 @@ pub struct Stage1 {
     pub turbulence: turb_agglom::config::TurbConfig,
 }
 
-/// The study's mean coordination number (METHODS §2).
+/// The study's mean coordination number (docs/methods.md §2).
 pub fn default_coordination() -> f64 {
     3.9
 }
@@ -171,12 +171,12 @@ pub struct Stage2 {
     /// Steps between checkpoints of a case (0: none).
     #[serde(default = "shear_collide::run::defaults::checkpoint_every")]
     pub checkpoint_every: u64,
-    /// Blob radius of the coupling in units of Δx (METHODS §3; default: the
+    /// Blob radius of the coupling in units of Δx (docs/methods.md §3; default: the
     /// same length on every grid, 6 Δx at 128³, `shear_collide::run::defaults`).
     #[serde(default)]
     #[schemars(extend("x-unit" = "Δx", "x-range" = "> 0, support inside the domain"))]
     pub blob_radius: Option<f64>,
-    /// The secondary fluid forces (METHODS §1.4; default: all four, as the
+    /// The secondary fluid forces (docs/methods.md §1.4; default: all four, as the
     /// study), e.g. `{"saffman": false}`.
     #[serde(default)]
     pub forces: data_schema::SecondaryForces,
@@ -192,23 +192,23 @@ pub struct Stage2 {
     #[serde(default)]
     pub ad_rg0: AdRg0,
     /// Young's modulus E of the particles in every case (default: the
-    /// agglomerate file's; METHODS §1.3 asks for the outcomes at E/4 and 4E).
+    /// agglomerate file's; the study configs state it; docs/methods.md §1.3).
     #[serde(default)]
     #[schemars(extend("x-unit" = "pressure", "x-range" = "> 0"))]
     pub young: Option<f64>,
     /// Critical rolling angle θ_crit (rad) of the particles in every case
     /// (default: the agglomerate file's — the shipped grown agglomerates
-    /// carry their growth's 0.01, the synthetic ones METHODS §1.3's 0.04).
+    /// carry their growth's 0.01, the synthetic ones docs/methods.md §1.3's 0.04).
     #[serde(default)]
     #[schemars(extend("x-unit" = "rad", "x-range" = "(0, π/2)"))]
     pub theta_crit: Option<f64>,
     /// Sliding friction coefficient μ_f of the particles in every case
-    /// (default: the agglomerate file's; METHODS §1.3 gives 0.3).
+    /// (default: the agglomerate file's; docs/methods.md §1.3 gives 0.3).
     #[serde(default)]
     #[schemars(extend("x-range" = "≥ 0"))]
     pub friction: Option<f64>,
     /// The sliding spring's stiffness: "8G*a" (Marshall's effective shear
-    /// modulus, METHODS §1.2, the default) or "8Ga" (the particles' own
+    /// modulus, docs/methods.md §1.2, the default) or "8Ga" (the particles' own
     /// shear modulus, as the study prints it; 3.5 times stiffer at σ = 0.25).
     #[serde(default)]
     pub sliding_stiffness: data_schema::SlidingStiffness,

@@ -1,5 +1,5 @@
 //! The study runner of agglo: one config → stage 1 → the study's cases →
-//! tables, figures, field files and a report (METHODS.md §0), locally with
+//! tables, figures, field files and a report (docs/methods.md §0), locally with
 //! `-j N` or as a Slurm job chain.
 pub mod config;
 pub mod config_doc;

@@ -1,4 +1,4 @@
-//! `pipeline`: the whole study from one config (METHODS.md §0).
+//! `pipeline`: the whole study from one config (docs/methods.md §0).
 //!
 //! Exit status: 0 success; 2 bad config or arguments (before any work);
 //! 1 a stage failed (the others still ran; rerunning resumes); 75 stopped

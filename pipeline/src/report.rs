@@ -174,7 +174,7 @@ fn write_report(
     if !rotation.is_empty() {
         let _ = writeln!(
             md,
-            "\n### Rotation rate of the largest agglomerate\n\nTwo measures (METHODS §5): the rigid-body fit `I Ω = L` averaged over the last two thirds of each run, and, as the study measured it, the rotation frequency f of the particles of the first snapshot's largest agglomerate about their centroid over the whole run (unwrapped angle in the x-y plane; the fluid element's f = (S/2)/2π).\n\n| case | t window | Ω_z (mean ± s.e.) | Ω_z / (−S/2) | f (mean ± s.e. over particles) | f / ((S/2)/2π) |\n|---|---|---|---|---|---|"
+            "\n### Rotation rate of the largest agglomerate\n\nTwo measures (docs/methods.md §5): the rigid-body fit `I Ω = L` averaged over the last two thirds of each run, and, as the study measured it, the rotation frequency f of the particles of the first snapshot's largest agglomerate about their centroid over the whole run (unwrapped angle in the x-y plane; the fluid element's f = (S/2)/2π).\n\n| case | t window | Ω_z (mean ± s.e.) | Ω_z / (−S/2) | f (mean ± s.e. over particles) | f / ((S/2)/2π) |\n|---|---|---|---|---|---|"
         );
         for r in rotation {
             let _ = writeln!(md, "{r}");
@@ -183,7 +183,7 @@ fn write_report(
     if let Some((path, cmp)) = &comparison {
         let _ = writeln!(
             md,
-            "\n## Comparison with the study\n\nThe study's published results from `{}` (its G2 cases are withheld on purpose, to judge the model blind; the study calls its regime plot \"only a rough indication\"). Outcomes by the rule of METHODS §5 at t_end; sizes largest first. The first_encounter columns classify the state where the two copies, having passed each other, are half the box apart in x (before they can meet each other's periodic image), or at t_end if they never part; \"missed\" when they had not touched by then.\n\n{cmp}",
+            "\n## Comparison with the study\n\nThe study's published results from `{}` (its G2 cases are withheld on purpose, to judge the model blind; the study calls its regime plot \"only a rough indication\"). Outcomes by the rule of docs/methods.md §5 at t_end; sizes largest first. The first_encounter columns classify the state where the two copies, having passed each other, are half the box apart in x (before they can meet each other's periodic image), or at t_end if they never part; \"missed\" when they had not touched by then.\n\n{cmp}",
             path.display()
         );
     }

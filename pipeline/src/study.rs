@@ -135,7 +135,7 @@ fn stage1_files(study: &Study, rep: &Reporter) -> Result<(), String> {
 /// copied to `OUT/agglomerates/NAME.h5`.
 fn stage1_turbulence(study: &Study, rep: &Reporter) -> Result<(), String> {
     let mut cfg = study.config.stage1.turbulence.clone();
-    // By joint closeness in (N0, Rg0/d) (METHODS §2).
+    // By joint closeness in (N0, Rg0/d) (docs/methods.md §2).
     cfg.export = study.agglomerates.iter().map(|(name, spec)| turb_agglom::config::ExportTarget::by_size_and_rg(name, spec.n0, spec.rg0_over_d)).collect();
     let out = study.stage1_dir();
     let mut mon = PipelineMonitor { rep, last: Instant::now() };

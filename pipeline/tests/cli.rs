@@ -377,7 +377,7 @@ fn synthetic_agglomerates_have_the_studys_coordination_and_follow_the_config() {
         2.0 * f.contacts.len() as f64 / f.len() as f64
     };
     let g1 = out.join("agglomerates").join("G1.h5");
-    // Default: METHODS §2's 3.9.
+    // Default: docs/methods.md §2's 3.9.
     let cfg = write_config(&d, &tiny(1.0, 100));
     let r = pipeline(&["stage1", "--config", cfg.to_str().unwrap(), "--out", o]);
     assert!(r.status.success(), "{}", text(&r));
@@ -514,7 +514,7 @@ fn a_closed_output_pipe_ends_the_process_quietly() {
 }
 
 /// `stage2.young` and `stage2.theta_crit` set E and θ_crit in every case
-/// (METHODS §1.3's E/4 and 4E runs; the stage-2 contact material), the run
+/// (docs/methods.md §1.3's E/4 and 4E runs; the stage-2 contact material), the run
 /// file records both, and a finished run at another θ_crit is stale.
 #[test]
 fn stage2_young_and_theta_crit_set_every_cases_material() {

@@ -1,11 +1,10 @@
-//! Computed results beside the study's published ones (METHODS.md §7).
+//! Computed results beside the study's published ones (docs/methods.md §7).
 //!
-//! The reference is the study's results as data (`configs/study_reference.json`,
-//! a copy of `../shared/reference/study_outcomes.json`): pair outcomes with
-//! their final sizes (G1 and G3 only; the G2 cases are withheld on purpose
+//! The reference is the study's results as data (`configs/study_reference.json`): pair
+//! outcomes with their final sizes (G1 and G3 only; the G2 cases are withheld on purpose
 //! to judge the model blind), notes, what the single runs do, case A.4's
 //! diagnostics and stage 1's targets. [`compare`] puts each run beside its
-//! entry: per pair case the computed outcome (the METHODS §5 rule of
+//! entry: per pair case the computed outcome (the docs/methods.md §5 rule of
 //! [`crate::outcome`]), sizes, lone count and captured particles beside the
 //! published outcome and sizes, and whether the outcome matches; cases of
 //! the reference without a run, and runs without a reference entry, are
@@ -123,7 +122,7 @@ pub struct MatchCount {
     pub agglomerate: String,
     /// Cases with both a run and a published outcome.
     pub compared: usize,
-    /// Of those, matching by the METHODS §5 outcome at `t_end`.
+    /// Of those, matching by the docs/methods.md §5 outcome at `t_end`.
     pub matching: usize,
     /// Of those, matching by the first encounter's outcome ([`crate::encounter`]).
     pub matching_first_encounter: usize,
@@ -232,7 +231,7 @@ pub fn single_diagnostics(run: &Run) -> Option<SingleDiagnostics> {
     })
 }
 
-/// Case A.4's diagnostics ([`single_diagnostics`]) beside the study's (METHODS §7).
+/// Case A.4's diagnostics ([`single_diagnostics`]) beside the study's (docs/methods.md §7).
 pub fn a4_rows(run: &Run, reference: &Reference) -> Vec<A4Row> {
     let Some(d) = single_diagnostics(run) else { return Vec::new() };
     let published = |k: &str| reference.a4.get(k).cloned().unwrap_or_else(|| "no reference entry".into());

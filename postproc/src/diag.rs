@@ -1,14 +1,14 @@
-//! Agglomerate diagnostics (METHODS.md §5): concentration, second-moment
+//! Agglomerate diagnostics (docs/methods.md §5): concentration, second-moment
 //! measures, rigid-body rotation rate, and power-law fits.
 use nalgebra::{Matrix3, Vector3};
 use serde::Serialize;
 
 /// `R_eff = sqrt(5/3) Rg`: the radius of the solid sphere with the same
-/// radius of gyration (`Rg² = 3R²/5`). METHODS §5 notes that the reference
+/// radius of gyration (`Rg² = 3R²/5`). docs/methods.md §5 notes that the reference
 /// text prints sqrt(5/2), which does not follow from that relation.
 pub const R_EFF_OVER_RG: f64 = 1.290_994_448_735_805_6; // sqrt(5/3)
 
-/// Side of the shear-flow box (−2, 2)³ (METHODS §4); x and z are periodic.
+/// Side of the shear-flow box (−2, 2)³ (docs/methods.md §4); x and z are periodic.
 pub const SHEAR_BOX: f64 = 4.0;
 
 /// Agglomerate concentration `c_agg = V_p / V_eff`, `V_p = (π/6) N d³`,
@@ -69,7 +69,7 @@ fn dist2(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)
 }
 
-/// Second-moment measure of a per-particle field F (METHODS §5):
+/// Second-moment measure of a per-particle field F (docs/methods.md §5):
 /// `μ(F) = N Σ |x_j − x̄|² F_j / ( Σ |x_j − x̄|² · Σ F_j )`. Equals 1 for a
 /// uniform F; above 1 when F is concentrated at the periphery. NaN when
 /// ΣF = 0 or all particles sit at the centroid.
@@ -83,7 +83,7 @@ pub fn second_moment(pos: &[[f64; 3]], f: &[f64]) -> f64 {
 }
 
 /// Relative rotation rate of each particle, `|(x − x̄) × w| / |x − x̄|²`
-/// (METHODS §5), with `w` the particle's velocity relative to the fluid.
+/// (docs/methods.md §5), with `w` the particle's velocity relative to the fluid.
 pub fn relative_rotation_rate(pos: &[[f64; 3]], slip: &[[f64; 3]]) -> Vec<f64> {
     let c = centroid(pos);
     pos.iter()
@@ -153,7 +153,7 @@ pub use dem::agglomerate::power_law_fit;
 
 /// Mean and standard error of the mean.
 /// The rotation of labelled particles about their centroid as the study
-/// measured it (METHODS §5): the angle of each particle in the x-y plane
+/// measured it (docs/methods.md §5): the angle of each particle in the x-y plane
 /// about the group's centroid, unwrapped over the frames, gives its
 /// rotation frequency `f_i = −Θ_i / (2π T)` (Θ_i the total angle over the
 /// time T from the first frame to the last; positive for the clockwise

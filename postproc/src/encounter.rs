@@ -1,8 +1,8 @@
 //! The first encounter of a pair run: the outcome of the collision the
 //! study describes, before the copies can meet each other's periodic image.
 //!
-//! METHODS §5 classifies the state at `t_end` ([`crate::outcome`]); that
-//! stays the run's outcome. But the shear box is periodic in x (METHODS
+//! docs/methods.md §5 classifies the state at `t_end` ([`crate::outcome`]); that
+//! stays the run's outcome. But the shear box is periodic in x (docs/methods.md
 //! §4): two copies that part drift apart at about `2 S D_a` and, after
 //! about `L / (2 S D_a)`, meet the other's periodic image — at
 //! `D_a/Rg0 ≈ 1` that is 20 time units, inside the run (docs/validation.md,
@@ -19,7 +19,7 @@
 //!   have passed each other (`Δx` has the opposite sign of its start) and
 //!   are half the box apart (`|Δx| ≥ L/2`): from there on each copy is
 //!   nearer the other's next image than the one it met. Its outcome is the
-//!   METHODS §5 classification of that snapshot;
+//!   docs/methods.md §5 classification of that snapshot;
 //! - copies that never get half a box apart (a merger, or a doublet still
 //!   together) have their `t_end` state as the first encounter's;
 //! - copies that had not touched by then (no cross-origin contact in
@@ -41,7 +41,7 @@ pub struct FirstEncounter {
     pub parted: bool,
     /// First time the two origins touched (None: not by `time`).
     pub first_touch: Option<f64>,
-    /// The METHODS §5 classification of the state at `time` (None when the
+    /// The docs/methods.md §5 classification of the state at `time` (None when the
     /// copies missed each other: they had not touched by then).
     pub classification: Option<Classification>,
 }
@@ -139,7 +139,7 @@ mod tests {
         assert_eq!((e.time, e.parted, e.first_touch), (12.0, true, Some(4.0)));
         assert_eq!(e.outcome(), Some(Outcome::Bounce));
         assert_eq!(e.text(), "bounce at t = 12.0");
-        // The METHODS §5 outcome at t_end is the merger with the image.
+        // The docs/methods.md §5 outcome at t_end is the merger with the image.
         let last = snaps.last().unwrap();
         assert_eq!(classify(&last.origin, &last.agglomerate, true, SATELLITE_LIMIT).outcome, Some(Outcome::Merger));
     }

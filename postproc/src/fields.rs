@@ -1,4 +1,4 @@
-//! Field and particle output for ParaView (METHODS §5, "Fields on request"):
+//! Field and particle output for ParaView (docs/methods.md §5, "Fields on request"):
 //! u, u_rel, ω, ω_rel, |ω_rel| and c on the grid (HDF5 + XDMF), and the
 //! particles as a point set with per-particle attributes, at a chosen time.
 use crate::runs::{PostError, Run};

@@ -1,4 +1,4 @@
-//! PNG figures (plotters) for METHODS §5. Each function draws one figure
+//! PNG figures (plotters) for docs/methods.md §5. Each function draws one figure
 //! kind from plain data, so the CLI and the pipeline's report share them.
 use plotters::coord::ranged1d::Ranged;
 use plotters::coord::types::RangedCoordf64;

@@ -1,4 +1,4 @@
-//! Stage 3 of agglo (METHODS.md §5): outcome classification, agglomerate
+//! Stage 3 of agglo (docs/methods.md §5): outcome classification, agglomerate
 //! diagnostics, the study's tables, PNG figures and ParaView field output,
 //! all computed from run files (`data-schema`) alone.
 pub mod compare;

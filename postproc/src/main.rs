@@ -1,4 +1,4 @@
-//! `postproc`: stage 3 (METHODS.md §5): outcome classification, tables,
+//! `postproc`: stage 3 (docs/methods.md §5): outcome classification, tables,
 //! diagnostics, figures (PNG) and ParaView field output from run files.
 //!
 //! Exit status: 0 success, 2 bad arguments or unreadable/incomplete input
@@ -9,7 +9,7 @@ use postproc::runs::{self, load_all, CaseRow, PostError, Run};
 use std::path::{Path, PathBuf};
 
 #[derive(Parser)]
-#[command(name = "postproc", version, about = "Stage 3: outcomes, tables, diagnostics, figures and ParaView output from agglo run files (METHODS.md §5)")]
+#[command(name = "postproc", version, about = "Stage 3: outcomes, tables, diagnostics, figures and ParaView output from agglo run files (docs/methods.md §5)")]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
@@ -35,7 +35,7 @@ enum Cmd {
         #[command(flatten)]
         common: Common,
     },
-    /// Computed results beside the study's published ones (METHODS §7): per pair case outcome, sizes, lone and captured counts against the published outcome and sizes; the single cases; case A.4's diagnostics; matching outcomes per agglomerate. CSV, Markdown, JSON
+    /// Computed results beside the study's published ones (docs/methods.md §7): per pair case outcome, sizes, lone and captured counts against the published outcome and sizes; the single cases; case A.4's diagnostics; matching outcomes per agglomerate. CSV, Markdown, JSON
     Compare {
         /// The study's results as data (configs/study_reference.json)
         #[arg(long)]

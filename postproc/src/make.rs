@@ -1,4 +1,4 @@
-//! The figures of METHODS §5 made from runs: one function per figure, used
+//! The figures of docs/methods.md §5 made from runs: one function per figure, used
 //! by the `postproc figure` subcommands and by the pipeline's report.
 use crate::diag::{self, power_law_fit};
 use crate::figures::{self, Coloring, Fit, Panel, Plane, PointGroup, Series};

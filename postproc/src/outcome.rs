@@ -1,4 +1,4 @@
-//! Outcome classification and captured particles (METHODS.md §5).
+//! Outcome classification and captured particles (docs/methods.md §5).
 //!
 //! Rules, applied to the last particle snapshot of a run:
 //! - an **agglomerate** is a connected group of ≥ 2 touching particles; a
@@ -21,7 +21,7 @@
 use serde::Serialize;
 use std::collections::BTreeMap;
 
-/// Lone particles a bounce may shed (METHODS §5: the study allows one
+/// Lone particles a bounce may shed (docs/methods.md §5: the study allows one
 /// "satellite" particle); more make the collision a fragmentation.
 pub const SATELLITE_LIMIT: usize = 1;
 

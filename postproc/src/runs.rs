@@ -1,4 +1,4 @@
-//! Loading run files and deriving the per-run quantities of METHODS §5:
+//! Loading run files and deriving the per-run quantities of docs/methods.md §5:
 //! initial size and Rg, final classification, snapshot diagnostics and the
 //! rotation rate; the study's two tables.
 use crate::diag::{self, Rotation};
@@ -111,7 +111,7 @@ impl Run {
     }
 }
 
-/// Diagnostics of one agglomerate in one snapshot (METHODS §5).
+/// Diagnostics of one agglomerate in one snapshot (docs/methods.md §5).
 #[derive(Clone, Debug, Serialize)]
 pub struct SnapshotDiag {
     pub time: f64,
@@ -216,7 +216,7 @@ pub fn rotation_summary(run: &Run, from: f64, to: f64) -> Option<RotationSummary
     Some(RotationSummary { from, to, snapshots: w.len(), omega_z: m, omega_z_err: e, fluid_rate: fluid, ratio: m / fluid })
 }
 
-/// The study's rotation measure (METHODS §5): the particles of the
+/// The study's rotation measure (docs/methods.md §5): the particles of the
 /// largest agglomerate of the first snapshot, followed over every snapshot.
 #[derive(Clone, Debug, Serialize)]
 pub struct LabelledRotation {
@@ -364,7 +364,7 @@ fn fmt_f(x: f64) -> String {
     }
 }
 
-/// CSV of the single-run table (METHODS §5: case, Ad, N0, Rg0/d, fragments, sizes).
+/// CSV of the single-run table (docs/methods.md §5: case, Ad, N0, Rg0/d, fragments, sizes).
 pub fn single_table_csv(rows: &[CaseRow]) -> String {
     let mut s = String::from("case,Ad,N0,Rg0_over_d,fragments,lone,fragment_sizes,finished\n");
     for r in rows.iter().filter(|r| r.kind == RunKind::Single) {

@@ -4,7 +4,7 @@
 //! them (docs/validation.md holds them between `<!-- BEGIN generated … -->`
 //! and `<!-- END generated -->` marks; [`update_generated_blocks`]).
 //!
-//! A summary holds the outcome and sizes (the METHODS §5 rule of
+//! A summary holds the outcome and sizes (the docs/methods.md §5 rule of
 //! [`crate::outcome`]), the first encounter ([`crate::encounter`]), the
 //! A.4-style diagnostics of single runs ([`crate::compare::single_diagnostics`]),
 //! and what identifies the run: the build's revision, the recorded stage-2

@@ -1,4 +1,4 @@
-//! The fractional-step shear-flow solver (METHODS.md §4).
+//! The fractional-step shear-flow solver (docs/methods.md §4).
 //!
 //! Per Rai–Moin RK3 substep k (γ = 8/15, 5/12, 3/4; ζ = 0, −17/60, −5/12;
 //! α_k = (γ_k + ζ_k)/2):
@@ -34,7 +34,7 @@ const MAX_JACOBI_SWEEPS: usize = 16;
 /// 128³ needs 2–3 from the first iterate; more are done one at a time).
 const FUSED_SWEEPS: usize = 3;
 
-/// Flow parameters (METHODS §4); every field defaults to the study's value.
+/// Flow parameters (docs/methods.md §4); every field defaults to the study's value.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FlowParams {
@@ -79,7 +79,7 @@ pub struct FlowSolver {
     pub p: Vec<f64>,
     pub time: f64,
     pub step: u64,
-    /// Body force per unit mass (the particles' reaction, METHODS.md §3).
+    /// Body force per unit mass (the particles' reaction, docs/methods.md §3).
     pub body_force: [Vec<f64>; 3],
     /// Jacobi sweeps done so far (diagnostics).
     pub jacobi_sweeps: u64,
@@ -222,7 +222,7 @@ impl FlowSolver {
         let (scale, mut d) = self.fused.solve(c, &self.u[c], &self.p, &self.h[c], &self.h_old[c], coef, beta, &mut self.phi);
         self.jacobi_sweeps += self.fused.sweeps() as u64;
         // The remaining error is about ρ/(1−ρ) times the last change; stop
-        // below 1e-13 of the field (METHODS/issue: "to 1e-13").
+        // below 1e-13 of the field (docs/methods.md §4.1).
         let scale = scale.max(1e-300);
         let converged = |d: f64| d * rho / (1.0 - rho) <= JACOBI_TOLERANCE * scale;
         if !converged(d) {

@@ -1,4 +1,4 @@
-//! Stage 2 of agglo: the wall-bounded shear-flow solver (METHODS.md §4).
+//! Stage 2 of agglo: the wall-bounded shear-flow solver (docs/methods.md §4).
 //!
 //! Implemented so far: the flow solver — grid and operators
 //! ([`operators`]), FFTs in x and z ([`fft`]), exact projection and

@@ -1,6 +1,6 @@
 //! `shear-collide`: stage 2 of agglo — one agglomerate (`single`) or two
 //! colliding copies (`pair`) in the wall-bounded shear flow, four-way
-//! coupled (METHODS.md §3, §4).
+//! coupled (docs/methods.md §3, §4).
 //!
 //! Exit status: 0 success, 1 failure during the run (blow-up, I/O),
 //! 2 bad arguments or input files, 75 stopped by SIGTERM/SIGINT after
@@ -50,11 +50,11 @@ enum Cmd {
         /// Half-distance X0 of the copies along x (default: the copies at --x0-offset would first touch at t = 5 moving ballistically).
         #[arg(long)]
         x0: Option<f64>,
-        /// D_a/Rg0 at which the default X0 is computed (default: --da-over-rg0; `case` uses the middle offset of the agglomerate's cases, METHODS §4).
+        /// D_a/Rg0 at which the default X0 is computed (default: --da-over-rg0; `case` uses the middle offset of the agglomerate's cases, docs/methods.md §4).
         #[arg(long)]
         x0_offset: Option<f64>,
     },
-    /// The void fraction ε = 1 − c at the particles of an agglomerate centred in the grid, per blob radius: to choose --blob-radius (METHODS §3 asks for ε > 0.9).
+    /// The void fraction ε = 1 − c at the particles of an agglomerate centred in the grid, per blob radius: to choose --blob-radius (the default keeps ε > 0.9, docs/methods.md §3).
     VoidFraction {
         /// Agglomerate file.
         #[arg(long)]
@@ -91,19 +91,19 @@ struct Common {
     /// Young's modulus override (default: the agglomerate file's).
     #[arg(long)]
     young: Option<f64>,
-    /// Critical rolling angle θ_crit in rad (METHODS §1.3; default: the agglomerate file's, the material it was grown or built with).
+    /// Critical rolling angle θ_crit in rad (docs/methods.md §1.3; default: the agglomerate file's, the material it was grown or built with).
     #[arg(long)]
     theta_crit: Option<f64>,
-    /// Sliding friction coefficient μ_f (METHODS §1.3; default: the agglomerate file's).
+    /// Sliding friction coefficient μ_f (docs/methods.md §1.3; default: the agglomerate file's).
     #[arg(long)]
     friction: Option<f64>,
     /// Sliding spring stiffness: 8G*a (Marshall's effective shear modulus, the default) or 8Ga (the particles' own shear modulus, as the study prints it).
     #[arg(long, default_value = "8G*a", value_parser = parse_sliding_stiffness)]
     sliding_stiffness: data_schema::SlidingStiffness,
-    /// Blob radius of the particle–fluid coupling, in units of Δx (METHODS §3; default: 6 at 128³, the same length on other grids, so ε > 0.9 at the study's agglomerates).
+    /// Blob radius of the particle–fluid coupling, in units of Δx (docs/methods.md §3; default: 6 at 128³, the same length on other grids, so ε > 0.9 at the study's agglomerates).
     #[arg(long)]
     blob_radius: Option<f64>,
-    /// Secondary fluid forces (METHODS §1.4): all (the study), none, or a comma-separated list of added_mass, pressure_gradient, saffman, magnus.
+    /// Secondary fluid forces (docs/methods.md §1.4): all (the study), none, or a comma-separated list of added_mass, pressure_gradient, saffman, magnus.
     #[arg(long, default_value = "all", value_parser = data_schema::SecondaryForces::parse_list)]
     forces: data_schema::SecondaryForces,
     /// Initial contact state (docs/methods.md): relaxed_at_growth (relaxed at rest at the agglomerate file's own γ, then given the case's), relaxed_at_case, as_grown, or relaxed_at=GAMMA[:MAX_STEPS].

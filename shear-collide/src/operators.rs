@@ -1,5 +1,5 @@
 //! Grid and finite-difference operators of the shear-flow solver
-//! (METHODS.md §4).
+//! (docs/methods.md §4).
 //!
 //! Domain (−2, 2)³; x and z periodic with `n` nodes at spacing `4/n`; y
 //! wall-bounded with `ny` nodes at spacing `4/(ny − 1)`, the first and last
@@ -201,7 +201,7 @@ fn x_offsets(g: &ShearGrid, ix: usize) -> ([usize; 5], [usize; 5]) {
 
 /// Convective term `H_c = (u·∇) u_c − F_c` at interior nodes (0 on the
 /// walls), with the 10th-order derivative and the body force `F` per unit
-/// mass (METHODS.md §4: `H = (u·∇)u − F_p`). Line-by-line, so the inner
+/// mass (docs/methods.md §4: `H = (u·∇)u − F_p`). Line-by-line, so the inner
 /// loops run over contiguous z and vectorise.
 pub fn convective(g: &ShearGrid, u: &[Vec<f64>; 3], force: &[Vec<f64>; 3], h: &mut [Vec<f64>; 3]) {
     let (ny, nz) = (g.ny, g.nz);
@@ -488,7 +488,7 @@ pub fn helmholtz_jacobi_sweep(g: &ShearGrid, beta: f64, r: &[f64], u: &[f64], ou
 
 /// The explicit part of one RK3 substep for velocity component `comp`,
 /// fused with its 2nd-order Laplacian and the component of the centred
-/// pressure gradient (METHODS.md §4, steps 1–2 right-hand side):
+/// pressure gradient (docs/methods.md §4, steps 1–2 right-hand side):
 /// `r = u + c_lap ∇²u − c_gp ∂p − c_h H − c_ho H_old` at interior nodes,
 /// wall rows copied from `u`. Returns max |r|.
 ///
@@ -509,7 +509,7 @@ pub fn rk_rhs(g: &ShearGrid, comp: usize, u: &[f64], p: &[f64], h: &[f64], ho: &
 }
 
 /// `rk_rhs` followed by `sweeps` Jacobi sweeps from its first iterate, in
-/// one pass over the grid (METHODS.md §4, steps 1–2): each x plane goes
+/// one pass over the grid (docs/methods.md §4, steps 1–2): each x plane goes
 /// through the right-hand side and the sweeps while its neighbours are in
 /// cache, instead of the field going through memory once per sweep. Each
 /// task takes a block of x planes and recomputes the `sweeps` planes either

@@ -1,5 +1,5 @@
 //! Single and pair agglomerate runs in the shear flow, four-way coupled
-//! (METHODS.md §3, §4).
+//! (docs/methods.md §3, §4).
 //!
 //! Per fluid step Δt, the shared exchange [`dem::coupling::Exchange`] on the
 //! walled grid (no shift): blob stencils, concentration (ε = 1 − c), u, ω
@@ -39,7 +39,7 @@ use std::path::{Path, PathBuf};
 /// Single agglomerate or colliding pair (the run file's `@kind`).
 pub use data_schema::RunKind as Kind;
 
-/// Defaults of a run, the study's values (METHODS §4); the command line and
+/// Defaults of a run, the study's values (docs/methods.md §4); the command line and
 /// the pipeline take theirs from here.
 pub mod defaults {
     /// Grid nodes per direction.
@@ -74,7 +74,7 @@ pub mod defaults {
     pub fn case() -> String {
         "custom".into()
     }
-    /// The default blob radius of the coupling (METHODS §3) as a length:
+    /// The default blob radius of the coupling (docs/methods.md §3) as a length:
     /// 6 Δx of the study's 128³ grid, the smallest multiple of Δx at which
     /// ε = 1 − c stays above 0.9 at every particle of the study's three
     /// agglomerates (measured with `void-fraction`: minimum 0.935, 0.942,
@@ -97,7 +97,7 @@ pub mod defaults {
 /// The void fraction `ε = 1 − c` at the particles of the agglomerate in
 /// `path`, centred at the origin of the stage-2 grid of `grid`³ nodes, for
 /// each blob radius in `radii` (units of Δx): what `--blob-radius` gives
-/// (METHODS §3 asks for ε > 0.9 at the particles).
+/// (the default keeps ε > 0.9 at the particles, docs/methods.md §3).
 pub fn void_fraction_of(path: &Path, grid: usize, radii: &[f64]) -> Result<Vec<(f64, dem::coupling::VoidFraction)>, RunError> {
     let g = ShearGrid::cube(grid).map_err(RunError::Input)?;
     let file = AgglomerateFile::read(path).map_err(|e| RunError::Input(e.to_string()))?;
@@ -145,7 +145,7 @@ pub struct RunConfig {
     /// [`pair_x0`] (an explicit value wins).
     #[serde(default)]
     pub x0: Option<f64>,
-    /// The D_a/Rg0 at which the default X0 is computed (METHODS §4: the
+    /// The D_a/Rg0 at which the default X0 is computed (docs/methods.md §4: the
     /// middle offset of the agglomerate's cases, set by `case` and the
     /// pipeline from the case table); None: this run's `da_over_rg0`.
     #[serde(default)]
@@ -169,7 +169,7 @@ pub struct RunConfig {
     /// Young's modulus override (None: the agglomerate file's).
     #[serde(default)]
     pub young: Option<f64>,
-    /// Critical rolling angle θ_crit override (METHODS §1.3; None: the
+    /// Critical rolling angle θ_crit override (docs/methods.md §1.3; None: the
     /// agglomerate file's, i.e. the material it was grown or built with).
     #[serde(default)]
     pub theta_crit: Option<f64>,
@@ -180,11 +180,11 @@ pub struct RunConfig {
     /// printed `8Ga` (docs/methods.md, "Sliding").
     #[serde(default)]
     pub sliding_stiffness: data_schema::SlidingStiffness,
-    /// Blob radius of the coupling in units of Δx (METHODS §3); None:
+    /// Blob radius of the coupling in units of Δx (docs/methods.md §3); None:
     /// [`defaults::blob_radius`] of the grid ([`RunConfig::blob_radius_dx`]).
     #[serde(default)]
     pub blob_radius: Option<f64>,
-    /// The secondary fluid forces (METHODS §1.4; default: all, as the study).
+    /// The secondary fluid forces (docs/methods.md §1.4; default: all, as the study).
     #[serde(default)]
     pub forces: SecondaryForces,
     /// How the agglomerate's contacts are prepared before t = 0
@@ -416,7 +416,7 @@ impl Simulation {
         };
         let model = ContactModel { sliding_stiffness: cfg.sliding_stiffness, ..ContactModel::new(material) };
         let collision_dt = Exchange::collision_dt(&model, 2.0 * cfg.flow.wall_speed);
-        // The principal axes along x, y, z (METHODS §4), so the set-up does
+        // The principal axes along x, y, z (docs/methods.md §4), so the set-up does
         // not depend on the file's frame; the springs turn with the positions.
         let (rel, axes) = centred_on_principal_axes(&one.pos);
         one.pos = rel;
@@ -891,7 +891,7 @@ impl Simulation {
 
 }
 
-/// Time of first contact the default X0 aims at (METHODS.md §4).
+/// Time of first contact the default X0 aims at (docs/methods.md §4).
 pub const DEFAULT_CONTACT_TIME: f64 = 5.0;
 
 /// The default X0: in ballistic motion — the copies carried by the ambient
@@ -914,7 +914,7 @@ pub fn default_x0(rel: &[Vec3], r: f64, da: f64, s_rate: f64) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// The two copies of `rel` as METHODS §4 places them, turned by a further
+/// The two copies of `rel` as docs/methods.md §4 places them, turned by a further
 /// `turn`: the first at (−h, +D_a) turned by +45°, the second at (+h, −D_a)
 /// turned by −45°.
 fn placed_copies(rel: &[Vec3], da: f64, h: f64, turn: f64) -> (Vec<Vec3>, Vec<Vec3>) {
@@ -940,7 +940,7 @@ pub fn contact_half_separation(rel: &[Vec3], r: f64, da: f64, turn: f64) -> f64 
     xi
 }
 
-/// The pair set-up's X0 when none is given (METHODS §4): one value per
+/// The pair set-up's X0 when none is given (docs/methods.md §4): one value per
 /// agglomerate, [`default_x0`] at the offset `da_ref` (the middle offset of
 /// the agglomerate's cases), so the middle case first touches at t ≈ 5 in
 /// ballistic motion, the lower offsets later and the higher ones earlier;

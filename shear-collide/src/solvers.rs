@@ -1,6 +1,6 @@
 //! Exact solvers of the discrete Poisson (projection) and Helmholtz
 //! (Crank–Nicolson) problems: FFT in x and z, a banded direct solve in y per
-//! wavenumber pair (METHODS.md §4; CaNS-style, with the eigenvalues of the
+//! wavenumber pair (docs/methods.md §4; CaNS-style, with the eigenvalues of the
 //! discrete operators, not of the continuous ones).
 //!
 //! # Projection

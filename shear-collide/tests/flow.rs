@@ -1,4 +1,4 @@
-//! Shear-flow solver checks on reduced grids (METHODS.md §6).
+//! Shear-flow solver checks on reduced grids (docs/methods.md §6).
 use shear_collide::flow::{rk3_explicit_step, FlowParams, FlowSolver};
 use shear_collide::operators::ShearGrid;
 use std::f64::consts::PI;

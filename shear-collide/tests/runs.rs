@@ -244,7 +244,7 @@ fn a_run_config_in_json_takes_the_studys_defaults_and_refuses_unknown_fields() {
     assert!(e.to_string().contains("unknown variant `triple`"), "{e}");
 }
 
-/// METHODS §4: the pair set-up aligns the agglomerate's principal axes
+/// docs/methods.md §4: the pair set-up aligns the agglomerate's principal axes
 /// before the ±45° turns, so an agglomerate file in another frame gives the
 /// same initial particles, springs included.
 #[test]
@@ -304,7 +304,7 @@ fn the_pair_set_up_does_not_depend_on_the_files_frame() {
     assert!(diff < 1e-3 * moved, "relaxed set-ups differ by {diff}, relaxation moved {moved}");
 }
 
-/// METHODS §4: the default X0 is computed at the agglomerate's middle
+/// docs/methods.md §4: the default X0 is computed at the agglomerate's middle
 /// offset (`x0_offset`); a larger reference offset gives a larger X0, an
 /// explicit X0 wins, and the copies never touch at t = 0, even at an offset
 /// above the reference one.
@@ -371,7 +371,7 @@ fn the_ballistic_pass_touches_or_misses_as_the_closed_form_says() {
     assert!(t > 0.0 && t <= 5.0 + 0.1 * r / (s * da), "first contact at {t}");
 }
 
-/// METHODS §1.4: the fluid acceleration stage 2 gives the particles,
+/// docs/methods.md §1.4: the fluid acceleration stage 2 gives the particles,
 /// against a closed form. `u = S y + A sin(κ (y + 2)) e^{−ν κ² t}`, κ = π/2,
 /// is an exact solution between the moving walls (no convective term, the
 /// wave vanishes at y = ±2), with `Du/Dt = −ν κ² A sin(κ (y + 2)) e^{−ν κ² t}`.
@@ -445,7 +445,7 @@ fn fluid_acceleration_of_a_decaying_wave_between_the_walls() {
 #[test]
 fn the_agglomerate_is_relaxed_at_the_cases_material_and_the_run_file_says_so() {
     // The file's agglomerate sits at the default γ's equilibrium; the case's
-    // Ad gives another γ, so relaxation moves it (METHODS §4).
+    // Ad gives another γ, so relaxation moves it (docs/methods.md §4).
     let dir = tmp("relax");
     let agg = small_agglomerate(&dir, 40);
     let sim = Simulation::new(config(Kind::Single, agg.clone(), dir.join("on"), 1.0)).unwrap();

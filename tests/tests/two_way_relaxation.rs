@@ -1,5 +1,5 @@
 //! Two-way drag relaxation of a particle cloud in a closed periodic box
-//! (METHODS.md §3, §6): the exchange through the conservative blob method
+//! (docs/methods.md §3, §6): the exchange through the conservative blob method
 //! conserves total momentum to round-off, and the slip decays at the rate
 //! (1 + M_p/M_f)/τ_p.
 //!

@@ -1,4 +1,4 @@
-//! Stage-1 configuration (METHODS.md §2): a plain serde struct, defaults
+//! Stage-1 configuration (docs/methods.md §2): a plain serde struct, defaults
 //! beside the fields, unknown fields rejected.
 //!
 //! **Default adhesion.** `surface_energy` = 0.3. With the study's strongest
@@ -8,7 +8,7 @@
 //! agglomerate levels off at about 100 particles (90–194 from t ≈ 5 after
 //! seeding) because the turbulence breaks larger ones up. The pull-off
 //! force, the rolling and the sliding resistance all scale with γ, so the
-//! default is raised 5.2× to the strongest adhesion METHODS §1.3 allows at
+//! default is raised 5.2× to the strongest adhesion docs/methods.md §1.3 allows at
 //! E = 2e5: a0/r = 0.0998 (≲ 0.1). The 128³ result with this default is in
 //! the README (stage 1).
 use crate::spectral::Dealias;
@@ -83,7 +83,7 @@ pub struct TurbConfig {
     #[serde(default = "d::surface_energy")]
     #[schemars(extend("x-unit" = "energy/length²", "x-range" = "≥ 0"))]
     pub surface_energy: f64,
-    /// Young's modulus E during growth (METHODS §1.3; not stated by the study).
+    /// Young's modulus E during growth (docs/methods.md §1.3; not stated by the study).
     #[serde(default = "data_schema::material::defaults::young")]
     #[schemars(extend("x-unit" = "pressure", "x-range" = "> 0"))]
     pub young: f64,
@@ -108,11 +108,11 @@ pub struct TurbConfig {
     /// Two-way coupling (false: one-way).
     #[serde(default = "d::two_way")]
     pub two_way: bool,
-    /// Blob radius of the particle–fluid coupling in units of Δx (METHODS §3).
+    /// Blob radius of the particle–fluid coupling in units of Δx (docs/methods.md §3).
     #[serde(default = "d::blob_radius")]
     #[schemars(extend("x-unit" = "Δx", "x-range" = "> 0"))]
     pub blob_radius: f64,
-    /// The secondary fluid forces (METHODS §1.4; default: all four, as the study).
+    /// The secondary fluid forces (docs/methods.md §1.4; default: all four, as the study).
     #[serde(default)]
     pub forces: data_schema::SecondaryForces,
     /// Growth duration after seeding. Default 17.5, calibrated (issue #17,
@@ -128,7 +128,7 @@ pub struct TurbConfig {
     #[serde(default)]
     pub stop_at_size: Option<usize>,
     /// Smallest agglomerate in the fractal fit. Default 2: all agglomerates,
-    /// as the study's Figure 1 (METHODS §2); the fit over N ≥ 20 is reported
+    /// as the study's Figure 1 (docs/methods.md §2); the fit over N ≥ 20 is reported
     /// beside it.
     #[serde(default = "d::fit_min_size")]
     pub fit_min_size: usize,
@@ -152,7 +152,7 @@ pub struct ExportTarget {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub size: Option<usize>,
     /// With `size`, the target Rg/d: then the agglomerate closest jointly in
-    /// (N, Rg/d) is exported (METHODS §2; [`crate::export::target_distance`]).
+    /// (N, Rg/d) is exported (docs/methods.md §2; [`crate::export::target_distance`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rg_over_d: Option<f64>,
     /// The k-th largest agglomerate instead.
@@ -238,7 +238,7 @@ mod d {
         0.01
     }
     pub fn export() -> Vec<ExportTarget> {
-        // The study's three (METHODS §2), by joint closeness in (N, Rg/d).
+        // The study's three (docs/methods.md §2), by joint closeness in (N, Rg/d).
         [("G1", 328, 4.81), ("G2", 269, 4.40), ("G3", 577, 6.17)].iter().map(|(n, s, g)| ExportTarget::by_size_and_rg(n, *s, *g)).collect()
     }
     pub fn checkpoint_every() -> u64 {

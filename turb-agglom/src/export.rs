@@ -34,7 +34,7 @@ pub struct Grown {
     pub coordination: f64,
 }
 
-/// The agglomerates (≥ 2 touching particles, METHODS.md §1.6) of a DEM
+/// The agglomerates (≥ 2 touching particles, docs/methods.md §1.6) of a DEM
 /// state, largest first.
 pub fn grown(sys: &dem::DemSystem) -> Vec<Grown> {
     let (_, stats) = dem::agglomerate::agglomerates(&sys.particles.pos, &sys.contact_edges(), &sys.domain);
@@ -43,7 +43,7 @@ pub fn grown(sys: &dem::DemSystem) -> Vec<Grown> {
     out
 }
 
-/// The fractal fit `N = k_f (Rg/r)^d_f` (METHODS.md §2) over the
+/// The fractal fit `N = k_f (Rg/r)^d_f` (docs/methods.md §2) over the
 /// agglomerates with at least `min_size` particles: (d_f, k_f, count), or
 /// None with fewer than two distinct sizes.
 pub fn fractal_fit(aggs: &[Grown], r: f64, min_size: usize) -> Option<(f64, f64, usize)> {
@@ -56,7 +56,7 @@ pub fn fractal_fit(aggs: &[Grown], r: f64, min_size: usize) -> Option<(f64, f64,
 }
 
 /// What the calibration of stage 1 compares with the study's population
-/// (METHODS §2): the fractal fit over N ≥ `min_size` and over N ≥ 20, and
+/// (docs/methods.md §2): the fractal fit over N ≥ `min_size` and over N ≥ 20, and
 /// the mean coordination over N ≥ 20 and N ≥ 100 (count, mean; NaN for
 /// none).
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -1,4 +1,4 @@
-//! Stage 1 of agglo (METHODS.md §2): forced isotropic turbulence that grows
+//! Stage 1 of agglo (docs/methods.md §2): forced isotropic turbulence that grows
 //! fractal agglomerates, and the synthetic-agglomerate generator.
 //!
 //! - [`spectral`]: the pseudo-spectral Navier–Stokes solver (FFTs,

@@ -1,4 +1,4 @@
-//! `turb-agglom`: stage 1 of agglo (METHODS.md §2) and the synthetic
+//! `turb-agglom`: stage 1 of agglo (docs/methods.md §2) and the synthetic
 //! fractal-agglomerate generator.
 //!
 //! Exit status: 0 success, 1 failure (a run that blew up, a request that

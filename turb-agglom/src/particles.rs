@@ -1,4 +1,4 @@
-//! Particles in the spectral box, two-way coupled (METHODS.md §2, §3).
+//! Particles in the spectral box, two-way coupled (docs/methods.md §2, §3).
 //!
 //! Per fluid step, at the first RK stage, on the grid of that stage (node
 //! j at `j Δx + s`, s the phase shift), the shared exchange

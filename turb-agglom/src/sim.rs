@@ -1,4 +1,4 @@
-//! The stage-1 run (METHODS.md §2): spin-up of forced turbulence without
+//! The stage-1 run (docs/methods.md §2): spin-up of forced turbulence without
 //! particles, then growth of agglomerates from seeded particles, with
 //! statistics, checkpoints, the fractal fit and the export.
 //!
@@ -72,7 +72,7 @@ data_schema::series_row!(
         mean_slip => "mean_slip",
         fluid_momentum_x => "fluid_momentum_x",
         particle_momentum_x => "particle_momentum_x",
-        /// Void fraction ε = 1 − c at the particles in the last step: smallest and mean (METHODS §3; NaN before the first step).
+        /// Void fraction ε = 1 − c at the particles in the last step: smallest and mean (docs/methods.md §3; NaN before the first step).
         eps_min => "eps_min",
         eps_mean => "eps_mean",
     }
@@ -81,7 +81,7 @@ data_schema::series_row!(
 data_schema::series_row!(
     /// One row of fractal_stats.csv (and of the checkpoint's
     /// `fractal_rows`): the population the calibration compares with the
-    /// study's (METHODS §2, [`crate::export::Population`]), at each
+    /// study's (docs/methods.md §2, [`crate::export::Population`]), at each
     /// statistics time of the growth, so a stop time can be chosen from one
     /// run. NaN where there is nothing to fit or average.
     FractalRow {

@@ -234,7 +234,7 @@ fn finish(cfg: &TurbConfig, sim: &TurbSim, out: &Path) -> Result<GrowSummary, St
     }
     write_text(&out.join("fractal.csv"), &table)?;
     let count = aggs.iter().filter(|a| a.n >= cfg.fit_min_size).count();
-    // METHODS §2 also asks for the fit over N ≥ 20, and the calibration
+    // The fit over N ≥ 20 is reported as well (docs/methods.md §2), and the calibration
     // (#17) for the mean coordination of the large agglomerates.
     let pop = Population::of(&aggs, r, cfg.fit_min_size);
     let (fit, fit20) = (pop.fit, pop.fit_20);

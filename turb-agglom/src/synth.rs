@@ -29,7 +29,7 @@
 //!
 //! # Closed loops: a prescribed mean coordination
 //! With `coordination = C > 2` the same hierarchy closes loops, so that the
-//! result has `round(C N / 2)` contacts instead of N − 1 (METHODS §2: the
+//! result has `round(C N / 2)` contacts instead of N − 1 (docs/methods.md §2: the
 //! study's grown agglomerates have C = 3.9):
 //! - a PCA step may place its monomer touching k = 1, 2 or 3 particles of
 //!   the cluster. For k = 2 the monomer lies on the circle of points at the

@@ -1,5 +1,5 @@
 //! Initial turbulence: a random solenoidal field with a prescribed
-//! spectrum shape (METHODS.md §2, spin-up).
+//! spectrum shape (docs/methods.md §2, spin-up).
 use crate::spectral::fft3::wavenumber;
 use crate::spectral::SpectralNs;
 

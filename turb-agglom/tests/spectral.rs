@@ -1,4 +1,4 @@
-//! Closed-form checks of the pseudo-spectral solver (METHODS.md §6).
+//! Closed-form checks of the pseudo-spectral solver (docs/methods.md §6).
 use turb_agglom::spectral::{stats, Dealias, NsParams, SpectralNs, Viscous, BOX};
 
 fn params(n: usize, nu: f64, dealias: Dealias, viscous: Viscous, dt: f64) -> NsParams {

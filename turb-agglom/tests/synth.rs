@@ -171,7 +171,7 @@ fn impossible_requests_fail_with_the_limit_named() {
 
 #[test]
 fn the_studys_three_agglomerates_with_its_df_and_coordination() {
-    // METHODS §2: d_f = 2.12 (its Figure 1), coordination 3.9, (N0, Rg0/d) of
+    // docs/methods.md §2: d_f = 2.12 (its Figure 1), coordination 3.9, (N0, Rg0/d) of
     // G1–G3; k_f ≈ 2.7 follows, too compact for a tree of single contacts.
     let m = Material::default();
     for (n, rg_d) in [(328usize, 4.81), (269, 4.40), (577, 6.17)] {

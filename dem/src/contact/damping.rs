@@ -1,4 +1,4 @@
-//! Tsuji-type normal damping (METHODS.md §1.1).
+//! Tsuji-type normal damping (docs/methods.md §1.1).
 //!
 //! `F_nd = −η_N (v_rel·n)`, `η_N = α (m* k_N)^(1/2)`, with the normal
 //! stiffness taken as the Hertzian tangent stiffness at the current contact

@@ -1,4 +1,4 @@
-//! JKR elastic-adhesive normal force and contact radius (METHODS.md §1.1).
+//! JKR elastic-adhesive normal force and contact radius (docs/methods.md §1.1).
 //!
 //! Constants: `F_c = 3πγR`, `a0 = (9πγR²/E*)^(1/3)`,
 //! `δ_c = a0²/(2·6^(1/3) R)`. The contact radius solves
@@ -24,12 +24,12 @@ pub const CBRT6: f64 = 1.817_120_592_832_139_6;
 /// The turning point s_t = 6^(−1/3) of the stable branch.
 const S_T: f64 = 1.0 / CBRT6;
 
-/// Effective modulus `1/E* = (1−σi²)/Ei + (1−σj²)/Ej` (METHODS.md §1.1).
+/// Effective modulus `1/E* = (1−σi²)/Ei + (1−σj²)/Ej` (docs/methods.md §1.1).
 pub fn effective_modulus(e_i: f64, sigma_i: f64, e_j: f64, sigma_j: f64) -> f64 {
     1.0 / ((1.0 - sigma_i * sigma_i) / e_i + (1.0 - sigma_j * sigma_j) / e_j)
 }
 
-/// Reduced radius `1/R = 1/ri + 1/rj` (METHODS.md §1.1).
+/// Reduced radius `1/R = 1/ri + 1/rj` (docs/methods.md §1.1).
 pub fn reduced_radius(r_i: f64, r_j: f64) -> f64 {
     r_i * r_j / (r_i + r_j)
 }

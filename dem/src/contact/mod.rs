@@ -1,5 +1,5 @@
 //! Contact model: a composition of small sub-models, each tested alone
-//! (the LAMMPS GRANULAR habit). METHODS.md §1.1–1.2.
+//! (the LAMMPS GRANULAR habit). docs/methods.md §1.1–1.2.
 //!
 //! Conventions for a pair (i, j): `dx = x_j − x_i` (minimal image),
 //! `n = dx/|dx|` points from i to j, overlap `δ = r_i + r_j − |dx|`.
@@ -23,7 +23,7 @@ pub use wall::Wall;
 /// The normal elastic-adhesive sub-model.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Normal {
-    /// JKR with the material's surface energy (METHODS §1.1).
+    /// JKR with the material's surface energy (docs/methods.md §1.1).
     Jkr,
     /// Hertz: JKR at γ = 0 (no adhesion, no necking, no rolling stiffness).
     Hertz,
@@ -142,7 +142,7 @@ impl ContactModel {
 
     /// Evaluate one pair and advance its history by `dt`.
     ///
-    /// Hysteresis (METHODS.md §1.1): a contact forms when `δ ≥ 0`, persists
+    /// Hysteresis (docs/methods.md §1.1): a contact forms when `δ ≥ 0`, persists
     /// while `δ > −δ_c`, and breaks (springs reset) when `δ ≤ −δ_c`.
     #[inline]
     pub fn interact(&self, pc: &PairConstants, st: &mut PairState, k: &PairKinematics, dt: f64) -> PairForce {
@@ -272,7 +272,7 @@ mod tests {
         let pc = m.pair_constants(r, r, mass, mass);
         let delta = pc.jkr.equilibrium_overlap();
         let (a, _) = pc.jkr.force(delta);
-        let k_r = 4.0 * pc.jkr.f_c * (a / pc.jkr.a0).powf(1.5); // METHODS.md §1.2, by hand
+        let k_r = 4.0 * pc.jkr.f_c * (a / pc.jkr.a0).powf(1.5); // docs/methods.md §1.2, by hand
         let xi_crit = m.material.theta_crit * pc.jkr.r;
         let w = 2.0; // Ω_i = w e_z, n = e_x: |v_L| = R w
         let kin = PairKinematics { dx: Vec3::new(2.0 * r - delta, 0.0, 0.0), v_i: Vec3::zeros(), v_j: Vec3::zeros(), w_i: Vec3::new(0.0, 0.0, w), w_j: Vec3::zeros() };

@@ -1,4 +1,4 @@
-//! Dominik–Tielens rolling resistance with a critical angle (METHODS.md §1.2).
+//! Dominik–Tielens rolling resistance with a critical angle (docs/methods.md §1.2).
 //!
 //! Rolling velocity `v_L = −R (Ωi − Ωj) × n` (R the reduced radius; exact for
 //! equal spheres), rolling displacement `ξ_R = ∫ v_L dt` kept in the contact

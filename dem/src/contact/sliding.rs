@@ -1,4 +1,4 @@
-//! Mindlin sliding spring with the Thornton friction cap (METHODS.md §1.2).
+//! Mindlin sliding spring with the Thornton friction cap (docs/methods.md §1.2).
 //!
 //! `F_s = −k_T ξ_s`, `k_T = 8 G* a`, with the effective shear modulus
 //! `1/G* = (2−σi)/Gi + (2−σj)/Gj`, `G = E/(2(1+σ))` (Marshall 2009), or

@@ -1,4 +1,4 @@
-//! Particle–wall contact (METHODS.md §4): elastic, damped, non-adhesive.
+//! Particle–wall contact (docs/methods.md §4): elastic, damped, non-adhesive.
 //!
 //! A plane wall `x_axis = position` bounds the particles on one side. A
 //! particle of radius `r` overlapping it by `δ = r − (distance of the

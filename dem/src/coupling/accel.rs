@@ -1,5 +1,5 @@
 //! The fluid acceleration `Du/Dt = ∂u/∂t + (u·∇)u` on the grid, for the
-//! pressure-gradient and added-mass forces (METHODS.md §1.4), the same for
+//! pressure-gradient and added-mass forces (docs/methods.md §1.4), the same for
 //! both stages.
 //!
 //! Each stage supplies `∂u/∂t` from its solver (stage 1: the spectral

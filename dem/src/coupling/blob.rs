@@ -1,5 +1,5 @@
 //! Conservative Gaussian blob coupling between particles and a
-//! [`UniformGrid`] (METHODS.md §3).
+//! [`UniformGrid`] (docs/methods.md §3).
 //!
 //! A particle quantity `Q_n` (the reaction force `−F_f,n`, or the particle
 //! volume for the concentration) is spread as
@@ -104,7 +104,7 @@ pub struct BlobSpreader {
 /// Δ²/R²)`. A weight `e^(−x)` `|d|` nodes from the base node is within
 /// `(4 + 8|d| + 4x)` units in the last place of its exponential (rounding
 /// `x` costs about `x` of them either way), which only changes round-off
-/// (METHODS §3's blob is unchanged; the stencils' exponentials were about
+/// (docs/methods.md §3's blob is unchanged; the stencils' exponentials were about
 /// 70 % of their time); for blobs narrower than Δ/4 (where `q` could
 /// overflow) every weight is its own exponential.
 #[derive(Clone, Debug, Default)]

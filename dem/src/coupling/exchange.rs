@@ -1,4 +1,4 @@
-//! The particle–fluid exchange of one fluid step (METHODS.md §3), the same
+//! The particle–fluid exchange of one fluid step (docs/methods.md §3), the same
 //! for both stages.
 //!
 //! Per fluid step Δt, on the grid the stage supplies (periodic or walled,
@@ -35,7 +35,7 @@ use rayon::prelude::*;
 pub const BLOW_UP_SPEED: f64 = 100.0;
 
 /// Floor of the void fraction handed to the drag law (the Di Felice factor
-/// `ε^(1−ζ)` diverges as ε → 0; METHODS §3 expects ε > 0.9, so the floor
+/// `ε^(1−ζ)` diverges as ε → 0; docs/methods.md §3 expects ε > 0.9, so the floor
 /// only guards against a degenerate grid).
 pub const MIN_VOID_FRACTION: f64 = 0.05;
 
@@ -298,7 +298,7 @@ fn particle_volumes(radius: &[f64], out: &mut Vec<f64>) {
     }
 }
 
-/// The void fraction `ε = 1 − c` at the particles (METHODS §3).
+/// The void fraction `ε = 1 − c` at the particles (docs/methods.md §3).
 #[derive(Clone, Copy, Debug, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct VoidFraction {
     pub min: f64,

@@ -1,5 +1,5 @@
 //! Particle–fluid coupling on a [`UniformGrid`](crate::grid::UniformGrid)
-//! (METHODS.md §3): the conservative Gaussian blob spreading and
+//! (docs/methods.md §3): the conservative Gaussian blob spreading and
 //! interpolation ([`blob`]), and the per-fluid-step exchange built on it
 //! ([`exchange`]), which both stages use unchanged, and the convective part
 //! of the fluid acceleration the secondary forces need ([`accel`]).

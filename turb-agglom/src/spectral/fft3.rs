@@ -1,4 +1,4 @@
-//! 3-D real-to-complex FFTs of an N³ periodic field (METHODS.md §2).
+//! 3-D real-to-complex FFTs of an N³ periodic field (docs/methods.md §2).
 //!
 //! Physical fields use the layout `(ix, iy, iz)` with z fastest; spectra
 //! the layout `(kz, ky, kx)` with kx fastest and `kz = 0..N/2` (the

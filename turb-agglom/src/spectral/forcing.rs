@@ -1,4 +1,4 @@
-//! Large-scale forcing at constant power (METHODS.md §2): the modes with
+//! Large-scale forcing at constant power (docs/methods.md §2): the modes with
 //! `0 < |k| ≤ k_f` get `f = c û` with `c = P/(2 E_f)`, `E_f` the energy in
 //! that band, so the forcing injects exactly the power `P` into the
 //! discrete field (linear forcing restricted to the low-wavenumber band).

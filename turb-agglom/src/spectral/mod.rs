@@ -1,4 +1,4 @@
-//! The pseudo-spectral turbulence solver of stage 1 (METHODS.md §2).
+//! The pseudo-spectral turbulence solver of stage 1 (docs/methods.md §2).
 pub mod fft3;
 pub mod forcing;
 pub mod ns;

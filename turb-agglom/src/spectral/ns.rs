@@ -1,5 +1,5 @@
 //! Pseudo-spectral Navier–Stokes in the periodic box [0, 2π)³
-//! (METHODS.md §2).
+//! (docs/methods.md §2).
 //!
 //! Rotational form `∂u/∂t = P[u × ω + f] − ν k² u` for the Fourier
 //! coefficients `û(k)` (`P` the projection onto divergence-free fields,
@@ -198,7 +198,7 @@ pub struct SpectralNs {
 }
 
 /// The time derivative of the velocity at the start of a step, for the
-/// particles' `Du/Dt` (METHODS §1.4): `(ûⁿ − ûⁿ⁻¹)/Δtₙ₋₁` from the last
+/// particles' `Du/Dt` (docs/methods.md §1.4): `(ûⁿ − ûⁿ⁻¹)/Δtₙ₋₁` from the last
 /// two steps' coefficients (backward, first order; zero at the first
 /// tracked step), formed while it is transformed onto the particles'
 /// shifted grid at the first stage, where the convective term `(u·∇)u` is
@@ -503,7 +503,7 @@ impl SpectralNs {
     }
 
     /// Δt of the step from the CFL maximum of its first stage (or the
-    /// fixed Δt); an error if the velocity is not finite (METHODS.md §2).
+    /// fixed Δt); an error if the velocity is not finite (docs/methods.md §2).
     fn cfl_dt(&self) -> Result<f64, String> {
         if let Some(c) = (0..3).find(|&c| !self.max_speed[c].is_finite()) {
             return Err(format!("velocity component {c} is not finite at step {}, t = {:.5}", self.step, self.time));
@@ -996,7 +996,7 @@ mod tests {
         }
     }
 
-    /// METHODS §1.4: the fluid acceleration stage 1 gives the particles, on
+    /// docs/methods.md §1.4: the fluid acceleration stage 1 gives the particles, on
     /// the phase-shifted grid, against the closed form of the decaying
     /// Taylor–Green vortex: second order in space (the convective term's
     /// centred differences), the time derivative from the last two steps.

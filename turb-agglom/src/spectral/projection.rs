@@ -1,4 +1,4 @@
-//! The projection onto divergence-free modes (METHODS.md §2):
+//! The projection onto divergence-free modes (docs/methods.md §2):
 //! `r ← r − k (k·r)/|k|²`, leaving the k = 0 mode untouched.
 use super::C64;
 

@@ -1,5 +1,5 @@
 //! The RK4 update of one Fourier mode with an exact integrating factor for
-//! viscosity (METHODS.md §2).
+//! viscosity (docs/methods.md §2).
 //!
 //! With `E = exp(−ν k² Δt/2)` (`e` below; 1 for explicit viscosity) and the
 //! stage right-hand sides `r_s` evaluated at the stage inputs, the classical

@@ -1,4 +1,4 @@
-//! Turbulence statistics of the spectral solver (METHODS.md §2).
+//! Turbulence statistics of the spectral solver (docs/methods.md §2).
 //!
 //! From the spectrum, with `E = Σ E(k)` and `ε = 2ν Σ k² E(k)` (= ν⟨ω·ω⟩):
 //! `u' = (2E/3)^½`, `λ = (15 ν u'²/ε)^½`, `Re_λ = u' λ/ν`,
