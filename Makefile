@@ -71,8 +71,8 @@ paraview-install:
 paraview-check: demo paraview-install
 	pvbatch scripts/check_xdmf.py $(CURDIR)/$(DEMO_OUT)/results/B.2/fields_t0012.000.xmf $(CURDIR)/$(DEMO_OUT)/results/B.2/particles_t0012.000.xmf
 
-# The full study at the study's resolution (stage 1: synthetic agglomerates
-# until turb-agglom run exists). Prints the expected wall time first.
+# The full study at the study's resolution on the shipped grown agglomerates
+# (configs/paper.json). Prints the expected wall time first.
 all: deps
 	$(CARGO) build --release -p pipeline
 	./target/release/pipeline estimate --config configs/paper.json --out $(STUDY_OUT)

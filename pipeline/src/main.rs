@@ -54,10 +54,12 @@ enum Cmd {
     },
     /// The embedded demo (synthetic G1, one pair collision, one single agglomerate at 32³)
     Demo {
+        /// Output folder.
         #[arg(long, default_value = "demo-out")]
         out: PathBuf,
-        #[arg(short = 'j', long, default_value_t = 1)]
-        jobs: usize,
+        /// Cases run side by side (default: one per available core; the demo has two).
+        #[arg(short = 'j', long)]
+        jobs: Option<usize>,
     },
     /// Stage 1 alone: the agglomerate files
     Stage1 {
@@ -207,7 +209,7 @@ fn main() -> ExitCode {
                 return fail(format!("{}: {e}", out.display()));
             }
             match Study::load(&cfg, Some(&out)) {
-                Ok(s) => whole(&s, jobs, false),
+                Ok(s) => whole(&s, jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())), false),
                 Err(e) => {
                     eprintln!("pipeline: {e}");
                     ExitCode::from(2)

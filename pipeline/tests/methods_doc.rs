@@ -40,7 +40,8 @@ fn every_cited_section_exists() {
         for (i, _) in flat.match_indices("methods.md §") {
             let n: String = flat[i + "methods.md §".len()..].chars().take_while(|c| c.is_ascii_digit() || *c == '.').collect();
             let n = n.trim_end_matches('.').to_string();
-            if !have.contains(&n) {
+            // (This file's own "methods.md §" patterns cite nothing.)
+            if !n.is_empty() && !have.contains(&n) {
                 missing.push(format!("{}: §{n}", f.display()));
             }
         }
@@ -169,4 +170,25 @@ fn the_material_table_gives_the_codes_defaults() {
     }
     assert_eq!(turb_agglom::config::TurbConfig::default().theta_crit, 0.01, "the grown agglomerates' θ_crit the table names");
     assert!(row("density_particle").contains(&format!("{}, {}", m.density_particle / m.density_fluid, m.density_fluid)));
+}
+
+#[test]
+fn every_relative_link_of_the_documentation_resolves() {
+    let mut broken = Vec::new();
+    let mut links = 0;
+    for page in tracked(&[".md"]) {
+        let text = std::fs::read_to_string(&page).unwrap_or_default();
+        for (i, _) in text.match_indices("](") {
+            let target: String = text[i + 2..].chars().take_while(|c| *c != ')' && *c != '#' && !c.is_whitespace()).collect();
+            if target.is_empty() || target.contains("://") || target.starts_with("mailto:") {
+                continue;
+            }
+            links += 1;
+            if !page.parent().unwrap().join(&target).exists() {
+                broken.push(format!("{}: {target}", page.display()));
+            }
+        }
+    }
+    assert!(links > 10, "only {links} links found");
+    assert!(broken.is_empty(), "links to nothing: {broken:#?}");
 }

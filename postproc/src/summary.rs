@@ -241,16 +241,8 @@ pub fn campaign_tables(summaries: &[CaseSummary], reference: &Reference) -> Stri
                 mark(at_first)
             );
         }
-        md += "\n| published outcome | cases | matched at t_end | matched at the first encounter |\n|---|---|---|---|\n";
-        let mut total = [0usize; 3];
-        for o in ["merger", "bounce", "fragmentation"] {
-            let of: Vec<&&CaseSummary> = pairs.iter().filter(|s| reference.pair_outcomes.get(&s.case).and_then(|(l, _)| outcome_of_letter(l)).map(|x| x.as_str()) == Some(o)).collect();
-            let end = of.iter().filter(|s| s.outcome.as_deref() == Some(o)).count();
-            let first = of.iter().filter(|s| s.first_encounter.as_ref().and_then(|e| e.outcome.as_deref()) == Some(o)).count();
-            md += &format!("| {o} | {} | {end} | {first} |\n", of.len());
-            total = [total[0] + of.len(), total[1] + end, total[2] + first];
-        }
-        md += &format!("| all | {} | {} | {} |\n", total[0], total[1], total[2]);
+        md += "\n";
+        md += &match_counts(&pairs, reference);
     }
     if !singles.is_empty() {
         md += "\n| case | agglomerate | Ad | fragments | sizes | lone | coordination (mean) | Rg osc. | c_agg osc. | f (labelled) | f / f_fluid | rigid fit | μ(coordination) | μ(slip) | μ(rotation) 0 → mean | broken / formed per time | at sliding / rolling yield | published |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
@@ -323,6 +315,47 @@ pub fn campaign_tables(summaries: &[CaseSummary], reference: &Reference) -> Stri
     md
 }
 
+/// The matches per published outcome of a campaign's pair cases, as a
+/// Markdown table.
+fn match_counts(pairs: &[&CaseSummary], reference: &Reference) -> String {
+    let mut md = String::from("| published outcome | cases | matched at t_end | matched at the first encounter |\n|---|---|---|---|\n");
+    let mut total = [0usize; 3];
+    for o in ["merger", "bounce", "fragmentation"] {
+        let of: Vec<&&CaseSummary> = pairs.iter().filter(|s| reference.pair_outcomes.get(&s.case).and_then(|(l, _)| outcome_of_letter(l)).map(|x| x.as_str()) == Some(o)).collect();
+        let end = of.iter().filter(|s| s.outcome.as_deref() == Some(o)).count();
+        let first = of.iter().filter(|s| s.first_encounter.as_ref().and_then(|e| e.outcome.as_deref()) == Some(o)).count();
+        md += &format!("| {o} | {} | {end} | {first} |\n", of.len());
+        total = [total[0] + of.len(), total[1] + end, total[2] + first];
+    }
+    md += &format!("| all | {} | {} | {} |\n", total[0], total[1], total[2]);
+    md
+}
+
+/// The short form of a campaign's tables (a README's): the match counts of
+/// its pair cases and one line per single case.
+pub fn campaign_counts(summaries: &[CaseSummary], reference: &Reference) -> String {
+    let pairs: Vec<&CaseSummary> = summaries.iter().filter(|s| s.kind == RunKind::Pair).collect();
+    let mut md = match_counts(&pairs, reference);
+    let mut grids: Vec<u32> = summaries.iter().map(|s| s.grid).collect();
+    grids.sort();
+    grids.dedup();
+    md += &format!("\n{} pair cases at {}³.", pairs.len(), grids.iter().map(|g| g.to_string()).collect::<Vec<_>>().join("³, "));
+    for s in summaries.iter().filter(|s| s.kind == RunKind::Single) {
+        let d = s.diagnostics.as_ref();
+        md += &format!(
+            " {} ({}, Ad {}): {} fragment{} ({}){}.",
+            s.case,
+            s.agglomerate,
+            s.ad,
+            s.sizes.len(),
+            if s.sizes.len() == 1 { "" } else { "s" },
+            sizes_text(&s.sizes, 4),
+            d.map(|d| format!(", Rg oscillation {:.1} %, coordination {:.2}{}", d.rg_oscillation_pct, d.coordination_mean, d.frequency.map(|f| format!(", f = {f:.4}")).unwrap_or_default())).unwrap_or_default()
+        );
+    }
+    md + "\n"
+}
+
 /// The mark that opens a generated block; its argument line names the
 /// summaries folder and the reference, relative to the repository root.
 pub const BEGIN: &str = "<!-- BEGIN generated: postproc summary-table ";
@@ -338,15 +371,16 @@ pub fn update_generated_blocks(text: &str, root: &Path) -> Result<String, PostEr
         let line_end = rest[at..].find('\n').map(|e| at + e + 1).ok_or_else(|| PostError::Input("a BEGIN mark without a line end".into()))?;
         let args = rest[at + BEGIN.len()..line_end].trim().trim_end_matches("-->").trim();
         let words: Vec<&str> = args.split_whitespace().collect();
-        let (dir, reference) = match words.as_slice() {
-            [dir, "--reference", r] => (*dir, *r),
-            _ => return Err(PostError::Input(format!("a generated block's mark must read `{BEGIN}DIR --reference FILE -->`, found `{}`", rest[at..line_end].trim()))),
+        let (dir, reference, short) = match words.as_slice() {
+            [dir, "--reference", r] => (*dir, *r, false),
+            [dir, "--reference", r, "--counts"] => (*dir, *r, true),
+            _ => return Err(PostError::Input(format!("a generated block's mark must read `{BEGIN}DIR --reference FILE [--counts] -->`, found `{}`", rest[at..line_end].trim()))),
         };
         let end = rest[line_end..].find(END).map(|e| line_end + e).ok_or_else(|| PostError::Input(format!("the block of {dir} has no `{END}`")))?;
         let summaries = read_campaign(&root.join(dir))?;
         let reference = Reference::read(&root.join(reference))?;
         out += &rest[..line_end];
-        out += &campaign_tables(&summaries, &reference);
+        out += &if short { campaign_counts(&summaries, &reference) } else { campaign_tables(&summaries, &reference) };
         out += END;
         rest = &rest[end + END.len()..];
     }

@@ -1,11 +1,10 @@
 //! Stage 2 of agglo: the wall-bounded shear-flow solver (docs/methods.md §4).
 //!
-//! Implemented so far: the flow solver — grid and operators
-//! ([`operators`]), FFTs in x and z ([`fft`]), exact projection and
-//! Helmholtz solvers ([`solvers`]), and the RK3 + Crank–Nicolson fractional
-//! step with the 10th-order convection and filter ([`flow`]).
-//! Not yet: four-way coupling with `dem`, single/pair runs, run files,
-//! checkpoints (issue 4).
+//! The flow solver: grid and operators ([`operators`]), FFTs in x and z
+//! ([`fft`]), the exact projection and Helmholtz solvers ([`solvers`]), the
+//! RK3 + Crank–Nicolson fractional step with the 10th-order convection and
+//! filter ([`flow`]); and the four-way coupled single and pair runs with
+//! their run files, checkpoints and callbacks ([`run`]).
 pub mod fft;
 pub mod flow;
 pub mod operators;
