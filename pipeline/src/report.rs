@@ -217,7 +217,7 @@ fn esc(s: &str) -> String {
 /// lists, code blocks, paragraphs) as a standalone HTML page.
 pub fn markdown_to_html(md: &str, title: &str) -> String {
     let mut h = format!(
-        "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{}</title><style>body{{font-family:sans-serif;max-width:1100px;margin:auto}}table{{border-collapse:collapse}}td,th{{border:1px solid #999;padding:2px 6px}}img{{max-width:100%}}</style></head><body>\n",
+        "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{}</title><style>body{{font-family:sans-serif;max-width:1250px;margin:auto}}div.t{{overflow-x:auto;max-width:100%}}table{{border-collapse:collapse}}td,th{{border:1px solid #999;padding:2px 6px;vertical-align:top;max-width:24em;overflow-wrap:break-word}}img{{max-width:100%}}</style></head><body>\n",
         esc(title)
     );
     let mut in_code = false;
@@ -234,7 +234,7 @@ pub fn markdown_to_html(md: &str, title: &str) -> String {
             continue;
         }
         if in_table && !line.starts_with('|') {
-            h += "</table>\n";
+            h += "</table></div>\n";
             in_table = false;
         }
         if in_list && !line.starts_with("- ") {
@@ -251,11 +251,12 @@ pub fn markdown_to_html(md: &str, title: &str) -> String {
             continue;
         } else if line.starts_with('|') {
             if !in_table {
-                h += "<table>\n";
+                h += "<div class=\"t\"><table>\n";
                 in_table = true;
             }
             let cells: Vec<&str> = line.trim_matches('|').split('|').map(str::trim).collect();
-            h += &format!("<tr>{}</tr>\n", cells.iter().map(|c| format!("<td>{}</td>", esc(c))).collect::<String>());
+            // Long column names may wrap at their underscores.
+            h += &format!("<tr>{}</tr>\n", cells.iter().map(|c| format!("<td>{}</td>", esc(c).replace('_', "_<wbr>"))).collect::<String>());
         } else if let Some(t) = line.strip_prefix("- ") {
             if !in_list {
                 h += "<ul>\n";
@@ -271,7 +272,7 @@ pub fn markdown_to_html(md: &str, title: &str) -> String {
         }
     }
     if in_table {
-        h += "</table>\n";
+        h += "</table></div>\n";
     }
     if in_list {
         h += "</ul>\n";
