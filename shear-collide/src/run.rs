@@ -339,6 +339,11 @@ pub struct Simulation {
     /// The live contacts at the last diagnostics row (for the contacts
     /// broken and formed since; kept in the checkpoint).
     contacts_at_last_row: Option<Vec<[u32; 2]>>,
+    /// Wall seconds spent in the fluid's own step (`FlowSolver::advance`)
+    /// since the run started; the rest of [`Simulation::step`] is the
+    /// particles' part (vorticity and Du/Dt at the particles, the exchange).
+    /// For benchmarks: `make bench` splits the step with it.
+    pub fluid_seconds: f64,
 }
 
 /// The callbacks of a run's time loop, each on its schedule
@@ -528,6 +533,7 @@ impl Simulation {
             record: RunFile { info, ..RunFile::default() },
             callbacks: Callbacks::new(&cfg),
             contacts_at_last_row: None,
+            fluid_seconds: 0.0,
             cfg,
             flow,
             dem,
@@ -602,7 +608,9 @@ impl Simulation {
             .map_err(|e| RunError::BlowUp(format!("step {step}, t = {time:.4}: {e}")))?;
         let [f0, f1, f2] = &mut self.flow.body_force;
         self.exchange.spread_reaction(self.fluid_model.density, [f0, f1, f2]);
+        let t0 = std::time::Instant::now();
         self.flow.advance();
+        self.fluid_seconds += t0.elapsed().as_secs_f64();
         Ok(())
     }
 
