@@ -115,8 +115,8 @@ pub struct TurbConfig {
     /// The secondary fluid forces (docs/methods.md §1.4; default: all four, as the study).
     #[serde(default)]
     pub forces: data_schema::SecondaryForces,
-    /// Growth duration after seeding. Default 17.5, calibrated (issue #17,
-    /// docs/stage1-calibration.md): at 128³ with θ_crit = 0.01 the fit
+    /// Growth duration after seeding. Default 17.5, calibrated
+    /// (docs/stage1-calibration.md): at 128³ with θ_crit = 0.01 the fit
     /// over N ≥ 2 gives d_f = 2.06 (study 2.12 ± 0.10) and the mean
     /// coordination over N ≥ 100 4.02 (3.9 ± 0.4) at that time, and the
     /// agglomerates exported for G1, G2, G3 lie 0.04, 0.06, 0.22 from the
