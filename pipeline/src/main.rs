@@ -333,14 +333,18 @@ fn main() -> ExitCode {
                     Ok(kinds) => {
                         let per_case = s.steps_per_case() as f64;
                         let mut total = 0.0;
-                        println!("measured at {}³ ({} probe steps each, this machine now):", s.config.stage2.grid, steps.max(2));
-                        for (kind, agg, n, sps) in &kinds {
-                            let h = sps * per_case * *n as f64 / 3600.0;
+                        let threads = rayon::current_num_threads();
+                        println!("measured at {}³ on {threads} thread(s) ({} probe steps each, this machine now):", s.config.stage2.grid, steps.max(2));
+                        for (kind, agg, n, (sps, setup)) in &kinds {
+                            let h = (sps * per_case + setup) * *n as f64 / 3600.0;
                             total += h;
                             let kind = kind.to_string();
-                            println!("  {kind:6} {agg}: {sps:.3} s per step, {n} case(s) × {} steps ≈ {h:.2} h", s.steps_per_case());
+                            println!("  {kind:6} {agg}: {sps:.3} s per step, set-up {setup:.0} s, {n} case(s) × {} steps ≈ {h:.2} h", s.steps_per_case());
                         }
-                        println!("{} cases ≈ {total:.2} h one case at a time (with -j N on N free cores, about 1/N of it)", s.cases.len());
+                        println!(
+                            "{} cases ≈ {total:.2} h, one case at a time on these {threads} thread(s) (cases run side by side with -j share the same threads; on a cluster, an array task per case divides it by the tasks running at once)",
+                            s.cases.len()
+                        );
                         ExitCode::SUCCESS
                     }
                     Err(e) => fail(e),

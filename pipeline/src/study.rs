@@ -509,7 +509,10 @@ pub fn progress_line(id: &str, t: f64, t0: f64, t_end: f64, wall: f64) -> String
 /// Measure the seconds per step of this machine for the study's grid: a
 /// short run of case `c` (`steps` steps after one warm-up step), each step
 /// with the run's blow-up check.
-pub fn probe_step_time(study: &Study, c: &Case, steps: u64) -> Result<f64, String> {
+/// The wall time of one step of case `c` on the current thread pool, and
+/// of its set-up (reading the agglomerate and preparing its contacts, the
+/// relaxation before t = 0 included), from a probe run of `steps` steps.
+pub fn probe_step_time(study: &Study, c: &Case, steps: u64) -> Result<(f64, f64), String> {
     let tmp = std::env::temp_dir().join(format!("agglo-probe-{}-{}", std::process::id(), c.id));
     let mut cfg = run_config(study, c);
     cfg.out = tmp.clone();
@@ -517,23 +520,25 @@ pub fn probe_step_time(study: &Study, c: &Case, steps: u64) -> Result<f64, Strin
     cfg.field_times = vec![];
     std::fs::create_dir_all(&tmp).map_err(|e| e.to_string())?;
     let result = (|| {
+        let t_setup = Instant::now();
         let mut sim = Simulation::new(cfg).map_err(|e| e.to_string())?;
+        let setup = t_setup.elapsed().as_secs_f64();
         let step = |sim: &mut Simulation| sim.step().and_then(|()| sim.check()).map_err(|e| e.to_string());
         step(&mut sim)?; // warm-up
         let t0 = Instant::now();
         for _ in 1..steps {
             step(&mut sim)?;
         }
-        Ok(t0.elapsed().as_secs_f64() / (steps - 1).max(1) as f64)
+        Ok((t0.elapsed().as_secs_f64() / (steps - 1).max(1) as f64, setup))
     })();
     let _ = std::fs::remove_dir_all(&tmp);
     result
 }
 
-/// The step time of each kind of case the study has: one probe per
-/// (single or pair, agglomerate), with the number of cases of that kind;
-/// in the order of the case table.
-pub fn probe_step_times(study: &Study, steps: u64) -> Result<Vec<(Kind, String, usize, f64)>, String> {
+/// The step and set-up times of each kind of case the study has: one probe
+/// per (single or pair, agglomerate), with the number of cases of that
+/// kind; in the order of the case table.
+pub fn probe_step_times(study: &Study, steps: u64) -> Result<Vec<(Kind, String, usize, (f64, f64))>, String> {
     // The first case of each kind, and how many cases it stands for.
     let mut kinds: Vec<(&Case, usize)> = Vec::new();
     for c in &study.cases {

@@ -552,5 +552,6 @@ fn estimate_probes_each_kind_of_case() {
     let pair = t.lines().find(|l| l.trim_start().starts_with("pair   G1: ")).unwrap_or_else(|| panic!("{t}"));
     assert!(single.contains("1 case(s) × 200 steps") && pair.contains("1 case(s) × 200 steps"), "{t}");
     assert!(rate(single).unwrap() > 0.0 && rate(pair).unwrap() > 0.0, "{t}");
-    assert!(t.contains("2 cases ≈ "), "{t}");
+    assert!(single.contains("set-up ") && pair.contains("set-up "), "the set-up (relaxation) is part of the estimate: {t}");
+    assert!(t.contains("2 cases ≈ ") && t.contains("one case at a time on these"), "{t}");
 }
