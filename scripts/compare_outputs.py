@@ -10,7 +10,9 @@ HDF5 files: every group, dataset and attribute must be present in both and
 equal bit for bit, except the `version` attribute (the build) and strings
 that differ only by the two directories' paths. Other files: equal after
 replacing each tree's path by a placeholder, except `timing.json` and the
-reports (`report.md`, `report.html`: wall times and dates), which are skipped.
+reports (`report.md`, `report.html`: wall times and dates), which are skipped;
+case summaries (`summaries/*.json`) are compared without their `revision`
+(the build) and `config_digest` (a digest of the recorded paths).
 Prints each difference (for float datasets also the largest difference
 relative to the largest value, to tell round-off from a change); exit
 status 0 when there is none, 1 otherwise, 2 on bad arguments. Needs h5py and numpy (`pip install h5py numpy`).
@@ -80,6 +82,20 @@ def compare_h5(pa, pb, old, new):
     return diffs
 
 
+def compare_summaries(pa, pb, old, new):
+    import json
+
+    def load(path, root):
+        with open(path) as f:
+            v = json.loads(f.read().replace(root, "@"))
+        for key in ("revision", "config_digest"):
+            v.pop(key, None)
+        return v
+
+    a, b = load(pa, old), load(pb, new)
+    return [] if a == b else [f"summary differs in {sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))}"]
+
+
 def main(argv):
     if len(argv) == 2 and argv[1] in ("-h", "--help"):
         print(__doc__.strip())
@@ -102,6 +118,8 @@ def main(argv):
         compared += 1
         if rel.endswith(".h5"):
             diffs = compare_h5(pa, pb, old, new)
+        elif rel.endswith(".json") and os.path.basename(os.path.dirname(rel)) == "summaries":
+            diffs = compare_summaries(pa, pb, old, new)
         else:
             with open(pa, "rb") as a, open(pb, "rb") as b:
                 da, db = a.read(), b.read()
