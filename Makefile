@@ -30,6 +30,9 @@ build: deps
 
 test: deps
 	$(CARGO) test --workspace
+	# The benches and examples are not built by cargo test; compile them so a
+	# change that breaks one fails here, not at the next make bench.
+	$(CARGO) build --workspace --benches --examples
 	$(MAKE) smoke
 
 # The whole pipeline on small agglomerates at 24³ (about a minute), from scratch.
