@@ -23,12 +23,22 @@ pub fn markdown() -> String {
     let defs = schema.get("$defs").and_then(Value::as_object).unwrap_or(&empty);
     let mut out = String::new();
     out.push_str(HEADER);
-    // The root, then every definition in the order the fields reach it.
-    let mut queue: VecDeque<(String, String, &Value)> = VecDeque::from([("StudyConfig".to_string(), "the study config (top level)".to_string(), &schema)]);
+    // The root, then every definition in the order the fields reach it,
+    // each with the dotted path that first reaches it ("" for the root).
+    let mut queue: VecDeque<(String, String, &Value)> = VecDeque::from([("StudyConfig".to_string(), String::new(), &schema)]);
     let mut seen = BTreeSet::from(["StudyConfig".to_string()]);
-    while let Some((name, used_at, s)) = queue.pop_front() {
+    while let Some((name, path, s)) = queue.pop_front() {
+        let mut reach = |of: &Value, at: &str| {
+            for r in refs(of) {
+                if let Some(def) = defs.get(&r) {
+                    if seen.insert(r.clone()) {
+                        queue.push_back((r, at.to_string(), def));
+                    }
+                }
+            }
+        };
         out.push_str(&format!("\n## {name}\n\n"));
-        out.push_str(&format!("Used at: {used_at}.\n\n"));
+        out.push_str(&format!("Used at: {}.\n\n", if path.is_empty() { "the study config (top level)".to_string() } else { format!("`{path}`") }));
         if let Some(d) = s.get("description").and_then(Value::as_str) {
             out.push_str(&format!("{}\n\n", one_line(d)));
         }
@@ -36,14 +46,7 @@ pub fn markdown() -> String {
             let required: BTreeSet<&str> = s.get("required").and_then(Value::as_array).map(|r| r.iter().filter_map(Value::as_str).collect()).unwrap_or_default();
             out.push_str("| field | type | unit | default | valid range | meaning |\n|---|---|---|---|---|---|\n");
             for (field, p) in props {
-                let path = if name == "StudyConfig" { field.clone() } else { format!("{}.{field}", used_at_path(&used_at)) };
-                for r in refs(p) {
-                    if seen.insert(r.clone()) {
-                        if let Some(def) = defs.get(&r) {
-                            queue.push_back((r.clone(), format!("`{path}`"), def));
-                        }
-                    }
-                }
+                reach(p, &if path.is_empty() { field.clone() } else { format!("{path}.{field}") });
                 let default = match p.get("default") {
                     Some(Value::Object(_)) if p.get("$ref").is_some() => "each field's own".into(),
                     Some(v) => format!("`{}`", cell(&v.to_string())),
@@ -57,13 +60,7 @@ pub fn markdown() -> String {
             }
         } else {
             out.push_str(&variants(s));
-            for r in refs(s) {
-                if seen.insert(r.clone()) {
-                    if let Some(def) = defs.get(&r) {
-                        queue.push_back((r.clone(), format!("`{}`", used_at_path(&used_at)), def));
-                    }
-                }
-            }
+            reach(s, &path);
         }
     }
     out
@@ -104,11 +101,6 @@ velocities in units of the wall speed, fluid density 1; stage 1 uses its
 own 2π box. \"none\" as a default means the value comes from elsewhere, as
 the field's meaning says (usually the agglomerate file's material).
 ";
-
-/// The dotted path of a section from its "Used at" text.
-fn used_at_path(used_at: &str) -> String {
-    used_at.trim_matches('`').to_string()
-}
 
 /// Definitions a schema refers to, in order.
 fn refs(s: &Value) -> Vec<String> {

@@ -237,15 +237,12 @@ pub fn record_differences(study: &Study, c: &Case, rec: &data_schema::RunConfigR
     if let Some(y) = young {
         check("E", rec.young.to_string(), y.to_string());
     }
-    // Runs written before θ_crit was recorded rolled at the file's.
-    if let Some(t) = cfg.theta_crit.or(file.as_ref().map(|f| f.material.theta_crit)) {
-        let ran = rec.theta_crit.or(file.as_ref().map(|f| f.material.theta_crit));
-        check("θ_crit", ran.map_or("the agglomerate file's".into(), |r| r.to_string()), t.to_string());
-    }
-    // Likewise μ_f.
-    if let Some(mu) = cfg.friction.or(file.as_ref().map(|f| f.material.friction)) {
-        let ran = rec.friction.or(file.as_ref().map(|f| f.material.friction));
-        check("μ_f", ran.map_or("the agglomerate file's".into(), |r| r.to_string()), mu.to_string());
+    // Runs written before θ_crit or μ_f was recorded ran at the file's.
+    let material = file.as_ref().map(|f| f.material);
+    for (what, now, ran, of_file) in [("θ_crit", cfg.theta_crit, rec.theta_crit, material.map(|m| m.theta_crit)), ("μ_f", cfg.friction, rec.friction, material.map(|m| m.friction))] {
+        if let Some(v) = now.or(of_file) {
+            check(what, ran.or(of_file).map_or("the agglomerate file's".into(), |r| r.to_string()), v.to_string());
+        }
     }
     check("sliding stiffness", rec.sliding_stiffness.label().into(), cfg.sliding_stiffness.label().into());
     check("blob radius", rec.blob_radius.to_string(), cfg.blob_radius_dx().to_string());

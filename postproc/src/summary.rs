@@ -302,17 +302,22 @@ pub fn campaign_tables(summaries: &[CaseSummary], reference: &Reference) -> Stri
     let mut states: Vec<String> = summaries.iter().map(|s| s.config.get("initial_state").map(|v| v.to_string()).unwrap_or_else(|| "not recorded".into())).collect();
     states.sort();
     states.dedup();
-    let mut grids: Vec<u32> = summaries.iter().map(|s| s.grid).collect();
-    grids.sort();
-    grids.dedup();
     md += &format!(
-        "\n{} cases; grid {}³; initial state {}; built by {}.\n",
+        "\n{} cases; grid {}; initial state {}; built by {}.\n",
         summaries.len(),
-        grids.iter().map(|g| g.to_string()).collect::<Vec<_>>().join("³, "),
+        grids_text(summaries),
         states.join(", "),
         builds.join(", ")
     );
     md
+}
+
+/// The grids a campaign's summaries ran at, e.g. "64³" or "64³, 128³".
+fn grids_text(summaries: &[CaseSummary]) -> String {
+    let mut grids: Vec<u32> = summaries.iter().map(|s| s.grid).collect();
+    grids.sort();
+    grids.dedup();
+    grids.iter().map(|g| format!("{g}³")).collect::<Vec<_>>().join(", ")
 }
 
 /// The matches per published outcome of a campaign's pair cases, as a
@@ -336,10 +341,7 @@ fn match_counts(pairs: &[&CaseSummary], reference: &Reference) -> String {
 pub fn campaign_counts(summaries: &[CaseSummary], reference: &Reference) -> String {
     let pairs: Vec<&CaseSummary> = summaries.iter().filter(|s| s.kind == RunKind::Pair).collect();
     let mut md = match_counts(&pairs, reference);
-    let mut grids: Vec<u32> = summaries.iter().map(|s| s.grid).collect();
-    grids.sort();
-    grids.dedup();
-    md += &format!("\n{} pair cases at {}³.", pairs.len(), grids.iter().map(|g| g.to_string()).collect::<Vec<_>>().join("³, "));
+    md += &format!("\n{} pair cases at {}.", pairs.len(), grids_text(summaries));
     for s in summaries.iter().filter(|s| s.kind == RunKind::Single) {
         let d = s.diagnostics.as_ref();
         md += &format!(

@@ -69,14 +69,7 @@ fn main() {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
             pool.install(|| {
                 let g = ShearGrid::cube(n).unwrap();
-                let mut s = FlowSolver::new(g, FlowParams::study());
-                s.set_couette();
-                // A perturbation so the convective term is not trivially zero.
-                for k in 0..g.len() {
-                    s.u[1][k] += 1e-3 * ((k % 97) as f64 / 97.0 - 0.5);
-                }
-                s.apply_wall_values();
-                s.advance();
+                let mut s = FlowSolver::perturbed_couette(g);
                 let steps = steps_override.unwrap_or(if n >= 128 { 4 } else { 10 });
                 let bw = copy_bandwidth();
                 let t0 = Instant::now();

@@ -127,6 +127,20 @@ impl FlowSolver {
         s
     }
 
+    /// The state the throughput bench and the profiling example time: the
+    /// Couette flow on `g` at the study's parameters with v perturbed by up
+    /// to 5e-4 (so the convective term is not zero), after one step.
+    pub fn perturbed_couette(g: ShearGrid) -> Self {
+        let mut s = Self::new(g, FlowParams::study());
+        s.set_couette();
+        for k in 0..g.len() {
+            s.u[1][k] += 1e-3 * ((k % 97) as f64 / 97.0 - 0.5);
+        }
+        s.apply_wall_values();
+        s.advance();
+        s
+    }
+
     /// Set the linear Couette profile `u = S y` (the study's initial state).
     pub fn set_couette(&mut self) {
         let g = self.g;

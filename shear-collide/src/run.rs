@@ -838,16 +838,13 @@ impl Simulation {
         let run_path = sim.cfg.out.join("run.h5");
         let recorded = RunConfigRecord::parse(&run_path, &run.info.config).map_err(|e| RunError::Input(e.to_string()))?;
         let this = RunConfigRecord::parse(&run_path, &sim.record.info.config).expect("written by this build");
-        // A checkpoint written before θ_crit was recorded rolled at the
+        // A checkpoint written before θ_crit or μ_f was recorded ran at the
         // agglomerate file's, which is this run's when it sets none.
-        let recorded = match (recorded.theta_crit, sim.cfg.theta_crit) {
-            (None, None) => RunConfigRecord { theta_crit: this.theta_crit, ..recorded },
-            _ => recorded,
-        };
-        // Likewise μ_f, recorded since the friction override.
-        let recorded = match (recorded.friction, sim.cfg.friction) {
-            (None, None) => RunConfigRecord { friction: this.friction, ..recorded },
-            _ => recorded,
+        let of_file = |recorded: Option<f64>, set: Option<f64>, this: Option<f64>| recorded.or(this.filter(|_| set.is_none()));
+        let recorded = RunConfigRecord {
+            theta_crit: of_file(recorded.theta_crit, sim.cfg.theta_crit, this.theta_crit),
+            friction: of_file(recorded.friction, sim.cfg.friction, this.friction),
+            ..recorded
         };
         if recorded != this || run.info.case != sim.record.info.case || run.info.kind != sim.record.info.kind {
             return Err(RunError::Input(format!(
