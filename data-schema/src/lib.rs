@@ -18,6 +18,7 @@ pub mod initial_state;
 pub mod lock;
 pub mod material;
 pub mod run;
+pub mod sampling;
 pub mod stop;
 pub mod xdmf;
 
@@ -29,4 +30,5 @@ pub use error::SchemaError;
 pub use forces::SecondaryForces;
 pub use initial_state::InitialState;
 pub use material::{Material, SlidingStiffness};
+pub use sampling::FluidSampling;
 pub use run::{AgglomerateRow, ContactRow, GlobalRow, PairRow, ParticleSnapshot, RunConfigRecord, RunFile, RunInfo, RunKind};

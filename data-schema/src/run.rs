@@ -204,6 +204,10 @@ pub struct RunConfigRecord {
     /// used `8G*a`, the default).
     #[serde(default)]
     pub sliding_stiffness: crate::SlidingStiffness,
+    /// How the fluid was sampled at the particles (runs written before it
+    /// was recorded used the blob weights, the default).
+    #[serde(default)]
+    pub sampling: crate::FluidSampling,
     /// Blob radius of the coupling in units of Δx (runs written before it
     /// was recorded used Δx).
     #[serde(default = "unit")]
@@ -467,7 +471,7 @@ mod tests {
 
     #[test]
     fn recorded_configs_compare_as_values_whatever_their_formatting() {
-        let r = RunConfigRecord { agglomerate: "a/G1.h5".into(), ad: 133.0, da_over_rg0: 0.0, x0: 0.12075036270884143, grid: 24, t_end: 6.0, young: 200000.0, theta_crit: None, friction: None, sliding_stiffness: crate::SlidingStiffness::EffectiveShearModulus, blob_radius: 1.0, secondary_forces: crate::SecondaryForces::NONE, relaxed: false, initial_state_recorded: None, rg0_over_d: None, agglomerate_digest: None };
+        let r = RunConfigRecord { agglomerate: "a/G1.h5".into(), ad: 133.0, da_over_rg0: 0.0, x0: 0.12075036270884143, grid: 24, t_end: 6.0, young: 200000.0, theta_crit: None, friction: None, sliding_stiffness: crate::SlidingStiffness::EffectiveShearModulus, sampling: crate::FluidSampling::Blob, blob_radius: 1.0, secondary_forces: crate::SecondaryForces::NONE, relaxed: false, initial_state_recorded: None, rg0_over_d: None, agglomerate_digest: None };
         let p = Path::new("run.h5");
         assert_eq!(RunConfigRecord::parse(p, &r.to_json()).unwrap(), r);
         // As written by builds before the serde record (format! with spaces, integers without ".0").

@@ -212,6 +212,12 @@ pub struct Stage2 {
     /// shear modulus, as the study prints it; 3.5 times stiffer at σ = 0.25).
     #[serde(default)]
     pub sliding_stiffness: data_schema::SlidingStiffness,
+    /// How the fluid velocity, vorticity and acceleration are sampled at
+    /// the particles: "blob" (averaged with the normalised blob weights,
+    /// the default) or "centroid" (interpolated trilinearly at the particle
+    /// centre, the study's wording); docs/methods.md §3.
+    #[serde(default)]
+    pub sampling: data_schema::FluidSampling,
 }
 
 /// Which Rg0 sets γ from a case's Ad (`stage2.ad_rg0`).

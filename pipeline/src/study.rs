@@ -245,6 +245,7 @@ pub fn record_differences(study: &Study, c: &Case, rec: &data_schema::RunConfigR
         }
     }
     check("sliding stiffness", rec.sliding_stiffness.label().into(), cfg.sliding_stiffness.label().into());
+    check("fluid sampling", rec.sampling.label().into(), cfg.sampling.label().into());
     check("blob radius", rec.blob_radius.to_string(), cfg.blob_radius_dx().to_string());
     check("fluid forces", format!("{:?}", rec.secondary_forces), format!("{:?}", cfg.forces));
     check("initial state", rec.initial_state().label(), cfg.initial_state.label());
@@ -316,6 +317,7 @@ pub fn run_config(study: &Study, c: &Case) -> RunConfig {
         theta_crit: s2.theta_crit,
         friction: s2.friction,
         sliding_stiffness: s2.sliding_stiffness,
+        sampling: s2.sampling,
         blob_radius: s2.blob_radius,
         forces: s2.forces,
         initial_state: s2.initial_state,

@@ -83,6 +83,7 @@ fn config_errors_exit_2_before_any_work_and_name_the_field() {
         ("theta_crit", serde_json::json!({"stage2": {"theta_crit": 2.0}}), "stage2.theta_crit: expected an angle in (0, π/2) rad, found 2"),
         ("friction", serde_json::json!({"stage2": {"friction": -0.1}}), "stage2.friction: expected a number ≥ 0, found -0.1"),
         ("sliding_stiffness", serde_json::json!({"stage2": {"sliding_stiffness": "8Gb"}}), "unknown variant `8Gb`"),
+        ("sampling", serde_json::json!({"stage2": {"sampling": "nearest"}}), "unknown variant `nearest`"),
     ];
     for (what, patch, expect) in bad {
         let mut v = tiny(1.0, 100);

@@ -203,6 +203,7 @@ fn run_outputs() -> (PathBuf, PathBuf) {
         theta_crit: None,
         friction: None,
         sliding_stiffness: Default::default(),
+        sampling: Default::default(),
         blob_radius: Some(1.0),
         forces: Default::default(),
         initial_state: data_schema::InitialState::AsGrown,

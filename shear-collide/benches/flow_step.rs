@@ -123,6 +123,7 @@ fn main() {
                         theta_crit: None,
                         friction: None,
                         sliding_stiffness: Default::default(),
+                        sampling: Default::default(),
                         blob_radius,
                         forces,
                         // The contacts as the file holds them: the relaxation

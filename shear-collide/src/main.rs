@@ -100,6 +100,9 @@ struct Common {
     /// Sliding spring stiffness: 8G*a (Marshall's effective shear modulus, the default) or 8Ga (the particles' own shear modulus, as the study prints it).
     #[arg(long, default_value = "8G*a", value_parser = parse_sliding_stiffness)]
     sliding_stiffness: data_schema::SlidingStiffness,
+    /// How u, ω and Du/Dt are sampled at the particles (docs/methods.md §3): blob (the normalised blob weights, the default) or centroid (trilinear at the particle centre).
+    #[arg(long, default_value = "blob", value_parser = parse_sampling)]
+    sampling: data_schema::FluidSampling,
     /// Blob radius of the particle–fluid coupling, in units of Δx (docs/methods.md §3; default: 6 at 128³, the same length on other grids, so ε > 0.9 at the study's agglomerates).
     #[arg(long)]
     blob_radius: Option<f64>,
@@ -140,6 +143,10 @@ struct Common {
 
 fn parse_sliding_stiffness(s: &str) -> Result<data_schema::SlidingStiffness, String> {
     serde_json::from_value(serde_json::Value::String(s.into())).map_err(|_| format!("expected 8G*a or 8Ga, found {s}"))
+}
+
+fn parse_sampling(s: &str) -> Result<data_schema::FluidSampling, String> {
+    serde_json::from_value(serde_json::Value::String(s.into())).map_err(|_| format!("expected blob or centroid, found {s}"))
 }
 
 /// Run options that are not part of the physics configuration.
@@ -183,6 +190,7 @@ fn config(c: Common, kind: Kind, da: f64, x0: Option<f64>, x0_offset: Option<f64
         theta_crit: c.theta_crit,
         friction: c.friction,
         sliding_stiffness: c.sliding_stiffness,
+        sampling: c.sampling,
         blob_radius: c.blob_radius,
         forces: c.forces,
         initial_state: c.initial_state,

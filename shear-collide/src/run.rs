@@ -180,6 +180,11 @@ pub struct RunConfig {
     /// printed `8Ga` (docs/methods.md, "Sliding").
     #[serde(default)]
     pub sliding_stiffness: data_schema::SlidingStiffness,
+    /// How u, ω and Du/Dt are sampled at the particles: the blob weights
+    /// (default) or trilinear at the centre (docs/methods.md §3, "Sampling
+    /// the fluid at a particle").
+    #[serde(default)]
+    pub sampling: data_schema::FluidSampling,
     /// Blob radius of the coupling in units of Δx (docs/methods.md §3); None:
     /// [`defaults::blob_radius`] of the grid ([`RunConfig::blob_radius_dx`]).
     #[serde(default)]
@@ -476,7 +481,7 @@ impl Simulation {
         }
         let blob_radius = cfg.blob_radius_dx();
         check_blob_radius(&g, blob_radius)?;
-        let exchange = Exchange::new(g.uniform_grid(), blob_radius * g.hx, dem.len(), collision_dt);
+        let exchange = Exchange::new(g.uniform_grid(), blob_radius * g.hx, dem.len(), collision_dt).with_sampling(cfg.sampling);
         let mut flow = FlowSolver::new(g, cfg.flow);
         flow.set_couette();
         let info = RunInfo {
@@ -493,6 +498,7 @@ impl Simulation {
                 theta_crit: Some(material.theta_crit),
                 friction: Some(material.friction),
                 sliding_stiffness: cfg.sliding_stiffness,
+                sampling: cfg.sampling,
                 blob_radius,
                 secondary_forces: cfg.forces,
                 relaxed: cfg.initial_state == data_schema::InitialState::RelaxedAtCase,

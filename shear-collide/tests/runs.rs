@@ -57,6 +57,7 @@ fn config(kind: Kind, agg: PathBuf, out: PathBuf, t_end: f64) -> RunConfig {
         theta_crit: None,
         friction: None,
         sliding_stiffness: Default::default(),
+        sampling: Default::default(),
         blob_radius: None,
         forces: Default::default(),
         // The old default, which these tests were written for; the
@@ -190,9 +191,10 @@ fn resume_after_an_interruption_is_bitwise_identical() {
     b.write_checkpoint().unwrap();
     drop(b);
     // The same checkpoint as written by a build that recorded neither θ_crit
-    // nor μ_f nor the sliding stiffness (a copy whose run file's record
-    // lacks them): it rolled and slid at the file's, with 8G*a, so it
-    // resumes without an override and not with one.
+    // nor μ_f nor the sliding stiffness nor the fluid sampling (a copy
+    // whose run file's record lacks them): it rolled and slid at the
+    // file's, with 8G*a, and sampled with the blob, so it resumes without
+    // an override and not with one.
     let dir_c = tmp("resume-c");
     for f in ["run.h5", "checkpoint.h5"] {
         std::fs::copy(dir_b.join(f), dir_c.join(f)).unwrap();
@@ -204,13 +206,14 @@ fn resume_after_an_interruption_is_bitwise_identical() {
     assert_eq!(rec.friction, Some(Material::default().friction), "the file's μ_f is recorded");
     rec.theta_crit = None;
     rec.friction = None;
-    old.info.config = rec.to_json().replace(",\"theta_crit\":null", "").replace(",\"friction\":null", "").replace(",\"sliding_stiffness\":\"8G*a\"", "");
-    assert!(!old.info.config.contains("theta_crit") && !old.info.config.contains("friction") && !old.info.config.contains("sliding"), "{}", old.info.config);
+    old.info.config = rec.to_json().replace(",\"theta_crit\":null", "").replace(",\"friction\":null", "").replace(",\"sliding_stiffness\":\"8G*a\"", "").replace(",\"sampling\":\"blob\"", "");
+    assert!(!old.info.config.contains("theta_crit") && !old.info.config.contains("friction") && !old.info.config.contains("sliding") && !old.info.config.contains("sampling"), "{}", old.info.config);
     old.write(&run_c).unwrap();
     let cfg_c = RunConfig { out: dir_c.clone(), ..cfg_b.clone() };
     assert!(Simulation::resume(RunConfig { theta_crit: Some(0.02), ..cfg_c.clone() }).is_err(), "another θ_crit refuses");
     assert!(Simulation::resume(RunConfig { friction: Some(0.1), ..cfg_c.clone() }).is_err(), "another μ_f refuses");
     assert!(Simulation::resume(RunConfig { sliding_stiffness: data_schema::SlidingStiffness::ShearModulus, ..cfg_c.clone() }).is_err(), "another sliding stiffness refuses");
+    assert!(Simulation::resume(RunConfig { sampling: data_schema::FluidSampling::Centroid, ..cfg_c.clone() }).is_err(), "another fluid sampling refuses");
     let mut c = Simulation::resume(cfg_c).unwrap();
     c.run(0, |_| {}).unwrap();
     let mut b = Simulation::resume(cfg_b).unwrap();

@@ -8,7 +8,9 @@
 //! 3. `u`, `ω`, `c` and, when the stage gives it (the pressure-gradient and
 //!    added-mass forces need it), the fluid acceleration `Du/Dt`
 //!    interpolated at each particle in one pass, and the void fraction
-//!    `ε = max(1 − c, MIN_VOID_FRACTION)`;
+//!    `ε = max(1 − c, MIN_VOID_FRACTION)`; with [`FluidSampling::Centroid`]
+//!    `u`, `ω` and `Du/Dt` are instead interpolated trilinearly at the
+//!    particle centres ([`super::trilinear`]) and only `c` with the blob;
 //! 4. the DEM advanced over Δt in `⌈Δt/Δt_c⌉` collision sub-steps with the
 //!    fluid forces held ([`DemSystem::advance`]), which returns the impulse
 //!    `J` the fluid gave each particle;
@@ -22,6 +24,8 @@
 //! the collision sub-step and its grid; every other number of the exchange
 //! is a constant of this module.
 use super::blob::{BlobSpreader, PlaneRows};
+use super::trilinear::TrilinearSampler;
+use data_schema::FluidSampling;
 use crate::contact::ContactModel;
 use crate::fluid_force::{FluidForceModel, FluidSample};
 use crate::grid::UniformGrid;
@@ -113,6 +117,8 @@ pub struct Exchange {
     conc_at: Vec<f64>,
     /// Its particle volumes and concentrations at the particles.
     at_scratch: [Vec<f64>; 2],
+    sampling: FluidSampling,
+    trilinear: TrilinearSampler,
 }
 
 impl Exchange {
@@ -135,7 +141,21 @@ impl Exchange {
             conc: crate::mem::field_vec(grid.len(), 0.0),
             conc_at: Vec::new(),
             at_scratch: [Vec::new(), Vec::new()],
+            sampling: FluidSampling::Blob,
+            trilinear: TrilinearSampler::default(),
         }
+    }
+
+    /// The same exchange sampling `u`, `ω` and `Du/Dt` at the particles by
+    /// `sampling` (default: the blob weights).
+    pub fn with_sampling(mut self, sampling: FluidSampling) -> Self {
+        self.sampling = sampling;
+        self
+    }
+
+    /// How the fluid is sampled at the particles.
+    pub fn sampling(&self) -> FluidSampling {
+        self.sampling
     }
 
     /// The collision sub-step of `model` for its particles at the stage's
@@ -188,9 +208,18 @@ impl Exchange {
         let t_c = std::time::Instant::now();
         {
             let [a, b, c, d, e, f, g, h0, h1, h2] = &mut self.at;
-            match accel {
-                Some([a0, a1, a2]) => self.spreader.interpolate_many([u[0], u[1], u[2], w[0], w[1], w[2], &self.conc, a0, a1, a2], [a, b, c, d, e, f, g, h0, h1, h2]),
-                None => self.spreader.interpolate_many([u[0], u[1], u[2], w[0], w[1], w[2], &self.conc], [a, b, c, d, e, f, g]),
+            match (self.sampling, accel) {
+                (FluidSampling::Blob, Some([a0, a1, a2])) => self.spreader.interpolate_many([u[0], u[1], u[2], w[0], w[1], w[2], &self.conc, a0, a1, a2], [a, b, c, d, e, f, g, h0, h1, h2]),
+                (FluidSampling::Blob, None) => self.spreader.interpolate_many([u[0], u[1], u[2], w[0], w[1], w[2], &self.conc], [a, b, c, d, e, f, g]),
+                (FluidSampling::Centroid, accel) => {
+                    self.spreader.interpolate_many([&self.conc], [g]);
+                    let pos = if shift == Vec3::zeros() { &dem.particles.pos } else { &self.shifted };
+                    self.trilinear.prepare(&self.spreader.grid, pos);
+                    self.trilinear.interpolate_many([u[0], u[1], u[2], w[0], w[1], w[2]], [a, b, c, d, e, f]);
+                    if let Some([a0, a1, a2]) = accel {
+                        self.trilinear.interpolate_many([a0, a1, a2], [h0, h1, h2]);
+                    }
+                }
             }
         }
         let at = &self.at;
@@ -347,6 +376,12 @@ mod tests {
     /// vorticity and an acceleration field that are not zero).
     #[test]
     fn reaction_on_the_grid_balances_the_particle_impulse() {
+        for sampling in [FluidSampling::Blob, FluidSampling::Centroid] {
+            reaction_balances_impulse(sampling);
+        }
+    }
+
+    fn reaction_balances_impulse(sampling: FluidSampling) {
         let l = 2.0 * std::f64::consts::PI;
         let grid = UniformGrid::periodic_cube(16, l);
         let m = Material::default();
@@ -361,7 +396,7 @@ mod tests {
         let model = ContactModel::new(m);
         let mut dem = DemSystem::new(p, model, Domain::periodic_cube(l), 0.5 * m.diameter);
         let fluid = FluidForceModel::new(0.01, m.density_fluid);
-        let mut ex = Exchange::new(grid, grid.spacing[0], dem.len(), Exchange::collision_dt(&model, 2.0));
+        let mut ex = Exchange::new(grid, grid.spacing[0], dem.len(), Exchange::collision_dt(&model, 2.0)).with_sampling(sampling);
         let u: Vec<Vec<f64>> = (0..3).map(|c| (0..grid.len()).map(|k| ((k * (c + 3)) % 7) as f64 * 0.1 - 0.3).collect()).collect();
         let dt = 0.01;
         let shift = Vec3::new(0.5, 0.25, 0.125) * grid.spacing[0];
@@ -384,6 +419,45 @@ mod tests {
         for s in ex.samples() {
             assert!(s.void_fraction > 0.9 && s.void_fraction < 1.0);
             assert!(s.accel.norm() > 0.0 && s.vorticity.norm() > 0.0, "the secondary forces act");
+        }
+    }
+
+    /// `centroid` sampling hands the drag law the trilinear value of the
+    /// grid field at each particle's centre (of the shifted nodes), `blob`
+    /// the blob-weighted mean; both keep the blob-weighted void fraction.
+    #[test]
+    fn centroid_sampling_is_the_trilinear_value_at_the_centre() {
+        let m = Material::default();
+        let grid = UniformGrid { n: [16, 15, 16], origin: [-2.0; 3], spacing: [0.25, 4.0 / 14.0, 0.25], periodic: [true, false, true] };
+        let mut p = Particles::default();
+        let pos = [Vec3::new(0.13, 0.41, -0.37), Vec3::new(-1.1, -0.6, 0.9), Vec3::new(1.7, 1.2, -1.9)];
+        for x in pos {
+            p.push(x, m.radius(), &m, 0);
+        }
+        let model = ContactModel::new(m);
+        let domain = Domain { lo: [-2.0; 3], hi: [2.0; 3], periodic: [true, false, true] };
+        let fluid = FluidForceModel::new(0.01, m.density_fluid);
+        // A field curved along y (so the blob mean differs from the value at the centre).
+        let node = |k: usize| {
+            let (i, j) = (k / (15 * 16), (k / 16) % 15);
+            (grid.coord(0, i as i64), grid.coord(1, j as i64))
+        };
+        let u0: Vec<f64> = (0..grid.len()).map(|k| node(k).1 * node(k).1 + 0.1 * node(k).0).collect();
+        let zero = vec![0.0; grid.len()];
+        let shift = Vec3::new(0.0, 0.0, 0.125);
+        let mut samples = Vec::new();
+        for sampling in [FluidSampling::Blob, FluidSampling::Centroid] {
+            let mut dem = DemSystem::new(p.clone(), model, domain, 0.5 * m.diameter);
+            let mut ex = Exchange::new(grid, 2.0 * grid.spacing[0], dem.len(), Exchange::collision_dt(&model, 2.0)).with_sampling(sampling);
+            assert_eq!(ex.sampling(), sampling);
+            ex.advance_particles(&mut dem, &fluid, shift, [&u0, &zero, &zero], [&zero, &zero, &zero], None, 1e-4).unwrap();
+            samples.push(ex.samples().to_vec());
+        }
+        for (i, x) in pos.iter().enumerate() {
+            let exact = super::super::trilinear::Trilinear::at(&grid, &(x - shift)).apply(&u0);
+            assert_eq!(samples[1][i].u.x, exact, "particle {i}: the trilinear value");
+            assert!((samples[0][i].u.x - exact).abs() > 1e-3, "particle {i}: the blob mean of a curved field is another value");
+            assert_eq!(samples[0][i].void_fraction, samples[1][i].void_fraction, "particle {i}: the same void fraction");
         }
     }
 
