@@ -253,6 +253,12 @@ impl Default for TurbConfig {
 }
 
 impl TurbConfig {
+    /// The particle material (docs/methods.md §1.3): this config's adhesion,
+    /// stiffness, friction, rolling limit and damping, the rest the defaults.
+    pub fn material(&self) -> data_schema::Material {
+        data_schema::Material { surface_energy: self.surface_energy, young: self.young, friction: self.friction, theta_crit: self.theta_crit, damping: self.damping, ..data_schema::Material::default() }
+    }
+
     /// The parameters a spun-up field depends on: recorded in the field and
     /// in checkpoints, and compared when either is read back.
     pub fn field_params(&self) -> [(&'static str, f64); 5] {
@@ -297,7 +303,7 @@ impl TurbConfig {
         if let Err(e) = dem::coupling::BlobSpreader::check(&g, self.blob_radius * g.spacing[0], dem::coupling::BLOB_CUTOFF) {
             return bad("blob_radius", format!("{} Δx: {e}", self.blob_radius));
         }
-        crate::sim::TurbSim::material(self).validate()?;
+        self.material().validate()?;
         if self.fit_min_size < 2 {
             return bad("fit_min_size", format!("expected ≥ 2, found {}", self.fit_min_size));
         }

@@ -176,11 +176,6 @@ impl TurbSim {
         }
     }
 
-    /// The particle material.
-    pub fn material(cfg: &TurbConfig) -> Material {
-        Material { surface_energy: cfg.surface_energy, young: cfg.young, friction: cfg.friction, theta_crit: cfg.theta_crit, damping: cfg.damping, ..Material::default() }
-    }
-
     /// The spectral solver of a configuration; it keeps ∂u/∂t from the
     /// start (spin-up included, so growth's first step has it) when the
     /// secondary forces need `Du/Dt`.
@@ -207,7 +202,7 @@ impl TurbSim {
         let c = Checkpoint::read(field).map_err(err)?;
         load_field(&mut ns, &c, field, &cfg)?;
         let t0 = ns.time;
-        let material = Self::material(&cfg);
+        let material = cfg.material();
         material.validate().map_err(|(f, p)| format!("material {f}: {p}"))?;
         let p = seed_particles(cfg.particles, &material, cfg.seed.wrapping_add(17))?;
         let mut parts = ParticleCoupling::new(p, material, cfg.grid, cfg.nu, cfg.two_way, cfg.blob_radius, cfg.forces);
@@ -453,7 +448,7 @@ impl TurbSim {
         if phase == Phase::Grow {
             let pos = dem::io::unflat(c.f64s(&path, "pos", None).map_err(bad)?);
             let n = pos.len();
-            let material = Self::material(&sim.cfg);
+            let material = sim.cfg.material();
             let mut p = dem::Particles::default();
             for x in &pos {
                 p.push(*x, material.radius(), &material, 0);

@@ -169,7 +169,7 @@ pub fn grow(cfg: &TurbConfig, out: &Path, field: &Path, resume: bool, mon: &mut 
     } else {
         TurbSim::new_grow(cfg.clone(), out, field).map_err(Stage1Error::Input)?
     };
-    let m = TurbSim::material(cfg);
+    let m = cfg.material();
     let spec = sim.ns.spectrum();
     let st = crate::spectral::stats::from_spectrum(&spec, cfg.nu, sim.ns.k_max());
     let mu = cfg.nu * m.density_fluid;
