@@ -67,6 +67,7 @@
 //! The result is one connected component with exactly N particles, N − 1
 //! contacts (a tree, `coordination ≤ 2`) or `round(C N / 2)` (within 0.05 N
 //! of it) otherwise, all at the equilibrium overlap, and no other overlaps.
+use dem::agglomerate::centroid;
 use dem::rng::Rng;
 use dem::Vec3;
 use nalgebra::{Rotation3, Unit, UnitQuaternion, Vector3};
@@ -340,10 +341,6 @@ fn build(spec: &SynthSpec, target: usize, per_join: f64) -> Result<Cluster, Synt
         clusters = next;
     }
     Ok(clusters.pop().expect("one cluster"))
-}
-
-fn centroid(p: &[Vec3]) -> Vec3 {
-    p.iter().fold(Vec3::zeros(), |s, x| s + x) / p.len() as f64
 }
 
 fn rg2(p: &[Vec3]) -> f64 {
