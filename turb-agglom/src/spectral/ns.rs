@@ -29,7 +29,9 @@
 //! so `E = ½⟨u·u⟩ = ½ Σ_k |û(k)|²` (Parseval). The spectrum holds the
 //! Hermitian half `kz ≥ 0`; the kz = 0 plane counts once, the others twice.
 use super::{forcing, projection, rk};
+use super::coupled::Coupling;
 use super::fft3::{wavenumber, Fft3, C64};
+use super::kernels::{cross, form_u_omega, max_abs, nan_max, ptrs};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -77,56 +79,6 @@ pub struct NsParams {
 /// The box side.
 pub const BOX: f64 = 2.0 * std::f64::consts::PI;
 
-/// What the particles do to the fluid: called once per step, at the first
-/// RK stage, with u and ω on the grid shifted by `shift` (node j at
-/// `j Δx + shift`).
-pub trait Coupling {
-    /// Sample u, ω and (when [`Coupling::needs_acceleration`] and the
-    /// solver tracks it, [`SpectralNs::track_acceleration`]) the fluid
-    /// acceleration `Du/Dt` at the particles and advance them over `dt`.
-    fn sample_and_advance(&mut self, shift: [f64; 3], u: [&[f64]; 3], w: [&[f64]; 3], accel: Option<[&[f64]; 3]>, dt: f64) -> Result<(), String>;
-    /// Whether the particles' forces need `Du/Dt` (pressure gradient, added mass).
-    fn needs_acceleration(&self) -> bool {
-        false
-    }
-    /// Write the body force per unit mass on the shifted grid into `out`;
-    /// false: no force (one-way coupling).
-    fn spread(&mut self, out: [&mut [f64]; 3]) -> bool;
-    /// The body force per unit mass on the shifted grid as a source of
-    /// grid rows for its forward transforms (the spreading then runs
-    /// inside their x-slab pass and the field is never stored; the same
-    /// values as [`Coupling::spread`] writes). None: the solver calls
-    /// [`Coupling::spread`] instead.
-    fn force_rows(&mut self) -> Option<dem::coupling::PlaneRows<'_, 3>> {
-        None
-    }
-}
-
-/// A grid field shared by the tasks of one parallel pass, each writing its
-/// own lines.
-#[derive(Clone, Copy)]
-struct PtrF(*mut f64);
-unsafe impl Send for PtrF {}
-unsafe impl Sync for PtrF {}
-
-#[derive(Clone, Copy)]
-struct Ptr(*mut C64);
-unsafe impl Send for Ptr {}
-unsafe impl Sync for Ptr {}
-impl Ptr {
-    #[inline]
-    unsafe fn get(self, i: usize) -> C64 {
-        *self.0.add(i)
-    }
-    #[inline]
-    unsafe fn set(self, i: usize, v: C64) {
-        *self.0.add(i) = v
-    }
-}
-fn ptrs<const K: usize>(a: &mut [Vec<C64>; K]) -> [Ptr; K] {
-    std::array::from_fn(|c| Ptr(a[c].as_mut_ptr()))
-}
-
 /// Number of spectral x lines `(kz, ky)`.
 fn s_len(n: usize) -> usize {
     (n / 2 + 1) * n
@@ -135,7 +87,7 @@ fn s_len(n: usize) -> usize {
 /// Whether mode (kx, ky, kz) survives dealiasing on an N³ grid (no Nyquist
 /// modes; the 2/3 rule's cube or the sphere of radius √2 N/3).
 #[inline]
-fn kept(n: usize, dealias: Dealias, kx: usize, ky: usize, kz: usize) -> bool {
+pub(super) fn kept(n: usize, dealias: Dealias, kx: usize, ky: usize, kz: usize) -> bool {
     let (a, b, c) = (wavenumber(kx, n).abs(), wavenumber(ky, n).abs(), kz as f64);
     if 2 * kx == n || 2 * ky == n || 2 * kz == n {
         return false;
@@ -166,17 +118,17 @@ pub struct SpectralNs {
     pub phys: [Vec<f64>; 6],
     /// The particles' body force on the shifted grid (first stage), for a
     /// coupling without [`Coupling::force_rows`] (allocated on first use).
-    fphys: [Vec<f64>; 3],
+    pub(super) fphys: [Vec<f64>; 3],
     /// Whether the x line `(kz, ky)` holds any kept mode.
-    line_kept: Vec<bool>,
+    pub(super) line_kept: Vec<bool>,
     acc: [Vec<C64>; 3],
     stage: [Vec<C64>; 3],
-    wk: [Vec<C64>; 5],
+    pub(super) wk: [Vec<C64>; 5],
     /// Per axis, e^{−ν k_i² Δt/2} of the current step: their product is the
     /// half-step integrating factor e^{−ν k² Δt/2}.
     eh: [Vec<f64>; 3],
     /// Per-axis phase factors e^{i k s} of the current shift.
-    phase: [Vec<C64>; 3],
+    pub(super) phase: [Vec<C64>; 3],
     /// Forcing band: spectral index and Hermitian weight.
     band: Vec<(usize, f64)>,
     pub time: f64,
@@ -184,7 +136,7 @@ pub struct SpectralNs {
     /// Δt of the last step.
     pub dt: f64,
     /// Whether the particle force of the current step is non-zero.
-    fp_on: bool,
+    pub(super) fp_on: bool,
     /// Largest |u_i| on the grid at the last step's first stage.
     pub max_speed: [f64; 3],
     /// Cap on the CFL Δt of the current step ([`SpectralNs::advance_capped`]).
@@ -210,7 +162,7 @@ pub struct TimeDerivative {
     /// Δt of the last step (0: no last step yet).
     pub dt_prev: f64,
     /// `Du/Dt` on the shifted grid of the first stage.
-    accel: [Vec<f64>; 3],
+    pub(super) accel: [Vec<f64>; 3],
 }
 
 /// Accumulated wall time (seconds) of the parts of the RK stages.
@@ -287,7 +239,7 @@ impl SpectralNs {
     }
 
     #[inline]
-    fn k2(&self, kx: usize, ky: usize, kz: usize) -> f64 {
+    pub(super) fn k2(&self, kx: usize, ky: usize, kz: usize) -> f64 {
         let n = self.p.n;
         let (a, b, c) = (wavenumber(kx, n), wavenumber(ky, n), kz as f64);
         a * a + b * b + c * c
@@ -389,51 +341,6 @@ impl SpectralNs {
         [&self.phys[0], &self.phys[1], &self.phys[2]]
     }
 
-    /// Kinetic energy ½⟨u·u⟩ and ½⟨ω·ω⟩ from the spectrum.
-    pub fn energy_and_enstrophy(&self) -> (f64, f64) {
-        let n = self.p.n;
-        let (mut e, mut z) = (0.0, 0.0);
-        for kz in 0..self.fft.nzc {
-            let w = self.weight(kz);
-            for ky in 0..n {
-                for kx in 0..n {
-                    let m = (kz * n + ky) * n + kx;
-                    let a = self.u_hat[0][m].norm_sqr() + self.u_hat[1][m].norm_sqr() + self.u_hat[2][m].norm_sqr();
-                    e += 0.5 * w * a;
-                    z += 0.5 * w * a * self.k2(kx, ky, kz);
-                }
-            }
-        }
-        (e, z)
-    }
-
-    /// Shell-summed energy spectrum E(k), shells `k − ½ ≤ |k| < k + ½`.
-    pub fn spectrum(&self) -> Vec<f64> {
-        let n = self.p.n;
-        let mut s = vec![0.0; n];
-        for kz in 0..self.fft.nzc {
-            let w = self.weight(kz);
-            for ky in 0..n {
-                for kx in 0..n {
-                    let m = (kz * n + ky) * n + kx;
-                    let a = self.u_hat[0][m].norm_sqr() + self.u_hat[1][m].norm_sqr() + self.u_hat[2][m].norm_sqr();
-                    let b = self.k2(kx, ky, kz).sqrt().round() as usize;
-                    if b < n {
-                        s[b] += 0.5 * w * a;
-                    }
-                }
-            }
-        }
-        let last = s.iter().rposition(|v| *v > 0.0).unwrap_or(0);
-        s.truncate(last + 1);
-        s
-    }
-
-    /// Mean velocity (the k = 0 coefficients).
-    pub fn mean_velocity(&self) -> [f64; 3] {
-        [self.u_hat[0][0].re, self.u_hat[1][0].re, self.u_hat[2][0].re]
-    }
-
     /// Energy of the forcing band of `src`.
     fn band_energy(&self, src: &[Vec<C64>; 3]) -> f64 {
         self.band.iter().map(|&(m, w)| 0.5 * w * (src[0][m].norm_sqr() + src[1][m].norm_sqr() + src[2][m].norm_sqr())).sum()
@@ -504,7 +411,7 @@ impl SpectralNs {
 
     /// Δt of the step from the CFL maximum of its first stage (or the
     /// fixed Δt); an error if the velocity is not finite (docs/methods.md §2).
-    fn cfl_dt(&self) -> Result<f64, String> {
+    pub(super) fn cfl_dt(&self) -> Result<f64, String> {
         if let Some(c) = (0..3).find(|&c| !self.max_speed[c].is_finite()) {
             return Err(format!("velocity component {c} is not finite at step {}, t = {:.5}", self.step, self.time));
         }
@@ -711,230 +618,6 @@ impl SpectralNs {
         Ok(())
     }
 
-    /// Stage step 2 of the first stage of a step with particles: u and ω
-    /// on the grid (the same slab pass, writing `phys`), the CFL Δt, the
-    /// particle–fluid exchange and the spectrum of its body force
-    /// ([`SpectralNs::body_force_spectrum`]), then the forward z–y passes
-    /// of u × ω from the grid fields.
-    fn nonlinear_with_particles(&mut self, shift: [f64; 3], cp: &mut dyn Coupling, t1: std::time::Instant) -> Result<(), String> {
-        let n = self.p.n;
-        let line_kept = &self.line_kept;
-        let form = |kz: usize, x: [&[C64]; 5], out: [&mut [C64]; 6]| form_u_omega(n, kz, x, out);
-        let ph: [PtrF; 6] = std::array::from_fn(|c| PtrF(self.phys[c].as_mut_ptr()));
-        let [w0, w1, w2, w3, w4] = &self.wk;
-        self.fft.inverse_forward_slabs::<5, 6, 0>([w0, w1, w2, w3, w4], Some(line_kept), form, |ix, iy0, lines, []| {
-            let o = (ix * n + iy0) * n;
-            for (p, l) in ph.iter().zip(lines) {
-                // SAFETY: each call writes only its own z lines of the grid fields.
-                unsafe { std::slice::from_raw_parts_mut(p.0.add(o), l.len()) }.copy_from_slice(l);
-            }
-        });
-        let t2 = std::time::Instant::now();
-        self.profile.slabs += (t2 - t1).as_secs_f64();
-        for c in 0..3 {
-            self.max_speed[c] = self.phys[c].par_chunks(4096).map(max_abs).reduce(|| 0.0, nan_max);
-        }
-        self.dt = self.cfl_dt()?;
-        let tp = std::time::Instant::now();
-        self.profile.cfl += (tp - t2).as_secs_f64();
-        if cp.needs_acceleration() {
-            self.acceleration_on_grid();
-        }
-        self.profile.acceleration += tp.elapsed().as_secs_f64();
-        let [u0, u1, u2, w0, w1, w2] = &self.phys;
-        let accel = match &self.dudt {
-            Some(d) if cp.needs_acceleration() => Some([d.accel[0].as_slice(), &d.accel[1], &d.accel[2]]),
-            _ => None,
-        };
-        cp.sample_and_advance(shift, [u0, u1, u2], [w0, w1, w2], accel, self.dt)?;
-        if let Some(rows) = cp.force_rows() {
-            self.body_force_spectrum(Some(&rows));
-        } else {
-            if self.fphys[0].is_empty() {
-                let lp = self.fft.physical_len();
-                self.fphys = std::array::from_fn(|_| dem::mem::field_vec(lp, 0.0));
-            }
-            let [f0, f1, f2] = &mut self.fphys;
-            if cp.spread([f0, f1, f2]) {
-                self.body_force_spectrum(None);
-            }
-        }
-        self.profile.particles += tp.elapsed().as_secs_f64();
-        let t4 = std::time::Instant::now();
-        let ph6 = &self.phys;
-        self.fft.forward_slabs::<3>(Some(&self.line_kept), |ix, iy0, [x, y, z]| {
-            let o = (ix * n + iy0) * n;
-            let r = o..o + x.len();
-            let [a0, a1, a2, b0, b1, b2] = ph6;
-            cross(&a0[r.clone()], &a1[r.clone()], &a2[r.clone()], &b0[r.clone()], &b1[r.clone()], &b2[r], x, y, z);
-        });
-        self.profile.slabs += t4.elapsed().as_secs_f64();
-        Ok(())
-    }
-
-    /// `Du/Dt` on the first stage's shifted grid (phase factors set):
-    /// `∂u/∂t = (ûⁿ − ûⁿ⁻¹)/Δtₙ₋₁` ([`TimeDerivative`]) through three
-    /// inverse transforms, plus `(u·∇)u` from the grid velocity in `phys`.
-    /// Nothing without [`SpectralNs::track_acceleration`].
-    fn acceleration_on_grid(&mut self) {
-        let Some(d) = &mut self.dudt else { return };
-        let n = self.p.n;
-        {
-            let (phase, line_kept, prev, u_hat) = (&self.phase, &self.line_kept, &d.prev, &self.u_hat);
-            let inv = if d.dt_prev > 0.0 { 1.0 / d.dt_prev } else { 0.0 };
-            let [w0, w1, w2, ..] = &mut self.wk;
-            self.fft.inverse_x_with::<3>([w0, w1, w2], |kz, ky, lines| {
-                if !line_kept[kz * n + ky] {
-                    return false;
-                }
-                let pyz = phase[1][ky] * phase[2][kz];
-                let base = (kz * n + ky) * n;
-                for kx in 0..n {
-                    let ph = phase[0][kx] * pyz;
-                    for c in 0..3 {
-                        lines[c][kx] = (u_hat[c][base + kx] - prev[c][base + kx]) * inv * ph;
-                    }
-                }
-                true
-            });
-        }
-        for c in 0..3 {
-            self.fft.inverse_yz(&self.wk[c], &mut d.accel[c]);
-        }
-        let g = dem::grid::UniformGrid::periodic_cube(n, 2.0 * std::f64::consts::PI);
-        let [a0, a1, a2] = &mut d.accel;
-        dem::coupling::accel::add_convective(&g, [&self.phys[0], &self.phys[1], &self.phys[2]], [a0, a1, a2]);
-    }
-
-    /// The spectrum of the particles' body force on the stage's shifted
-    /// grid — from `rows` ([`Coupling::force_rows`]), else from `fphys` —
-    /// into `fp_hat`: normalised, unshifted and truncated to the kept
-    /// modes; the solver holds it over the step (`fp_on`). Timed in
-    /// `profile.force_spectrum`.
-    fn body_force_spectrum(&mut self, rows: Option<&dem::coupling::PlaneRows<'_, 3>>) {
-        let tf = std::time::Instant::now();
-        self.fp_on = true;
-        let n = self.p.n;
-        let pl = n * n;
-        let inv_n3 = 1.0 / self.fft.physical_len() as f64;
-        let (dealias, line_kept) = (self.p.dealias, &self.line_kept);
-        let (fph, phase) = (&self.fphys, &self.phase);
-        let fp = ptrs(&mut self.fp_hat);
-        self.fft.forward_with::<3>(
-            Some(line_kept),
-            |ix, iy0, lines| match rows {
-                Some(r) => r.rows(ix, iy0, lines),
-                None => {
-                    let o = (ix * n + iy0) * n;
-                    for (c, l) in lines.into_iter().enumerate() {
-                        l.copy_from_slice(&fph[c][o..o + l.len()]);
-                    }
-                }
-            },
-            |kz, planes| {
-                for ky in (0..n).filter(|&ky| line_kept[kz * n + ky]) {
-                    let pyz = (phase[1][ky] * phase[2][kz]).conj() * inv_n3;
-                    for kx in 0..n {
-                        let (m, q) = (kz * pl + ky * n + kx, ky * n + kx);
-                        let keep = kept(n, dealias, kx, ky, kz);
-                        let ph = phase[0][kx].conj() * pyz;
-                        for c in 0..3 {
-                            // SAFETY: each call writes only its own kz plane.
-                            unsafe { fp[c].set(m, if keep { planes[c][q] * ph } else { C64::default() }) };
-                        }
-                    }
-                }
-            },
-        );
-        self.profile.force_spectrum += tf.elapsed().as_secs_f64();
-    }
-
-    /// Largest |k·û| / |k| |û| over the modes: the divergence left (round-off).
-    pub fn max_divergence(&self) -> f64 {
-        let n = self.p.n;
-        let mut worst: f64 = 0.0;
-        let scale = self.energy_and_enstrophy().0.sqrt().max(1e-300);
-        for kz in 0..self.fft.nzc {
-            for ky in 0..n {
-                for kx in 0..n {
-                    let m = (kz * n + ky) * n + kx;
-                    let k = [wavenumber(kx, n), wavenumber(ky, n), kz as f64];
-                    let d = self.u_hat[0][m] * k[0] + self.u_hat[1][m] * k[1] + self.u_hat[2][m] * k[2];
-                    worst = worst.max(d.norm());
-                }
-            }
-        }
-        worst / scale
-    }
-}
-
-/// The larger of two values, NaN if either is NaN (`f64::max` drops NaN,
-/// and a blown-up field must not pass the CFL check as a slow one).
-#[inline]
-fn nan_max(a: f64, b: f64) -> f64 {
-    if a.is_nan() || b.is_nan() {
-        f64::NAN
-    } else {
-        a.max(b)
-    }
-}
-
-/// One kz row of û and ω̂ = i k × û (over ky) from the x-passed û and
-/// i kx û_z, i kx û_y: the ky and kz factors commute with the x transforms,
-/// so ω̂ needs no x transforms of its own.
-#[inline]
-fn form_u_omega(n: usize, kz: usize, [a, b, c, d, e]: [&[C64]; 5], [u0, u1, u2, o0, o1, o2]: [&mut [C64]; 6]) {
-    let kz_f = kz as f64;
-    let i = C64::new(0.0, 1.0);
-    for ky in 0..n {
-        let ky_f = wavenumber(ky, n);
-        u0[ky] = a[ky];
-        u1[ky] = b[ky];
-        u2[ky] = c[ky];
-        o0[ky] = i * (c[ky] * ky_f - b[ky] * kz_f);
-        o1[ky] = i * (a[ky] * kz_f) - d[ky];
-        o2[ky] = e[ky] - i * (a[ky] * ky_f);
-    }
-}
-
-/// `(x, y, z) = u × ω` line by line.
-#[allow(clippy::too_many_arguments)]
-#[inline]
-fn cross(a0: &[f64], a1: &[f64], a2: &[f64], b0: &[f64], b1: &[f64], b2: &[f64], x: &mut [f64], y: &mut [f64], z: &mut [f64]) {
-    for q in 0..x.len() {
-        let (u, v, w) = (a0[q], a1[q], a2[q]);
-        let (p, r, t) = (b0[q], b1[q], b2[q]);
-        x[q] = v * t - w * r;
-        y[q] = w * p - u * t;
-        z[q] = u * r - v * p;
-    }
-}
-
-/// max |v| over a run, NaN if any value is NaN. Four lanes of running
-/// maxima (a select, which ignores NaN) and of sums of |v| (which a NaN
-/// turns into NaN), so the loop vectorises; the maximum does not depend on
-/// the order.
-#[inline]
-fn max_abs(v: &[f64]) -> f64 {
-    let (mut m, mut s) = ([0.0f64; 4], [0.0f64; 4]);
-    let chunks = v.chunks_exact(4);
-    let rest = chunks.remainder();
-    for c in chunks {
-        for k in 0..4 {
-            let a = c[k].abs();
-            m[k] = if a > m[k] { a } else { m[k] };
-            s[k] += a;
-        }
-    }
-    for w in rest {
-        let a = w.abs();
-        m[0] = if a > m[0] { a } else { m[0] };
-        s[0] += a;
-    }
-    if s.iter().any(|x| x.is_nan()) {
-        return f64::NAN;
-    }
-    m.iter().fold(0.0, |a, &b| nan_max(a, b))
 }
 
 #[cfg(test)]

@@ -6,6 +6,7 @@
 //! `τ_η = (ν/ε)^½`, `u_η = (νε)^¼`. The velocity-derivative skewness
 //! `⟨(∂u_i/∂x_i)³⟩ / ⟨(∂u_i/∂x_i)²⟩^{3/2}` (no sum; averaged over the three
 //! components) comes from the diagonal gradients on the grid.
+use super::fft3::wavenumber;
 use super::ns::SpectralNs;
 
 data_schema::series_row!(
@@ -74,4 +75,70 @@ pub fn skewness(ns: &mut SpectralNs) -> f64 {
         total += (m3 / n) / (m2 / n).powf(1.5);
     }
     total / 3.0
+}
+
+/// The statistics the solver gives directly from its coefficients.
+impl SpectralNs {
+    /// Kinetic energy ½⟨u·u⟩ and ½⟨ω·ω⟩ from the spectrum.
+    pub fn energy_and_enstrophy(&self) -> (f64, f64) {
+        let n = self.p.n;
+        let (mut e, mut z) = (0.0, 0.0);
+        for kz in 0..self.fft.nzc {
+            let w = self.weight(kz);
+            for ky in 0..n {
+                for kx in 0..n {
+                    let m = (kz * n + ky) * n + kx;
+                    let a = self.u_hat[0][m].norm_sqr() + self.u_hat[1][m].norm_sqr() + self.u_hat[2][m].norm_sqr();
+                    e += 0.5 * w * a;
+                    z += 0.5 * w * a * self.k2(kx, ky, kz);
+                }
+            }
+        }
+        (e, z)
+    }
+
+    /// Shell-summed energy spectrum E(k), shells `k − ½ ≤ |k| < k + ½`.
+    pub fn spectrum(&self) -> Vec<f64> {
+        let n = self.p.n;
+        let mut s = vec![0.0; n];
+        for kz in 0..self.fft.nzc {
+            let w = self.weight(kz);
+            for ky in 0..n {
+                for kx in 0..n {
+                    let m = (kz * n + ky) * n + kx;
+                    let a = self.u_hat[0][m].norm_sqr() + self.u_hat[1][m].norm_sqr() + self.u_hat[2][m].norm_sqr();
+                    let b = self.k2(kx, ky, kz).sqrt().round() as usize;
+                    if b < n {
+                        s[b] += 0.5 * w * a;
+                    }
+                }
+            }
+        }
+        let last = s.iter().rposition(|v| *v > 0.0).unwrap_or(0);
+        s.truncate(last + 1);
+        s
+    }
+
+    /// Mean velocity (the k = 0 coefficients).
+    pub fn mean_velocity(&self) -> [f64; 3] {
+        [self.u_hat[0][0].re, self.u_hat[1][0].re, self.u_hat[2][0].re]
+    }
+
+    /// Largest |k·û| / |k| |û| over the modes: the divergence left (round-off).
+    pub fn max_divergence(&self) -> f64 {
+        let n = self.p.n;
+        let mut worst: f64 = 0.0;
+        let scale = self.energy_and_enstrophy().0.sqrt().max(1e-300);
+        for kz in 0..self.fft.nzc {
+            for ky in 0..n {
+                for kx in 0..n {
+                    let m = (kz * n + ky) * n + kx;
+                    let k = [wavenumber(kx, n), wavenumber(ky, n), kz as f64];
+                    let d = self.u_hat[0][m] * k[0] + self.u_hat[1][m] * k[1] + self.u_hat[2][m] * k[2];
+                    worst = worst.max(d.norm());
+                }
+            }
+        }
+        worst / scale
+    }
 }
