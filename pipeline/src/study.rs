@@ -385,38 +385,12 @@ pub fn run_case(study: &Study, c: &Case, force: bool, say: impl Fn(&str), mut pr
     }
     let cfg = run_config(study, c);
     let resumed = !force && state == CaseState::Interrupted;
-    let t0 = Instant::now();
-    let made = if resumed { Simulation::resume(cfg) } else { Simulation::new(cfg) };
-    let mut sim = match made {
-        Ok(s) => s,
+    let mut monitor = CaseMonitor { id: &c.id, ad: c.ad, dir: &dir, say: &say, progress: &mut progress };
+    let run = match shear_collide::case::run_case(cfg, resumed, study.config.stage2.checkpoint_every, &mut monitor) {
+        Ok(r) => r,
         Err(e) => return CaseResult::Failed(format!("{}: {e}", c.id)),
     };
-    // The set-up as placed: X0 and the copies' ballistic first pass
-    // (shear_collide::run::ballistic_pass); a pass without contact is said
-    // at once, as its outcome will be of a late periodic encounter.
-    // The set-up of every case: the material and γ it ran at, the initial
-    // contact state, and for pairs X0 and the ballistic pass.
-    let setup = serde_json::json!({
-        "case": c.id,
-        "rg0": sim.rg0,
-        "gamma": sim.gamma,
-        "ad": c.ad,
-        "ad_own_rg0": sim.ad_own(),
-        "material": sim.dem.model.material,
-        "initial_state": sim.initial_state(),
-        "x0": sim.ballistic.map(|_| sim.x0),
-        "ballistic_pass": sim.ballistic,
-    });
-    let _ = data_schema::atomic::write_text_atomic(&dir.join("setup.json"), &(serde_json::to_string_pretty(&setup).unwrap_or_default() + "\n"));
-    if let Some(b) = sim.ballistic.filter(|b| b.contact_time.is_none()) {
-        say(&format!("case {}: warning: {}", c.id, b.describe(sim.dem.model.material.diameter)));
-    }
-    let first = sim.flow.step;
-    let t_end = sim.cfg.t_end;
-    let r = sim.run(study.config.stage2.checkpoint_every, |s| progress(s.flow.time, t_end));
-    let written = sim.write_run_file();
-    let seconds = t0.elapsed().as_secs_f64();
-    let steps = sim.flow.step - first;
+    let (seconds, steps) = (run.seconds, run.steps);
     // Across interruptions: the earlier processes' totals (those that
     // stopped cleanly wrote theirs) plus this one's.
     let timing_path = dir.join("timing.json");
@@ -425,11 +399,49 @@ pub fn run_case(study: &Study, c: &Case, force: bool, say: impl Fn(&str), mut pr
     let (total_seconds, total_steps) = (prior("total_wall_seconds", "wall_seconds") + seconds, prior("total_steps", "steps") + steps as f64);
     let timing = serde_json::json!({ "case": c.id, "wall_seconds": seconds, "steps": steps, "resumed": resumed, "seconds_per_step": seconds / steps.max(1) as f64, "total_wall_seconds": total_seconds, "total_steps": total_steps });
     let _ = data_schema::atomic::write_text_atomic(&timing_path, &(timing.to_string() + "\n"));
-    match (r, written) {
+    match (run.result, run.written) {
         (Ok(()), Ok(_)) => CaseResult::Done { seconds, steps, resumed },
         (Err(shear_collide::run::RunError::Interrupted { signal, time, step }), _) => CaseResult::Interrupted(format!("stopped by {signal} after {seconds:.1} s, checkpoint at t = {time:.4} (step {step})")),
         (Err(e), _) => CaseResult::Failed(format!("{}: {e} (rerun resumes from the last checkpoint)", c.id)),
         (Ok(()), Err(e)) => CaseResult::Failed(format!("{}: {e}", c.id)),
+    }
+}
+
+/// What the pipeline does as a case runs: the set-up of every case into
+/// its `setup.json` (the material and γ it ran at, the initial contact
+/// state, and for pairs X0 and the copies' ballistic first pass,
+/// `shear_collide::run::ballistic_pass`), a warning at once when the
+/// copies' first pass has no contact (the outcome will be of a late
+/// periodic encounter), and the progress after each step.
+struct CaseMonitor<'a, S: Fn(&str), P: FnMut(f64, f64)> {
+    id: &'a str,
+    ad: f64,
+    dir: &'a Path,
+    say: &'a S,
+    progress: &'a mut P,
+}
+
+impl<S: Fn(&str), P: FnMut(f64, f64)> shear_collide::case::Monitor for CaseMonitor<'_, S, P> {
+    fn started(&mut self, sim: &Simulation) {
+        let setup = serde_json::json!({
+            "case": self.id,
+            "rg0": sim.rg0,
+            "gamma": sim.gamma,
+            "ad": self.ad,
+            "ad_own_rg0": sim.ad_own(),
+            "material": sim.dem.model.material,
+            "initial_state": sim.initial_state(),
+            "x0": sim.ballistic.map(|_| sim.x0),
+            "ballistic_pass": sim.ballistic,
+        });
+        let _ = data_schema::atomic::write_text_atomic(&self.dir.join("setup.json"), &(serde_json::to_string_pretty(&setup).unwrap_or_default() + "\n"));
+        if let Some(b) = sim.ballistic.filter(|b| b.contact_time.is_none()) {
+            (self.say)(&format!("case {}: warning: {}", self.id, b.describe(sim.dem.model.material.diameter)));
+        }
+    }
+
+    fn step(&mut self, sim: &Simulation) {
+        (self.progress)(sim.flow.time, sim.cfg.t_end);
     }
 }
 

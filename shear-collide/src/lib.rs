@@ -4,7 +4,9 @@
 //! ([`fft`]), the exact projection and Helmholtz solvers ([`solvers`]), the
 //! RK3 + Crank–Nicolson fractional step with the 10th-order convection and
 //! filter ([`flow`]); and the four-way coupled single and pair runs with
-//! their run files, checkpoints and callbacks ([`run`]).
+//! their run files, checkpoints and callbacks ([`run`]), driven from start or
+//! checkpoint to the end by [`case::run_case`].
+pub mod case;
 pub mod fft;
 pub mod flow;
 pub mod operators;
