@@ -17,7 +17,7 @@ pub fn atomic_path(target: &Path) -> PathBuf {
 /// Remove the temporaries ([`atomic_path`] names) of other processes in
 /// `dir` (not its subfolders): the remains of writes cut off by a crash or
 /// an immediate stop. Only for a folder this process holds
-/// ([`crate::lock::FolderLock`]). Returns what was removed.
+/// (`run_control::lock::FolderLock`). Returns what was removed.
 pub fn remove_stale_temporaries(dir: &Path) -> Vec<PathBuf> {
     let mine = format!(".tmp-{}", std::process::id());
     let Ok(entries) = std::fs::read_dir(dir) else { return Vec::new() };

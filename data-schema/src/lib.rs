@@ -15,11 +15,9 @@ pub mod error;
 pub mod forces;
 pub mod h5util;
 pub mod initial_state;
-pub mod lock;
 pub mod material;
 pub mod run;
 pub mod sampling;
-pub mod stop;
 pub mod xdmf;
 
 pub use agglomerate::{AgglomerateFile, ContactRecord, Provenance, AGGLOMERATE_SCHEMA, AGGLOMERATE_SCHEMA_VERSION};

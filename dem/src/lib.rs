@@ -19,9 +19,7 @@
 //!   particle–fluid exchange of one fluid step that both stages use
 //!   ([`coupling::Exchange`]);
 //! - [`mem`]: field-sized arrays on transparent huge pages (both solvers);
-//! - [`cpu`]: the start-up check that this CPU has what the build uses;
-//! - [`schedule`]: when the time loops' callbacks (diagnostics, snapshots,
-//!   checkpoints, the blow-up check) are due — shared by both stages.
+//! - [`cpu`]: the start-up check that this CPU has what the build uses.
 //!
 //! Particles are a structure of arrays ([`particles::Particles`]). Parallel
 //! loops use rayon with fixed chunking and per-particle gathers, so results
@@ -43,7 +41,6 @@ pub mod neighbors;
 pub mod particles;
 pub mod relax;
 pub mod rng;
-pub mod schedule;
 pub mod weak_links;
 
 /// The 3-vector used throughout.

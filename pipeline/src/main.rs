@@ -4,7 +4,7 @@
 //! 1 a stage failed (the others still ran; rerunning resumes); 75 stopped
 //! by SIGTERM/SIGINT: the running cases wrote their checkpoints, no other
 //! case started, and rerunning the same command continues; 130/143
-//! stopped at once by a second signal ([`data_schema::stop`]).
+//! stopped at once by a second signal ([`run_control::stop`]).
 use clap::{Parser, Subcommand};
 use pipeline::config::Study;
 use pipeline::study::{self, CaseResult, Reporter};
@@ -144,13 +144,13 @@ fn fail(msg: impl std::fmt::Display) -> ExitCode {
 
 /// A stop on a signal: what was kept, how to continue, exit 75.
 fn interrupted(rep: &Reporter, what: &str, t0: Instant) -> ExitCode {
-    let signal = data_schema::stop::requested().map(|s| s.to_string()).unwrap_or_else(|| "a signal".into());
+    let signal = run_control::stop::requested().map(|s| s.to_string()).unwrap_or_else(|| "a signal".into());
     rep.say(&format!(
         "pipeline: stopped by {signal} after {:.1} s ({what}); continue with:\n  {}",
         t0.elapsed().as_secs_f64(),
-        data_schema::stop::resume_command(None)
+        run_control::stop::resume_command(None)
     ));
-    ExitCode::from(data_schema::stop::INTERRUPTED)
+    ExitCode::from(run_control::stop::INTERRUPTED)
 }
 
 fn whole(study: &Study, jobs: usize, force: bool) -> ExitCode {
@@ -158,14 +158,14 @@ fn whole(study: &Study, jobs: usize, force: bool) -> ExitCode {
     let t0 = Instant::now();
     rep.say(&format!("study \"{}\": {} case(s), {} steps each at {}³, output {}", study.config.name, study.cases.len(), study.steps_per_case(), study.config.stage2.grid, study.out.display()));
     if let Err(e) = study::stage1(study, &rep) {
-        if data_schema::stop::requested().is_some() {
+        if run_control::stop::requested().is_some() {
             return interrupted(&rep, &e, t0);
         }
         return fail(e);
     }
     let all: Vec<usize> = (0..study.cases.len()).collect();
     let results = study::run_cases(study, &all, jobs, force, &rep);
-    if data_schema::stop::requested().is_some() {
+    if run_control::stop::requested().is_some() {
         let stopped: Vec<&str> = results.iter().filter(|(_, r)| matches!(r, CaseResult::Interrupted(_))).map(|(i, _)| study.cases[*i].id.as_str()).collect();
         let waiting = results.iter().filter(|(_, r)| matches!(r, CaseResult::NotStarted)).count();
         let what = format!("checkpoints written for {}; {waiting} case(s) not started; no report", if stopped.is_empty() { "none".to_string() } else { stopped.join(", ") });
@@ -184,10 +184,10 @@ fn whole(study: &Study, jobs: usize, force: bool) -> ExitCode {
 }
 
 fn main() -> ExitCode {
-    data_schema::stop::default_sigpipe();
+    run_control::stop::default_sigpipe();
     dem::cpu::require("pipeline");
     let cli = Cli::parse();
-    if let Err(e) = data_schema::stop::install() {
+    if let Err(e) = run_control::stop::install() {
         eprintln!("pipeline: cannot install the SIGTERM/SIGINT handlers ({e})");
         return ExitCode::from(1);
     }
@@ -221,7 +221,7 @@ fn main() -> ExitCode {
                 let (rep, t0) = (Reporter::new(), Instant::now());
                 match study::stage1(&s, &rep) {
                     Ok(()) => ExitCode::SUCCESS,
-                    Err(e) if data_schema::stop::requested().is_some() => interrupted(&rep, &e, t0),
+                    Err(e) if run_control::stop::requested().is_some() => interrupted(&rep, &e, t0),
                     Err(e) => fail(e),
                 }
             }
@@ -285,7 +285,7 @@ fn main() -> ExitCode {
             Ok(s) => {
                 for (k, c) in s.cases.iter().enumerate() {
                     let state = study::case_state(&s, c);
-                    let running = data_schema::lock::holder(&s.case_dir(c)).map(|h| format!(", running: {h}")).unwrap_or_default();
+                    let running = run_control::lock::holder(&s.case_dir(c)).map(|h| format!(", running: {h}")).unwrap_or_default();
                     let (name, at) = match &state {
                         study::CaseState::Interrupted => ("Interrupted", study::case_progress(&s, c).map(|t| format!(" at t = {t:.2} of {}{running}", s.config.stage2.t_end)).unwrap_or(running)),
                         study::CaseState::Stale(why) => ("Stale", format!(": {why} (--force reruns it){running}")),

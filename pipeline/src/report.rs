@@ -153,7 +153,7 @@ fn write_report(
 ) -> Result<PathBuf, String> {
     let mut md = String::new();
     let _ = writeln!(md, "# agglo study report: {}\n", study.config.name);
-    let _ = writeln!(md, "agglo {}, git revision {}; report written {}.\n", env!("CARGO_PKG_VERSION"), env!("AGGLO_GIT_REV"), data_schema::lock::utc_now());
+    let _ = writeln!(md, "agglo {}, git revision {}; report written {}.\n", env!("CARGO_PKG_VERSION"), env!("AGGLO_GIT_REV"), run_control::lock::utc_now());
     let _ = writeln!(md, "Config `{}`; case table `{}`; {} case(s) selected, {} finished.", study.path.display(), study.cases_path.display(), study.cases.len(), rows.len());
     if let Some(w) = wall {
         let _ = writeln!(md, "Wall time of this invocation: {w:.1} s.");

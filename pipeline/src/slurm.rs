@@ -6,7 +6,7 @@
 //! asks Slurm for SIGUSR1 `warn_seconds` before its limit
 //! (`--signal=B:USR1@…`, to the batch shell), the script passes it on to
 //! the run as SIGTERM, the run finishes its step, writes its checkpoint and
-//! exits 75 ([`data_schema::stop::INTERRUPTED`]), and the script requeues
+//! exits 75 ([`run_control::stop::INTERRUPTED`]), and the script requeues
 //! its own job (`scontrol requeue $SLURM_JOB_ID`, at most `max_requeues`
 //! times, counted by `SLURM_RESTART_COUNT`); the requeued job resumes from
 //! the checkpoint. A requeued job keeps its id, so the `afterok`

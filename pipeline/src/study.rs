@@ -350,7 +350,7 @@ pub fn run_case(study: &Study, c: &Case, force: bool, say: impl Fn(&str), mut pr
     }
     // One process per case folder: another pipeline (or array task) on the
     // same case is refused with the holder named.
-    let lock = match data_schema::lock::FolderLock::acquire(&dir, &format!("pipeline case {}", c.id)) {
+    let lock = match run_control::lock::FolderLock::acquire(&dir, &format!("pipeline case {}", c.id)) {
         Ok(l) => l,
         Err(e) => return CaseResult::Failed(e),
     };
@@ -446,7 +446,7 @@ impl<S: Fn(&str), P: FnMut(f64, f64)> shear_collide::case::Monitor for CaseMonit
 }
 
 /// Run the selected cases (`indices` into `study.cases`) with `jobs` side
-/// by side. After a stop request ([`data_schema::stop`]) the running cases
+/// by side. After a stop request ([`run_control::stop`]) the running cases
 /// write their checkpoints and stop, and no further case starts.
 pub fn run_cases(study: &Study, indices: &[usize], jobs: usize, force: bool, rep: &Reporter) -> Vec<(usize, CaseResult)> {
     let todo: Vec<usize> = indices.to_vec();
@@ -460,7 +460,7 @@ pub fn run_cases(study: &Study, indices: &[usize], jobs: usize, force: bool, rep
             scope.spawn(|| loop {
                 let k = next.fetch_add(1, Ordering::SeqCst);
                 let Some(&i) = todo.get(k) else { break };
-                if data_schema::stop::requested().is_some() {
+                if run_control::stop::requested().is_some() {
                     results.lock().unwrap().push((i, CaseResult::NotStarted));
                     continue;
                 }

@@ -404,8 +404,8 @@ fn a_case_held_by_another_process_is_refused_and_the_others_run() {
     let case = out.join("cases").join("A.1");
     std::fs::create_dir_all(&case).unwrap();
     let mut holder = Command::new("sleep").arg("60").spawn().unwrap();
-    let h = data_schema::lock::Holder { pid: holder.id(), host: data_schema::lock::host_name(), started: "2026-12-18 11:00 UTC".into(), what: "pipeline case A.1".into() };
-    std::fs::write(case.join(data_schema::lock::LOCK_FILE), serde_json::to_string(&h).unwrap()).unwrap();
+    let h = run_control::lock::Holder { pid: holder.id(), host: run_control::lock::host_name(), started: "2026-12-18 11:00 UTC".into(), what: "pipeline case A.1".into() };
+    std::fs::write(case.join(run_control::lock::LOCK_FILE), serde_json::to_string(&h).unwrap()).unwrap();
     let r = pipeline(&["run", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     let t = text(&r);
     // `pipeline list` names who runs it.

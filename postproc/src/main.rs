@@ -404,7 +404,7 @@ fn figure(fig: Fig) -> Result<(), PostError> {
 }
 
 fn main() {
-    data_schema::stop::default_sigpipe();
+    run_control::stop::default_sigpipe();
     dem::cpu::require("postproc");
     let cli = Cli::parse();
     if let Err(e) = run(cli) {

@@ -5,7 +5,7 @@
 //! Exit status: 0 success, 1 failure during the run (blow-up, I/O),
 //! 2 bad arguments or input files, 75 stopped by SIGTERM/SIGINT after
 //! writing the checkpoint (rerun with `--resume`), 130/143 stopped at once
-//! by a second signal ([`data_schema::stop`]).
+//! by a second signal ([`run_control::stop`]).
 mod cli;
 
 use clap::Parser;
@@ -18,10 +18,10 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 fn main() -> ExitCode {
-    data_schema::stop::default_sigpipe();
+    run_control::stop::default_sigpipe();
     dem::cpu::require("shear-collide");
     let cli = Cli::parse();
-    if let Err(e) = data_schema::stop::install() {
+    if let Err(e) = run_control::stop::install() {
         eprintln!("shear-collide: cannot install the SIGTERM/SIGINT handlers ({e})");
         return ExitCode::from(1);
     }
@@ -56,7 +56,7 @@ fn run(cfg: RunConfig, control: Control) -> ExitCode {
         eprintln!("shear-collide: {e}");
         return ExitCode::from(1);
     }
-    let _lock = match data_schema::lock::FolderLock::acquire(&cfg.out, &format!("shear-collide {} {}", cfg.kind, cfg.case)) {
+    let _lock = match run_control::lock::FolderLock::acquire(&cfg.out, &format!("shear-collide {} {}", cfg.kind, cfg.case)) {
         Ok(l) => {
             if let Some(n) = &l.note {
                 eprintln!("shear-collide: {n}");
@@ -89,7 +89,7 @@ fn run(cfg: RunConfig, control: Control) -> ExitCode {
         CaseRun { result: Err(e @ RunError::Interrupted { .. }), checkpoint, .. } => {
             eprintln!("shear-collide: {e} ({seconds:.1} s after the start)");
             let at = checkpoint.map(|p| p.display().to_string()).unwrap_or_default();
-            eprintln!("shear-collide: checkpoint {at}; continue with:\n  {}", data_schema::stop::resume_command(Some("--resume")));
+            eprintln!("shear-collide: checkpoint {at}; continue with:\n  {}", run_control::stop::resume_command(Some("--resume")));
             ExitCode::from(e.exit_code())
         }
         CaseRun { result: Err(e), written, checkpoint, .. } => {

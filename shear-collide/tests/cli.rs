@@ -50,8 +50,8 @@ fn a_second_process_on_the_same_output_folder_is_refused_with_the_holder_named()
     std::fs::create_dir_all(&dir).unwrap();
     // A live holder on this host.
     let mut holder = Command::new("sleep").arg("30").spawn().unwrap();
-    let h = data_schema::lock::Holder { pid: holder.id(), host: data_schema::lock::host_name(), started: "2026-12-18 11:00 UTC".into(), what: "shear-collide single A.4".into() };
-    std::fs::write(dir.join(data_schema::lock::LOCK_FILE), serde_json::to_string(&h).unwrap()).unwrap();
+    let h = run_control::lock::Holder { pid: holder.id(), host: run_control::lock::host_name(), started: "2026-12-18 11:00 UTC".into(), what: "shear-collide single A.4".into() };
+    std::fs::write(dir.join(run_control::lock::LOCK_FILE), serde_json::to_string(&h).unwrap()).unwrap();
     let out = dir.to_str().unwrap();
     let (code, text) = run(&["single", "--ad", "300", "--agglomerate", "/nonexistent.h5", "--grid", "16", "--out", out]);
     assert_eq!(code, 2, "{text}");
@@ -63,5 +63,5 @@ fn a_second_process_on_the_same_output_folder_is_refused_with_the_holder_named()
     let (code, text) = run(&["single", "--ad", "300", "--agglomerate", "/nonexistent.h5", "--grid", "16", "--out", out]);
     assert_eq!(code, 2, "{text}");
     assert!(text.contains("took over the lock of shear-collide single A.4") && text.contains("file does not exist"), "{text}");
-    assert!(!dir.join(data_schema::lock::LOCK_FILE).exists(), "released at exit");
+    assert!(!dir.join(run_control::lock::LOCK_FILE).exists(), "released at exit");
 }

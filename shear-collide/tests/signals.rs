@@ -80,7 +80,7 @@ fn a_signal_stops_the_run_at_a_checkpoint_and_the_resumed_run_equals_an_uninterr
         let c = Checkpoint::read(&out.join("checkpoint.h5")).unwrap();
         let step = c.scalars["step"];
         assert!(step >= 20.0 && step < 300.0, "{name}: checkpoint at step {step}");
-        assert!(!out.join(data_schema::lock::LOCK_FILE).exists(), "{name}: the lock was not released");
+        assert!(!out.join(run_control::lock::LOCK_FILE).exists(), "{name}: the lock was not released");
         resume(&agg, &out, "24");
         assert!(run_file(&out) == reference, "{name}: the resumed run differs from the uninterrupted one");
     }

@@ -5,7 +5,7 @@
 //! cannot be built, I/O), 2 bad arguments, configs or input files, 75
 //! stopped by SIGTERM/SIGINT after writing the checkpoint (rerun with
 //! `--resume`), 130/143 stopped at once by a second signal
-//! ([`data_schema::stop`]).
+//! ([`run_control::stop`]).
 use clap::{Args, Parser, Subcommand};
 use data_schema::{Material, Provenance};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -178,9 +178,9 @@ impl Monitor for Console {
 }
 
 /// One process per output folder (refused, naming the holder, exit 2).
-fn lock(out: &std::path::Path, what: &str) -> Result<data_schema::lock::FolderLock, (u8, String)> {
+fn lock(out: &std::path::Path, what: &str) -> Result<run_control::lock::FolderLock, (u8, String)> {
     std::fs::create_dir_all(out).map_err(|e| (1, format!("cannot create {}: {e}", out.display())))?;
-    let l = data_schema::lock::FolderLock::acquire(out, what).map_err(|e| (2, e))?;
+    let l = run_control::lock::FolderLock::acquire(out, what).map_err(|e| (2, e))?;
     if let Some(n) = &l.note {
         eprintln!("turb-agglom: {n}");
     }
@@ -315,10 +315,10 @@ fn synth(a: &SynthArgs) -> Result<(), (u8, String)> {
 }
 
 fn main() -> ExitCode {
-    data_schema::stop::default_sigpipe();
+    run_control::stop::default_sigpipe();
     dem::cpu::require("turb-agglom");
     let cli = Cli::parse();
-    if let Err(e) = data_schema::stop::install() {
+    if let Err(e) = run_control::stop::install() {
         eprintln!("turb-agglom: cannot install the SIGTERM/SIGINT handlers ({e})");
         return ExitCode::from(1);
     }
@@ -338,8 +338,8 @@ fn main() -> ExitCode {
             Ok(()) => ExitCode::SUCCESS,
             Err((code, msg)) => {
                 eprintln!("turb-agglom: {msg}");
-                if code == data_schema::stop::INTERRUPTED {
-                    eprintln!("turb-agglom: continue with:\n  {}", data_schema::stop::resume_command(Some("--resume")));
+                if code == run_control::stop::INTERRUPTED {
+                    eprintln!("turb-agglom: continue with:\n  {}", run_control::stop::resume_command(Some("--resume")));
                 }
                 ExitCode::from(code)
             }

@@ -23,7 +23,7 @@ use crate::spectral::stats::{self, TurbStats};
 use crate::spectral::{NsParams, SpectralNs, Viscous, BOX, C64};
 use data_schema::{Checkpoint, Material};
 use dem::coupling::BLOW_UP_SPEED;
-use dem::schedule::Schedule;
+use run_control::schedule::Schedule;
 use std::path::{Path, PathBuf};
 
 /// Which part of the run the state belongs to.
@@ -127,7 +127,7 @@ pub enum RunStop {
     /// A blow-up or an I/O error (the message names the last good checkpoint).
     Failed(String),
     /// A signal: the checkpoint and the tables were written at `time`, `step`.
-    Interrupted { signal: data_schema::stop::Signal, time: f64, step: u64 },
+    Interrupted { signal: run_control::stop::Signal, time: f64, step: u64 },
 }
 
 impl std::fmt::Display for RunStop {
@@ -139,7 +139,7 @@ impl std::fmt::Display for RunStop {
     }
 }
 
-/// The callbacks of stage 1's time loop, each on its schedule ([`dem::schedule`]).
+/// The callbacks of stage 1's time loop, each on its schedule ([`run_control::schedule`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Callbacks {
     /// Largest fluid speed at most [`BLOW_UP_SPEED`] (finite): every step.
@@ -352,7 +352,7 @@ impl TurbSim {
 
     /// Run the current phase to its end (or the stop size): step (Δt capped
     /// so as not to overshoot the end), the due callbacks, `progress`. After
-    /// each step a stop request ([`data_schema::stop`]: SIGTERM, SIGINT)
+    /// each step a stop request ([`run_control::stop`]: SIGTERM, SIGINT)
     /// writes the checkpoint and the tables and returns
     /// [`RunStop::Interrupted`].
     pub fn run(&mut self, mut progress: impl FnMut(&TurbSim)) -> Result<(), RunStop> {
@@ -372,7 +372,7 @@ impl TurbSim {
                 return Err(RunStop::Failed(format!("{e}\nThe last good checkpoint is {}; resume with --resume once the cause is fixed (e.g. a smaller cfl).", self.checkpoint_path().display())));
             }
             progress(self);
-            if let Some(signal) = data_schema::stop::requested() {
+            if let Some(signal) = run_control::stop::requested() {
                 self.write_checkpoint().map_err(RunStop::Failed)?;
                 return Err(RunStop::Interrupted { signal, time: self.ns.time, step: self.ns.step });
             }

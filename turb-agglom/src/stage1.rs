@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 /// How a phase failed: bad input (exit 2), a failed run / I/O (exit 1), or
 /// a clean stop on a signal with the checkpoint written (exit
-/// [`data_schema::stop::INTERRUPTED`]).
+/// [`run_control::stop::INTERRUPTED`]).
 #[derive(Debug)]
 pub enum Stage1Error {
     Input(String),
@@ -40,7 +40,7 @@ impl Stage1Error {
         match self {
             Stage1Error::Input(_) => 2,
             Stage1Error::Run(_) => 1,
-            Stage1Error::Interrupted(_) => data_schema::stop::INTERRUPTED,
+            Stage1Error::Interrupted(_) => run_control::stop::INTERRUPTED,
         }
     }
 }

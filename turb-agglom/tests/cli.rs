@@ -47,8 +47,8 @@ fn a_stage1_folder_in_use_is_refused_with_the_holder_named() {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let mut holder = Command::new("sleep").arg("30").spawn().unwrap();
-    let h = data_schema::lock::Holder { pid: holder.id(), host: data_schema::lock::host_name(), started: "2026-12-18 11:00 UTC".into(), what: "turb-agglom run".into() };
-    std::fs::write(dir.join(data_schema::lock::LOCK_FILE), serde_json::to_string(&h).unwrap()).unwrap();
+    let h = run_control::lock::Holder { pid: holder.id(), host: run_control::lock::host_name(), started: "2026-12-18 11:00 UTC".into(), what: "turb-agglom run".into() };
+    std::fs::write(dir.join(run_control::lock::LOCK_FILE), serde_json::to_string(&h).unwrap()).unwrap();
     let (code, text) = run(&["run", "--grid", "16", "--out", dir.to_str().unwrap()]);
     holder.kill().unwrap();
     holder.wait().unwrap();

@@ -156,18 +156,18 @@ pub enum RunError {
     BlowUp(String),
     Io(String),
     /// Stopped by a signal after writing the checkpoint and the run file
-    /// ([`data_schema::stop`]); rerunning with resume continues.
-    Interrupted { signal: data_schema::stop::Signal, time: f64, step: u64 },
+    /// ([`run_control::stop`]); rerunning with resume continues.
+    Interrupted { signal: run_control::stop::Signal, time: f64, step: u64 },
 }
 
 impl RunError {
     /// The process exit status for this error: 2 bad input, 1 failure,
-    /// [`data_schema::stop::INTERRUPTED`] for a clean stop on a signal.
+    /// [`run_control::stop::INTERRUPTED`] for a clean stop on a signal.
     pub fn exit_code(&self) -> u8 {
         match self {
             RunError::Input(_) => 2,
             RunError::BlowUp(_) | RunError::Io(_) => 1,
-            RunError::Interrupted { .. } => data_schema::stop::INTERRUPTED,
+            RunError::Interrupted { .. } => run_control::stop::INTERRUPTED,
         }
     }
 }

@@ -7,7 +7,7 @@ use data_schema::xdmf::{write_grid_fields, Attribute, GridGeometry, Values};
 use data_schema::{AgglomerateRow, ContactRow, GlobalRow, PairRow, ParticleSnapshot, RunFile};
 use dem::agglomerate::agglomerates;
 use dem::coupling::{Exchange, BLOW_UP_SPEED};
-use dem::schedule::Schedule;
+use run_control::schedule::Schedule;
 use dem::fluid_force::FluidForceModel;
 use dem::{DemSystem, Vec3};
 use super::{cross_pairs, BallisticPass, InitialStateReport, Kind, RunConfig, RunError};
@@ -47,7 +47,7 @@ pub struct Simulation {
 }
 
 /// The callbacks of a run's time loop, each on its schedule
-/// ([`dem::schedule`]); [`Simulation::callbacks`] runs the due ones.
+/// ([`run_control::schedule`]); [`Simulation::callbacks`] runs the due ones.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Callbacks {
     /// Fluid speeds at most [`BLOW_UP_SPEED`] (and finite): every step (the
@@ -302,7 +302,7 @@ impl Simulation {
     /// Run to the end time: step, then the due callbacks, then `progress`;
     /// a checkpoint every `checkpoint_every` steps (0: never). A fresh run
     /// runs its callbacks at t = 0 first; a resumed one continues. After
-    /// each step a stop request ([`data_schema::stop`]: SIGTERM, SIGINT)
+    /// each step a stop request ([`run_control::stop`]: SIGTERM, SIGINT)
     /// writes the checkpoint and the run file and returns
     /// [`RunError::Interrupted`].
     pub fn run(&mut self, checkpoint_every: u64, mut progress: impl FnMut(&Simulation)) -> Result<(), RunError> {
@@ -315,7 +315,7 @@ impl Simulation {
             self.step()?;
             self.callbacks()?;
             progress(self);
-            if let Some(signal) = data_schema::stop::requested() {
+            if let Some(signal) = run_control::stop::requested() {
                 self.write_checkpoint()?;
                 return Err(RunError::Interrupted { signal, time: self.flow.time, step: self.flow.step });
             }

@@ -9,7 +9,7 @@
 //! first is being handled, exits at once with the shell's status for that
 //! signal (128 + its number: 130 for SIGINT, 143 for SIGTERM); the last
 //! checkpoint stays intact because every write goes to a temporary name
-//! first ([`crate::atomic`]).
+//! first ([`data_schema::atomic`]).
 //!
 //! Exit statuses of the agglo binaries: 0 done, 1 failed, 2 bad input,
 //! [`INTERRUPTED`] (75) stopped by a signal with a checkpoint to resume

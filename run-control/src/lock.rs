@@ -67,7 +67,7 @@ impl FolderLock {
                     f.write_all(text.as_bytes()).and_then(|_| f.sync_all()).map_err(|e| format!("{}: cannot write the lock ({e})", path.display()))?;
                     // Holding the folder, any temporary of another process
                     // is the remains of a write that was cut off.
-                    let stale = crate::atomic::remove_stale_temporaries(dir);
+                    let stale = data_schema::atomic::remove_stale_temporaries(dir);
                     if !stale.is_empty() {
                         let names: Vec<String> = stale.iter().filter_map(|p| p.file_name()).map(|n| n.to_string_lossy().into_owned()).collect();
                         let msg = format!("{}: removed {} unfinished temporary file(s) of an interrupted write: {}", dir.display(), names.len(), names.join(", "));
