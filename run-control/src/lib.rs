@@ -5,11 +5,14 @@
 //!   stages;
 //! - [`stop`]: stopping a long run cleanly on SIGTERM or SIGINT, and the
 //!   exit statuses of the agglo binaries;
-//! - [`lock`]: one process per output folder.
+//! - [`lock`]: one process per output folder;
+//! - [`progress`]: a run's progress on stderr, a bar on a terminal and log
+//!   lines otherwise.
 //!
 //! It sits between the file formats (`data-schema`, whose atomic writes a
 //! lock uses to clear a dead holder's temporaries) and the particles and
 //! stages that use it.
 pub mod lock;
+pub mod progress;
 pub mod schedule;
 pub mod stop;

@@ -10,12 +10,10 @@ mod cli;
 
 use clap::Parser;
 use cli::{Cli, Control, Job};
-use indicatif::{ProgressBar, ProgressStyle};
+use run_control::progress::Progress;
 use shear_collide::case::{run_case, CaseRun, Monitor};
 use shear_collide::run::{ensure_dir, RunConfig, RunError, Simulation};
-use std::io::IsTerminal;
 use std::process::ExitCode;
-use std::time::Instant;
 
 fn main() -> ExitCode {
     run_control::stop::default_sigpipe();
@@ -80,7 +78,7 @@ fn run(cfg: RunConfig, control: Control) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let seconds = monitor.start.map_or(run.seconds, |s| s.elapsed().as_secs_f64());
+    let seconds = monitor.progress.as_ref().map_or(run.seconds, |p| p.elapsed());
     match run {
         CaseRun { result: Ok(()), written: Ok(p), last_step, .. } => {
             eprintln!("wrote {} ({last_step} steps in {seconds:.1} s)", p.display());
@@ -110,12 +108,10 @@ fn run(cfg: RunConfig, control: Control) -> ExitCode {
 }
 
 /// The run's set-up on stderr, then a progress bar on a terminal, else a
-/// line every 10 s.
+/// line every 10 s ([`run_control::progress`]).
 #[derive(Default)]
 struct Terminal {
-    bar: Option<ProgressBar>,
-    start: Option<Instant>,
-    last_log: Option<Instant>,
+    progress: Option<Progress>,
     step0: u64,
 }
 
@@ -139,34 +135,33 @@ impl Monitor for Terminal {
             sim.n_sub(),
             sim.cfg.forces.describe()
         );
-        (self.start, self.last_log, self.step0) = (Some(Instant::now()), Some(Instant::now()), sim.flow.step);
-        if std::io::stderr().is_terminal() {
-            let b = ProgressBar::new(((sim.cfg.t_end / sim.cfg.flow.dt).round()) as u64);
-            b.set_style(ProgressStyle::with_template("{bar:40} t = {msg} [{elapsed_precise} < {eta_precise}, {per_sec}]").unwrap());
+        self.step0 = sim.flow.step;
+        let p = Progress::start(((sim.cfg.t_end / sim.cfg.flow.dt).round()) as u64, "{bar:40} t = {msg} [{elapsed_precise} < {eta_precise}, {per_sec}]");
+        if let Some(b) = p.bar() {
             // A resumed run starts where it stopped (rate and ETA from this process's steps).
             b.set_position(sim.flow.step);
             b.reset_eta();
-            self.bar = Some(b);
         }
+        self.progress = Some(p);
     }
 
     fn step(&mut self, s: &Simulation) {
+        let Some(p) = &mut self.progress else { return };
         let (t, t_end) = (s.flow.time, s.cfg.t_end);
-        if let Some(b) = &self.bar {
+        if let Some(b) = p.bar() {
             b.set_position(s.flow.step);
             b.set_message(format!("{t:.3}/{t_end}"));
-        } else if let Some(start) = self.start.filter(|_| self.last_log.is_some_and(|l| l.elapsed().as_secs_f64() > 10.0)) {
+        } else if p.line_due() {
             // Steps of this process (a resumed run starts past 0).
-            let rate = (s.flow.step - self.step0) as f64 / start.elapsed().as_secs_f64();
+            let rate = (s.flow.step - self.step0) as f64 / p.elapsed();
             let eta = (t_end - t) / s.cfg.flow.dt / rate.max(1e-12);
             eprintln!("  t = {t:.3}/{t_end}  step {}  {rate:.2} steps/s  ETA {eta:.0} s", s.flow.step);
-            self.last_log = Some(Instant::now());
         }
     }
 
     fn finished(&mut self, _: &Simulation) {
-        if let Some(b) = &self.bar {
-            b.finish_and_clear();
+        if let Some(p) = &self.progress {
+            p.finish();
         }
     }
 }

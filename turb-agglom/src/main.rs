@@ -8,8 +8,7 @@
 //! ([`run_control::stop`]).
 use clap::{Args, Parser, Subcommand};
 use data_schema::{Material, Provenance};
-use indicatif::{ProgressBar, ProgressStyle};
-use std::io::IsTerminal;
+use run_control::progress::Progress;
 use std::path::PathBuf;
 use turb_agglom::config::{ExportTarget, TurbConfig};
 use turb_agglom::sim::{Phase, TurbSim};
@@ -120,59 +119,53 @@ fn config_for(a: &TurbArgs) -> Result<TurbConfig, (u8, String)> {
     Ok(c)
 }
 
-/// Progress bar on a terminal, log lines every 10 s otherwise.
+/// Progress bar on a terminal, log lines every 10 s otherwise
+/// ([`run_control::progress`]).
 struct Console {
-    bar: Option<ProgressBar>,
-    start: Instant,
-    last: Instant,
+    progress: Option<Progress>,
     t0: f64,
     step0: u64,
 }
 
 impl Console {
     fn new() -> Self {
-        Self { bar: None, start: Instant::now(), last: Instant::now(), t0: 0.0, step0: 0 }
+        Self { progress: None, t0: 0.0, step0: 0 }
     }
 }
 
 impl Monitor for Console {
     fn log(&mut self, line: &str) {
-        match &self.bar {
-            Some(b) => b.println(line),
+        match &self.progress {
+            Some(p) => p.println(line),
             None => eprintln!("{line}"),
         }
     }
     fn phase_start(&mut self, sim: &TurbSim, _what: &str) {
-        self.start = Instant::now();
         self.t0 = sim.ns.time;
         self.step0 = sim.ns.step;
-        if std::io::stderr().is_terminal() {
-            let b = ProgressBar::new(1000);
-            b.set_style(ProgressStyle::with_template("{bar:40} {msg} [{elapsed_precise} < {eta_precise}]").unwrap());
-            self.bar = Some(b);
-        }
+        self.progress = Some(Progress::start(1000, "{bar:40} {msg} [{elapsed_precise} < {eta_precise}]"));
     }
     fn progress(&mut self, s: &TurbSim) {
+        let Some(p) = &mut self.progress else { return };
         let (t, t_end) = (s.ns.time, s.t_end());
         let frac = ((t - self.t0) / (t_end - self.t0).max(1e-12)).clamp(0.0, 1.0);
-        let secs = self.start.elapsed().as_secs_f64();
+        let secs = p.elapsed();
         let extra = match s.phase {
             Phase::Grow => format!(", largest agglomerate {}", s.largest()),
             Phase::Spinup => s.spin_rows.last().map(|r| format!(", Re_λ {:.1}", r.re_lambda)).unwrap_or_default(),
         };
         let msg = format!("t = {t:.3}/{t_end}  Δt {:.2e}  {:.2} steps/s{extra}", s.ns.dt, (s.ns.step - self.step0) as f64 / secs.max(1e-9));
-        if let Some(b) = &self.bar {
+        if let Some(b) = p.bar() {
             b.set_position((frac * 1000.0) as u64);
             b.set_message(msg);
-        } else if self.last.elapsed().as_secs_f64() > 10.0 {
+        } else if p.line_due() {
             let eta = secs / frac.max(1e-9) * (1.0 - frac);
             eprintln!("  {msg}  ETA {eta:.0} s");
-            self.last = Instant::now();
         }
     }
     fn phase_end(&mut self) {
-        if let Some(b) = self.bar.take() {
-            b.finish_and_clear();
+        if let Some(p) = self.progress.take() {
+            p.finish();
         }
     }
 }
