@@ -18,15 +18,9 @@ pub trait Monitor {
     fn finished(&mut self, _sim: &Simulation) {}
 }
 
-/// A monitor that watches nothing.
-pub struct Quiet;
-impl Monitor for Quiet {}
-
 /// How a run that was set up ended.
 #[derive(Debug)]
 pub struct CaseRun {
-    /// Whether it continued from its checkpoint.
-    pub resumed: bool,
     /// Steps taken by this process (a resumed run starts past 0).
     pub steps: u64,
     /// The step it ended at.
@@ -56,5 +50,5 @@ pub fn run_case(cfg: RunConfig, resume: bool, checkpoint_every: u64, monitor: &m
     monitor.finished(&sim);
     let written = sim.write_run_file();
     let checkpoint = Some(sim.checkpoint_path()).filter(|p| p.exists());
-    Ok(CaseRun { resumed: resume, steps: sim.flow.step - first, last_step: sim.flow.step, seconds: start.elapsed().as_secs_f64(), result, written, checkpoint })
+    Ok(CaseRun { steps: sim.flow.step - first, last_step: sim.flow.step, seconds: start.elapsed().as_secs_f64(), result, written, checkpoint })
 }

@@ -131,12 +131,17 @@ struct Common {
     force: bool,
 }
 
+/// A value by the name configs give it (its serde name); `expected` lists the names.
+fn named<T: serde::de::DeserializeOwned>(s: &str, expected: &str) -> Result<T, String> {
+    serde_json::from_value(serde_json::Value::String(s.into())).map_err(|_| format!("expected {expected}, found {s}"))
+}
+
 fn parse_sliding_stiffness(s: &str) -> Result<data_schema::SlidingStiffness, String> {
-    serde_json::from_value(serde_json::Value::String(s.into())).map_err(|_| format!("expected 8G*a or 8Ga, found {s}"))
+    named(s, "8G*a or 8Ga")
 }
 
 fn parse_sampling(s: &str) -> Result<data_schema::FluidSampling, String> {
-    serde_json::from_value(serde_json::Value::String(s.into())).map_err(|_| format!("expected blob or centroid, found {s}"))
+    named(s, "blob or centroid")
 }
 
 /// Run options that are not part of the physics configuration.

@@ -79,21 +79,29 @@ pub fn skewness(ns: &mut SpectralNs) -> f64 {
 
 /// The statistics the solver gives directly from its coefficients.
 impl SpectralNs {
-    /// Kinetic energy ½⟨u·u⟩ and ½⟨ω·ω⟩ from the spectrum.
-    pub fn energy_and_enstrophy(&self) -> (f64, f64) {
+    /// `f(k², e)` for every mode of the Hermitian half in storage order, `e`
+    /// its energy `½ w |û|²` (`w` the Hermitian weight of its kz plane).
+    fn for_each_mode_energy(&self, mut f: impl FnMut(f64, f64)) {
         let n = self.p.n;
-        let (mut e, mut z) = (0.0, 0.0);
         for kz in 0..self.fft.nzc {
             let w = self.weight(kz);
             for ky in 0..n {
                 for kx in 0..n {
                     let m = (kz * n + ky) * n + kx;
                     let a = self.u_hat[0][m].norm_sqr() + self.u_hat[1][m].norm_sqr() + self.u_hat[2][m].norm_sqr();
-                    e += 0.5 * w * a;
-                    z += 0.5 * w * a * self.k2(kx, ky, kz);
+                    f(self.k2(kx, ky, kz), 0.5 * w * a);
                 }
             }
         }
+    }
+
+    /// Kinetic energy ½⟨u·u⟩ and ½⟨ω·ω⟩ from the spectrum.
+    pub fn energy_and_enstrophy(&self) -> (f64, f64) {
+        let (mut e, mut z) = (0.0, 0.0);
+        self.for_each_mode_energy(|k2, em| {
+            e += em;
+            z += em * k2;
+        });
         (e, z)
     }
 
@@ -101,19 +109,12 @@ impl SpectralNs {
     pub fn spectrum(&self) -> Vec<f64> {
         let n = self.p.n;
         let mut s = vec![0.0; n];
-        for kz in 0..self.fft.nzc {
-            let w = self.weight(kz);
-            for ky in 0..n {
-                for kx in 0..n {
-                    let m = (kz * n + ky) * n + kx;
-                    let a = self.u_hat[0][m].norm_sqr() + self.u_hat[1][m].norm_sqr() + self.u_hat[2][m].norm_sqr();
-                    let b = self.k2(kx, ky, kz).sqrt().round() as usize;
-                    if b < n {
-                        s[b] += 0.5 * w * a;
-                    }
-                }
+        self.for_each_mode_energy(|k2, em| {
+            let b = k2.sqrt().round() as usize;
+            if b < n {
+                s[b] += em;
             }
-        }
+        });
         let last = s.iter().rposition(|v| *v > 0.0).unwrap_or(0);
         s.truncate(last + 1);
         s
