@@ -43,7 +43,7 @@ pub struct CaseRun {
 /// and write its run file. `Err`: it could not be set up.
 pub fn run_case(cfg: RunConfig, resume: bool, checkpoint_every: u64, monitor: &mut dyn Monitor) -> Result<CaseRun, RunError> {
     let start = Instant::now();
-    let mut sim = if resume { Simulation::resume(cfg)? } else { Simulation::new(cfg)? };
+    let mut sim = run_control::stage::start(cfg, resume, Simulation::new)?;
     monitor.started(&sim);
     let first = sim.flow.step;
     let result = sim.run(checkpoint_every, |s| monitor.step(s));

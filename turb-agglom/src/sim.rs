@@ -350,34 +350,24 @@ impl TurbSim {
         self.grow_rows.last().map(|r| r.largest1 as usize).unwrap_or(0)
     }
 
-    /// Run the current phase to its end (or the stop size): step (Δt capped
-    /// so as not to overshoot the end), the due callbacks, `progress`. After
+    /// Run the current phase to its end (or the stop size) through
+    /// [`run_control::stage::run`]: step (Δt capped so as not to overshoot
+    /// the end), the due callbacks, `progress`. After
     /// each step a stop request ([`run_control::stop`]: SIGTERM, SIGINT)
     /// writes the checkpoint and the tables and returns
     /// [`RunStop::Interrupted`].
-    pub fn run(&mut self, mut progress: impl FnMut(&TurbSim)) -> Result<(), RunStop> {
-        if self.ns.step == 0 || (self.phase == Phase::Grow && self.grow_rows.is_empty()) {
-            if self.callbacks.stats.due(self.ns.time, self.ns.step) {
-                self.observe();
-            }
-        }
-        let t_end = self.t_end();
-        while self.ns.time < t_end - 1e-9 {
-            if self.phase == Phase::Grow && self.cfg.stop_at_size.is_some_and(|s| self.largest() >= s) {
-                break;
-            }
-            let left = t_end - self.ns.time;
-            let r = self.step(left.max(1e-6)).and_then(|()| self.callbacks());
-            if let Err(e) = r {
-                return Err(RunStop::Failed(format!("{e}\nThe last good checkpoint is {}; resume with --resume once the cause is fixed (e.g. a smaller cfl).", self.checkpoint_path().display())));
-            }
-            progress(self);
-            if let Some(signal) = run_control::stop::requested() {
-                self.write_checkpoint().map_err(RunStop::Failed)?;
-                return Err(RunStop::Interrupted { signal, time: self.ns.time, step: self.ns.step });
-            }
-        }
-        Ok(())
+    pub fn run(&mut self, progress: impl FnMut(&TurbSim)) -> Result<(), RunStop> {
+        run_control::stage::run(self, progress)
+    }
+
+    /// Whether the growth's stop rule has fired (an agglomerate of `stop_at_size`).
+    fn stop_rule(&self) -> bool {
+        self.phase == Phase::Grow && self.cfg.stop_at_size.is_some_and(|s| self.largest() >= s)
+    }
+
+    /// A failed step or callback, with where to resume from.
+    fn failed(&self, e: String) -> RunStop {
+        RunStop::Failed(format!("{e}\nThe last good checkpoint is {}; resume with --resume once the cause is fixed (e.g. a smaller cfl).", self.checkpoint_path().display()))
     }
 
     pub fn checkpoint_path(&self) -> PathBuf {
@@ -536,6 +526,52 @@ impl TurbSim {
 }
 
 /// Write a text file atomically; the error names the file.
+/// Stage 1 (either phase) in the time loop both stages share
+/// ([`run_control::stage`]).
+impl run_control::stage::Stage for TurbSim {
+    type Config = (TurbConfig, PathBuf);
+    type Error = RunStop;
+
+    /// The phase's end time reached, or the growth's stop rule fired.
+    fn done(&self) -> bool {
+        !(self.ns.time < self.t_end() - 1e-9) || self.stop_rule()
+    }
+
+    /// One step, its CFL Δt capped so that the phase ends at its end time.
+    fn advance(&mut self) -> Result<(), RunStop> {
+        let left = self.t_end() - self.ns.time;
+        self.step(left.max(1e-6)).map_err(|e| self.failed(e))
+    }
+
+    fn after_step(&mut self) -> Result<(), RunStop> {
+        self.callbacks().map_err(|e| self.failed(e))
+    }
+
+    fn write_checkpoint(&mut self) -> Result<(), RunStop> {
+        TurbSim::write_checkpoint(self).map_err(RunStop::Failed)
+    }
+
+    fn checkpoint_path(&self) -> PathBuf {
+        TurbSim::checkpoint_path(self)
+    }
+
+    fn interrupted(&self, signal: run_control::stop::Signal) -> RunStop {
+        RunStop::Interrupted { signal, time: self.ns.time, step: self.ns.step }
+    }
+
+    fn restore((cfg, out): (TurbConfig, PathBuf)) -> Result<Self, RunStop> {
+        TurbSim::resume(cfg, &out).map_err(RunStop::Failed)
+    }
+
+    /// The first statistics row of a phase that has none yet.
+    fn begin(&mut self) -> Result<(), RunStop> {
+        if (self.ns.step == 0 || (self.phase == Phase::Grow && self.grow_rows.is_empty())) && self.callbacks.stats.due(self.ns.time, self.ns.step) {
+            self.observe();
+        }
+        Ok(())
+    }
+}
+
 pub fn write_text(path: &Path, text: &str) -> Result<(), String> {
     data_schema::atomic::write_text_atomic(path, text).map_err(|e| format!("{}: cannot write ({e})", path.display()))
 }

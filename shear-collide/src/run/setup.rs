@@ -271,6 +271,7 @@ impl Simulation {
             callbacks: Callbacks::new(&cfg),
             contacts_at_last_row: None,
             fluid_seconds: 0.0,
+            end_step: 0,
             cfg,
             flow,
             dem,

@@ -44,6 +44,8 @@ pub struct Simulation {
     /// particles' part (vorticity and Du/Dt at the particles, the exchange).
     /// For benchmarks: `make bench` splits the step with it.
     pub fluid_seconds: f64,
+    /// The step the time loop ends at (set when it begins).
+    pub(super) end_step: u64,
 }
 
 /// The callbacks of a run's time loop, each on its schedule
@@ -299,29 +301,65 @@ impl Simulation {
         Ok(format!("{stem}.xmf"))
     }
 
-    /// Run to the end time: step, then the due callbacks, then `progress`;
-    /// a checkpoint every `checkpoint_every` steps (0: never). A fresh run
-    /// runs its callbacks at t = 0 first; a resumed one continues. After
-    /// each step a stop request ([`run_control::stop`]: SIGTERM, SIGINT)
-    /// writes the checkpoint and the run file and returns
-    /// [`RunError::Interrupted`].
-    pub fn run(&mut self, checkpoint_every: u64, mut progress: impl FnMut(&Simulation)) -> Result<(), RunError> {
+    /// Run to the end time through [`run_control::stage::run`]: step, then
+    /// the due callbacks, then `progress`; a checkpoint every
+    /// `checkpoint_every` steps (0: never). A fresh run runs its callbacks
+    /// at t = 0 first; a resumed one continues. After each step a stop
+    /// request ([`run_control::stop`]: SIGTERM, SIGINT) writes the
+    /// checkpoint and the run file and returns [`RunError::Interrupted`].
+    pub fn run(&mut self, checkpoint_every: u64, progress: impl FnMut(&Simulation)) -> Result<(), RunError> {
         self.callbacks.checkpoints = Schedule::every_steps(checkpoint_every);
+        run_control::stage::run(self, progress)
+    }
+}
+
+/// Stage 2 in the time loop both stages share ([`run_control::stage`]).
+impl run_control::stage::Stage for Simulation {
+    type Config = RunConfig;
+    type Error = RunError;
+
+    fn done(&self) -> bool {
+        self.flow.step >= self.end_step
+    }
+
+    fn advance(&mut self) -> Result<(), RunError> {
+        self.step()
+    }
+
+    fn after_step(&mut self) -> Result<(), RunError> {
+        self.callbacks()
+    }
+
+    fn write_checkpoint(&mut self) -> Result<(), RunError> {
+        Simulation::write_checkpoint(self)
+    }
+
+    fn checkpoint_path(&self) -> std::path::PathBuf {
+        Simulation::checkpoint_path(self)
+    }
+
+    fn interrupted(&self, signal: run_control::stop::Signal) -> RunError {
+        RunError::Interrupted { signal, time: self.flow.time, step: self.flow.step }
+    }
+
+    fn restore(cfg: RunConfig) -> Result<Self, RunError> {
+        Simulation::resume(cfg)
+    }
+
+    /// A fresh run's callbacks at t = 0; the step the run ends at (the
+    /// steps that reach `t_end`, the last one possibly past it).
+    fn begin(&mut self) -> Result<(), RunError> {
         if self.flow.step == 0 {
             self.callbacks()?;
         }
         let steps = ((self.cfg.t_end - self.flow.time) / self.cfg.flow.dt - 1e-9).ceil().max(0.0) as u64;
-        for _ in 0..steps {
-            self.step()?;
-            self.callbacks()?;
-            progress(self);
-            if let Some(signal) = run_control::stop::requested() {
-                self.write_checkpoint()?;
-                return Err(RunError::Interrupted { signal, time: self.flow.time, step: self.flow.step });
-            }
-        }
-        // The last state is always recorded (classification reads it), even
-        // when t_end is not a multiple of the output intervals.
+        self.end_step = self.flow.step + steps;
+        Ok(())
+    }
+
+    /// The last state is always recorded (classification reads it), even
+    /// when t_end is not a multiple of the output intervals.
+    fn end(&mut self) -> Result<(), RunError> {
         let t = self.flow.time;
         let eps = 1e-9 * self.cfg.flow.dt;
         let diagnostics = self.record.global.last().is_none_or(|r| r.time < t - eps);
