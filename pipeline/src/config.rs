@@ -138,6 +138,32 @@ impl From<Stage1Mode> for &'static str {
 
 pub use data_schema::{AgglomerateSpec, Case};
 
+/// Stage 1 as validated: the mode with the fields it uses, and nothing it
+/// does not (the config file's [`Stage1`] keeps every mode's fields side by
+/// side, for its schema and its error messages).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Stage1Source {
+    /// Synthetic agglomerates of fractal dimension `df` and mean coordination
+    /// `coordination` from `seed`.
+    Synthetic { df: f64, coordination: f64, seed: u64 },
+    /// Grown in forced turbulence by this stage-1 configuration.
+    Turbulence(Box<turb_agglom::config::TurbConfig>),
+    /// Agglomerate files by name (relative to the study config).
+    Files(BTreeMap<String, PathBuf>),
+}
+
+impl Stage1Source {
+    /// The mode this is.
+    pub fn mode(&self) -> Stage1Mode {
+        match self {
+            Stage1Source::Synthetic { .. } => Stage1Mode::Synthetic,
+            Stage1Source::Turbulence(_) => Stage1Mode::Turbulence,
+            Stage1Source::Files(_) => Stage1Mode::Files,
+        }
+    }
+}
+
+
 /// The shear-flow runs.
 #[derive(Clone, Debug, Deserialize, Serialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
@@ -244,7 +270,10 @@ pub struct Postproc {
 #[derive(Clone, Debug)]
 pub struct Study {
     pub path: PathBuf,
+    /// The configuration as the file gives it.
     pub config: StudyConfig,
+    /// Its stage 1, validated: the mode with its own fields.
+    pub stage1: Stage1Source,
     pub cases_path: PathBuf,
     /// Selected cases in table order (singles, then pairs); the Slurm array index.
     pub cases: Vec<Case>,
@@ -286,16 +315,20 @@ impl Study {
             }
         })?;
         let s1 = &config.stage1;
-        if s1.mode == Stage1Mode::Turbulence {
-            s1.turbulence.validate().map_err(|(f, p)| err(path, &format!("stage1.turbulence.{f}"), p))?;
-        }
-        if s1.mode == Stage1Mode::Synthetic {
-            for (field, present) in [("df", s1.df.is_some()), ("seed", s1.seed.is_some())] {
-                if !present {
+        let source = match s1.mode {
+            Stage1Mode::Turbulence => {
+                s1.turbulence.validate().map_err(|(f, p)| err(path, &format!("stage1.turbulence.{f}"), p))?;
+                Stage1Source::Turbulence(Box::new(s1.turbulence.clone()))
+            }
+            Stage1Mode::Synthetic => match (s1.df, s1.seed) {
+                (Some(df), Some(seed)) => Stage1Source::Synthetic { df, coordination: s1.coordination, seed },
+                (df, _) => {
+                    let field = if df.is_none() { "df" } else { "seed" };
                     return Err(err(path, "stage1", format!("missing field `{field}` (mode \"synthetic\" needs it)")));
                 }
-            }
-        }
+            },
+            Stage1Mode::Files => Stage1Source::Files(s1.files.clone()),
+        };
         if let Some(df) = s1.df.filter(|df| !(*df > 1.0 && *df <= 3.0)) {
             return Err(err(path, "stage1.df", format!("expected 1 < d_f ≤ 3, found {df}")));
         }
@@ -353,10 +386,10 @@ impl Study {
             let spec = s1.sizes.get(&c.agglomerate).copied().unwrap_or(table_aggs[&c.agglomerate]);
             agglomerates.insert(c.agglomerate.clone(), spec);
         }
-        if s1.mode == Stage1Mode::Files {
+        if let Stage1Source::Files(files) = &source {
             // Every file the cases need is there and readable, before any work.
             for g in agglomerates.keys() {
-                let Some(f) = s1.files.get(g) else {
+                let Some(f) = files.get(g) else {
                     return Err(err(path, "stage1.files", format!("no file for {g} (the selected cases use {})", agglomerates.keys().cloned().collect::<Vec<_>>().join(", "))));
                 };
                 data_schema::AgglomerateFile::read(&base.join(f)).map_err(|e| err(path, &format!("stage1.files.{g}"), e))?;
@@ -371,7 +404,7 @@ impl Study {
             }
             None => None,
         };
-        Ok(Study { path: path.to_path_buf(), config, cases_path, cases, agglomerates, out, reference })
+        Ok(Study { path: path.to_path_buf(), config, stage1: source, cases_path, cases, agglomerates, out, reference })
     }
 
     pub fn agglomerate_dir(&self) -> PathBuf {
@@ -381,7 +414,10 @@ impl Study {
     /// The agglomerate file of `name` in mode "files" (resolved against the config's folder).
     pub fn agglomerate_source(&self, name: &str) -> Option<PathBuf> {
         let base = self.path.parent().unwrap_or(Path::new("."));
-        self.config.stage1.files.get(name).map(|f| base.join(f))
+        match &self.stage1 {
+            Stage1Source::Files(files) => files.get(name).map(|f| base.join(f)),
+            _ => None,
+        }
     }
 
     /// Stage 1's own output (mode "turbulence").
@@ -407,4 +443,44 @@ impl Study {
 pub fn read_cases(path: &Path) -> Result<(Vec<Case>, BTreeMap<String, AgglomerateSpec>), ConfigError> {
     let table = data_schema::CaseTable::read(path).map_err(ConfigError)?;
     Ok((table.cases(), table.agglomerates))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A study config text beside the shipped `configs/cases.json`.
+    fn load(stage1: &str) -> Result<Study, ConfigError> {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/test-study.json");
+        let text = format!(r#"{{"name": "t", "cases": "cases.json", "select": ["A.4"], "stage1": {stage1}, "stage2": {{"grid": 16, "t_end": 1}}}}"#);
+        Study::from_text(&path, &text, None)
+    }
+
+    #[test]
+    fn stage1_is_validated_into_its_mode_with_its_fields() {
+        let s = load(r#"{"mode": "synthetic", "df": 2.2, "seed": 7}"#).unwrap();
+        assert_eq!(s.stage1, Stage1Source::Synthetic { df: 2.2, coordination: 3.9, seed: 7 });
+        assert_eq!(s.stage1.mode(), Stage1Mode::Synthetic);
+        assert_eq!(s.agglomerate_source("G1"), None);
+
+        let s = load(r#"{"mode": "files", "files": {"G1": "../data/agglomerates/G1.h5"}}"#).unwrap();
+        let Stage1Source::Files(files) = &s.stage1 else { panic!("files mode: {:?}", s.stage1) };
+        assert_eq!(files.len(), 1);
+        assert!(s.agglomerate_source("G1").is_some_and(|p| p.ends_with("../data/agglomerates/G1.h5")));
+        assert_eq!(s.agglomerate_source("G3"), None);
+
+        let s = load(r#"{"mode": "turbulence", "turbulence": {"grid": 32}}"#).unwrap();
+        let Stage1Source::Turbulence(t) = &s.stage1 else { panic!("turbulence mode: {:?}", s.stage1) };
+        assert_eq!(t.grid, 32);
+    }
+
+    #[test]
+    fn a_mode_without_its_fields_is_refused() {
+        let e = load(r#"{"mode": "synthetic", "df": 2.2}"#).unwrap_err().0;
+        assert!(e.ends_with("test-study.json: stage1: missing field `seed` (mode \"synthetic\" needs it)"), "{e}");
+        let e = load(r#"{"mode": "synthetic", "seed": 1}"#).unwrap_err().0;
+        assert!(e.ends_with("stage1: missing field `df` (mode \"synthetic\" needs it)"), "{e}");
+        let e = load(r#"{"mode": "files"}"#).unwrap_err().0;
+        assert!(e.contains("stage1.files: no file for G1"), "{e}");
+    }
 }

@@ -1,7 +1,7 @@
 //! Running the study: stage 1 (agglomerates), the stage-2 cases (skipping
 //! finished ones, resuming interrupted ones, `-j N` side by side), and the
 //! postprocessing and report.
-use crate::config::{Case, Study};
+use crate::config::{Case, Stage1Source, Study};
 use data_schema::{AgglomerateFile, Material, Provenance, RunFile};
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use shear_collide::flow::FlowParams;
@@ -55,16 +55,14 @@ impl Default for Reporter {
 pub fn stage1(study: &Study, rep: &Reporter) -> Result<(), String> {
     let dir = study.agglomerate_dir();
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: cannot create ({e})", dir.display()))?;
-    let s1 = &study.config.stage1;
-    match s1.mode {
-        crate::config::Stage1Mode::Turbulence => return stage1_turbulence(study, rep),
-        crate::config::Stage1Mode::Files => return stage1_files(study, rep),
-        crate::config::Stage1Mode::Synthetic => {}
-    }
-    let (df, seed) = (s1.df.expect("validated: synthetic mode has df"), s1.seed.expect("validated: synthetic mode has seed"));
+    let (df, coordination, seed) = match &study.stage1 {
+        Stage1Source::Turbulence(cfg) => return stage1_turbulence(study, cfg, rep),
+        Stage1Source::Files(_) => return stage1_files(study, rep),
+        &Stage1Source::Synthetic { df, coordination, seed } => (df, coordination, seed),
+    };
     for (name, spec) in &study.agglomerates {
         let path = dir.join(format!("{name}.h5"));
-        let request = serde_json::json!({ "pipeline": study.config.name, "agglomerate": name, "N0": spec.n0, "Rg0_over_d": spec.rg0_over_d, "df": df, "coordination": s1.coordination, "seed": seed });
+        let request = serde_json::json!({ "pipeline": study.config.name, "agglomerate": name, "N0": spec.n0, "Rg0_over_d": spec.rg0_over_d, "df": df, "coordination": coordination, "seed": seed });
         if let Ok(f) = AgglomerateFile::read(&path) {
             // Compared as JSON values, not as text.
             if f.len() == spec.n0 && serde_json::from_str::<serde_json::Value>(&f.provenance.config).is_ok_and(|v| v == request) {
@@ -74,9 +72,9 @@ pub fn stage1(study: &Study, rep: &Reporter) -> Result<(), String> {
         }
         let material = Material::default();
         let t0 = Instant::now();
-        let synth = turb_agglom::synth::SynthSpec::with_rg_over_d(spec.n0, df, spec.rg0_over_d, seed, &material).with_coordination(s1.coordination);
+        let synth = turb_agglom::synth::SynthSpec::with_rg_over_d(spec.n0, df, spec.rg0_over_d, seed, &material).with_coordination(coordination);
         let pos = turb_agglom::synth::generate(&synth)
-            .map_err(|e| format!("stage 1: {name} (N0 = {}, Rg0/d = {}, d_f = {}, coordination {}): {e}", spec.n0, spec.rg0_over_d, df, s1.coordination))?;
+            .map_err(|e| format!("stage 1: {name} (N0 = {}, Rg0/d = {}, d_f = {}, coordination {}): {e}", spec.n0, spec.rg0_over_d, df, coordination))?;
         let contacts = turb_agglom::synth::contacts(&pos, material.radius());
         let prov = Provenance { tool: "pipeline (turb-agglom synth)".into(), version: turb_agglom::VERSION.into(), config: request.to_string(), sim_time: 0.0 };
         turb_agglom::export::write_at_rest(&path, &pos, &contacts, &material, prov).map_err(|e| e.to_string())?;
@@ -113,7 +111,7 @@ fn file_summary(f: &AgglomerateFile) -> String {
 /// its [`file_summary`] beside the case table's N0 and Rg0/d.
 fn stage1_files(study: &Study, rep: &Reporter) -> Result<(), String> {
     for (name, spec) in &study.agglomerates {
-        let from = study.agglomerate_source(name).expect("validated: every agglomerate has a file");
+        let from = study.agglomerate_source(name).ok_or_else(|| format!("stage 1: stage1.files names no file for {name}"))?;
         let to = study.agglomerate_dir().join(format!("{name}.h5"));
         let bytes = std::fs::read(&from).map_err(|e| format!("stage 1: {}: cannot read ({e})", from.display()))?;
         let f = AgglomerateFile::read(&from).map_err(|e| format!("stage 1: {e}"))?;
@@ -133,8 +131,8 @@ fn stage1_files(study: &Study, rep: &Reporter) -> Result<(), String> {
 /// done for the same configuration, resumed from its checkpoint when
 /// interrupted), then the grown agglomerates closest to the study's N0
 /// copied to `OUT/agglomerates/NAME.h5`.
-fn stage1_turbulence(study: &Study, rep: &Reporter) -> Result<(), String> {
-    let mut cfg = study.config.stage1.turbulence.clone();
+fn stage1_turbulence(study: &Study, turbulence: &turb_agglom::config::TurbConfig, rep: &Reporter) -> Result<(), String> {
+    let mut cfg = turbulence.clone();
     // By joint closeness in (N0, Rg0/d) (docs/methods.md §2).
     cfg.export = study.agglomerates.iter().map(|(name, spec)| turb_agglom::config::ExportTarget::by_size_and_rg(name, spec.n0, spec.rg0_over_d)).collect();
     let out = study.stage1_dir();
@@ -219,7 +217,7 @@ fn stale_reason(study: &Study, c: &Case, path: &Path, run: &RunFile) -> Option<S
 /// what the study would run now (empty: it is this study's result).
 pub fn record_differences(study: &Study, c: &Case, rec: &data_schema::RunConfigRecord) -> Vec<String> {
     let cfg = run_config(study, c);
-    let agglomerate = if study.config.stage1.mode == crate::config::Stage1Mode::Files { study.agglomerate_source(&c.agglomerate).unwrap_or(cfg.agglomerate.clone()) } else { cfg.agglomerate.clone() };
+    let agglomerate = study.agglomerate_source(&c.agglomerate).unwrap_or(cfg.agglomerate.clone());
     let file = AgglomerateFile::read(&agglomerate).ok();
     let young = cfg.young.or(file.as_ref().map(|f| f.material.young));
     let mut differ = Vec::new();
