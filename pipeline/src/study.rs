@@ -141,8 +141,7 @@ fn stage1_turbulence(study: &Study, turbulence: &turb_agglom::config::TurbConfig
     if done {
         rep.say(&format!("stage 1: the growth in {} is done for this configuration, kept", out.display()));
     } else {
-        let field = turb_agglom::stage1::spinup(&cfg, &out, true, &mut mon).map_err(|e| format!("stage 1: {e}"))?;
-        turb_agglom::stage1::grow(&cfg, &out, &field, true, &mut mon).map_err(|e| format!("stage 1: {e}"))?;
+        turb_agglom::stage1::run_case(&cfg, &out, true, &mut mon).map_err(|e| format!("stage 1: {e}"))?;
     }
     for name in study.agglomerates.keys() {
         let from = out.join("agglomerates").join(format!("{name}.h5"));

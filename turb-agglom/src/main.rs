@@ -202,8 +202,7 @@ fn stage1_cmd(cmd: &Cmd) -> Result<(), (u8, String)> {
         Cmd::Run(a) => {
             let c = config_for(a)?;
             let _lock = lock(&a.out, "turb-agglom run")?;
-            let field = stage1::spinup(&c, &a.out, a.resume, &mut con).map_err(code)?;
-            stage1::grow(&c, &a.out, &field, a.resume, &mut con).map_err(code)?;
+            stage1::run_case(&c, &a.out, a.resume, &mut con).map_err(code)?;
         }
         Cmd::Export(e) => {
             let mut c = load_config(e.config.as_ref())?;

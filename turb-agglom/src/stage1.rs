@@ -160,6 +160,16 @@ impl Exported {
     }
 }
 
+/// The whole of stage 1 in `out`: the spin-up (kept when its field matches
+/// the configuration), then the growth, the fractal fit and the export;
+/// `resume` continues an interrupted phase from its checkpoint. The run
+/// control the `turb-agglom run` binary and `pipeline` share; `mon` watches
+/// it.
+pub fn run_case(cfg: &TurbConfig, out: &Path, resume: bool, mon: &mut dyn Monitor) -> Result<GrowSummary, Stage1Error> {
+    let field = spinup(cfg, out, resume, mon)?;
+    grow(cfg, out, &field, resume, mon)
+}
+
 /// Grow agglomerates from the spun-up field, then fit and export.
 pub fn grow(cfg: &TurbConfig, out: &Path, field: &Path, resume: bool, mon: &mut dyn Monitor) -> Result<GrowSummary, Stage1Error> {
     let mut sim = if resume && checkpoint_phase(out) == Some(Phase::Grow) {
