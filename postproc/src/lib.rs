@@ -4,6 +4,7 @@
 pub mod compare;
 pub mod diag;
 pub mod encounter;
+pub mod ensemble;
 pub mod make;
 pub mod fields;
 pub mod figures;

@@ -71,6 +71,12 @@ enum Cmd {
         #[arg(long)]
         update: Vec<PathBuf>,
     },
+    /// Outcome probabilities from case summaries: per (agglomerate, Ad, D_a/Rg0), the fractions of merger, bounce and fragmentation with Wilson 95 % intervals, the mean particles exchanged and the fragments' sizes (Markdown)
+    Ensemble {
+        /// Folders of case summaries (e.g. results/calibration64), read together
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+    },
     /// The study's two tables (single runs, pair runs) from folders of runs: CSV, Markdown, JSON
     Table {
         #[arg(required = true)]
@@ -272,6 +278,17 @@ fn run(cli: Cli) -> Result<(), PostError> {
                     println!("{}: generated blocks current", page.display());
                 }
             }
+        }
+        Cmd::Ensemble { dirs } => {
+            let mut summaries = Vec::new();
+            for d in &dirs {
+                summaries.extend(postproc::summary::read_campaign(d)?);
+            }
+            let cells = postproc::ensemble::cells(&summaries);
+            if cells.is_empty() {
+                return Err(PostError::Input(format!("no pair run with an outcome in {}", dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(", "))));
+            }
+            print!("{}", postproc::ensemble::table(&cells));
         }
         Cmd::Table { runs, out, common } => {
             let rs = load_all(&runs, common.allow_unfinished)?;

@@ -1,0 +1,192 @@
+//! Outcome probabilities over many pair runs of the same collision class:
+//! per (agglomerate, Ad, D_a/Rg0), the fractions of merger, bounce and
+//! fragmentation with Wilson 95 % score intervals, the mean number of
+//! particles exchanged, and the sizes of the pieces (docs/methods.md §5,
+//! "Outcome probabilities"). Read from case summaries
+//! ([`crate::summary::CaseSummary`]), so a campaign's committed results
+//! give it directly; with one run per cell (the study's design) the
+//! intervals say how little one run decides.
+use crate::summary::CaseSummary;
+
+/// The normal quantile of a two-sided 95 % interval.
+pub const Z95: f64 = 1.959963984540054;
+
+/// Wilson's score interval for a binomial proportion: `k` successes in `n`
+/// trials at normal quantile `z` (Wilson 1927). Unlike the normal
+/// approximation it stays inside [0, 1] and is not empty at k = 0 or
+/// k = n. With no trials: [0, 1].
+pub fn wilson(k: usize, n: usize, z: f64) -> (f64, f64) {
+    if n == 0 {
+        return (0.0, 1.0);
+    }
+    let (k, n) = (k as f64, n as f64);
+    let p = k / n;
+    let z2 = z * z;
+    let denom = 1.0 + z2 / n;
+    let centre = (p + z2 / (2.0 * n)) / denom;
+    let half = z / denom * (p * (1.0 - p) / n + z2 / (4.0 * n * n)).sqrt();
+    ((centre - half).max(0.0), (centre + half).min(1.0))
+}
+
+/// The published outcomes, in table order.
+pub const OUTCOMES: [&str; 3] = ["merger", "bounce", "fragmentation"];
+
+/// The pair runs of one collision class.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Cell {
+    pub agglomerate: String,
+    pub ad: f64,
+    pub da_over_rg0: f64,
+    /// The runs' case names.
+    pub cases: Vec<String>,
+    /// Runs ending in merger, bounce, fragmentation (order of [`OUTCOMES`]).
+    pub counts: [usize; 3],
+    /// Mean particles captured by the other origin's agglomerate, summed
+    /// over both origins, over the runs that recorded it (a merger records
+    /// none: its copies no longer part).
+    pub mean_captured: Option<f64>,
+    /// Pieces of the fragmenting runs by size class: lone particles, 2–9,
+    /// 10–99, ≥ 100 particles (the two largest pieces of each run included).
+    pub fragment_classes: [usize; 4],
+}
+
+impl Cell {
+    /// Runs in the cell.
+    pub fn runs(&self) -> usize {
+        self.counts.iter().sum()
+    }
+
+    /// Fraction of runs ending in `OUTCOMES[i]`, with its Wilson 95 % interval.
+    pub fn fraction(&self, i: usize) -> (f64, (f64, f64)) {
+        let n = self.runs();
+        let p = if n == 0 { 0.0 } else { self.counts[i] as f64 / n as f64 };
+        (p, wilson(self.counts[i], n, Z95))
+    }
+}
+
+/// Two parameters the same to 6 significant digits (a case's Ad and
+/// D_a/Rg0 come from the same table, so copies agree exactly; this only
+/// forgives a printed round-off).
+fn same(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-6 * a.abs().max(b.abs())
+}
+
+/// The size class of a piece of `n` particles (see [`Cell::fragment_classes`]).
+fn size_class(n: usize) -> usize {
+    match n {
+        0 | 1 => 0,
+        2..=9 => 1,
+        10..=99 => 2,
+        _ => 3,
+    }
+}
+
+/// The collision classes of the pair runs among `summaries` that have an
+/// outcome, in order of agglomerate, Ad, D_a/Rg0.
+pub fn cells(summaries: &[CaseSummary]) -> Vec<Cell> {
+    let mut cells: Vec<Cell> = Vec::new();
+    let mut captured: Vec<(f64, usize)> = Vec::new();
+    for s in summaries {
+        let Some(i) = s.outcome.as_deref().and_then(|o| OUTCOMES.iter().position(|x| *x == o)) else { continue };
+        let at = match cells.iter().position(|c| c.agglomerate == s.agglomerate && same(c.ad, s.ad) && same(c.da_over_rg0, s.da_over_rg0)) {
+            Some(at) => at,
+            None => {
+                cells.push(Cell { agglomerate: s.agglomerate.clone(), ad: s.ad, da_over_rg0: s.da_over_rg0, cases: vec![], counts: [0; 3], mean_captured: None, fragment_classes: [0; 4] });
+                captured.push((0.0, 0));
+                cells.len() - 1
+            }
+        };
+        let c = &mut cells[at];
+        c.cases.push(s.case.clone());
+        c.counts[i] += 1;
+        if !s.captured.is_empty() && s.captured.iter().all(Option::is_some) {
+            captured[at].0 += s.captured.iter().flatten().sum::<usize>() as f64;
+            captured[at].1 += 1;
+        }
+        if OUTCOMES[i] == "fragmentation" {
+            for &n in &s.sizes {
+                c.fragment_classes[size_class(n)] += 1;
+            }
+            c.fragment_classes[0] += s.lone;
+        }
+    }
+    for (c, (sum, n)) in cells.iter_mut().zip(captured) {
+        c.mean_captured = (n > 0).then(|| sum / n as f64);
+    }
+    cells.sort_by(|a, b| a.agglomerate.cmp(&b.agglomerate).then(a.ad.total_cmp(&b.ad)).then(a.da_over_rg0.total_cmp(&b.da_over_rg0)));
+    cells
+}
+
+/// The Markdown table of [`cells`]: one row per collision class.
+pub fn table(cells: &[Cell]) -> String {
+    let mut md = String::from("| agglomerate | Ad | D_a/Rg0 | runs | P(merger) [95 %] | P(bounce) [95 %] | P(fragmentation) [95 %] | mean captured | fragment pieces: lone / 2–9 / 10–99 / ≥ 100 |\n|---|---|---|---|---|---|---|---|---|\n");
+    for c in cells {
+        let p = |i: usize| {
+            let (p, (lo, hi)) = c.fraction(i);
+            format!("{p:.2} [{lo:.2}, {hi:.2}]")
+        };
+        let captured = c.mean_captured.map_or("–".to_string(), |m| format!("{m:.1}"));
+        let pieces = if c.counts[2] == 0 { "–".to_string() } else { c.fragment_classes.map(|n| n.to_string()).join(" / ") };
+        md += &format!("| {} | {} | {} | {} | {} | {} | {} | {captured} | {pieces} |\n", c.agglomerate, c.ad, c.da_over_rg0, c.runs(), p(0), p(1), p(2));
+    }
+    md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wilson_intervals_match_the_published_values() {
+        // Newcombe (1998), Table I, the Wilson score interval without
+        // continuity correction: 0/10 → [0, 0.2775]; 5/10 →
+        // [0.2366, 0.7634]; 81/263 → [0.2553, 0.3662]; 15/148 → [0.0624, 0.1605].
+        let close = |(lo, hi): (f64, f64), (a, b): (f64, f64)| (lo - a).abs() < 5e-5 && (hi - b).abs() < 5e-5;
+        for (k, n, want) in [(0, 10, (0.0, 0.2775)), (5, 10, (0.2366, 0.7634)), (81, 263, (0.2553, 0.3662)), (15, 148, (0.0624, 0.1605))] {
+            let got = wilson(k, n, Z95);
+            assert!(close(got, want), "{k}/{n}: {got:?}, published {want:?}");
+        }
+        // Symmetric in k ↔ n − k, inside [0, 1], and [0, 1] without data.
+        let (lo, hi) = wilson(8, 8, Z95);
+        let (lo0, hi0) = wilson(0, 8, Z95);
+        assert!((lo - (1.0 - hi0)).abs() < 1e-15 && hi == 1.0 && lo0 == 0.0, "{lo} {hi} {lo0} {hi0}");
+        assert_eq!(wilson(0, 0, Z95), (0.0, 1.0));
+    }
+
+    fn summary(case: &str, ad: f64, da: f64, outcome: &str, sizes: &[usize], lone: usize, captured: [usize; 2]) -> CaseSummary {
+        let mut s: CaseSummary = serde_json::from_value(serde_json::json!({
+            "schema": "agglo-case-summary", "schema_version": 1, "case": case, "kind": "pair", "agglomerate": "G1",
+            "ad": ad, "da_over_rg0": da, "gamma": 0.01, "grid": 64, "t_end": 30.0, "outcome": outcome,
+            "sizes": sizes, "lone": lone, "captured": captured, "first_encounter": null, "diagnostics": null,
+            "revision": "test", "config": {}, "config_digest": "0", "agglomerate_digest": null, "initial_state": null
+        }))
+        .unwrap();
+        s.case = case.into();
+        s
+    }
+
+    #[test]
+    fn runs_of_one_class_are_counted_together() {
+        let runs = [
+            summary("B.6@0", 666.0, 0.78, "merger", &[682], 0, [0, 0]),
+            summary("B.6@1", 666.0, 0.78, "fragmentation", &[331, 317, 8, 2], 3, [4, 6]),
+            summary("B.6@2", 666.0, 0.78, "bounce", &[342, 340], 0, [1, 1]),
+            summary("B.6@3", 666.0, 0.78, "merger", &[682], 0, [0, 0]),
+            summary("B.2", 666.0, 0.52, "merger", &[682], 0, [0, 0]),
+        ];
+        let cells = cells(&runs);
+        assert_eq!(cells.len(), 2);
+        let (b2, b6) = (&cells[0], &cells[1]);
+        assert_eq!((b2.da_over_rg0, b2.counts), (0.52, [1, 0, 0]));
+        assert_eq!(b6.counts, [2, 1, 1]);
+        assert_eq!(b6.cases, ["B.6@0", "B.6@1", "B.6@2", "B.6@3"]);
+        assert_eq!(b6.fraction(0).0, 0.5);
+        assert_eq!(b6.fraction(0).1, wilson(2, 4, Z95));
+        // (0 + 10 + 2 + 0) / 4 particles exchanged.
+        assert_eq!(b6.mean_captured, Some(3.0));
+        // The fragmenting run's pieces 331, 317 (≥ 100), 8, 2 (2–9) and its 3 lone particles.
+        assert_eq!(b6.fragment_classes, [3, 2, 0, 2]);
+        let t = table(&cells);
+        assert!(t.contains("| G1 | 666 | 0.78 | 4 | 0.50 [0.15, 0.85] | 0.25 [0.05, 0.70] | 0.25 [0.05, 0.70] | 3.0 | 3 / 2 / 0 / 2 |"), "{t}");
+    }
+}
