@@ -104,6 +104,9 @@ enum Cmd {
         /// Steps of the probe run.
         #[arg(long, default_value_t = 6)]
         steps: u64,
+        /// Cases side by side, as `pipeline run -j J` runs them: the probes run J at a time on the same threads, so each is timed under the others' load
+        #[arg(short = 'j', long, default_value_t = 1)]
+        jobs: usize,
     },
     /// Write sbatch scripts: stage 1, a job array over the cases, postproc; and submit.sh
     Slurm {
@@ -324,27 +327,33 @@ fn main() -> ExitCode {
             }
             Err(c) => c,
         },
-        Cmd::Estimate { target, steps } => match load(&target) {
+        Cmd::Estimate { target, steps, jobs } => match load(&target) {
             Ok(s) => {
                 if let Err(e) = study::stage1(&s, &Reporter::new()) {
                     return fail(e);
                 }
-                match study::probe_step_times(&s, steps.max(2)) {
+                let jobs = jobs.max(1);
+                match study::probe_step_times(&s, steps.max(2), jobs) {
                     Ok(kinds) => {
                         let per_case = s.steps_per_case() as f64;
                         let mut total = 0.0;
                         let threads = rayon::current_num_threads();
-                        println!("measured at {}³ on {threads} thread(s) ({} probe steps each, this machine now):", s.config.stage2.grid, steps.max(2));
+                        let side = if jobs > 1 { format!(", {jobs} probes at a time") } else { String::new() };
+                        println!("measured at {}³ on {threads} thread(s) ({} probe steps each{side}, this machine now):", s.config.stage2.grid, steps.max(2));
                         for (kind, agg, n, (sps, setup)) in &kinds {
                             let h = (sps * per_case + setup) * *n as f64 / 3600.0;
                             total += h;
                             let kind = kind.to_string();
-                            println!("  {kind:6} {agg}: {sps:.3} s per step, set-up {setup:.0} s, {n} case(s) × {} steps ≈ {h:.2} h", s.steps_per_case());
+                            println!("  {kind:6} {agg}: {sps:.3} s per step, set-up {setup:.0} s, {n} case(s) × {} steps ≈ {h:.2} h of one case's time", s.steps_per_case());
                         }
-                        println!(
-                            "{} cases ≈ {total:.2} h, one case at a time on these {threads} thread(s) (cases run side by side with -j share the same threads; on a cluster, an array task per case divides it by the tasks running at once)",
-                            s.cases.len()
-                        );
+                        if jobs == 1 {
+                            println!(
+                                "{} cases ≈ {total:.2} h, one case at a time on these {threads} thread(s) (`-j J` runs J side by side on the same threads: `pipeline estimate -j J` times that; on a cluster, an array task per case divides it by the tasks running at once)",
+                                s.cases.len()
+                            );
+                        } else {
+                            println!("{} cases ≈ {:.2} h with {jobs} side by side on these {threads} thread(s) (`pipeline run -j {jobs}`; the cases' own times sum to {total:.2} h)", s.cases.len(), total / jobs as f64);
+                        }
                         ExitCode::SUCCESS
                     }
                     Err(e) => fail(e),

@@ -514,23 +514,25 @@ pub fn progress_line(id: &str, t: f64, t0: f64, t_end: f64, wall: f64) -> String
     format!("case {id}: t = {t:.2}/{t_end} ({:.0} %), {:.1} time units per wall hour, {eta}", 100.0 * t / t_end, rate * 3600.0)
 }
 
-/// Measure the seconds per step of this machine for the study's grid: a
-/// short run of case `c` (`steps` steps after one warm-up step), each step
-/// with the run's blow-up check.
 /// The wall time of one step of case `c` on the current thread pool, and
 /// of its set-up (reading the agglomerate and preparing its contacts, the
-/// relaxation before t = 0 included), from a probe run of `steps` steps.
-pub fn probe_step_time(study: &Study, c: &Case, steps: u64) -> Result<(f64, f64), String> {
-    let tmp = std::env::temp_dir().join(format!("agglo-probe-{}-{}", std::process::id(), c.id));
+/// relaxation before t = 0 included), from a probe run of `steps` steps
+/// (after one warm-up step), each with the run's blow-up check. With `start`, the steps begin when every probe sharing it has set up
+/// (a failed set-up still takes its turn), so probes run side by side are
+/// timed together; `slot` tells their temporary folders apart.
+pub fn probe_step_time(study: &Study, c: &Case, steps: u64, slot: usize, start: Option<&std::sync::Barrier>) -> Result<(f64, f64), String> {
+    let tmp = std::env::temp_dir().join(format!("agglo-probe-{}-{}-{slot}", std::process::id(), c.id));
     let mut cfg = run_config(study, c);
     cfg.out = tmp.clone();
     cfg.t_end = steps as f64 * cfg.flow.dt;
     cfg.field_times = vec![];
-    std::fs::create_dir_all(&tmp).map_err(|e| e.to_string())?;
-    let result = (|| {
-        let t_setup = Instant::now();
-        let mut sim = Simulation::new(cfg).map_err(|e| e.to_string())?;
-        let setup = t_setup.elapsed().as_secs_f64();
+    let t_setup = Instant::now();
+    let sim = std::fs::create_dir_all(&tmp).map_err(|e| e.to_string()).and_then(|()| Simulation::new(cfg).map_err(|e| e.to_string()));
+    let setup = t_setup.elapsed().as_secs_f64();
+    if let Some(b) = start {
+        b.wait();
+    }
+    let result = sim.and_then(|mut sim| {
         let step = |sim: &mut Simulation| sim.step().and_then(|()| sim.check()).map_err(|e| e.to_string());
         step(&mut sim)?; // warm-up
         let t0 = Instant::now();
@@ -538,15 +540,17 @@ pub fn probe_step_time(study: &Study, c: &Case, steps: u64) -> Result<(f64, f64)
             step(&mut sim)?;
         }
         Ok((t0.elapsed().as_secs_f64() / (steps - 1).max(1) as f64, setup))
-    })();
+    });
     let _ = std::fs::remove_dir_all(&tmp);
     result
 }
 
 /// The step and set-up times of each kind of case the study has: one probe
 /// per (single or pair, agglomerate), with the number of cases of that
-/// kind; in the order of the case table.
-pub fn probe_step_times(study: &Study, steps: u64) -> Result<Vec<(Kind, String, usize, (f64, f64))>, String> {
+/// kind; in the order of the case table. The probes run `jobs` at a time on
+/// the same threads (as `run -j` runs cases), so each is timed under the
+/// load of the others.
+pub fn probe_step_times(study: &Study, steps: u64, jobs: usize) -> Result<Vec<(Kind, String, usize, (f64, f64))>, String> {
     // The first case of each kind, and how many cases it stands for.
     let mut kinds: Vec<(&Case, usize)> = Vec::new();
     for c in &study.cases {
@@ -555,7 +559,25 @@ pub fn probe_step_times(study: &Study, steps: u64) -> Result<Vec<(Kind, String, 
             None => kinds.push((c, 1)),
         }
     }
-    kinds.into_iter().map(|(c, n)| Ok((c.kind, c.agglomerate.clone(), n, probe_step_time(study, c, steps)?))).collect()
+    let mut out = Vec::with_capacity(kinds.len());
+    for batch in kinds.chunks(jobs.max(1)) {
+        // With fewer kinds than jobs left, the last batch's probes are
+        // joined by repeats of its first, so every probe has the others' load.
+        let mut probes: Vec<&Case> = batch.iter().map(|(c, _)| *c).collect();
+        while probes.len() < jobs.max(1) {
+            probes.push(batch[0].0);
+        }
+        let start = std::sync::Barrier::new(probes.len());
+        let start = (probes.len() > 1).then_some(&start);
+        let times: Vec<Result<(f64, f64), String>> = std::thread::scope(|s| {
+            let handles: Vec<_> = probes.iter().enumerate().map(|(k, c)| s.spawn(move || probe_step_time(study, c, steps, k, start))).collect();
+            handles.into_iter().map(|h| h.join().unwrap_or_else(|_| Err("a probe panicked".into()))).collect()
+        });
+        for ((c, n), t) in batch.iter().zip(times) {
+            out.push((c.kind, c.agglomerate.clone(), *n, t?));
+        }
+    }
+    Ok(out)
 }
 
 /// Paths of the finished runs of the selected cases.

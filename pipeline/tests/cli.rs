@@ -556,3 +556,20 @@ fn estimate_probes_each_kind_of_case() {
     assert!(single.contains("set-up ") && pair.contains("set-up "), "the set-up (relaxation) is part of the estimate: {t}");
     assert!(t.contains("2 cases ≈ ") && t.contains("one case at a time on these"), "{t}");
 }
+
+/// `pipeline estimate -j 2` times the probes two at a time (as `run -j 2`
+/// runs cases) and divides the cases' summed time by the cases side by side.
+#[test]
+fn estimate_side_by_side_times_the_probes_together() {
+    let d = scratch("estimate-j");
+    let cfg = write_config(&d, &tiny(1.0, 100));
+    let r = pipeline(&["estimate", "--config", cfg.to_str().unwrap(), "--out", d.join("out").to_str().unwrap(), "--steps", "3", "-j", "2"]);
+    let t = text(&r);
+    assert_eq!(r.status.code(), Some(0), "{t}");
+    assert!(t.contains("2 probes at a time"), "{t}");
+    for kind in ["single G1: ", "pair   G1: "] {
+        let line = t.lines().find(|l| l.trim_start().starts_with(kind)).unwrap_or_else(|| panic!("no {kind:?} line: {t}"));
+        assert!(line.contains("1 case(s) × 200 steps"), "{t}");
+    }
+    assert!(t.contains("2 cases ≈ ") && t.contains("with 2 side by side") && t.contains("`pipeline run -j 2`"), "{t}");
+}
