@@ -19,7 +19,6 @@
 //! A run is started new or from its checkpoint by [`start`], which calls
 //! the stage's [`Stage::restore`] on `resume`.
 use crate::stop::Signal;
-use std::path::PathBuf;
 
 /// A time-stepping stage driven by [`run`].
 pub trait Stage: Sized {
@@ -39,8 +38,6 @@ pub trait Stage: Sized {
     /// Write the checkpoint now (atomically), with what the stage writes
     /// beside it.
     fn write_checkpoint(&mut self) -> Result<(), Self::Error>;
-    /// Where the checkpoint is.
-    fn checkpoint_path(&self) -> PathBuf;
     /// The error a stop request by `signal` ends the run with, after the
     /// checkpoint was written.
     fn interrupted(&self, signal: Signal) -> Self::Error;
@@ -128,9 +125,6 @@ mod tests {
             self.checkpoint = Some(self.step);
             self.log.push(format!("checkpoint {}", self.step));
             Ok(())
-        }
-        fn checkpoint_path(&self) -> PathBuf {
-            PathBuf::from("checkpoint.h5")
         }
         fn interrupted(&self, signal: Signal) -> String {
             format!("stopped by {signal} at step {}", self.step)

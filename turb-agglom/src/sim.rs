@@ -525,7 +525,6 @@ impl TurbSim {
     }
 }
 
-/// Write a text file atomically; the error names the file.
 /// Stage 1 (either phase) in the time loop both stages share
 /// ([`run_control::stage`]).
 impl run_control::stage::Stage for TurbSim {
@@ -551,10 +550,6 @@ impl run_control::stage::Stage for TurbSim {
         TurbSim::write_checkpoint(self).map_err(RunStop::Failed)
     }
 
-    fn checkpoint_path(&self) -> PathBuf {
-        TurbSim::checkpoint_path(self)
-    }
-
     fn interrupted(&self, signal: run_control::stop::Signal) -> RunStop {
         RunStop::Interrupted { signal, time: self.ns.time, step: self.ns.step }
     }
@@ -572,6 +567,7 @@ impl run_control::stage::Stage for TurbSim {
     }
 }
 
+/// Write a text file atomically; the error names the file.
 pub fn write_text(path: &Path, text: &str) -> Result<(), String> {
     data_schema::atomic::write_text_atomic(path, text).map_err(|e| format!("{}: cannot write ({e})", path.display()))
 }

@@ -334,10 +334,6 @@ impl run_control::stage::Stage for Simulation {
         Simulation::write_checkpoint(self)
     }
 
-    fn checkpoint_path(&self) -> std::path::PathBuf {
-        Simulation::checkpoint_path(self)
-    }
-
     fn interrupted(&self, signal: run_control::stop::Signal) -> RunError {
         RunError::Interrupted { signal, time: self.flow.time, step: self.flow.step }
     }
