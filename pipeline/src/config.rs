@@ -163,7 +163,6 @@ impl Stage1Source {
     }
 }
 
-
 /// The shear-flow runs.
 #[derive(Clone, Debug, Deserialize, Serialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
