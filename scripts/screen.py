@@ -7,8 +7,9 @@ each case, and print one table over the variants.
 
 For each variant the script writes OUT/NAME/study.json (the base study
 config with the screen's cases selected and the variant's stage2 values
-applied), runs `pipeline run` on it (finished cases are skipped, so a
-second call only prints), writes the case summaries with `postproc
+applied; a variant's "stage1": {"files": {"G1": PATH}} replaces the base's
+agglomerate files by name, to screen other agglomerates), runs `pipeline
+run` on it (finished cases are skipped, so a second call only prints), writes the case summaries with `postproc
 summarize` into OUT/NAME/summaries, and prints per variant: f and f/f_fluid,
 the rigid-body fit, Rg and c_agg oscillation, coordination (mean and second
 moment), the second moments of slip and relative rotation, contacts broken
@@ -43,6 +44,11 @@ def study_config(screen_path, screen, variant, out):
     s1 = dict(base["stage1"])
     if "files" in s1:
         s1["files"] = {k: absolute(v) for k, v in s1["files"].items()}
+    # A variant's own agglomerate files (paths relative to the screen config)
+    # replace the base's, name by name.
+    screen_dir = os.path.dirname(os.path.abspath(screen_path))
+    for k, v in variant.get("stage1", {}).get("files", {}).items():
+        s1.setdefault("files", {})[k] = v if os.path.isabs(v) else os.path.normpath(os.path.join(screen_dir, v))
     cfg["stage1"] = s1
     s2 = dict(base["stage2"])
     s2.update(variant.get("stage2", {}))
