@@ -517,8 +517,9 @@ pub fn progress_line(id: &str, t: f64, t0: f64, t_end: f64, wall: f64) -> String
 /// The wall time of one step of case `c` on the current thread pool, and
 /// of its set-up (reading the agglomerate and preparing its contacts, the
 /// relaxation before t = 0 included), from a probe run of `steps` steps
-/// (after one warm-up step), each with the run's blow-up check. With `start`, the steps begin when every probe sharing it has set up
-/// (a failed set-up still takes its turn), so probes run side by side are
+/// (after one warm-up step), each with the run's blow-up check. With
+/// `start`, the steps begin when every probe sharing it has set up (a
+/// failed set-up still takes its turn), so probes run side by side are
 /// timed together; `slot` tells their temporary folders apart.
 pub fn probe_step_time(study: &Study, c: &Case, steps: u64, slot: usize, start: Option<&std::sync::Barrier>) -> Result<(f64, f64), String> {
     let tmp = std::env::temp_dir().join(format!("agglo-probe-{}-{}-{slot}", std::process::id(), c.id));

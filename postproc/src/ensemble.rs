@@ -154,15 +154,13 @@ mod tests {
     }
 
     fn summary(case: &str, ad: f64, da: f64, outcome: &str, sizes: &[usize], lone: usize, captured: [usize; 2]) -> CaseSummary {
-        let mut s: CaseSummary = serde_json::from_value(serde_json::json!({
+        serde_json::from_value(serde_json::json!({
             "schema": "agglo-case-summary", "schema_version": 1, "case": case, "kind": "pair", "agglomerate": "G1",
             "ad": ad, "da_over_rg0": da, "gamma": 0.01, "grid": 64, "t_end": 30.0, "outcome": outcome,
             "sizes": sizes, "lone": lone, "captured": captured, "first_encounter": null, "diagnostics": null,
             "revision": "test", "config": {}, "config_digest": "0", "agglomerate_digest": null, "initial_state": null
         }))
-        .unwrap();
-        s.case = case.into();
-        s
+        .unwrap()
     }
 
     #[test]
