@@ -16,7 +16,8 @@ moment), the second moments of slip and relative rotation, contacts broken
 and formed per time unit and the fractions at their sliding and rolling
 yield, and A.1's fragments. To commit a variant's summaries:
 cp OUT/NAME/summaries/*.json results/screen64/NAME/.
-Needs the release build (make build, or cargo build --release).
+Needs the release build (make build, or cargo build --release), or AGGLO_BIN
+naming a folder with pipeline and postproc.
 """
 import argparse
 import json
@@ -25,7 +26,9 @@ import subprocess
 import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-BIN = os.path.join(ROOT, "target", "release")
+# AGGLO_BIN: a folder of the binaries to use instead (e.g. a copy, so that
+# the tree can be rebuilt while a screen runs).
+BIN = os.environ.get("AGGLO_BIN") or os.path.join(ROOT, "target", "release")
 
 
 def study_config(screen_path, screen, variant, out):
