@@ -1,6 +1,6 @@
 //! The 2nd-order centred gradient, and its subtraction from the velocity
 //! (the projection's correction).
-use super::stencil::{interior_lines, pad_line, wrap};
+use super::stencil::{interior_lines, wrap, z_neighbours, z_neighbours_update};
 use super::ShearGrid;
 use rayon::prelude::*;
 
@@ -23,12 +23,9 @@ pub fn gradient(g: &ShearGrid, f: &[f64], out: &mut [Vec<f64>; 3]) {
             o[iz] = (f[l + nz + iz] - f[l - nz + iz]) * ay;
         }
     });
-    interior_lines(g, o2, |ix, iy, o, pad| {
+    interior_lines(g, o2, |ix, iy, o, _| {
         let l = ix * slab + iy * nz;
-        pad_line(&f[l..l + nz], pad);
-        for iz in 0..nz {
-            o[iz] = (pad[iz + 6] - pad[iz + 4]) * az;
-        }
+        z_neighbours(&f[l..l + nz], o, |_, zp, zm| (zp - zm) * az);
     });
 }
 
@@ -40,23 +37,19 @@ pub fn subtract_gradient(g: &ShearGrid, f: &[f64], c: f64, u: &mut [Vec<f64>; 3]
     let slab = ny * nz;
     let (ax, ay, az) = (0.5 / g.hx, 0.5 / g.hy, 0.5 / g.hz);
     let [u0, u1, u2] = u;
-    u0.par_chunks_mut(slab).zip(u1.par_chunks_mut(slab)).zip(u2.par_chunks_mut(slab)).enumerate().for_each_init(
-        || vec![0.0; nz + 10],
-        |pad, (ix, ((s0, s1), s2))| {
+    u0.par_chunks_mut(slab).zip(u1.par_chunks_mut(slab)).zip(u2.par_chunks_mut(slab)).enumerate().for_each(
+        |(ix, ((s0, s1), s2))| {
             for iy in 1..ny - 1 {
                 let (xp, xm) = (wrap(ix as i64 + 1, g.nx) * slab + iy * nz, wrap(ix as i64 - 1, g.nx) * slab + iy * nz);
                 let l = ix * slab + iy * nz;
                 let line = iy * nz..(iy + 1) * nz;
-                pad_line(&f[l..l + nz], pad);
                 for (iz, v) in s0[line.clone()].iter_mut().enumerate() {
                     *v -= c * ((f[xp + iz] - f[xm + iz]) * ax);
                 }
                 for (iz, v) in s1[line.clone()].iter_mut().enumerate() {
                     *v -= c * ((f[l + nz + iz] - f[l - nz + iz]) * ay);
                 }
-                for (iz, v) in s2[line].iter_mut().enumerate() {
-                    *v -= c * ((pad[iz + 6] - pad[iz + 4]) * az);
-                }
+                z_neighbours_update(&f[l..l + nz], &mut s2[line], |v, zp, zm| v - c * ((zp - zm) * az));
             }
         },
     );

@@ -1,15 +1,16 @@
 //! The explicit RK3 right-hand side and the Jacobi sweeps of the implicit
 //! `(1 − β∇²)` solve, separate and fused in one pass (docs/methods.md §4,
 //! steps 1–2).
-use super::stencil::{abs_max, line_abs_max, pad_line, wrap, Planes};
+use super::stencil::{abs_max, line_abs_max, pad_line, wrap, z_neighbours, Planes};
 use super::ShearGrid;
 use rayon::prelude::*;
 
 /// One Jacobi sweep of `(1 − β ∇²) u = r` on one x plane: `out = (r + β
 /// Σ_neighbours/h²)/(1 + β Σ 2/h²)` at interior nodes, wall rows copied from
-/// `u.c` (Dirichlet). Returns max |out − u| over the interior.
+/// `u.c` (Dirichlet). Returns max |out − u| over the interior when
+/// `change` (else 0: an intermediate sweep of the fused solve).
 #[inline]
-fn jacobi_plane(g: &ShearGrid, beta: f64, r: &[f64], u: Planes, out: &mut [f64], pad: &mut [f64]) -> f64 {
+fn jacobi_plane(g: &ShearGrid, beta: f64, r: &[f64], u: Planes, out: &mut [f64], change: bool) -> f64 {
     let (ny, nz) = (g.ny, g.nz);
     let slab = ny * nz;
     let (ihx2, ihy2, ihz2) = (1.0 / (g.hx * g.hx), 1.0 / (g.hy * g.hy), 1.0 / (g.hz * g.hz));
@@ -20,15 +21,15 @@ fn jacobi_plane(g: &ShearGrid, beta: f64, r: &[f64], u: Planes, out: &mut [f64],
     for iy in 1..ny - 1 {
         let l = iy * nz;
         let c = &u.c[l..l + nz];
-        pad_line(c, pad);
         let (px, mx, py, my, rr) = (&u.p[l..l + nz], &u.m[l..l + nz], &u.c[l + nz..l + 2 * nz], &u.c[l - nz..l], &r[l..l + nz]);
-        let (zp, zm) = (&pad[6..6 + nz], &pad[4..4 + nz]);
         let o = &mut out[l..l + nz];
-        for iz in 0..nz {
-            let nb = (px[iz] + mx[iz]) * ihx2 + (py[iz] + my[iz]) * ihy2 + (zp[iz] + zm[iz]) * ihz2;
-            o[iz] = (rr[iz] + beta * nb) * inv_diag;
+        z_neighbours(c, o, |iz, zp, zm| {
+            let nb = (px[iz] + mx[iz]) * ihx2 + (py[iz] + my[iz]) * ihy2 + (zp + zm) * ihz2;
+            (rr[iz] + beta * nb) * inv_diag
+        });
+        if change {
+            dmax = line_abs_max(dmax, o, Some(c));
         }
-        dmax = line_abs_max(dmax, o, Some(c));
     }
     dmax
 }
@@ -66,24 +67,26 @@ impl RkInputs<'_> {
         for iy in 1..ny - 1 {
             let l = iy * nz;
             let c = &u.c[l..l + nz];
-            pad_line(c, &mut pad[..nz + 10]);
             let (px, mx, py, my) = (&u.p[l..l + nz], &u.m[l..l + nz], &u.c[l + nz..l + 2 * nz], &u.c[l - nz..l]);
             let (hl, hol) = (&h[l..l + nz], &ho[l..l + nz]);
-            let (upad, ppad) = pad.split_at_mut(nz + 10);
-            // The centred pressure difference along `comp` (periodic wrap in z).
+            // The centred pressure difference along `comp` (periodic wrap in
+            // z, in the z-padded line).
             let (pp, pm, inv2h): (&[f64], &[f64], f64) = match comp {
                 0 => (&p.p[l..l + nz], &p.m[l..l + nz], 0.5 / g.hx),
                 1 => (&p.c[l + nz..l + 2 * nz], &p.c[l - nz..l], 0.5 / g.hy),
                 _ => {
-                    pad_line(&p.c[l..l + nz], ppad);
-                    (&ppad[6..6 + nz], &ppad[4..4 + nz], 0.5 / g.hz)
+                    pad_line(&p.c[l..l + nz], pad);
+                    (&pad[6..6 + nz], &pad[4..4 + nz], 0.5 / g.hz)
                 }
             };
-            let (zp, zm) = (&upad[6..6 + nz], &upad[4..4 + nz]);
             let (o, gl) = (&mut r[l..l + nz], &mut guess[l..l + nz]);
-            for iz in 0..nz {
+            // The Laplacian of the line, then r and the first iterate from it.
+            z_neighbours(c, gl, |iz, zp, zm| {
                 let c2 = 2.0 * c[iz];
-                let lap = (px[iz] + mx[iz] - c2) * ihx2 + (py[iz] + my[iz] - c2) * ihy2 + (zp[iz] + zm[iz] - c2) * ihz2;
+                (px[iz] + mx[iz] - c2) * ihx2 + (py[iz] + my[iz] - c2) * ihy2 + (zp + zm - c2) * ihz2
+            });
+            for iz in 0..nz {
+                let lap = gl[iz];
                 let dp = (pp[iz] - pm[iz]) * inv2h;
                 let v = c[iz] + c_lap * lap - c_gp * dp - c_h * hl[iz] - c_ho * hol[iz];
                 o[iz] = v;
@@ -102,7 +105,7 @@ pub fn helmholtz_jacobi_sweep(g: &ShearGrid, beta: f64, r: &[f64], u: &[f64], ou
     let slab = g.ny * g.nz;
     out.par_chunks_mut(slab)
         .enumerate()
-        .map_init(|| vec![0.0; g.nz + 10], |pad, (ix, o)| jacobi_plane(g, beta, &r[ix * slab..(ix + 1) * slab], Planes::of(g, u, ix), o, pad))
+        .map(|(ix, o)| jacobi_plane(g, beta, &r[ix * slab..(ix + 1) * slab], Planes::of(g, u, ix), o, true))
         .reduce(|| 0.0, |a, b| if a > b { a } else { b })
 }
 
@@ -124,7 +127,7 @@ pub fn rk_rhs(g: &ShearGrid, comp: usize, u: &[f64], p: &[f64], h: &[f64], ho: &
     r.par_chunks_mut(slab)
         .zip(guess.par_chunks_mut(slab))
         .enumerate()
-        .map_init(|| vec![0.0; 2 * (g.nz + 10)], |pad, (ix, (rs, gs))| inp.plane(g, ix, rs, gs, pad))
+        .map_init(|| vec![0.0; g.nz + 10], |pad, (ix, (rs, gs))| inp.plane(g, ix, rs, gs, pad))
         .reduce(|| 0.0, |a, b| if a > b { a } else { b })
 }
 
@@ -164,7 +167,7 @@ impl FusedHelmholtz {
         let block = g.nx / blocks;
         let plane = || vec![0.0; slab];
         let scratch = (0..blocks)
-            .map(|_| FusedScratch { r: (0..=sweeps).map(|_| plane()).collect(), levels: (0..sweeps).map(|_| [plane(), plane(), plane()]).collect(), pad: vec![0.0; 2 * (g.nz + 10)] })
+            .map(|_| FusedScratch { r: (0..=sweeps).map(|_| plane()).collect(), levels: (0..sweeps).map(|_| [plane(), plane(), plane()]).collect(), pad: vec![0.0; g.nz + 10] })
             .collect();
         Self { g, sweeps, block, scratch }
     }
@@ -211,10 +214,10 @@ impl FusedHelmholtz {
                         let r = &s.r[ring(i, s.r.len())];
                         if l == k {
                             let o = &mut out[(i - x0) as usize * slab..(i - x0 + 1) as usize * slab];
-                            let d = jacobi_plane(&g, beta, r, planes, o, &mut s.pad);
+                            let d = jacobi_plane(&g, beta, r, planes, o, true);
                             dmax = if d > dmax { d } else { dmax };
                         } else {
-                            jacobi_plane(&g, beta, r, planes, &mut above[0][ring(i, 3)], &mut s.pad);
+                            jacobi_plane(&g, beta, r, planes, &mut above[0][ring(i, 3)], false);
                         }
                     }
                 }

@@ -11,8 +11,8 @@ pub fn add_pressure_correction(g: &ShearGrid, phi: &[f64], beta: f64, p: &mut [f
     let (ny, nz) = (g.ny, g.nz);
     let slab = ny * nz;
     p.par_chunks_mut(slab).enumerate().for_each_init(
-        || (vec![0.0; nz + 10], vec![0.0; nz]),
-        |(pad, lap), (ix, s)| {
+        || vec![0.0; nz],
+        |lap, (ix, s)| {
             let planes = Planes::of(g, phi, ix);
             // Walls: ∇²φ = 0 there, and φ − β·0 is φ exactly.
             for iy in [0, ny - 1] {
@@ -21,7 +21,7 @@ pub fn add_pressure_correction(g: &ShearGrid, phi: &[f64], beta: f64, p: &mut [f
                 }
             }
             for iy in 1..ny - 1 {
-                lap_line(g, planes, iy, pad, lap);
+                lap_line(g, planes, iy, lap);
                 let c = &planes.c[iy * nz..(iy + 1) * nz];
                 for ((v, f), l) in s[iy * nz..(iy + 1) * nz].iter_mut().zip(c).zip(lap.iter()) {
                     *v += f - beta * l;
