@@ -46,9 +46,14 @@ pub struct PairEntry {
     pub agglomerate: String,
     #[serde(rename = "Ad")]
     pub ad: f64,
-    /// Vertical offset of each copy, D_a/Rg0.
+    /// Vertical offset of each copy, D_a/Rg0 (with `agglomerate_b`: over
+    /// the two agglomerates' mean Rg0).
     #[serde(rename = "Da_over_Rg0")]
     pub da_over_rg0: f64,
+    /// A second, different agglomerate for the pair's second place (absent:
+    /// two copies of `agglomerate`, as the study).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub agglomerate_b: Option<String>,
 }
 
 /// The whole table as stored.
@@ -75,6 +80,13 @@ pub struct Case {
     /// offset of this agglomerate's pair cases ([`CaseTable::middle_offset`];
     /// 0 for single cases).
     pub x0_offset: f64,
+    /// Pairs of two different agglomerates: the second one (None: copies).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub agglomerate_b: Option<String>,
+    /// The random orientation of an ensemble member (None: the principal
+    /// axes; set when a study expands a case into orientations).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub orientation: Option<crate::Orientation>,
 }
 
 impl CaseTable {
@@ -101,6 +113,9 @@ impl CaseTable {
                 return Err(format!("{}: {list}[{k}].case: \"{id}\" appears twice", path.display()));
             }
         }
+        if let Some((k, b)) = t.pair.iter().enumerate().find_map(|(k, c)| c.agglomerate_b.as_ref().filter(|b| !t.agglomerates.contains_key(*b)).map(|b| (k, b))) {
+            return Err(format!("{}: pair[{k}].agglomerate_b: \"{b}\" is not among the agglomerates", path.display()));
+        }
         if let Some((k, c)) = t.pair.iter().enumerate().find(|(_, c)| !(c.da_over_rg0 > 0.0 && c.da_over_rg0.is_finite())) {
             return Err(format!("{}: pair[{k}].Da_over_Rg0: expected a positive number, found {}", path.display(), c.da_over_rg0));
         }
@@ -114,7 +129,7 @@ impl CaseTable {
 
     /// All cases in table order: singles, then pairs.
     pub fn cases(&self) -> Vec<Case> {
-        let single = self.single.iter().map(|c| Case { id: c.case.clone(), kind: RunKind::Single, agglomerate: c.agglomerate.clone(), ad: c.ad, da_over_rg0: 0.0, x0_offset: 0.0 });
+        let single = self.single.iter().map(|c| Case { id: c.case.clone(), kind: RunKind::Single, agglomerate: c.agglomerate.clone(), ad: c.ad, da_over_rg0: 0.0, x0_offset: 0.0, agglomerate_b: None, orientation: None });
         let pair = self.pair.iter().map(|c| Case {
             id: c.case.clone(),
             kind: RunKind::Pair,
@@ -122,6 +137,8 @@ impl CaseTable {
             ad: c.ad,
             da_over_rg0: c.da_over_rg0,
             x0_offset: self.middle_offset(&c.agglomerate).unwrap_or(c.da_over_rg0),
+            agglomerate_b: c.agglomerate_b.clone(),
+            orientation: None,
         });
         single.chain(pair).collect()
     }

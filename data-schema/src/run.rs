@@ -234,6 +234,16 @@ pub struct RunConfigRecord {
     /// finished run on another agglomerate of the same name is told apart.
     #[serde(default)]
     pub agglomerate_digest: Option<String>,
+    /// Pairs of two different agglomerates: the second one's file and
+    /// digest (absent when the copies are of the same file).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub agglomerate_b: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub agglomerate_b_digest: Option<String>,
+    /// The random orientation applied before the ±45° turns (absent: the
+    /// principal axes, as the study).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub orientation: Option<crate::Orientation>,
 }
 
 fn unit() -> f64 {
@@ -471,7 +481,7 @@ mod tests {
 
     #[test]
     fn recorded_configs_compare_as_values_whatever_their_formatting() {
-        let r = RunConfigRecord { agglomerate: "a/G1.h5".into(), ad: 133.0, da_over_rg0: 0.0, x0: 0.12075036270884143, grid: 24, t_end: 6.0, young: 200000.0, theta_crit: None, friction: None, sliding_stiffness: crate::SlidingStiffness::EffectiveShearModulus, sampling: crate::FluidSampling::Blob, blob_radius: 1.0, secondary_forces: crate::SecondaryForces::NONE, relaxed: false, initial_state_recorded: None, rg0_over_d: None, agglomerate_digest: None };
+        let r = RunConfigRecord { agglomerate: "a/G1.h5".into(), ad: 133.0, da_over_rg0: 0.0, x0: 0.12075036270884143, grid: 24, t_end: 6.0, young: 200000.0, theta_crit: None, friction: None, sliding_stiffness: crate::SlidingStiffness::EffectiveShearModulus, sampling: crate::FluidSampling::Blob, blob_radius: 1.0, secondary_forces: crate::SecondaryForces::NONE, relaxed: false, initial_state_recorded: None, rg0_over_d: None, agglomerate_digest: None, agglomerate_b: None, agglomerate_b_digest: None, orientation: None };
         let p = Path::new("run.h5");
         assert_eq!(RunConfigRecord::parse(p, &r.to_json()).unwrap(), r);
         // As written by builds before the serde record (format! with spaces, integers without ".0").
@@ -483,6 +493,13 @@ mod tests {
         let digest = RunConfigRecord { agglomerate_digest: Some("0123456789abcdef".into()), ..r.clone() };
         assert_eq!(RunConfigRecord::parse(p, &digest.to_json()).unwrap(), digest);
         assert_ne!(digest, r, "the same file name with another content is another configuration");
+        // A copy pair in the principal axes writes no second agglomerate or
+        // orientation, so the records (and the committed summaries' digests
+        // over them) of runs made before they existed stay as they were.
+        assert!(!r.to_json().contains("agglomerate_b") && !r.to_json().contains("orientation"), "{}", r.to_json());
+        let turned = RunConfigRecord { agglomerate_b: Some("a/G3.h5".into()), agglomerate_b_digest: Some("0".into()), orientation: Some(crate::Orientation { seed: 3, independent: true }), ..r.clone() };
+        assert_eq!(RunConfigRecord::parse(p, &turned.to_json()).unwrap(), turned);
+        assert_ne!(turned, r);
         let e = RunConfigRecord::parse(p, r#"{"ad": 1}"#).unwrap_err().to_string();
         assert!(e.contains("run.h5") && e.contains("/run@config") && e.contains("missing field"), "{e}");
     }

@@ -243,6 +243,31 @@ pub struct Stage2 {
     /// centre, the study's wording); docs/methods.md §3.
     #[serde(default)]
     pub sampling: data_schema::FluidSampling,
+    /// Ensembles (docs/methods.md §4, "Orientations and unequal pairs"):
+    /// every selected case runs in `count` random orientations, as the
+    /// cases `<id>-o1` … `<id>-o<count>`; absent: each case once, in the
+    /// principal axes, as the study.
+    #[serde(default)]
+    pub orientations: Option<Orientations>,
+}
+
+/// `stage2.orientations`: K seeded random orientations per case.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Orientations {
+    /// Orientations per case, K.
+    #[schemars(extend("x-range" = "1 … 1000"))]
+    pub count: u32,
+    /// Seed of the first orientation; orientation k (1 … K) uses seed + k − 1.
+    #[serde(default = "first_seed")]
+    pub seed: u64,
+    /// Pairs: each copy draws its own rotation (true) or both share one (false, the default).
+    #[serde(default)]
+    pub independent: bool,
+}
+
+fn first_seed() -> u64 {
+    1
 }
 
 /// Which Rg0 sets γ from a case's Ad (`stage2.ad_rg0`).
@@ -285,6 +310,21 @@ pub struct Study {
 
 fn err(path: &Path, field: &str, problem: impl std::fmt::Display) -> ConfigError {
     ConfigError(format!("{}: {field}: {problem}", path.display()))
+}
+
+/// Each case `o.count` times, as `<id>-o<k>` with orientation seed
+/// `o.seed + k − 1` (k = 1 … count), in case order.
+pub fn expand_orientations(cases: &[Case], o: Orientations) -> Vec<Case> {
+    cases
+        .iter()
+        .flat_map(|c| {
+            (1..=o.count as u64).map(move |k| Case {
+                id: format!("{}-o{k}", c.id),
+                orientation: Some(data_schema::Orientation { seed: o.seed.wrapping_add(k - 1), independent: o.independent }),
+                ..c.clone()
+            })
+        })
+        .collect()
 }
 
 /// Whether case `id` matches a selection pattern: an id, or a prefix ending in `*`.
@@ -371,7 +411,13 @@ impl Study {
                 return Err(err(path, "postproc.figures_for", format!("\"{p}\" matches no case")));
             }
         }
-        let cases: Vec<Case> = all.into_iter().filter(|c| config.select.is_empty() || config.select.iter().any(|p| matches(p, &c.id))).collect();
+        let mut cases: Vec<Case> = all.into_iter().filter(|c| config.select.is_empty() || config.select.iter().any(|p| matches(p, &c.id))).collect();
+        if let Some(o) = s2.orientations {
+            if !(1..=1000).contains(&o.count) {
+                return Err(err(path, "stage2.orientations.count", format!("expected 1 to 1000, found {}", o.count)));
+            }
+            cases = expand_orientations(&cases, o);
+        }
         for (g, spec) in &s1.sizes {
             if !table_aggs.contains_key(g) {
                 return Err(err(path, &format!("stage1.sizes.{g}"), format!("no agglomerate \"{g}\" in {}", cases_path.display())));
@@ -381,9 +427,9 @@ impl Study {
             }
         }
         let mut agglomerates = BTreeMap::new();
-        for c in &cases {
-            let spec = s1.sizes.get(&c.agglomerate).copied().unwrap_or(table_aggs[&c.agglomerate]);
-            agglomerates.insert(c.agglomerate.clone(), spec);
+        for name in cases.iter().flat_map(|c| std::iter::once(&c.agglomerate).chain(&c.agglomerate_b)) {
+            let spec = s1.sizes.get(name).copied().unwrap_or(table_aggs[name]);
+            agglomerates.insert(name.clone(), spec);
         }
         if let Stage1Source::Files(files) = &source {
             // Every file the cases need is there and readable, before any work.

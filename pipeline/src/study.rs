@@ -247,6 +247,15 @@ pub fn record_differences(study: &Study, c: &Case, rec: &data_schema::RunConfigR
     check("fluid forces", format!("{:?}", rec.secondary_forces), format!("{:?}", cfg.forces));
     check("initial state", rec.initial_state().label(), cfg.initial_state.label());
     check("Rg0/d setting γ", format!("{:?}", rec.rg0_over_d), format!("{:?}", cfg.rg0_over_d));
+    check("orientation", format!("{:?}", rec.orientation), format!("{:?}", cfg.orientation));
+    let name_b = |p: &Option<String>| p.as_deref().and_then(|p| Path::new(p).file_stem()).map(|s| s.to_string_lossy().into_owned());
+    check("second agglomerate", format!("{:?}", name_b(&rec.agglomerate_b)), format!("{:?}", c.agglomerate_b));
+    if let Some(b) = &c.agglomerate_b {
+        let now = AgglomerateFile::read(&study.agglomerate_source(b).unwrap_or(study.agglomerate_dir().join(format!("{b}.h5")))).ok().map(|f| f.digest());
+        if now.is_some() && rec.agglomerate_b_digest != now {
+            differ.push(format!("another {b} (digest {:?}; now {:?})", rec.agglomerate_b_digest, now));
+        }
+    }
     match (&rec.agglomerate_digest, &file) {
         (None, _) => differ.push(format!("no record of which {} it ran on (written before runs recorded it)", c.agglomerate)),
         (Some(d), Some(f)) if *d != f.digest() => differ.push(format!("another {} (digest {d}; {} is {})", c.agglomerate, agglomerate.display(), f.digest())),
@@ -299,6 +308,8 @@ pub fn run_config(study: &Study, c: &Case) -> RunConfig {
         case: c.id.clone(),
         kind: c.kind,
         agglomerate: study.agglomerate_dir().join(format!("{}.h5", c.agglomerate)),
+        agglomerate_b: c.agglomerate_b.as_ref().map(|b| study.agglomerate_dir().join(format!("{b}.h5"))),
+        orientation: c.orientation,
         ad: c.ad,
         da_over_rg0: c.da_over_rg0,
         x0: None,
@@ -319,7 +330,11 @@ pub fn run_config(study: &Study, c: &Case) -> RunConfig {
         forces: s2.forces,
         initial_state: s2.initial_state,
         rg0_over_d: match s2.ad_rg0 {
-            crate::config::AdRg0::Study => study.agglomerates.get(&c.agglomerate).map(|a| a.rg0_over_d),
+            // Two agglomerates: their mean, as D_a's Rg0.
+            crate::config::AdRg0::Study => match &c.agglomerate_b {
+                None => study.agglomerates.get(&c.agglomerate).map(|a| a.rg0_over_d),
+                Some(b) => study.agglomerates.get(&c.agglomerate).zip(study.agglomerates.get(b)).map(|(a, b)| 0.5 * (a.rg0_over_d + b.rg0_over_d)),
+            },
             crate::config::AdRg0::Agglomerate => None,
         },
     }

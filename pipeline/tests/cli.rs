@@ -573,3 +573,55 @@ fn estimate_side_by_side_times_the_probes_together() {
     }
     assert!(t.contains("2 cases ≈ ") && t.contains("with 2 side by side") && t.contains("`pipeline run -j 2`"), "{t}");
 }
+
+/// Ensembles and unequal pairs through the pipeline (docs/methods.md §4,
+/// "Orientations and unequal pairs"): `stage2.orientations` runs each
+/// selected case K times as `<id>-o<k>` with seeds seed … seed + K − 1,
+/// recorded in each run; a case-table pair with `agglomerate_b` places the
+/// second agglomerate, and both are made by stage 1; `postproc ensemble`
+/// then gives one row per (agglomerate, Ad, D_a/Rg0) over the K runs.
+#[test]
+fn orientation_ensembles_and_unequal_pairs_run_as_cases() {
+    let d = scratch("ensemble");
+    let mut table: serde_json::Value = serde_json::from_str(&cases_json()).unwrap();
+    table["pair"].as_array_mut().unwrap().push(serde_json::json!({"case": "U.1", "agglomerate": "G1", "agglomerate_b": "G2", "Ad": 500, "Da_over_Rg0": 0.5}));
+    let mut v = tiny(0.05, 100);
+    v["select"] = serde_json::json!(["B.2", "U.1"]);
+    v["stage1"]["sizes"]["G2"] = serde_json::json!({ "N0": 40, "Rg0_over_d": 2.3 });
+    v["stage2"]["orientations"] = serde_json::json!({ "count": 2, "seed": 5 });
+    let cfg = write_config(&d, &v);
+    std::fs::write(d.join("cases.json"), serde_json::to_string_pretty(&table).unwrap()).unwrap();
+    let out = d.join("out");
+    let r = pipeline(&["list", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let t = text(&r);
+    for id in ["B.2-o1", "B.2-o2", "U.1-o1", "U.1-o2"] {
+        assert!(t.contains(id), "{id} listed: {t}");
+    }
+    let r = pipeline(&["run", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(r.status.code(), Some(0), "{}", text(&r));
+    for (id, seed) in [("B.2-o1", 5), ("B.2-o2", 6), ("U.1-o1", 5), ("U.1-o2", 6)] {
+        let path = out.join(format!("cases/{id}/run.h5"));
+        let run = RunFile::read(&path).unwrap();
+        let rec = data_schema::RunConfigRecord::parse(&path, &run.info.config).unwrap();
+        assert_eq!(rec.orientation, Some(data_schema::Orientation { seed, independent: false }), "{id}");
+        let o = &run.snapshots.last().expect("a snapshot").origin;
+        let counts = (o.iter().filter(|&&k| k == 0).count(), o.iter().filter(|&&k| k == 1).count());
+        assert_eq!(counts, if id.starts_with('U') { (30, 40) } else { (30, 30) }, "{id}");
+        assert_eq!(rec.agglomerate_b.is_some(), id.starts_with('U'), "{id}");
+    }
+    // A finished ensemble is current; another seed makes it stale.
+    v["stage2"]["orientations"]["seed"] = serde_json::json!(9);
+    let cfg = write_config(&d, &v);
+    std::fs::write(d.join("cases.json"), serde_json::to_string_pretty(&table).unwrap()).unwrap();
+    let t = text(&pipeline(&["list", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]));
+    assert!(t.contains("orientation Some(Orientation { seed: 5"), "{t}");
+    // The ensemble table over the runs' summaries.
+    let sums: Vec<postproc::summary::CaseSummary> = ["B.2-o1", "B.2-o2", "U.1-o1", "U.1-o2"]
+        .iter()
+        .map(|id| postproc::summary::CaseSummary::of(&postproc::runs::Run::load(&out.join(format!("cases/{id}/run.h5")), false).unwrap()).unwrap())
+        .collect();
+    let cells = postproc::ensemble::cells(&sums);
+    assert_eq!(cells.iter().map(|c| c.runs()).collect::<Vec<_>>(), vec![2, 2], "two cells of two runs");
+    let t = postproc::ensemble::table(&cells);
+    assert!(t.contains("| G1 | 666 |") && t.contains("| G1+G2 | 500 |"), "{t}");
+}

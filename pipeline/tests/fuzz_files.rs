@@ -188,6 +188,8 @@ fn run_outputs() -> (PathBuf, PathBuf) {
         case: "fuzz".into(),
         kind: data_schema::RunKind::Single,
         agglomerate: shipped_g1(),
+        agglomerate_b: None,
+        orientation: None,
         ad: 999.0,
         da_over_rg0: 0.0,
         x0: None,

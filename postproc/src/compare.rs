@@ -273,9 +273,17 @@ pub struct PairResult {
 /// The agglomerate name of a run: the stem of the agglomerate file it
 /// recorded (`/run@config`), or "" when unknown.
 pub fn agglomerate_name(run: &Run) -> String {
+    let stem = |p: &str| Path::new(p).file_stem().map(|s| s.to_string_lossy().into_owned());
     data_schema::RunConfigRecord::parse(&run.path, &run.file.info.config)
         .ok()
-        .and_then(|c| Path::new(&c.agglomerate).file_stem().map(|s| s.to_string_lossy().into_owned()))
+        .and_then(|c| {
+            let a = stem(&c.agglomerate)?;
+            // A pair of two different agglomerates: "G1+G3".
+            Some(match c.agglomerate_b.as_deref().and_then(stem) {
+                Some(b) => format!("{a}+{b}"),
+                None => a,
+            })
+        })
         .unwrap_or_default()
 }
 

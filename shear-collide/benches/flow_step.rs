@@ -108,6 +108,8 @@ fn main() {
                         case: "bench".into(),
                         kind,
                         agglomerate,
+                        agglomerate_b: None,
+                        orientation: None,
                         ad: if kind == Kind::Pair { 778.0 } else { 999.0 },
                         da_over_rg0: if kind == Kind::Pair { 0.61 } else { 0.0 },
                         x0: None,

@@ -43,6 +43,9 @@ enum Cmd {
         /// D_a/Rg0 at which the default X0 is computed (default: --da-over-rg0; `case` uses the middle offset of the agglomerate's cases, docs/methods.md §4).
         #[arg(long)]
         x0_offset: Option<f64>,
+        /// The second agglomerate's file, for a pair of two different agglomerates (default: a copy of --agglomerate); D_a is then relative to their mean Rg0.
+        #[arg(long)]
+        agglomerate_b: Option<PathBuf>,
     },
     /// The void fraction ε = 1 − c at the particles of an agglomerate centred in the grid, per blob radius: to choose --blob-radius (the default keeps ε > 0.9, docs/methods.md §3).
     VoidFraction {
@@ -105,6 +108,12 @@ struct Common {
     /// Rg0/d that sets γ = Ad μ S Rg0 (`case` takes the study's from the table; default: the agglomerate's own Rg0).
     #[arg(long)]
     rg0_over_d: Option<f64>,
+    /// Turn the agglomerate(s) by a uniformly random rotation drawn from this seed before the ±45° turns (default: the principal axes, as the study).
+    #[arg(long)]
+    orientation_seed: Option<u64>,
+    /// With --orientation-seed: a pair's second agglomerate draws its own rotation instead of sharing the first one's.
+    #[arg(long, requires = "orientation_seed")]
+    orientation_independent: bool,
     /// Time between diagnostics records.
     #[arg(long, default_value_t = defaults::diag_every())]
     diag_every: f64,
@@ -151,7 +160,7 @@ pub struct Control {
     pub force: bool,
 }
 
-fn config(c: Common, kind: Kind, da: f64, x0: Option<f64>, x0_offset: Option<f64>) -> Result<(RunConfig, Control), String> {
+fn config(c: Common, kind: Kind, da: f64, x0: Option<f64>, x0_offset: Option<f64>, agglomerate_b: Option<PathBuf>) -> Result<(RunConfig, Control), String> {
     if !(c.t_end > 0.0 && c.dt > 0.0 && c.nu > 0.0 && c.diag_every > 0.0 && c.snapshot_every > 0.0) {
         return Err("--t-end, --dt, --nu, --diag-every and --snapshot-every must be > 0".into());
     }
@@ -170,6 +179,8 @@ fn config(c: Common, kind: Kind, da: f64, x0: Option<f64>, x0_offset: Option<f64
         case: c.case,
         kind,
         agglomerate: c.agglomerate.ok_or("--agglomerate is required")?,
+        agglomerate_b,
+        orientation: c.orientation_seed.map(|seed| data_schema::Orientation { seed, independent: c.orientation_independent }),
         ad: c.ad.ok_or("--ad is required")?,
         da_over_rg0: da,
         x0,
@@ -214,15 +225,15 @@ impl Cli {
     pub fn job(self) -> Result<Job, String> {
         let (cfg, control) = match self.cmd {
             Cmd::VoidFraction { agglomerate, grid, blob_radius } => return Ok(Job::VoidFraction { agglomerate, grid, blob_radius }),
-            Cmd::Single(c) => config(c, Kind::Single, 0.0, None, None)?,
-            Cmd::Pair { common, da_over_rg0, x0, x0_offset } => config(common, Kind::Pair, da_over_rg0, x0, x0_offset)?,
+            Cmd::Single(c) => config(c, Kind::Single, 0.0, None, None, None)?,
+            Cmd::Pair { common, da_over_rg0, x0, x0_offset, agglomerate_b } => config(common, Kind::Pair, da_over_rg0, x0, x0_offset, agglomerate_b)?,
             Cmd::Case { id, cases, agglomerates, mut common } => {
                 let (c, rg0_over_d) = lookup_case(&cases, &id)?;
                 common.agglomerate = Some(agglomerates.join(format!("{}.h5", c.agglomerate)));
                 common.ad = Some(c.ad);
                 common.rg0_over_d = common.rg0_over_d.or(Some(rg0_over_d));
                 common.case = id;
-                config(common, c.kind, c.da_over_rg0, None, Some(c.x0_offset).filter(|_| c.kind == Kind::Pair))?
+                config(common, c.kind, c.da_over_rg0, None, Some(c.x0_offset).filter(|_| c.kind == Kind::Pair), None)?
             }
         };
         Ok(Job::Run(cfg, control))

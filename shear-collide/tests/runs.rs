@@ -1,7 +1,7 @@
 //! Coupled runs on reduced grids.
 use data_schema::{InitialState, Material, Provenance, RunFile};
 use shear_collide::flow::FlowParams;
-use shear_collide::run::{ballistic_pass, cross_pairs, default_x0, Kind, RunConfig, Simulation};
+use shear_collide::run::{ballistic_pass, cross_pairs, default_x0, orientation_rotations, Kind, RunConfig, Simulation};
 use std::path::PathBuf;
 
 fn tmp(name: &str) -> PathBuf {
@@ -12,8 +12,12 @@ fn tmp(name: &str) -> PathBuf {
 
 /// A loose random-attachment cluster of `n` particles written as an agglomerate file.
 fn small_agglomerate(dir: &PathBuf, n: usize) -> PathBuf {
-    let m = Material::default();
-    let path = dir.join("small.h5");
+    agglomerate_file(dir, n, "small.h5", Material::default())
+}
+
+/// The same, of material `m`, as `dir/name`.
+fn agglomerate_file(dir: &PathBuf, n: usize, name: &str, m: Material) -> PathBuf {
+    let path = dir.join(name);
     let prov = Provenance { tool: "test".into(), version: "0".into(), config: "{}".into(), sim_time: 0.0 };
     let c = dem::cluster::random_attachment(n, &m, 5);
     let edges = contacts(&c.pos, m.radius());
@@ -42,6 +46,8 @@ fn config(kind: Kind, agg: PathBuf, out: PathBuf, t_end: f64) -> RunConfig {
         case: "test".into(),
         kind,
         agglomerate: agg,
+        agglomerate_b: None,
+        orientation: None,
         ad: 500.0,
         da_over_rg0: 0.3,
         x0: None,
@@ -350,13 +356,13 @@ fn the_ballistic_pass_touches_or_misses_as_the_closed_form_says() {
     let one = [dem::Vec3::zeros()];
     let dt = 0.1 * r / (s * da);
     let exact = (x0 - (r * r - da * da).sqrt()) / (s * da);
-    let b = ballistic_pass(&one, r, da, x0, s);
+    let b = ballistic_pass(&one, &one, r, da, x0, s);
     let t = b.contact_time.expect("D_a < r: they touch");
     assert!(t >= exact && t <= exact + dt, "contact at {t}, exact {exact}, sample spacing {dt}");
     assert!(b.min_gap <= 0.0 && b.min_gap_time == t);
     let da = 0.03;
     let dt = 0.1 * r / (s * da);
-    let b = ballistic_pass(&one, r, da, x0, s);
+    let b = ballistic_pass(&one, &one, r, da, x0, s);
     assert_eq!(b.contact_time, None, "D_a > r: they pass");
     // At the nearest sample |h| ≤ S D_a dt / 2 = 0.05 r, so the gap is
     // within (2h)²/(4 D_a) = (0.1 r)² / (4 D_a) of the exact one.
@@ -368,8 +374,8 @@ fn the_ballistic_pass_touches_or_misses_as_the_closed_form_says() {
     // shear), at the default X0 of its offset.
     let chain: Vec<dem::Vec3> = (-2..=2).map(|k| dem::Vec3::new(2.0 * r * k as f64, 0.0, 0.0)).collect();
     let da = 0.06;
-    let x0 = default_x0(&chain, r, da, s);
-    let b = ballistic_pass(&chain, r, da, x0, s);
+    let x0 = default_x0(&chain, &chain, r, da, s);
+    let b = ballistic_pass(&chain, &chain, r, da, x0, s);
     let t = b.contact_time.expect("placed to touch");
     assert!(t > 0.0 && t <= 5.0 + 0.1 * r / (s * da), "first contact at {t}");
 }
@@ -503,4 +509,130 @@ fn a_whole_pair_run_gives_the_same_files_on_one_and_two_threads() {
     for (k, name) in ["run.h5", "checkpoint.h5", "fields_t0000.500.h5", "fields_t0000.500.xmf"].iter().enumerate() {
         assert!(files[0][k] == files[1][k], "{name} differs between 1 and 2 threads");
     }
+}
+
+/// Points on a sphere of radius `rc` about the origin (a Fibonacci
+/// lattice), `spacing` apart on average: a hollow ball of particles whose
+/// envelope, with particles of radius r, is the sphere of radius rc + r.
+fn shell(rc: f64, spacing: f64) -> Vec<dem::Vec3> {
+    let n = (4.0 * std::f64::consts::PI * rc * rc / (spacing * spacing)).ceil() as usize;
+    let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+    (0..n)
+        .map(|k| {
+            let z = 1.0 - 2.0 * (k as f64 + 0.5) / n as f64;
+            let (s, phi) = ((1.0 - z * z).sqrt(), golden * k as f64);
+            dem::Vec3::new(s * phi.cos(), s * phi.sin(), z) * rc
+        })
+        .collect()
+}
+
+/// An unequal pair (docs/methods.md §4, "Orientations and unequal pairs"):
+/// two balls of radii R_a ≠ R_b at ±D_a in y, carried at ±S D_a from ∓X0,
+/// have centres √((2h)² + (2D_a)²) apart at half-separation h = X0 − S D_a t
+/// and touch at 2h = √((R_a + R_b)² − (2D_a)²). Built of particles on
+/// spheres of radii R − r, their envelopes lie inside the balls and reach
+/// them at the particles, so the ballistic pass touches no earlier than the
+/// closed form and no later than for balls smaller by the depth of the
+/// envelope's dimples (below r/4 each at this spacing), plus one sample.
+/// The turning at −S/2 does not matter for balls. Swapping the two gives
+/// the same contact.
+#[test]
+fn an_unequal_pair_first_touches_where_the_closed_form_for_two_spheres_says() {
+    let (r, s, x0): (f64, f64, f64) = (0.02, 0.5, 0.6);
+    let (ra, rb) = (0.1, 0.18);
+    let (a, b) = (shell(ra - r, 1.2 * r), shell(rb - r, 1.2 * r));
+    for da in [0.0, 0.05, 0.1] {
+        let t_of = |eps: f64| (x0 - 0.5 * ((ra + rb - eps).powi(2) - 4.0 * da * da).sqrt()) / (s * da.max(1e-300));
+        let speed_dt = 0.1 * r / (s * da.max(1e-300));
+        if da == 0.0 {
+            // No shear velocity without an offset: they never move.
+            assert_eq!(ballistic_pass(&a, &b, r, da, x0, s).contact_time, None);
+            continue;
+        }
+        let t = ballistic_pass(&a, &b, r, da, x0, s).contact_time.expect("offset below (R_a + R_b)/2: they touch");
+        let (early, late) = (t_of(0.0), t_of(0.5 * r) + speed_dt);
+        println!("D_a = {da}: first contact at t = {t:.4}; closed form {early:.4}, latest allowed {late:.4}");
+        assert!(t >= early && t <= late, "D_a = {da}: contact at {t}, closed form {early} (latest allowed {late})");
+        assert_eq!(ballistic_pass(&b, &a, r, da, x0, s).contact_time, Some(t), "D_a = {da}: swapped");
+    }
+    // Above (R_a + R_b)/2 they pass.
+    assert_eq!(ballistic_pass(&a, &b, r, 0.5 * (ra + rb) + r, x0, s).contact_time, None);
+}
+
+/// A pair of two different agglomerate files: the first is placed with
+/// origin 0, the second with origin 1; D_a is relative to their mean Rg0;
+/// the record names the second file; two files of different particles are
+/// refused with the file named, and so is a second file for a single run.
+#[test]
+fn a_pair_of_two_different_agglomerates_is_set_up_from_both_files() {
+    let dir = tmp("unequal");
+    let (fa, fb) = (agglomerate_file(&dir, 20, "a.h5", Material::default()), agglomerate_file(&dir, 45, "b.h5", Material::default()));
+    let rg = |p: &PathBuf| {
+        let f = data_schema::AgglomerateFile::read(p).unwrap();
+        dem::agglomerate::radius_of_gyration(&dem::io::particles_from_file(&f).0.pos)
+    };
+    let cfg = RunConfig { agglomerate_b: Some(fb.clone()), ..config(Kind::Pair, fa.clone(), dir.join("run"), 1.0) };
+    let sim = Simulation::new(cfg.clone()).unwrap();
+    let o = &sim.dem.particles.origin;
+    assert_eq!((o.iter().filter(|&&k| k == 0).count(), o.iter().filter(|&&k| k == 1).count()), (20, 45));
+    let mean = 0.5 * (rg(&fa) + rg(&fb));
+    assert!((sim.rg0 - mean).abs() <= 1e-12 * mean, "Rg0 {} against the mean {mean}", sim.rg0);
+    assert_eq!(cross_pairs(&sim.dem).0, 0, "apart at t = 0");
+    // The copies sit at ±D_a = ±(D_a/Rg0)·mean Rg0 in y.
+    let centroid = |k: u32| {
+        let pts: Vec<dem::Vec3> = sim.dem.particles.pos.iter().zip(o).filter(|(_, &q)| q == k).map(|(x, _)| *x).collect();
+        dem::agglomerate::centroid(&pts)
+    };
+    assert!((centroid(0).y - 0.3 * mean).abs() < 1e-12 && (centroid(1).y + 0.3 * mean).abs() < 1e-12);
+    let rec = data_schema::RunConfigRecord::parse(&dir, &sim.record.info.config).unwrap();
+    assert_eq!(rec.agglomerate_b.as_deref(), Some(fb.display().to_string().as_str()));
+    assert!(rec.agglomerate_b_digest.is_some());
+    // Other particles, or a single run with a second file: refused.
+    let fc = agglomerate_file(&dir, 20, "c.h5", Material { diameter: 2.0 * Material::default().diameter, ..Material::default() });
+    let err = Simulation::new(RunConfig { agglomerate_b: Some(fc), ..cfg.clone() }).err().expect("other particles refused").to_string();
+    assert!(err.contains("c.h5") && err.contains("same particles"), "{err}");
+    let err = Simulation::new(RunConfig { kind: Kind::Single, ..cfg }).err().expect("single with a second file refused").to_string();
+    assert!(err.contains("pair runs only"), "{err}");
+}
+
+/// Orientations: the same seed gives the same set-up bit for bit; another
+/// seed another; a shared orientation turns both copies alike (the second
+/// copy is the first turned by −90° about z, about its centroid) and an
+/// independent one does not; a rotation leaves Rg as it was.
+#[test]
+fn orientation_seeds_reproduce_bitwise_and_turn_the_copies() {
+    let dir = tmp("orient");
+    let agg = small_agglomerate(&dir, 25);
+    let run = |o: Option<data_schema::Orientation>, name: &str| Simulation::new(RunConfig { orientation: o, x0: Some(0.5), ..config(Kind::Pair, agg.clone(), dir.join(name), 1.0) }).unwrap();
+    let seeded = |seed, independent| Some(data_schema::Orientation { seed, independent });
+    let bits = |s: &Simulation| s.dem.particles.pos.iter().flat_map(|x| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>()).collect::<Vec<_>>();
+    let (a, b, c) = (run(seeded(11, false), "a"), run(seeded(11, false), "b"), run(seeded(12, false), "c"));
+    assert_eq!(bits(&a), bits(&b), "same seed, same set-up");
+    assert_ne!(bits(&a), bits(&c), "another seed, another set-up");
+    let plain = run(None, "plain");
+    assert_ne!(bits(&a), bits(&plain));
+    let copies = |s: &Simulation| {
+        let n = s.dem.len() / 2;
+        let p = &s.dem.particles.pos;
+        let (c0, c1) = (dem::agglomerate::centroid(&p[..n]), dem::agglomerate::centroid(&p[n..]));
+        (p[..n].iter().map(|x| x - c0).collect::<Vec<_>>(), p[n..].iter().map(|x| x - c1).collect::<Vec<_>>())
+    };
+    let turn = |v: &dem::Vec3| dem::Vec3::new(v.y, -v.x, v.z); // −90° about z
+    let same_shape = |s: &Simulation| {
+        let (p, q) = copies(s);
+        p.iter().zip(&q).map(|(x, y)| (turn(x) - y).norm()).fold(0.0, f64::max)
+    };
+    assert!(same_shape(&a) < 1e-12, "shared orientation: copies differ by {}", same_shape(&a));
+    let ind = run(seeded(11, true), "ind");
+    assert!(same_shape(&ind) > 1e-3, "independent orientations: the copies are turned differently");
+    // The first copy of the independent case turns as the shared one's.
+    assert_eq!(bits(&ind)[..3 * 25], bits(&a)[..3 * 25]);
+    // Rotations leave the shape's Rg.
+    let rg = |s: &Simulation| dem::agglomerate::radius_of_gyration(&s.dem.particles.pos[..25]);
+    assert!((rg(&a) - rg(&plain)).abs() < 1e-12 * rg(&plain));
+    // The rotations are the seed's first two draws.
+    let (ra, rb) = orientation_rotations(seeded(11, true));
+    assert!((ra.determinant() - 1.0).abs() < 1e-14 && (rb.determinant() - 1.0).abs() < 1e-14 && (ra - rb).norm() > 1e-3);
+    let rec = data_schema::RunConfigRecord::parse(&dir, &ind.record.info.config).unwrap();
+    assert_eq!(rec.orientation, seeded(11, true));
 }

@@ -74,6 +74,15 @@ pub struct RunConfig {
     pub case: String,
     pub kind: Kind,
     pub agglomerate: PathBuf,
+    /// Pairs: the second agglomerate's file (None: a copy of `agglomerate`,
+    /// as the study). With two files D_a is relative to their mean Rg0
+    /// (docs/methods.md §4, "Orientations and unequal pairs").
+    #[serde(default)]
+    pub agglomerate_b: Option<PathBuf>,
+    /// A seeded random rotation of the agglomerate(s) before the ±45°
+    /// turns (None: the principal axes, as the study).
+    #[serde(default)]
+    pub orientation: Option<data_schema::Orientation>,
     /// Adhesion number Ad = γ/(μ S Rg0).
     pub ad: f64,
     /// D_a/Rg0 (pairs).

@@ -38,5 +38,5 @@ mod simulation;
 /// Single agglomerate or colliding pair (the run file's `@kind`).
 pub use data_schema::RunKind as Kind;
 pub use config::{defaults, RunConfig, RunError};
-pub use setup::{ballistic_pass, contact_half_separation, cross_pairs, default_x0, ensure_dir, pair_x0, prepare_contacts, void_fraction_of, BallisticPass, InitialStateReport, DEFAULT_CONTACT_TIME};
+pub use setup::{ballistic_pass, contact_half_separation, cross_pairs, default_x0, ensure_dir, orientation_rotations, pair_x0, prepare_contacts, void_fraction_of, BallisticPass, InitialStateReport, DEFAULT_CONTACT_TIME};
 pub use simulation::{Callbacks, Simulation};

@@ -125,15 +125,83 @@ pub(super) fn rotation_z(angle: f64) -> nalgebra::Matrix3<f64> {
     nalgebra::Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
 }
 
+/// A pair's second agglomerate file, if `cfg` names one: read, and
+/// checked to be made of the same particles as the first (the contact and
+/// coupling set-up takes one particle size and material).
+fn second_agglomerate(cfg: &RunConfig, first: &AgglomerateFile) -> Result<Option<AgglomerateFile>, RunError> {
+    let Some(path) = &cfg.agglomerate_b else { return Ok(None) };
+    if cfg.kind != Kind::Pair {
+        return Err(RunError::Input(format!("agglomerate_b ({}) is for pair runs only", path.display())));
+    }
+    let b = AgglomerateFile::read(path).map_err(|e| RunError::Input(e.to_string()))?;
+    let (ma, mb) = (&first.material, &b.material);
+    if ma.diameter != mb.diameter || ma.density_particle != mb.density_particle {
+        return Err(RunError::Input(format!(
+            "{}: particles of diameter {} and density {} differ from {}'s ({} and {}); a pair's two agglomerates must be made of the same particles",
+            path.display(),
+            mb.diameter,
+            mb.density_particle,
+            cfg.agglomerate.display(),
+            ma.diameter,
+            ma.density_particle
+        )));
+    }
+    Ok(Some(b))
+}
+
+/// One agglomerate centred on its principal axes (docs/methods.md §4: the
+/// set-up does not depend on the file's frame; the springs turn with the
+/// positions), then its contacts prepared as `cfg.initial_state` says
+/// ([`prepare_contacts`]; `growth_gamma`: the file's own γ).
+fn prepare_shape(one: &mut Particles, contacts: &mut Vec<([u32; 2], PairState)>, model: &ContactModel, growth_gamma: f64, cfg: &RunConfig) -> Result<InitialStateReport, RunError> {
+    let (rel, axes) = centred_on_principal_axes(&one.pos);
+    one.pos = rel;
+    for (_, st) in contacts.iter_mut() {
+        (st.xi_s, st.xi_r) = (axes * st.xi_s, axes * st.xi_r);
+    }
+    prepare_contacts(one, contacts, model, growth_gamma, cfg.initial_state, cfg.flow.wall_speed).map_err(|e| RunError::Input(format!("{}: {e}", cfg.agglomerate.display())))
+}
+
+/// The rotations of a pair's first and second agglomerate for an
+/// orientation (identities without one): the first and second draws of
+/// [`dem::rng::Rng::rotation`] from the seed.
+pub fn orientation_rotations(o: Option<data_schema::Orientation>) -> (nalgebra::Matrix3<f64>, nalgebra::Matrix3<f64>) {
+    match o {
+        None => (nalgebra::Matrix3::identity(), nalgebra::Matrix3::identity()),
+        Some(o) => {
+            let mut rng = dem::rng::Rng::new(o.seed);
+            let a = rng.rotation();
+            (a, rng.rotation())
+        }
+    }
+}
+
+/// Turn an agglomerate about the origin (its centroid): positions and the
+/// contacts' springs.
+fn turn_shape(pos: &mut [Vec3], contacts: &mut [([u32; 2], PairState)], turn: &nalgebra::Matrix3<f64>) {
+    for x in pos.iter_mut() {
+        *x = turn * *x;
+    }
+    for (_, st) in contacts.iter_mut() {
+        (st.xi_s, st.xi_r) = (turn * st.xi_s, turn * st.xi_r);
+    }
+}
+
 impl Simulation {
     pub fn new(cfg: RunConfig) -> Result<Self, RunError> {
         let g = ShearGrid::cube(cfg.grid).map_err(RunError::Input)?;
         let file = AgglomerateFile::read(&cfg.agglomerate).map_err(|e| RunError::Input(e.to_string()))?;
+        let file_b = second_agglomerate(&cfg, &file)?;
         let s_rate = cfg.flow.shear_rate();
         let (mut one, mut contacts) = dem::io::particles_from_file(&file);
-        // The agglomerate's own Rg0 (D_a/Rg0 and X0 scale with it); γ from
-        // Ad = γ/(μ S Rg0) with the study's Rg0 when given.
-        let rg0 = radius_of_gyration(&one.pos);
+        let mut two = file_b.as_ref().map(dem::io::particles_from_file);
+        // The agglomerate's own Rg0 (D_a/Rg0 and X0 scale with it; two
+        // agglomerates: their mean, the study's Rg,ave); γ from Ad = γ/(μ S
+        // Rg0) with the study's Rg0 when given.
+        let rg0 = match &two {
+            None => radius_of_gyration(&one.pos),
+            Some((b, _)) => 0.5 * (radius_of_gyration(&one.pos) + radius_of_gyration(&b.pos)),
+        };
         let mu = cfg.flow.nu * file.material.density_fluid;
         if !(cfg.ad > 0.0 && cfg.ad.is_finite()) {
             return Err(RunError::Input(format!("Ad must be a positive number, found {}", cfg.ad)));
@@ -157,20 +225,31 @@ impl Simulation {
         };
         let model = ContactModel { sliding_stiffness: cfg.sliding_stiffness, ..ContactModel::new(material) };
         let collision_dt = Exchange::collision_dt(&model, 2.0 * cfg.flow.wall_speed);
-        // The principal axes along x, y, z (docs/methods.md §4), so the set-up does
-        // not depend on the file's frame; the springs turn with the positions.
-        let (rel, axes) = centred_on_principal_axes(&one.pos);
-        one.pos = rel;
-        for (_, st) in contacts.iter_mut() {
-            (st.xi_s, st.xi_r) = (axes * st.xi_s, axes * st.xi_r);
+        // Each agglomerate in its principal axes with its initial contact
+        // state (the second one, if any, prepared at its own growth's γ).
+        let prepared = prepare_shape(&mut one, &mut contacts, &model, file.material.surface_energy, &cfg)?;
+        if let (Some((b, cb)), Some(fb), Some(path)) = (two.as_mut(), &file_b, &cfg.agglomerate_b) {
+            let rep = prepare_shape(b, cb, &model, fb.material.surface_energy, &RunConfig { agglomerate: path.clone(), ..cfg.clone() })?;
+            eprintln!("second agglomerate {}: {}", path.display(), rep.describe(material.diameter));
         }
-        // The initial contact state, in that frame.
-        let prepared = prepare_contacts(&mut one, &mut contacts, &model, file.material.surface_energy, cfg.initial_state, cfg.flow.wall_speed).map_err(|e| RunError::Input(format!("{}: {e}", cfg.agglomerate.display())))?;
-        let rel = one.pos.clone();
+        // A seeded orientation turns the prepared agglomerate(s) (the
+        // springs with them); the copies of one file share it unless
+        // `independent`.
+        let (turn_a, turn_b) = orientation_rotations(cfg.orientation);
+        if let Some(o) = cfg.orientation {
+            if o.independent && two.is_none() {
+                two = Some((one.clone(), contacts.clone()));
+            }
+            turn_shape(&mut one.pos, &mut contacts, &turn_a);
+            if let Some((b, cb)) = two.as_mut() {
+                turn_shape(&mut b.pos, cb, if o.independent { &turn_b } else { &turn_a });
+            }
+        }
+        let (rel, rel_b) = (one.pos.clone(), two.as_ref().map_or_else(|| one.pos.clone(), |(b, _)| b.pos.clone()));
         let da = cfg.da_over_rg0 * rg0;
         let x0 = match cfg.x0 {
             Some(x0) => x0,
-            None => pair_x0(&rel, one.radius[0], da, cfg.x0_offset.unwrap_or(cfg.da_over_rg0) * rg0, s_rate),
+            None => pair_x0(&rel, &rel_b, one.radius[0], da, cfg.x0_offset.unwrap_or(cfg.da_over_rg0) * rg0, s_rate),
         };
         let placements: Vec<(Vec3, f64, u32)> = match cfg.kind {
             Kind::Single => vec![(Vec3::zeros(), 0.0, 0)],
@@ -180,8 +259,12 @@ impl Simulation {
         let mut p = Particles::default();
         let mut history = Vec::new();
         for (k, (centre, angle, origin)) in placements.iter().enumerate() {
-            let off = (k * one.len()) as u32;
-            for (x, r) in rel.iter().zip(&one.radius) {
+            let off = p.len() as u32;
+            let (shape, springs) = match (k, &two) {
+                (1, Some((b, cb))) => (b, cb),
+                _ => (&one, &contacts),
+            };
+            for (x, r) in shape.pos.iter().zip(&shape.radius) {
                 let d = rotate_z(*x, *angle);
                 p.push(centre + d, *r, &material, *origin);
                 *p.vel.last_mut().unwrap() = Vec3::new(s_rate * centre.y, 0.0, 0.0) + omega.cross(&d);
@@ -189,7 +272,7 @@ impl Simulation {
             }
             // The springs turn with the agglomerate.
             let turn = rotation_z(*angle);
-            history.extend(contacts.iter().map(|([i, j], st)| ([i + off, j + off], PairState { xi_s: turn * st.xi_s, xi_r: turn * st.xi_r, ..*st })));
+            history.extend(springs.iter().map(|([i, j], st)| ([i + off, j + off], PairState { xi_s: turn * st.xi_s, xi_r: turn * st.xi_r, ..*st })));
         }
         let wall_gap = ShearGrid::HALF - p.pos.iter().zip(&p.radius).map(|(x, r)| x.y.abs() + r).fold(0.0, f64::max);
         if wall_gap <= 0.0 {
@@ -236,6 +319,9 @@ impl Simulation {
                 initial_state_recorded: Some(cfg.initial_state),
                 rg0_over_d: cfg.rg0_over_d,
                 agglomerate_digest: Some(file.digest()),
+                agglomerate_b: cfg.agglomerate_b.as_ref().map(|p| p.display().to_string()),
+                agglomerate_b_digest: file_b.as_ref().map(|f| f.digest()),
+                orientation: cfg.orientation,
             }
             .to_json(),
             tool: "shear-collide".into(),
@@ -254,7 +340,7 @@ impl Simulation {
             initial_state: Some(serde_json::to_string(&prepared).expect("a report serialises")),
         };
         let len = g.len();
-        let ballistic = (cfg.kind == Kind::Pair).then(|| ballistic_pass(&rel, one.radius[0], da, x0, s_rate));
+        let ballistic = (cfg.kind == Kind::Pair).then(|| ballistic_pass(&rel, &rel_b, one.radius[0], da, x0, s_rate));
         Ok(Self {
             fluid_model: FluidForceModel::with(mu, material.density_fluid, cfg.forces),
             rg0,
@@ -292,30 +378,31 @@ pub const DEFAULT_CONTACT_TIME: f64 = 5.0;
 /// when `X0 = ξ(t) + S D_a t`; the maximum of that over t ∈ [0, 5] (50
 /// samples) keeps them apart before t = 5. Hydrodynamic interaction slows
 /// the approach, so the coupled run touches somewhat later.
-pub fn default_x0(rel: &[Vec3], r: f64, da: f64, s_rate: f64) -> f64 {
+pub fn default_x0(rel: &[Vec3], rel_b: &[Vec3], r: f64, da: f64, s_rate: f64) -> f64 {
     let samples = 50;
     (0..=samples)
         .map(|k| {
             let t = DEFAULT_CONTACT_TIME * k as f64 / samples as f64;
-            contact_half_separation(rel, r, da, -0.5 * s_rate * t) + s_rate * da * t
+            contact_half_separation(rel, rel_b, r, da, -0.5 * s_rate * t) + s_rate * da * t
         })
         .fold(0.0, f64::max)
 }
 
-/// The two copies of `rel` as docs/methods.md §4 places them, turned by a further
-/// `turn`: the first at (−h, +D_a) turned by +45°, the second at (+h, −D_a)
-/// turned by −45°.
-fn placed_copies(rel: &[Vec3], da: f64, h: f64, turn: f64) -> (Vec<Vec3>, Vec<Vec3>) {
-    let place = |angle: f64, centre: Vec3| rel.iter().map(|d| rotate_z(*d, angle + turn) + centre).collect();
-    (place(std::f64::consts::FRAC_PI_4, Vec3::new(-h, da, 0.0)), place(-std::f64::consts::FRAC_PI_4, Vec3::new(h, -da, 0.0)))
+/// The pair's agglomerates `rel` (the first) and `rel_b` (the second; the
+/// same for two copies) as docs/methods.md §4 places them, turned by a
+/// further `turn`: the first at (−h, +D_a) turned by +45°, the second at
+/// (+h, −D_a) turned by −45°.
+fn placed_copies(rel: &[Vec3], rel_b: &[Vec3], da: f64, h: f64, turn: f64) -> (Vec<Vec3>, Vec<Vec3>) {
+    let place = |shape: &[Vec3], angle: f64, centre: Vec3| shape.iter().map(|d| rotate_z(*d, angle + turn) + centre).collect();
+    (place(rel, std::f64::consts::FRAC_PI_4, Vec3::new(-h, da, 0.0)), place(rel_b, -std::f64::consts::FRAC_PI_4, Vec3::new(h, -da, 0.0)))
 }
 
-/// The half-separation along x at which the two copies (at ±D_a in y,
-/// turned by ±45° + `turn`) first touch when brought together along x:
+/// The half-separation along x at which the two agglomerates (at ±D_a in
+/// y, turned by ±45° + `turn`; [`placed_copies`]) first touch when brought together along x:
 /// the largest over particle pairs (i of the first, j of the second)
 /// closer than 2r across the x axis of `(√(4r² − ρ²) − (d_j − d_i)·e_x)/2`.
-pub fn contact_half_separation(rel: &[Vec3], r: f64, da: f64, turn: f64) -> f64 {
-    let (a, b) = placed_copies(rel, da, 0.0, turn);
+pub fn contact_half_separation(rel: &[Vec3], rel_b: &[Vec3], r: f64, da: f64, turn: f64) -> f64 {
+    let (a, b) = placed_copies(rel, rel_b, da, 0.0, turn);
     let mut xi: f64 = 0.0;
     for pa in &a {
         for pb in &b {
@@ -335,8 +422,8 @@ pub fn contact_half_separation(rel: &[Vec3], r: f64, da: f64, turn: f64) -> f64 
 /// but never closer than one particle diameter of contact at t = 0 at this
 /// run's own offset `da` (a higher offset than the middle one could
 /// otherwise start in contact).
-pub fn pair_x0(rel: &[Vec3], r: f64, da: f64, da_ref: f64, s_rate: f64) -> f64 {
-    default_x0(rel, r, da_ref, s_rate).max(contact_half_separation(rel, r, da, 0.0) + 2.0 * r)
+pub fn pair_x0(rel: &[Vec3], rel_b: &[Vec3], r: f64, da: f64, da_ref: f64, s_rate: f64) -> f64 {
+    default_x0(rel, rel_b, r, da_ref, s_rate).max(contact_half_separation(rel, rel_b, r, da, 0.0) + 2.0 * r)
 }
 
 /// The copies' first pass in the ballistic motion of [`default_x0`]
@@ -371,12 +458,12 @@ impl BallisticPass {
     }
 }
 
-/// [`BallisticPass`] of copies of `rel` (particle radius `r`) at ±`da` in y
-/// and ∓`x0` in x, sampled every `0.1 r / (S D_a)` (the copies close in
+/// [`BallisticPass`] of the agglomerates `rel` and `rel_b` ([`placed_copies`];
+/// particle radius `r`) at ±`da` in y and ∓`x0` in x, sampled every `0.1 r / (S D_a)` (the copies close in
 /// by 0.2 r per sample) from t = 0 until they touch or are past each other
-/// (half-separation below −(max |rel| + r)).
-pub fn ballistic_pass(rel: &[Vec3], r: f64, da: f64, x0: f64, s_rate: f64) -> BallisticPass {
-    let reach = rel.iter().map(|d| d.norm()).fold(0.0, f64::max) + r;
+/// (half-separation below −(max |rel| + r), over both).
+pub fn ballistic_pass(rel: &[Vec3], rel_b: &[Vec3], r: f64, da: f64, x0: f64, s_rate: f64) -> BallisticPass {
+    let reach = rel.iter().chain(rel_b).map(|d| d.norm()).fold(0.0, f64::max) + r;
     let speed = s_rate * da;
     let (dt, samples) = if speed > 0.0 {
         let dt = 0.1 * r / speed;
@@ -388,7 +475,7 @@ pub fn ballistic_pass(rel: &[Vec3], r: f64, da: f64, x0: f64, s_rate: f64) -> Ba
     for k in 0..=samples {
         let t = k as f64 * dt;
         let (h, turn) = (x0 - speed * t, -0.5 * s_rate * t);
-        let (a, b) = placed_copies(rel, da, h, turn);
+        let (a, b) = placed_copies(rel, rel_b, da, h, turn);
         let closest = a.iter().flat_map(|pa| b.iter().map(move |pb| (pb - pa).norm_squared())).fold(f64::INFINITY, f64::min);
         let gap = closest.sqrt() - 2.0 * r;
         if gap < out.min_gap {
