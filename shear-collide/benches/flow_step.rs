@@ -100,7 +100,9 @@ fn main() {
                     ("577 particles, defaults             ", None, data_schema::SecondaryForces::ALL, loose.clone(), Kind::Single),
                 ];
                 if let Some(g3) = g3_file() {
-                    variants.push(("G3 pair (B.27), defaults           ", None, data_schema::SecondaryForces::ALL, g3, Kind::Pair));
+                    variants.push(("G3 pair (B.27), defaults           ", None, data_schema::SecondaryForces::ALL, g3.clone(), Kind::Pair));
+                    // The blob of 2 Δx at 128³ (the same length on every grid).
+                    variants.push(("G3 pair (B.27), blob 2 Δx₁₂₈       ", Some(2.0 * n as f64 / 128.0), data_schema::SecondaryForces::ALL, g3, Kind::Pair));
                 }
                 for (name, blob_radius, forces, agglomerate, kind) in variants {
                     let out = std::env::temp_dir().join(format!("agglo-bench-run-{}", std::process::id()));
