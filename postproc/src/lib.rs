@@ -3,6 +3,7 @@
 //! all computed from run files (`data-schema`) alone.
 pub mod compare;
 pub mod diag;
+pub mod effective;
 pub mod encounter;
 pub mod ensemble;
 pub mod make;

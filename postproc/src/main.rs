@@ -77,6 +77,13 @@ enum Cmd {
         #[arg(required = true)]
         dirs: Vec<PathBuf>,
     },
+    /// The effective-sphere comparison of pair runs (docs/methods.md §5.5): St_A, what two adhesive elastic spheres of the agglomerates' Rg and mass would do (stick or bounce, with e), beside the CFD-DEM outcome (Markdown)
+    Effective {
+        #[arg(required = true)]
+        runs: Vec<PathBuf>,
+        #[command(flatten)]
+        common: Common,
+    },
     /// The study's two tables (single runs, pair runs) from folders of runs: CSV, Markdown, JSON
     Table {
         #[arg(required = true)]
@@ -289,6 +296,10 @@ fn run(cli: Cli) -> Result<(), PostError> {
                 return Err(PostError::Input(format!("no pair run with an outcome in {}", dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(", "))));
             }
             print!("{}", postproc::ensemble::table(&cells));
+        }
+        Cmd::Effective { runs, common } => {
+            let rs = load_all(&runs, common.allow_unfinished)?;
+            print!("{}", postproc::effective::table(&rs)?);
         }
         Cmd::Table { runs, out, common } => {
             let rs = load_all(&runs, common.allow_unfinished)?;

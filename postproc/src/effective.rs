@@ -1,0 +1,260 @@
+//! The effective-sphere comparison (docs/methods.md §5.5): what a model that
+//! treats each agglomerate as one adhesive elastic sphere would predict for
+//! a pair case, beside the CFD-DEM outcome. Each agglomerate becomes a
+//! sphere of radius `R_e = √(5/3) Rg0` (the solid sphere of the same Rg)
+//! and of the agglomerate's mass; the two meet head-on at the normal
+//! component of their ballistic relative velocity and stick or bounce by
+//! the JKR law of the particles' own material (E, σ, γ of the case): the
+//! one loss is JKR's adhesion hysteresis, so they stick below the sticking
+//! velocity `v_s = √(2 W / m*)`, `W = I F_c δ_c`, and otherwise part with
+//! the coefficient of restitution `e = √(1 − (v_s/v_n)²)`. `I` is the area
+//! of JKR's universal curve between the break (`δ = −δ_c`) and the first
+//! touch (`δ = 0`), computed from the curve itself.
+use std::f64::consts::PI;
+
+/// `∫ |F/F_c| d(δ/δ_c)` over the JKR curve from `δ = −δ_c` to `δ = 0`:
+/// with `x = a/a0`, `F/F_c = 4x³ − 4x^{3/2}` and `δ/δ_c = 6^{1/3}(2x² −
+/// (4/3) x^{1/2})`, from the break `x_c = 6^{−2/3}` (where dδ/dx = 0) to
+/// the first touch `x_0 = (2/3)^{2/3}` (δ = 0), by Simpson's rule in x.
+pub fn jkr_hysteresis() -> f64 {
+    let (x_c, x_0) = (6f64.powf(-2.0 / 3.0), (2.0f64 / 3.0).powf(2.0 / 3.0));
+    let f = |x: f64| (4.0 * x * x * x - 4.0 * x * x.sqrt()).abs();
+    let ddelta = |x: f64| 6f64.cbrt() * (4.0 * x - (2.0 / 3.0) / x.sqrt());
+    let n = 20_000;
+    let h = (x_0 - x_c) / n as f64;
+    let g = |k: usize| {
+        let x = x_c + k as f64 * h;
+        f(x) * ddelta(x)
+    };
+    let mut s = g(0) + g(n);
+    for k in 1..n {
+        s += if k % 2 == 1 { 4.0 } else { 2.0 } * g(k);
+    }
+    s * h / 3.0
+}
+
+/// The JKR constants of two equal spheres of radius `r` (reduced radius
+/// r/2) of modulus `e` and Poisson ratio `sigma`, surface energy `gamma`:
+/// `(F_c, δ_c)` as `dem::contact::jkr::Jkr` defines them.
+pub fn jkr_constants(r: f64, e: f64, sigma: f64, gamma: f64) -> (f64, f64) {
+    let jkr = dem::contact::jkr::Jkr::new(0.5 * r, e / (2.0 * (1.0 - sigma * sigma)), gamma);
+    (jkr.f_c, jkr.delta_c)
+}
+
+/// The sticking velocity of a head-on JKR collision without other losses.
+pub fn sticking_velocity(f_c: f64, delta_c: f64, m_star: f64) -> f64 {
+    (2.0 * jkr_hysteresis() * f_c * delta_c / m_star).sqrt()
+}
+
+/// What the effective spheres do.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub enum EffectiveOutcome {
+    /// They pass without touching (D_a ≥ R_e).
+    Miss,
+    Stick,
+    /// They part with this coefficient of restitution.
+    Bounce(f64),
+}
+
+impl EffectiveOutcome {
+    pub fn label(&self) -> String {
+        match self {
+            EffectiveOutcome::Miss => "miss".into(),
+            EffectiveOutcome::Stick => "stick".into(),
+            EffectiveOutcome::Bounce(e) => format!("bounce (e = {e:.3})"),
+        }
+    }
+}
+
+/// The effective-sphere prediction for one pair case.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Prediction {
+    /// R_e = √(5/3) Rg0.
+    pub radius: f64,
+    /// The agglomerate Stokes number `St_A = τ_A S`, `τ_A = M / (6π μ R_e)`
+    /// (Stokes drag on the effective sphere).
+    pub stokes: f64,
+    /// Normal impact speed `2 S D_a √(1 − (D_a/R_e)²)` (0 for a miss).
+    pub impact_speed: f64,
+    /// `v_s` of the effective spheres.
+    pub sticking_velocity: f64,
+    pub outcome: EffectiveOutcome,
+}
+
+/// The inputs of [`predict`].
+#[derive(Clone, Copy, Debug)]
+pub struct PairInputs {
+    /// Particles per agglomerate.
+    pub n: usize,
+    /// The agglomerates' Rg0 (D_a = (D_a/Rg0) Rg0).
+    pub rg0: f64,
+    pub da_over_rg0: f64,
+    /// Particle diameter and density.
+    pub diameter: f64,
+    pub density: f64,
+    /// Young's modulus, Poisson ratio and surface energy of the case.
+    pub young: f64,
+    pub poisson: f64,
+    pub gamma: f64,
+    /// Shear rate and dynamic viscosity of the fluid.
+    pub shear_rate: f64,
+    pub viscosity: f64,
+}
+
+/// docs/methods.md §5.5.
+pub fn predict(p: &PairInputs) -> Prediction {
+    let radius = (5.0f64 / 3.0).sqrt() * p.rg0;
+    let mass = p.n as f64 * p.density * PI * p.diameter.powi(3) / 6.0;
+    let stokes = mass / (6.0 * PI * p.viscosity * radius) * p.shear_rate;
+    let da = p.da_over_rg0 * p.rg0;
+    let (f_c, delta_c) = jkr_constants(radius, p.young, p.poisson, p.gamma);
+    let v_s = sticking_velocity(f_c, delta_c, 0.5 * mass);
+    if da >= radius {
+        return Prediction { radius, stokes, impact_speed: 0.0, sticking_velocity: v_s, outcome: EffectiveOutcome::Miss };
+    }
+    let v_n = 2.0 * p.shear_rate * da * (1.0 - (da / radius).powi(2)).sqrt();
+    let outcome = if v_n <= v_s { EffectiveOutcome::Stick } else { EffectiveOutcome::Bounce((1.0 - (v_s / v_n).powi(2)).sqrt()) };
+    Prediction { radius, stokes, impact_speed: v_n, sticking_velocity: v_s, outcome }
+}
+
+/// Whether the effective prediction agrees with a CFD-DEM outcome
+/// ("merger", "bounce", "fragmentation"): stick is a merger, a bounce a
+/// bounce; a fragmentation is beyond the model.
+pub fn agrees(outcome: &EffectiveOutcome, cfd_dem: &str) -> bool {
+    matches!((outcome, cfd_dem), (EffectiveOutcome::Stick, "merger") | (EffectiveOutcome::Bounce(_), "bounce"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use dem::contact::jkr::Jkr;
+
+    /// A head-on collision of two spheres (reduced mass m, the code's JKR
+    /// law of `jkr`) at approach speed v, integrated in time: the contact
+    /// forms at δ = 0 and breaks at δ = −δ_c. Returns the separation speed
+    /// (None: they stay in contact).
+    fn collide(jkr: &Jkr, m: f64, v: f64) -> Option<f64> {
+        let (mut d, mut w) = (0.0, v);
+        let dt = 2e-4 * jkr.delta_c / v;
+        let acc = |d: f64| -jkr.force(d).1 / m;
+        let mut a = acc(d);
+        let mut turned = false;
+        for _ in 0..50_000_000 {
+            d += w * dt + 0.5 * a * dt * dt;
+            if d <= -jkr.delta_c {
+                return Some(-w);
+            }
+            let a1 = acc(d);
+            w += 0.5 * (a + a1) * dt;
+            a = a1;
+            // Stuck: after turning back it turns in again without having
+            // reached the break.
+            turned |= w < 0.0;
+            if turned && w > 0.0 {
+                return None;
+            }
+        }
+        panic!("no outcome");
+    }
+
+    #[test]
+    fn the_effective_spheres_stick_below_the_jkr_sticking_velocity_and_bounce_above_it() {
+        // The area under the universal curve between the break (|F| = 5/9
+        // F_c) and the first touch (8/9 F_c), through the pull-off (F_c),
+        // over a unit interval of δ/δ_c: between 5/9 and 1.
+        let i = jkr_hysteresis();
+        assert!(i > 5.0 / 9.0 && i < 1.0, "I = {i}");
+        let jkr = Jkr::new(0.5, 1.0, 0.01);
+        let m = 1.0;
+        let v_s = sticking_velocity(jkr.f_c, jkr.delta_c, m);
+        let (f_c, delta_c) = jkr_constants(1.0, 2.0 * (1.0 - 0.0625), 0.25, 0.01);
+        assert!((f_c - jkr.f_c).abs() < 1e-15 && (delta_c - jkr.delta_c).abs() < 1e-15 * jkr.delta_c);
+        assert_eq!(collide(&jkr, m, 0.97 * v_s), None, "sticks below v_s = {v_s}");
+        for ratio in [1.03, 2.0, 5.0] {
+            let out = collide(&jkr, m, ratio * v_s).unwrap_or_else(|| panic!("bounces at {ratio} v_s"));
+            let e = out / (ratio * v_s);
+            let want = (1.0 - 1.0 / (ratio * ratio)).sqrt();
+            assert!((e - want).abs() < 2e-3, "{ratio} v_s: e = {e}, closed form {want}");
+        }
+    }
+
+    #[test]
+    fn predictions_follow_the_geometry() {
+        let p = PairInputs { n: 341, rg0: 0.19, da_over_rg0: 0.52, diameter: 0.04, density: 9.45, young: 2e5, poisson: 0.25, gamma: 0.0192, shear_rate: 0.5, viscosity: 3e-4 };
+        let a = predict(&p);
+        assert!((a.radius - (5.0f64 / 3.0).sqrt() * 0.19).abs() < 1e-15);
+        let da = 0.52 * 0.19;
+        assert!((a.impact_speed - 2.0 * 0.5 * da * (1.0 - (da / a.radius).powi(2)).sqrt()).abs() < 1e-15);
+        assert!(matches!(a.outcome, EffectiveOutcome::Bounce(_)), "{a:?}");
+        // Far apart they miss; with a strong adhesion they stick.
+        assert_eq!(predict(&PairInputs { da_over_rg0: 1.4, ..p }).outcome, EffectiveOutcome::Miss);
+        assert_eq!(predict(&PairInputs { gamma: 1e3, ..p }).outcome, EffectiveOutcome::Stick);
+        assert!(agrees(&EffectiveOutcome::Stick, "merger") && !agrees(&a.outcome, "fragmentation"));
+    }
+}
+
+/// The effective-sphere inputs of a pair run: its first snapshot (particles
+/// per copy, Rg0 of the first copy), its record (E, D_a/Rg0, the
+/// agglomerate file for the particles' density and Poisson ratio) and its
+/// γ, S and ν. None for a single run or a pair of two different
+/// agglomerates (the model takes two equal spheres).
+pub fn inputs_of(run: &crate::runs::Run) -> Result<Option<PairInputs>, crate::runs::PostError> {
+    use crate::runs::PostError;
+    let info = &run.file.info;
+    if !run.is_pair() {
+        return Ok(None);
+    }
+    let rec = data_schema::RunConfigRecord::parse(&run.path, &info.config).map_err(|e| PostError::Input(e.to_string()))?;
+    if rec.agglomerate_b.is_some() {
+        return Ok(None);
+    }
+    let snap = run.file.snapshots.first().ok_or_else(|| PostError::Input(format!("{}: no particle snapshot", run.path.display())))?;
+    let first: Vec<dem::Vec3> = snap.position.iter().zip(&snap.origin).filter(|(_, &o)| o == 0).map(|(x, _)| dem::Vec3::from(*x)).collect();
+    let file = data_schema::AgglomerateFile::read(std::path::Path::new(&rec.agglomerate))
+        .map_err(|e| PostError::Input(format!("{}: the effective-sphere model needs the particles' material from the agglomerate file the run recorded: {e}", run.path.display())))?;
+    let m = file.material;
+    Ok(Some(PairInputs {
+        n: first.len(),
+        rg0: dem::agglomerate::radius_of_gyration(&first),
+        da_over_rg0: info.da_over_rg0,
+        diameter: info.particle_radius.map_or(m.diameter, |r| 2.0 * r),
+        density: m.density_particle,
+        young: rec.young,
+        poisson: m.poisson,
+        gamma: info.gamma,
+        shear_rate: info.shear_rate,
+        viscosity: info.nu * m.density_fluid,
+    }))
+}
+
+/// The comparison table (Markdown) of pair runs: per case St_A, the
+/// impact speed over v_s, the effective-sphere prediction, the CFD-DEM
+/// outcome and whether they agree; then the count of agreements.
+pub fn table(runs: &[crate::runs::Run]) -> Result<String, crate::runs::PostError> {
+    let mut out = String::from("| case | agglomerate | Ad | D_a/Rg0 | St_A | R_e/Rg0 | v_n / v_s | effective spheres | CFD-DEM | agree |\n|---|---|---|---|---|---|---|---|---|---|\n");
+    let (mut n, mut agree) = (0, 0);
+    for run in runs {
+        let Some(p) = inputs_of(run)? else { continue };
+        let pr = predict(&p);
+        let c = run.classify();
+        let cfd = c.outcome.map(|o| o.as_str().to_string()).unwrap_or_else(|| "–".into());
+        let ok = agrees(&pr.outcome, &cfd);
+        n += 1;
+        agree += ok as usize;
+        out += &format!(
+            "| {} | {} | {} | {:.2} | {:.1} | {:.3} | {} | {} | {} | {} |\n",
+            run.name(),
+            crate::compare::agglomerate_name(run),
+            run.file.info.ad,
+            p.da_over_rg0,
+            pr.stokes,
+            pr.radius / p.rg0,
+            if pr.impact_speed > 0.0 { format!("{:.1}", pr.impact_speed / pr.sticking_velocity) } else { "–".into() },
+            pr.outcome.label(),
+            cfd,
+            if ok { "✓" } else { "✗" }
+        );
+    }
+    out += &format!("\nThe effective spheres agree with the CFD-DEM outcome in {agree} of {n} pair runs.\n");
+    Ok(out)
+}
