@@ -251,7 +251,8 @@ pub fn record_differences(study: &Study, c: &Case, rec: &data_schema::RunConfigR
     let name_b = |p: &Option<String>| p.as_deref().and_then(|p| Path::new(p).file_stem()).map(|s| s.to_string_lossy().into_owned());
     check("second agglomerate", format!("{:?}", name_b(&rec.agglomerate_b)), format!("{:?}", c.agglomerate_b));
     if let Some(b) = &c.agglomerate_b {
-        let now = AgglomerateFile::read(&study.agglomerate_source(b).unwrap_or(study.agglomerate_dir().join(format!("{b}.h5")))).ok().map(|f| f.digest());
+        let path = study.agglomerate_source(b).or_else(|| cfg.agglomerate_b.clone()).expect("run_config names the second agglomerate's file");
+        let now = AgglomerateFile::read(&path).ok().map(|f| f.digest());
         if now.is_some() && rec.agglomerate_b_digest != now {
             differ.push(format!("another {b} (digest {:?}; now {:?})", rec.agglomerate_b_digest, now));
         }

@@ -1,6 +1,6 @@
 //! The 2nd-order centred gradient, and its subtraction from the velocity
 //! (the projection's correction).
-use super::stencil::{interior_lines, wrap, z_neighbours, z_neighbours_update};
+use super::stencil::{interior_lines, wrap, z_line, z_neighbours};
 use super::ShearGrid;
 use rayon::prelude::*;
 
@@ -49,7 +49,8 @@ pub fn subtract_gradient(g: &ShearGrid, f: &[f64], c: f64, u: &mut [Vec<f64>; 3]
                 for (iz, v) in s1[line.clone()].iter_mut().enumerate() {
                     *v -= c * ((f[l + nz + iz] - f[l - nz + iz]) * ay);
                 }
-                z_neighbours_update(&f[l..l + nz], &mut s2[line], |v, zp, zm| v - c * ((zp - zm) * az));
+                let s2 = &mut s2[line];
+                z_line(&f[l..l + nz], |iz, zp, zm| s2[iz] -= c * ((zp - zm) * az));
             }
         },
     );

@@ -67,26 +67,24 @@ impl RkInputs<'_> {
         for iy in 1..ny - 1 {
             let l = iy * nz;
             let c = &u.c[l..l + nz];
+            pad_line(c, &mut pad[..nz + 10]);
             let (px, mx, py, my) = (&u.p[l..l + nz], &u.m[l..l + nz], &u.c[l + nz..l + 2 * nz], &u.c[l - nz..l]);
             let (hl, hol) = (&h[l..l + nz], &ho[l..l + nz]);
-            // The centred pressure difference along `comp` (periodic wrap in
-            // z, in the z-padded line).
+            let (upad, ppad) = pad.split_at_mut(nz + 10);
+            // The centred pressure difference along `comp` (periodic wrap in z).
             let (pp, pm, inv2h): (&[f64], &[f64], f64) = match comp {
                 0 => (&p.p[l..l + nz], &p.m[l..l + nz], 0.5 / g.hx),
                 1 => (&p.c[l + nz..l + 2 * nz], &p.c[l - nz..l], 0.5 / g.hy),
                 _ => {
-                    pad_line(&p.c[l..l + nz], pad);
-                    (&pad[6..6 + nz], &pad[4..4 + nz], 0.5 / g.hz)
+                    pad_line(&p.c[l..l + nz], ppad);
+                    (&ppad[6..6 + nz], &ppad[4..4 + nz], 0.5 / g.hz)
                 }
             };
+            let (zp, zm) = (&upad[6..6 + nz], &upad[4..4 + nz]);
             let (o, gl) = (&mut r[l..l + nz], &mut guess[l..l + nz]);
-            // The Laplacian of the line, then r and the first iterate from it.
-            z_neighbours(c, gl, |iz, zp, zm| {
-                let c2 = 2.0 * c[iz];
-                (px[iz] + mx[iz] - c2) * ihx2 + (py[iz] + my[iz] - c2) * ihy2 + (zp + zm - c2) * ihz2
-            });
             for iz in 0..nz {
-                let lap = gl[iz];
+                let c2 = 2.0 * c[iz];
+                let lap = (px[iz] + mx[iz] - c2) * ihx2 + (py[iz] + my[iz] - c2) * ihy2 + (zp[iz] + zm[iz] - c2) * ihz2;
                 let dp = (pp[iz] - pm[iz]) * inv2h;
                 let v = c[iz] + c_lap * lap - c_gp * dp - c_h * hl[iz] - c_ho * hol[iz];
                 o[iz] = v;
@@ -127,7 +125,7 @@ pub fn rk_rhs(g: &ShearGrid, comp: usize, u: &[f64], p: &[f64], h: &[f64], ho: &
     r.par_chunks_mut(slab)
         .zip(guess.par_chunks_mut(slab))
         .enumerate()
-        .map_init(|| vec![0.0; g.nz + 10], |pad, (ix, (rs, gs))| inp.plane(g, ix, rs, gs, pad))
+        .map_init(|| vec![0.0; 2 * (g.nz + 10)], |pad, (ix, (rs, gs))| inp.plane(g, ix, rs, gs, pad))
         .reduce(|| 0.0, |a, b| if a > b { a } else { b })
 }
 
@@ -167,7 +165,7 @@ impl FusedHelmholtz {
         let block = g.nx / blocks;
         let plane = || vec![0.0; slab];
         let scratch = (0..blocks)
-            .map(|_| FusedScratch { r: (0..=sweeps).map(|_| plane()).collect(), levels: (0..sweeps).map(|_| [plane(), plane(), plane()]).collect(), pad: vec![0.0; g.nz + 10] })
+            .map(|_| FusedScratch { r: (0..=sweeps).map(|_| plane()).collect(), levels: (0..sweeps).map(|_| [plane(), plane(), plane()]).collect(), pad: vec![0.0; 2 * (g.nz + 10)] })
             .collect();
         Self { g, sweeps, block, scratch }
     }

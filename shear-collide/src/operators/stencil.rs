@@ -144,35 +144,28 @@ pub(super) fn interior_lines(g: &ShearGrid, out: &mut [f64], body: impl Fn(usize
     );
 }
 
-/// `out[iz] = f(iz, c[iz + 1], c[iz − 1])` along a periodic z line `c`
+/// `f(iz, c[iz + 1], c[iz − 1])` at every node of a periodic z line `c`
 /// (the compact stencils' z neighbours, wrapped at the two ends) without
 /// copying the line into a padded buffer: the interior nodes in one loop
 /// that vectorises, the two end nodes apart. `f` sees the same values as
 /// with `pad_line`, so the results are bitwise the padded ones.
 #[inline(always)]
-pub(super) fn z_neighbours(c: &[f64], out: &mut [f64], f: impl Fn(usize, f64, f64) -> f64) {
+pub(super) fn z_line(c: &[f64], mut f: impl FnMut(usize, f64, f64)) {
     let nz = c.len();
-    debug_assert!(nz >= 2 && out.len() == nz);
-    let out = &mut out[..nz];
-    out[0] = f(0, c[1], c[nz - 1]);
+    debug_assert!(nz >= 2);
+    f(0, c[1], c[nz - 1]);
     for iz in 1..nz - 1 {
-        out[iz] = f(iz, c[iz + 1], c[iz - 1]);
+        f(iz, c[iz + 1], c[iz - 1]);
     }
-    out[nz - 1] = f(nz - 1, c[0], c[nz - 2]);
+    f(nz - 1, c[0], c[nz - 2]);
 }
 
-/// In place: `out[iz] = f(out[iz], c[iz + 1], c[iz − 1])` along a periodic
-/// z line `c`, as [`z_neighbours`].
+/// `out[iz] = f(iz, c[iz + 1], c[iz − 1])` along a periodic z line `c`
+/// ([`z_line`]).
 #[inline(always)]
-pub(super) fn z_neighbours_update(c: &[f64], out: &mut [f64], f: impl Fn(f64, f64, f64) -> f64) {
-    let nz = c.len();
-    debug_assert!(nz >= 2 && out.len() == nz);
-    let out = &mut out[..nz];
-    out[0] = f(out[0], c[1], c[nz - 1]);
-    for iz in 1..nz - 1 {
-        out[iz] = f(out[iz], c[iz + 1], c[iz - 1]);
-    }
-    out[nz - 1] = f(out[nz - 1], c[0], c[nz - 2]);
+pub(super) fn z_neighbours(c: &[f64], out: &mut [f64], f: impl Fn(usize, f64, f64) -> f64) {
+    let out = &mut out[..c.len()];
+    z_line(c, |iz, zp, zm| out[iz] = f(iz, zp, zm));
 }
 
 /// Copy a z line into `pad` with one periodic ghost on each side (at pad[4], pad[5 + nz]).

@@ -149,17 +149,16 @@ fn second_agglomerate(cfg: &RunConfig, first: &AgglomerateFile) -> Result<Option
     Ok(Some(b))
 }
 
-/// One agglomerate centred on its principal axes (docs/methods.md §4: the
-/// set-up does not depend on the file's frame; the springs turn with the
-/// positions), then its contacts prepared as `cfg.initial_state` says
-/// ([`prepare_contacts`]; `growth_gamma`: the file's own γ).
-fn prepare_shape(one: &mut Particles, contacts: &mut Vec<([u32; 2], PairState)>, model: &ContactModel, growth_gamma: f64, cfg: &RunConfig) -> Result<InitialStateReport, RunError> {
+/// One agglomerate (of file `path`) centred on its principal axes
+/// (docs/methods.md §4: the set-up does not depend on the file's frame;
+/// the springs turn with the positions), then its contacts prepared as
+/// `cfg.initial_state` says ([`prepare_contacts`]; `growth_gamma`: the
+/// file's own γ).
+fn prepare_shape(one: &mut Particles, contacts: &mut Vec<([u32; 2], PairState)>, model: &ContactModel, growth_gamma: f64, cfg: &RunConfig, path: &Path) -> Result<InitialStateReport, RunError> {
     let (rel, axes) = centred_on_principal_axes(&one.pos);
     one.pos = rel;
-    for (_, st) in contacts.iter_mut() {
-        (st.xi_s, st.xi_r) = (axes * st.xi_s, axes * st.xi_r);
-    }
-    prepare_contacts(one, contacts, model, growth_gamma, cfg.initial_state, cfg.flow.wall_speed).map_err(|e| RunError::Input(format!("{}: {e}", cfg.agglomerate.display())))
+    turn_springs(contacts, &axes);
+    prepare_contacts(one, contacts, model, growth_gamma, cfg.initial_state, cfg.flow.wall_speed).map_err(|e| RunError::Input(format!("{}: {e}", path.display())))
 }
 
 /// The rotations of a pair's first and second agglomerate for an
@@ -182,6 +181,11 @@ fn turn_shape(pos: &mut [Vec3], contacts: &mut [([u32; 2], PairState)], turn: &n
     for x in pos.iter_mut() {
         *x = turn * *x;
     }
+    turn_springs(contacts, turn);
+}
+
+/// Turn the contacts' sliding and rolling springs by `turn`.
+fn turn_springs(contacts: &mut [([u32; 2], PairState)], turn: &nalgebra::Matrix3<f64>) {
     for (_, st) in contacts.iter_mut() {
         (st.xi_s, st.xi_r) = (turn * st.xi_s, turn * st.xi_r);
     }
@@ -227,9 +231,9 @@ impl Simulation {
         let collision_dt = Exchange::collision_dt(&model, 2.0 * cfg.flow.wall_speed);
         // Each agglomerate in its principal axes with its initial contact
         // state (the second one, if any, prepared at its own growth's γ).
-        let prepared = prepare_shape(&mut one, &mut contacts, &model, file.material.surface_energy, &cfg)?;
+        let prepared = prepare_shape(&mut one, &mut contacts, &model, file.material.surface_energy, &cfg, &cfg.agglomerate)?;
         if let (Some((b, cb)), Some(fb), Some(path)) = (two.as_mut(), &file_b, &cfg.agglomerate_b) {
-            let rep = prepare_shape(b, cb, &model, fb.material.surface_energy, &RunConfig { agglomerate: path.clone(), ..cfg.clone() })?;
+            let rep = prepare_shape(b, cb, &model, fb.material.surface_energy, &cfg, path)?;
             eprintln!("second agglomerate {}: {}", path.display(), rep.describe(material.diameter));
         }
         // A seeded orientation turns the prepared agglomerate(s) (the
