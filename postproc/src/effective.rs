@@ -258,3 +258,126 @@ pub fn table(runs: &[crate::runs::Run]) -> Result<String, crate::runs::PostError
     out += &format!("\nThe effective spheres agree with the CFD-DEM outcome in {agree} of {n} pair runs.\n");
     Ok(out)
 }
+
+/// The effective-sphere prediction of one pair case as its case summary
+/// keeps it ([`crate::summary::CaseSummary::effective`]), so that the
+/// comparison can be tabulated from committed summaries.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct EffectiveSummary {
+    /// St_A of [`Prediction::stokes`].
+    pub stokes: f64,
+    pub radius_over_rg0: f64,
+    /// v_n / v_s (None: the spheres miss).
+    pub impact_over_sticking: Option<f64>,
+    /// "stick", "bounce" or "miss".
+    pub prediction: String,
+    /// The bounce's coefficient of restitution.
+    pub restitution: Option<f64>,
+}
+
+impl EffectiveSummary {
+    pub fn of(p: &Prediction, inputs: &PairInputs) -> Self {
+        let (prediction, restitution) = match p.outcome {
+            EffectiveOutcome::Miss => ("miss", None),
+            EffectiveOutcome::Stick => ("stick", None),
+            EffectiveOutcome::Bounce(e) => ("bounce", Some(e)),
+        };
+        EffectiveSummary {
+            stokes: p.stokes,
+            radius_over_rg0: p.radius / inputs.rg0,
+            impact_over_sticking: (p.impact_speed > 0.0).then(|| p.impact_speed / p.sticking_velocity),
+            prediction: prediction.into(),
+            restitution,
+        }
+    }
+
+    /// Whether it agrees with a CFD-DEM outcome (as [`agrees`]).
+    pub fn agrees(&self, cfd_dem: &str) -> bool {
+        matches!((self.prediction.as_str(), cfd_dem), ("stick", "merger") | ("bounce", "bounce"))
+    }
+}
+
+/// The effective-sphere comparison of a campaign's summaries per
+/// collision class ([`crate::ensemble::cells`]): per class, how often the
+/// effective spheres agree with the CFD-DEM runs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ClassComparison {
+    pub cell: crate::ensemble::Cell,
+    /// Runs with an effective prediction, and of them those it agrees with.
+    pub runs: usize,
+    pub agree: usize,
+    /// Mean St_A and v_n / v_s over those runs (None: none, or a miss).
+    pub stokes: Option<f64>,
+    pub impact_over_sticking: Option<f64>,
+    /// The predictions' kinds with their counts, e.g. "bounce (e = 0.993–0.995) × 8".
+    pub predictions: String,
+}
+
+/// [`ClassComparison`] of every collision class among `summaries`.
+pub fn by_class(summaries: &[crate::summary::CaseSummary]) -> Vec<ClassComparison> {
+    crate::ensemble::cells(summaries)
+        .into_iter()
+        .map(|cell| {
+            let runs: Vec<(&EffectiveSummary, &str)> = cell
+                .cases
+                .iter()
+                .filter_map(|c| summaries.iter().find(|s| &s.case == c))
+                .filter_map(|s| Some((s.effective.as_ref()?, s.outcome.as_deref()?)))
+                .collect();
+            let mean = |v: Vec<f64>| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
+            let mut kinds: Vec<String> = Vec::new();
+            for kind in ["stick", "bounce", "miss"] {
+                let of: Vec<&EffectiveSummary> = runs.iter().map(|r| r.0).filter(|e| e.prediction == kind).collect();
+                if of.is_empty() {
+                    continue;
+                }
+                let e: Vec<f64> = of.iter().filter_map(|e| e.restitution).collect();
+                let (lo, hi) = (e.iter().cloned().fold(f64::INFINITY, f64::min), e.iter().cloned().fold(f64::NEG_INFINITY, f64::max));
+                let range = match e.len() {
+                    0 => String::new(),
+                    _ if (hi - lo) < 5e-4 => format!(" (e = {lo:.3})"),
+                    _ => format!(" (e = {lo:.3}–{hi:.3})"),
+                };
+                kinds.push(format!("{kind}{range} × {}", of.len()));
+            }
+            ClassComparison {
+                runs: runs.len(),
+                agree: runs.iter().filter(|(e, o)| e.agrees(o)).count(),
+                stokes: mean(runs.iter().map(|r| r.0.stokes).collect()),
+                impact_over_sticking: mean(runs.iter().filter_map(|r| r.0.impact_over_sticking).collect()),
+                predictions: kinds.join(", "),
+                cell,
+            }
+        })
+        .filter(|c| c.runs > 0)
+        .collect()
+}
+
+/// The Markdown table of [`by_class`], with the study's outcome of each
+/// class's case, and the totals.
+pub fn class_table(classes: &[ClassComparison], reference: Option<&crate::compare::Reference>) -> String {
+    let mut md = String::from("| agglomerate | Ad | D_a/Rg0 | runs | St_A | v_n / v_s | effective spheres | CFD-DEM M / B / F | agree | the study |\n|---|---|---|---|---|---|---|---|---|---|\n");
+    let (mut runs, mut agree) = (0, 0);
+    for c in classes {
+        let num = |v: Option<f64>, p: usize| v.map_or("–".to_string(), |x| format!("{x:.p$}"));
+        let [m, b, f] = c.cell.counts;
+        md += &format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {m} / {b} / {f} | {} of {} | {} |\n",
+            c.cell.agglomerate,
+            c.cell.ad,
+            c.cell.da_over_rg0,
+            c.cell.runs(),
+            num(c.stokes, 1),
+            num(c.impact_over_sticking, 1),
+            c.predictions,
+            c.agree,
+            c.runs,
+            reference.map_or("–".to_string(), |r| crate::ensemble::published(&c.cell, r))
+        );
+        runs += c.runs;
+        agree += c.agree;
+    }
+    md += &format!("\nThe effective spheres agree with the CFD-DEM outcome in {agree} of {runs} pair runs.\n");
+    md
+}

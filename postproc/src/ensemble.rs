@@ -117,9 +117,42 @@ pub fn cells(summaries: &[CaseSummary]) -> Vec<Cell> {
     cells
 }
 
-/// The Markdown table of [`cells`]: one row per collision class.
-pub fn table(cells: &[Cell]) -> String {
-    let mut md = String::from("| agglomerate | Ad | D_a/Rg0 | runs | P(merger) [95 %] | P(bounce) [95 %] | P(fragmentation) [95 %] | mean captured | fragment pieces: lone / 2–9 / 10–99 / ≥ 100 |\n|---|---|---|---|---|---|---|---|---|\n");
+/// The study case an ensemble member was expanded from: `B.11-m2-o3` →
+/// `B.11` (the pipeline appends `-m<k>` for a case's k-th agglomerate of
+/// its class and then `-o<j>` for its j-th orientation); other names are
+/// their own.
+pub fn base_case(name: &str) -> &str {
+    let mut s = name;
+    for tag in ["-o", "-m"] {
+        if let Some(at) = s.rfind(tag) {
+            let k = &s[at + tag.len()..];
+            if !k.is_empty() && k.chars().all(|c| c.is_ascii_digit()) {
+                s = &s[..at];
+            }
+        }
+    }
+    s
+}
+
+/// The study's published outcome letters (M, B, F) of the cases a cell's
+/// runs were expanded from, e.g. "B" or "–" when none is published.
+pub fn published(cell: &Cell, reference: &crate::compare::Reference) -> String {
+    let mut letters: Vec<&str> = cell.cases.iter().filter_map(|c| reference.pair_outcomes.get(base_case(c)).map(|(l, _)| l.as_str())).collect();
+    letters.sort();
+    letters.dedup();
+    if letters.is_empty() {
+        "–".into()
+    } else {
+        letters.join(", ")
+    }
+}
+
+/// The Markdown table of [`cells`]: one row per collision class; with a
+/// `reference`, the study's outcome of the case beside it (the study ran
+/// one orientation of one agglomerate per case).
+pub fn table(cells: &[Cell], reference: Option<&crate::compare::Reference>) -> String {
+    let mut md = String::from("| agglomerate | Ad | D_a/Rg0 | runs | P(merger) [95 %] | P(bounce) [95 %] | P(fragmentation) [95 %] | mean captured | fragment pieces: lone / 2–9 / 10–99 / ≥ 100 |");
+    md += if reference.is_some() { " the study (one run) |\n|---|---|---|---|---|---|---|---|---|---|\n" } else { "\n|---|---|---|---|---|---|---|---|---|\n" };
     for c in cells {
         let p = |i: usize| {
             let (p, (lo, hi)) = c.fraction(i);
@@ -127,7 +160,11 @@ pub fn table(cells: &[Cell]) -> String {
         };
         let captured = c.mean_captured.map_or("–".to_string(), |m| format!("{m:.1}"));
         let pieces = if c.counts[2] == 0 { "–".to_string() } else { c.fragment_classes.map(|n| n.to_string()).join(" / ") };
-        md += &format!("| {} | {} | {} | {} | {} | {} | {} | {captured} | {pieces} |\n", c.agglomerate, c.ad, c.da_over_rg0, c.runs(), p(0), p(1), p(2));
+        md += &format!("| {} | {} | {} | {} | {} | {} | {} | {captured} | {pieces} |", c.agglomerate, c.ad, c.da_over_rg0, c.runs(), p(0), p(1), p(2));
+        if let Some(r) = reference {
+            md += &format!(" {} |", published(c, r));
+        }
+        md += "\n";
     }
     md
 }
@@ -166,10 +203,10 @@ mod tests {
     #[test]
     fn runs_of_one_class_are_counted_together() {
         let runs = [
-            summary("B.6@0", 666.0, 0.78, "merger", &[682], 0, [0, 0]),
-            summary("B.6@1", 666.0, 0.78, "fragmentation", &[331, 317, 8, 2], 3, [4, 6]),
-            summary("B.6@2", 666.0, 0.78, "bounce", &[342, 340], 0, [1, 1]),
-            summary("B.6@3", 666.0, 0.78, "merger", &[682], 0, [0, 0]),
+            summary("B.6-o1", 666.0, 0.78, "merger", &[682], 0, [0, 0]),
+            summary("B.6-o2", 666.0, 0.78, "fragmentation", &[331, 317, 8, 2], 3, [4, 6]),
+            summary("B.6-o3", 666.0, 0.78, "bounce", &[342, 340], 0, [1, 1]),
+            summary("B.6-o4", 666.0, 0.78, "merger", &[682], 0, [0, 0]),
             summary("B.2", 666.0, 0.52, "merger", &[682], 0, [0, 0]),
         ];
         let cells = cells(&runs);
@@ -177,14 +214,29 @@ mod tests {
         let (b2, b6) = (&cells[0], &cells[1]);
         assert_eq!((b2.da_over_rg0, b2.counts), (0.52, [1, 0, 0]));
         assert_eq!(b6.counts, [2, 1, 1]);
-        assert_eq!(b6.cases, ["B.6@0", "B.6@1", "B.6@2", "B.6@3"]);
+        assert_eq!(b6.cases, ["B.6-o1", "B.6-o2", "B.6-o3", "B.6-o4"]);
         assert_eq!(b6.fraction(0).0, 0.5);
         assert_eq!(b6.fraction(0).1, wilson(2, 4, Z95));
         // (0 + 10 + 2 + 0) / 4 particles exchanged.
         assert_eq!(b6.mean_captured, Some(3.0));
         // The fragmenting run's pieces 331, 317 (≥ 100), 8, 2 (2–9) and its 3 lone particles.
         assert_eq!(b6.fragment_classes, [3, 2, 0, 2]);
-        let t = table(&cells);
-        assert!(t.contains("| G1 | 666 | 0.78 | 4 | 0.50 [0.15, 0.85] | 0.25 [0.05, 0.70] | 0.25 [0.05, 0.70] | 3.0 | 3 / 2 / 0 / 2 |"), "{t}");
+        let t = table(&cells, None);
+        assert!(t.contains("| G1 | 666 | 0.78 | 4 | 0.50 [0.15, 0.85] | 0.25 [0.05, 0.70] | 0.25 [0.05, 0.70] | 3.0 | 3 / 2 / 0 / 2 |\n"), "{t}");
+        // Beside the study's outcome of the case the runs were expanded from.
+        let reference: crate::compare::Reference = serde_json::from_value(serde_json::json!({"pair_outcomes": {"B.6": ["F", [331, 317, 8]], "B.2": ["M", [656]]}})).unwrap();
+        let t = table(&cells, Some(&reference));
+        assert!(t.contains("| 3.0 | 3 / 2 / 0 / 2 | F |\n") && t.contains("| 1 | 1.00 [0.21, 1.00] |"), "{t}");
+    }
+
+    #[test]
+    fn ensemble_members_are_traced_to_their_study_case() {
+        assert_eq!(base_case("B.11-o3"), "B.11");
+        assert_eq!(base_case("B.11-m2"), "B.11");
+        assert_eq!(base_case("B.11-m2-o12"), "B.11");
+        assert_eq!(base_case("B.11"), "B.11");
+        // Only a numbered tag is one.
+        assert_eq!(base_case("my-own"), "my-own");
+        assert_eq!(base_case("run-o"), "run-o");
     }
 }

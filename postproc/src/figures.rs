@@ -232,6 +232,71 @@ pub fn scatter(path: &Path, title: &str, x_label: &str, y_label: &str, groups: &
     Ok(())
 }
 
+/// One collision class of a probability map.
+pub struct MapCell {
+    pub x: f64,
+    pub y: f64,
+    /// The probability drawn (0–1), e.g. P(merger).
+    pub p: f64,
+    /// Written beside the disc, e.g. "5/8".
+    pub label: String,
+}
+
+/// Collision classes as discs coloured by a probability (viridis, with a
+/// colour bar) on a log-x plane, each labelled, with `overlay` groups drawn
+/// as hollow outlines around them (by [`PointGroup::marker`] modulo 4:
+/// circle, triangle, square, in the colours of [`palette`]).
+pub fn probability_map(path: &Path, title: &str, x_label: &str, y_label: &str, p_name: &str, cells: &[MapCell], overlay: &[PointGroup]) -> FigResult {
+    let root = BitMapBackend::new(path, SIZE).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (main, bar) = root.split_horizontally(SIZE.0 - 130);
+    // At least a decade of Ad, so that the 1-2-5 ticks have room.
+    let (lo, hi) = finite_range(cells.iter().map(|c| c.x), true);
+    let widen = (10.0 / (hi / lo)).max(1.0).sqrt();
+    let (x0, x1) = (lo / widen, hi * widen);
+    let (ylo, yhi) = finite_range(cells.iter().map(|c| c.y), false);
+    // Room above and below for the discs, their labels and the legend.
+    let pad = 0.35 * (yhi - ylo).max(0.2);
+    let (y0, y1) = (ylo - pad, yhi + pad);
+    let mut chart = ChartBuilder::on(&main)
+        .caption(title, (FONT, 24))
+        .margin(15)
+        .x_label_area_size(50)
+        .y_label_area_size(80)
+        .build_cartesian_2d((x0..x1).log_scale().with_key_points(log_ticks(x0, x1)), y0..y1)?;
+    chart.configure_mesh().x_desc(x_label).y_desc(y_label).label_style((FONT, 16)).x_label_formatter(&|x| format!("{x}")).light_line_style(WHITE).draw()?;
+    let color = |p: f64| ViridisRGB::get_color(p.clamp(0.0, 1.0) as f32);
+    let shown = |x: f64, y: f64| x > 0.0 && x.is_finite() && y.is_finite();
+    chart.draw_series(cells.iter().filter(|c| shown(c.x, c.y)).map(|c| {
+        EmptyElement::at((c.x, c.y)) + Circle::new((0, 0), 10, color(c.p).filled()) + Text::new(c.label.clone(), (22, -8), (FONT, 16))
+    }))?;
+    for g in overlay {
+        let pts: Vec<(f64, f64)> = g.points.iter().cloned().filter(|p| shown(p.0, p.1)).collect();
+        let st = palette(g.marker % 4).stroke_width(3);
+        let shape = move |m: usize, r: i32| -> Vec<(i32, i32)> {
+            match m % 4 {
+                1 => vec![(0, -r - 4), (r + 2, r - 2), (-r - 2, r - 2), (0, -r - 4)],
+                _ => vec![(-r, -r), (r, -r), (r, r), (-r, r), (-r, -r)],
+            }
+        };
+        let m = g.marker;
+        if m % 4 == 0 {
+            chart.draw_series(pts.iter().map(|&p| Circle::new(p, 15, st)))?.label(g.name.as_str()).legend(move |(x, y)| Circle::new((x + 10, y), 7, st));
+        } else {
+            chart
+                .draw_series(pts.iter().map(|&p| EmptyElement::at(p) + PathElement::new(shape(m, 15), st)))?
+                .label(g.name.as_str())
+                .legend(move |(x, y)| PathElement::new(shape(m, 6).into_iter().map(|(a, b)| (x + 10 + a, y + b)).collect::<Vec<_>>(), st));
+        }
+    }
+    if !overlay.is_empty() {
+        chart.configure_series_labels().background_style(WHITE.mix(0.85)).border_style(BLACK).label_font((FONT, 15)).position(SeriesLabelPosition::UpperLeft).draw()?;
+    }
+    colorbar(&bar, p_name, 0.0, 1.0, &|v| color(v))?;
+    root.present()?;
+    Ok(())
+}
+
 /// How particles are coloured in projected scatter plots.
 pub enum Coloring<'a> {
     /// Categorical (origin): one colour per value, with a legend.

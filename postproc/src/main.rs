@@ -76,6 +76,12 @@ enum Cmd {
         /// Folders of case summaries (e.g. results/calibration64), read together
         #[arg(required = true)]
         dirs: Vec<PathBuf>,
+        /// The study's results (configs/study_reference.json): its outcome of each class's case in a last column
+        #[arg(long)]
+        reference: Option<PathBuf>,
+        /// Print the effective-sphere comparison per class instead (from the summaries' effective-sphere predictions)
+        #[arg(long)]
+        effective: bool,
     },
     /// The effective-sphere comparison of pair runs (docs/methods.md §5.5): St_A, what two adhesive elastic spheres of the agglomerates' Rg and mass would do (stick or bounce, with e), beside the CFD-DEM outcome (Markdown)
     Effective {
@@ -181,6 +187,25 @@ enum Fig {
         #[command(flatten)]
         common: Common,
     },
+    /// Ensemble regime map from case summaries: each (agglomerate, Ad, D_a/Rg0) coloured by P(merger); with --reference the study's outcomes as hollow markers
+    Ensemble {
+        /// Folders of case summaries, read together
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        #[arg(long, default_value = "results/ensemble.png")]
+        out: PathBuf,
+        #[arg(long)]
+        reference: Option<PathBuf>,
+    },
+    /// Where the effective spheres are wrong, from case summaries: each (agglomerate, Ad, D_a/Rg0) coloured by the fraction of runs whose CFD-DEM outcome they predict
+    Effective {
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        #[arg(long, default_value = "results/effective.png")]
+        out: PathBuf,
+        #[arg(long)]
+        reference: Option<PathBuf>,
+    },
     /// Captured particles vs N0 (pair runs)
     Captured { #[arg(required = true)] runs: Vec<PathBuf>, #[arg(long, default_value = "results/captured.png")] out: PathBuf, #[command(flatten)] common: Common },
 }
@@ -201,6 +226,15 @@ fn prepare(out: &Path) -> Result<(), PostError> {
 
 fn one(run: &Path, c: &Common) -> Result<Run, PostError> {
     Run::load(run, c.allow_unfinished)
+}
+
+/// The case summaries of several folders, read together.
+fn read_summaries(dirs: &[PathBuf]) -> Result<Vec<postproc::summary::CaseSummary>, PostError> {
+    let mut summaries = Vec::new();
+    for d in dirs {
+        summaries.extend(postproc::summary::read_campaign(d)?);
+    }
+    Ok(summaries)
 }
 
 fn json<T: serde::Serialize>(v: &T) -> String {
@@ -286,16 +320,19 @@ fn run(cli: Cli) -> Result<(), PostError> {
                 }
             }
         }
-        Cmd::Ensemble { dirs } => {
-            let mut summaries = Vec::new();
-            for d in &dirs {
-                summaries.extend(postproc::summary::read_campaign(d)?);
-            }
+        Cmd::Ensemble { dirs, reference, effective } => {
+            let summaries = read_summaries(&dirs)?;
+            let reference = reference.map(|p| postproc::compare::Reference::read(&p)).transpose()?;
             let cells = postproc::ensemble::cells(&summaries);
             if cells.is_empty() {
                 return Err(PostError::Input(format!("no pair run with an outcome in {}", dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(", "))));
             }
-            print!("{}", postproc::ensemble::table(&cells));
+            if effective {
+                let classes = postproc::effective::by_class(&summaries);
+                print!("{}", postproc::effective::class_table(&classes, reference.as_ref()));
+            } else {
+                print!("{}", postproc::ensemble::table(&cells, reference.as_ref()));
+            }
         }
         Cmd::Effective { runs, common } => {
             let rs = load_all(&runs, common.allow_unfinished)?;
@@ -420,6 +457,18 @@ fn figure(fig: Fig) -> Result<(), PostError> {
             let reference = reference.map(|p| postproc::compare::Reference::read(&p)).transpose()?;
             prepare(&out)?;
             make::fig_regime(&load_all(&runs, common.allow_unfinished)?, reference.as_ref(), &out)?;
+            done(&out);
+        }
+        Fig::Ensemble { dirs, out, reference } => {
+            let reference = reference.map(|p| postproc::compare::Reference::read(&p)).transpose()?;
+            prepare(&out)?;
+            make::fig_ensemble(&read_summaries(&dirs)?, reference.as_ref(), &out)?;
+            done(&out);
+        }
+        Fig::Effective { dirs, out, reference } => {
+            let reference = reference.map(|p| postproc::compare::Reference::read(&p)).transpose()?;
+            prepare(&out)?;
+            make::fig_effective(&read_summaries(&dirs)?, reference.as_ref(), &out)?;
             done(&out);
         }
         Fig::Captured { runs, out, common } => {

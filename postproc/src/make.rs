@@ -256,6 +256,59 @@ pub fn fig_regime(runs: &[Run], reference: Option<&crate::compare::Reference>, o
     figures::scatter(out, "Collision outcome: regime map", "Ad", "D_a / Rg0", &groups, &[], true, false).map_err(out_err(out))
 }
 
+/// The study's outcome of each collision class (the case its runs were
+/// expanded from) as hollow markers: merger, bounce, fragmentation.
+fn study_overlay(cells: &[crate::ensemble::Cell], reference: Option<&crate::compare::Reference>) -> Vec<PointGroup> {
+    let Some(reference) = reference else { return Vec::new() };
+    ["M", "B", "F"]
+        .iter()
+        .zip(crate::ensemble::OUTCOMES)
+        .enumerate()
+        .filter_map(|(k, (letter, name))| {
+            let points: Vec<(f64, f64)> = cells.iter().filter(|c| crate::ensemble::published(c, reference) == *letter).map(|c| (c.ad, c.da_over_rg0)).collect();
+            (!points.is_empty()).then(|| PointGroup { name: format!("{name} (the study, one run)"), points, marker: 4 + k })
+        })
+        .collect()
+}
+
+/// The class's name on a map: its run counts, with the agglomerate when
+/// the map holds more than one.
+fn map_label(c: &crate::ensemble::Cell, k: usize, n: usize, several: bool) -> String {
+    if several {
+        format!("{} {k}/{n}", c.agglomerate)
+    } else {
+        format!("{k}/{n}")
+    }
+}
+
+/// The regime map of an ensemble: each collision class (agglomerate, Ad,
+/// D_a/Rg0) of the summaries coloured by P(merger), labelled with its
+/// mergers over its runs, and the study's outcomes overlaid.
+pub fn fig_ensemble(summaries: &[crate::summary::CaseSummary], reference: Option<&crate::compare::Reference>, out: &Path) -> Result<(), PostError> {
+    let cells = crate::ensemble::cells(summaries);
+    if cells.is_empty() {
+        return Err(PostError::Input("no pair run with an outcome among the summaries".into()));
+    }
+    let several = cells.iter().any(|c| c.agglomerate != cells[0].agglomerate);
+    let map: Vec<figures::MapCell> = cells.iter().map(|c| figures::MapCell { x: c.ad, y: c.da_over_rg0, p: c.fraction(0).0, label: map_label(c, c.counts[0], c.runs(), several) }).collect();
+    figures::probability_map(out, "Outcome probability: P(merger), mergers / runs", "Ad", "D_a / Rg0", "P(merger)", &map, &study_overlay(&cells, reference)).map_err(out_err(out))
+}
+
+/// Where the effective spheres are wrong (docs/methods.md §5.5): each
+/// collision class coloured by the fraction of its runs whose CFD-DEM
+/// outcome the effective spheres predict, labelled with that count, and
+/// the study's outcomes overlaid.
+pub fn fig_effective(summaries: &[crate::summary::CaseSummary], reference: Option<&crate::compare::Reference>, out: &Path) -> Result<(), PostError> {
+    let classes = crate::effective::by_class(summaries);
+    if classes.is_empty() {
+        return Err(PostError::Input("no pair summary with an effective-sphere prediction (summaries of pairs of one agglomerate made by this build keep one)".into()));
+    }
+    let several = classes.iter().any(|c| c.cell.agglomerate != classes[0].cell.agglomerate);
+    let map: Vec<figures::MapCell> = classes.iter().map(|c| figures::MapCell { x: c.cell.ad, y: c.cell.da_over_rg0, p: c.agree as f64 / c.runs as f64, label: map_label(&c.cell, c.agree, c.runs, several) }).collect();
+    let cells: Vec<crate::ensemble::Cell> = classes.iter().map(|c| c.cell.clone()).collect();
+    figures::probability_map(out, "Effective spheres: runs whose CFD-DEM outcome they predict", "Ad", "D_a / Rg0", "fraction agreeing", &map, &study_overlay(&cells, reference)).map_err(out_err(out))
+}
+
 /// Captured particles against the agglomerate size N0 for pair runs.
 pub fn fig_captured(runs: &[Run], out: &Path) -> Result<(), PostError> {
     let pairs: Vec<&Run> = runs.iter().filter(|r| r.is_pair()).collect();

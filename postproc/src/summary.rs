@@ -108,6 +108,12 @@ pub struct CaseSummary {
     /// The initial contact state's report (`/run@initial_state`; None in
     /// runs written before it was recorded).
     pub initial_state: Option<serde_json::Value>,
+    /// Pairs of one agglomerate: what the effective spheres predict
+    /// (docs/methods.md §5.5). None for singles and unequal pairs, in
+    /// summaries made before it was kept, and when the agglomerate file
+    /// the run recorded (the particles' material) cannot be read.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub effective: Option<crate::effective::EffectiveSummary>,
 }
 
 impl CaseSummary {
@@ -151,6 +157,7 @@ impl CaseSummary {
             config,
             agglomerate_digest: record.agglomerate_digest,
             initial_state,
+            effective: crate::effective::inputs_of(run).ok().flatten().map(|p| crate::effective::EffectiveSummary::of(&crate::effective::predict(&p), &p)),
         })
     }
 
@@ -358,6 +365,17 @@ pub fn campaign_counts(summaries: &[CaseSummary], reference: &Reference) -> Stri
     md + "\n"
 }
 
+/// What a generated block holds: a campaign's tables, their short form
+/// (`--counts`), the outcome probabilities per collision class
+/// (`--ensemble`, [`crate::ensemble::table`]) or the effective-sphere
+/// comparison per class (`--effective`, [`crate::effective::class_table`]).
+enum Block {
+    Campaign,
+    Counts,
+    Ensemble,
+    Effective,
+}
+
 /// The mark that opens a generated block; its argument line names the
 /// summaries folder and the reference, relative to the repository root.
 pub const BEGIN: &str = "<!-- BEGIN generated: postproc summary-table ";
@@ -373,16 +391,23 @@ pub fn update_generated_blocks(text: &str, root: &Path) -> Result<String, PostEr
         let line_end = rest[at..].find('\n').map(|e| at + e + 1).ok_or_else(|| PostError::Input("a BEGIN mark without a line end".into()))?;
         let args = rest[at + BEGIN.len()..line_end].trim().trim_end_matches("-->").trim();
         let words: Vec<&str> = args.split_whitespace().collect();
-        let (dir, reference, short) = match words.as_slice() {
-            [dir, "--reference", r] => (*dir, *r, false),
-            [dir, "--reference", r, "--counts"] => (*dir, *r, true),
-            _ => return Err(PostError::Input(format!("a generated block's mark must read `{BEGIN}DIR --reference FILE [--counts] -->`, found `{}`", rest[at..line_end].trim()))),
+        let (dir, reference, kind) = match words.as_slice() {
+            [dir, "--reference", r] => (*dir, *r, Block::Campaign),
+            [dir, "--reference", r, "--counts"] => (*dir, *r, Block::Counts),
+            [dir, "--reference", r, "--ensemble"] => (*dir, *r, Block::Ensemble),
+            [dir, "--reference", r, "--effective"] => (*dir, *r, Block::Effective),
+            _ => return Err(PostError::Input(format!("a generated block's mark must read `{BEGIN}DIR --reference FILE [--counts | --ensemble | --effective] -->`, found `{}`", rest[at..line_end].trim()))),
         };
         let end = rest[line_end..].find(END).map(|e| line_end + e).ok_or_else(|| PostError::Input(format!("the block of {dir} has no `{END}`")))?;
         let summaries = read_campaign(&root.join(dir))?;
         let reference = Reference::read(&root.join(reference))?;
         out += &rest[..line_end];
-        out += &if short { campaign_counts(&summaries, &reference) } else { campaign_tables(&summaries, &reference) };
+        out += &match kind {
+            Block::Campaign => campaign_tables(&summaries, &reference),
+            Block::Counts => campaign_counts(&summaries, &reference),
+            Block::Ensemble => crate::ensemble::table(&crate::ensemble::cells(&summaries), Some(&reference)),
+            Block::Effective => crate::effective::class_table(&crate::effective::by_class(&summaries), Some(&reference)),
+        };
         out += END;
         rest = &rest[end + END.len()..];
     }

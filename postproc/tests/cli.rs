@@ -359,3 +359,66 @@ fn damaged_field_files_are_read_or_refused_naming_the_file() {
     println!("damaged field files: {read} read, {refused} refused");
     assert!(refused > 20, "most damage must be detected ({refused} of 60 refused)");
 }
+
+/// A case summary of a pair run as `postproc summarize` writes it, with an
+/// effective-sphere prediction when `effective` names one.
+fn pair_summary(case: &str, ad: f64, da: f64, outcome: &str, sizes: &[usize], effective: Option<(&str, Option<f64>)>) -> String {
+    let mut s = serde_json::json!({
+        "schema": "agglo-case-summary", "schema_version": 1, "case": case, "kind": "pair", "agglomerate": "G1",
+        "ad": ad, "da_over_rg0": da, "gamma": 0.01, "grid": 64, "t_end": 30.0, "outcome": outcome,
+        "sizes": sizes, "lone": 0, "captured": [1, 2], "first_encounter": null, "diagnostics": null,
+        "revision": "test", "config": {}, "config_digest": "0", "agglomerate_digest": null, "initial_state": null
+    });
+    if let Some((prediction, e)) = effective {
+        s["effective"] = serde_json::json!({"stokes": 40.7, "radius_over_rg0": 1.291, "impact_over_sticking": 10.0, "prediction": prediction, "restitution": e});
+    }
+    s.to_string()
+}
+
+/// Issue #40: the ensemble's probabilities beside the study's outcome, its
+/// regime map by P(merger), and the effective-sphere comparison per class
+/// (table and map) from case summaries; summaries without an
+/// effective-sphere prediction are refused for its map with status 2.
+#[test]
+fn ensemble_maps_and_the_effective_comparison_come_from_summaries() {
+    let root = scratch("ensemble");
+    let dir = root.join("summaries");
+    std::fs::create_dir_all(&dir).unwrap();
+    let bounce = Some(("bounce", Some(0.99)));
+    for (case, ad, da, outcome, sizes) in [
+        ("B.11-o1", 999.0, 1.04, "merger", vec![682]),
+        ("B.11-o2", 999.0, 1.04, "bounce", vec![341, 341]),
+        ("B.11-o3", 999.0, 1.04, "merger", vec![682]),
+        ("B.11-o4", 999.0, 1.04, "fragmentation", vec![400, 200, 82]),
+        ("B.1-o1", 333.0, 0.52, "merger", vec![682]),
+    ] {
+        std::fs::write(dir.join(format!("{case}.json")), pair_summary(case, ad, da, outcome, &sizes, bounce)).unwrap();
+    }
+    let reference = root.join("ref.json");
+    std::fs::write(&reference, r#"{"pair_outcomes": {"B.11": ["B", [358, 298]], "B.1": ["F", [213, 392, 51]]}}"#).unwrap();
+    let (d, r) = (dir.to_str().unwrap(), reference.to_str().unwrap());
+    let (code, stdout, stderr) = postproc(&["ensemble", d, "--reference", r]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.contains("| G1 | 999 | 1.04 | 4 | 0.50 [0.15, 0.85] | 0.25 [0.05, 0.70] | 0.25 [0.05, 0.70] |") && stdout.contains(" B |\n"), "{stdout}");
+    assert!(stdout.contains("| G1 | 333 | 0.52 | 1 | 1.00 [0.21, 1.00] |") && stdout.contains(" F |\n"), "{stdout}");
+    // The effective spheres bounce in every run: right in B.11-o2 only.
+    let (code, stdout, stderr) = postproc(&["ensemble", d, "--reference", r, "--effective"]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.contains("| G1 | 999 | 1.04 | 4 | 40.7 | 10.0 | bounce (e = 0.990) × 4 | 2 / 1 / 1 | 1 of 4 | B |"), "{stdout}");
+    assert!(stdout.contains("agree with the CFD-DEM outcome in 1 of 5 pair runs"), "{stdout}");
+    for fig in ["ensemble", "effective"] {
+        let png = root.join(format!("{fig}.png"));
+        let (code, _, stderr) = postproc(&["figure", fig, d, "--reference", r, "--out", png.to_str().unwrap()]);
+        assert_eq!(code, 0, "{fig}: {stderr}");
+        assert!(is_png(&png), "{fig}");
+    }
+    // Without predictions (summaries of older builds) the effective map has nothing to draw.
+    let old = root.join("old");
+    std::fs::create_dir_all(&old).unwrap();
+    std::fs::write(old.join("B.2.json"), pair_summary("B.2", 666.0, 0.52, "merger", &[682], None)).unwrap();
+    let png = root.join("none.png");
+    let (code, _, stderr) = postproc(&["figure", "effective", old.to_str().unwrap(), "--out", png.to_str().unwrap()]);
+    assert_eq!(code, 2);
+    assert!(stderr.contains("no pair summary with an effective-sphere prediction"), "{stderr}");
+    assert!(!png.exists());
+}
