@@ -249,6 +249,48 @@ pub struct Stage2 {
     /// principal axes, as the study.
     #[serde(default)]
     pub orientations: Option<Orientations>,
+    /// Ensembles over agglomerates of one class (docs/methods.md §4,
+    /// "Orientations and unequal pairs"): every selected case runs on
+    /// `count` agglomerates of its class, as the cases `<id>-m1` (the
+    /// class's own, e.g. G1) … `<id>-m<count>` (G1-m2 …), before any
+    /// orientations (`<id>-m2-o3`). Stage 1 provides the members: grown,
+    /// the next-nearest candidates to the class's (N0, Rg0/d) in turn;
+    /// synthetic, with seeds seed + 1, seed + 2, …; from files, as
+    /// `stage1.files` entries named `G1-m2` …. Absent: one agglomerate per
+    /// class, as the study.
+    #[serde(default)]
+    pub members: Option<Members>,
+}
+
+/// `stage2.members`: K agglomerates per class.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Members {
+    /// Agglomerates per class, K (the class's own included).
+    #[schemars(extend("x-range" = "1 … 100"))]
+    pub count: u32,
+}
+
+/// The name of member `k` (1 …) of agglomerate class `class`: the class's
+/// own for k = 1, else `<class>-m<k>`.
+pub fn member_name(class: &str, k: u32) -> String {
+    if k <= 1 {
+        class.to_string()
+    } else {
+        format!("{class}-m{k}")
+    }
+}
+
+pub use postproc::ensemble::member_of;
+
+/// Each case on `m.count` agglomerates of its class, as `<id>-m<k>` on
+/// [`member_name`]`(class, k)` (a pair of two agglomerates: the first
+/// one's members, the second kept), in case order.
+pub fn expand_members(cases: &[Case], m: Members) -> Vec<Case> {
+    cases
+        .iter()
+        .flat_map(|c| (1..=m.count).map(move |k| Case { id: format!("{}-m{k}", c.id), agglomerate: member_name(&c.agglomerate, k), ..c.clone() }))
+        .collect()
 }
 
 /// `stage2.orientations`: K seeded random orientations per case.
@@ -412,6 +454,12 @@ impl Study {
             }
         }
         let mut cases: Vec<Case> = all.into_iter().filter(|c| config.select.is_empty() || config.select.iter().any(|p| matches(p, &c.id))).collect();
+        if let Some(m) = s2.members {
+            if !(1..=100).contains(&m.count) {
+                return Err(err(path, "stage2.members.count", format!("expected 1 to 100, found {}", m.count)));
+            }
+            cases = expand_members(&cases, m);
+        }
         if let Some(o) = s2.orientations {
             if !(1..=1000).contains(&o.count) {
                 return Err(err(path, "stage2.orientations.count", format!("expected 1 to 1000, found {}", o.count)));
@@ -428,7 +476,9 @@ impl Study {
         }
         let mut agglomerates = BTreeMap::new();
         for name in cases.iter().flat_map(|c| std::iter::once(&c.agglomerate).chain(&c.agglomerate_b)) {
-            let spec = s1.sizes.get(name).copied().unwrap_or(table_aggs[name]);
+            // A member (G1-m2) has its class's size.
+            let class = member_of(name).0;
+            let spec = [name.as_str(), class].iter().find_map(|n| s1.sizes.get(*n).or(table_aggs.get(*n))).copied().expect("read_cases checked every case's agglomerate");
             agglomerates.insert(name.clone(), spec);
         }
         if let Stage1Source::Files(files) = &source {

@@ -62,6 +62,8 @@ pub fn stage1(study: &Study, rep: &Reporter) -> Result<(), String> {
     };
     for (name, spec) in &study.agglomerates {
         let path = dir.join(format!("{name}.h5"));
+        // Member k of a class (stage2.members) is the class's with seed + k − 1.
+        let seed = seed.wrapping_add(crate::config::member_of(name).1 as u64 - 1);
         let request = serde_json::json!({ "pipeline": study.config.name, "agglomerate": name, "N0": spec.n0, "Rg0_over_d": spec.rg0_over_d, "df": df, "coordination": coordination, "seed": seed });
         if let Ok(f) = AgglomerateFile::read(&path) {
             // Compared as JSON values, not as text.
@@ -133,8 +135,12 @@ fn stage1_files(study: &Study, rep: &Reporter) -> Result<(), String> {
 /// copied to `OUT/agglomerates/NAME.h5`.
 fn stage1_turbulence(study: &Study, turbulence: &turb_agglom::config::TurbConfig, rep: &Reporter) -> Result<(), String> {
     let mut cfg = turbulence.clone();
-    // By joint closeness in (N0, Rg0/d) (docs/methods.md §2).
-    cfg.export = study.agglomerates.iter().map(|(name, spec)| turb_agglom::config::ExportTarget::by_size_and_rg(name, spec.n0, spec.rg0_over_d)).collect();
+    // By joint closeness in (N0, Rg0/d) (docs/methods.md §2): the classes
+    // first, then their members (stage2.members) in turn, so that member k
+    // is the k-th nearest candidate not taken by a class.
+    let mut targets: Vec<(&String, &crate::config::AgglomerateSpec)> = study.agglomerates.iter().collect();
+    targets.sort_by_key(|(name, _)| crate::config::member_of(name).1);
+    cfg.export = targets.into_iter().map(|(name, spec)| turb_agglom::config::ExportTarget::by_size_and_rg(name, spec.n0, spec.rg0_over_d)).collect();
     let out = study.stage1_dir();
     let mut mon = PipelineMonitor { rep, last: Instant::now() };
     let done = std::fs::read_to_string(out.join("grow.json")).ok().and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok()).is_some_and(|v| v["config"] == serde_json::to_value(&cfg).unwrap());

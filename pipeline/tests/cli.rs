@@ -2,7 +2,7 @@
 //! field and problem named); finished cases are skipped and interrupted
 //! ones resume to the same results; the Slurm scripts are valid, size the
 //! array to the case count, and run locally give what `pipeline run` gives.
-use data_schema::RunFile;
+use data_schema::{AgglomerateFile, RunFile};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
@@ -622,6 +622,48 @@ fn orientation_ensembles_and_unequal_pairs_run_as_cases() {
         .collect();
     let cells = postproc::ensemble::cells(&sums);
     assert_eq!(cells.iter().map(|c| c.runs()).collect::<Vec<_>>(), vec![2, 2], "two cells of two runs");
-    let t = postproc::ensemble::table(&cells);
+    let t = postproc::ensemble::table(&cells, None);
     assert!(t.contains("| G1 | 666 |") && t.contains("| G1+G2 | 500 |"), "{t}");
+}
+
+/// `stage2.members`: each selected case on K agglomerates of its class, as
+/// `<id>-m1` (the class's own) … `<id>-m<K>`, made by stage 1 (here
+/// synthetic, member k with seed + k − 1), before the orientations; the
+/// runs of all members are one collision class for `postproc ensemble`.
+#[test]
+fn member_ensembles_run_each_case_on_several_agglomerates_of_its_class() {
+    let d = scratch("members");
+    let mut v = tiny(0.05, 100);
+    v["select"] = serde_json::json!(["B.2"]);
+    v["stage2"]["members"] = serde_json::json!({ "count": 2 });
+    v["stage2"]["orientations"] = serde_json::json!({ "count": 2 });
+    let cfg = write_config(&d, &v);
+    let out = d.join("out");
+    let r = pipeline(&["list", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let t = text(&r);
+    for id in ["B.2-m1-o1", "B.2-m1-o2", "B.2-m2-o1", "B.2-m2-o2"] {
+        assert!(t.contains(id), "{id} listed: {t}");
+    }
+    let r = pipeline(&["run", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(r.status.code(), Some(0), "{}", text(&r));
+    let (g1, g1m2) = (AgglomerateFile::read(&out.join("agglomerates/G1.h5")).unwrap(), AgglomerateFile::read(&out.join("agglomerates/G1-m2.h5")).unwrap());
+    assert_eq!(g1.len(), g1m2.len(), "a member has its class's N0");
+    assert_ne!(g1.digest(), g1m2.digest(), "another agglomerate of the class");
+    let mut sums = Vec::new();
+    for (id, file) in [("B.2-m1-o1", "G1.h5"), ("B.2-m1-o2", "G1.h5"), ("B.2-m2-o1", "G1-m2.h5"), ("B.2-m2-o2", "G1-m2.h5")] {
+        let path = out.join(format!("cases/{id}/run.h5"));
+        let run = RunFile::read(&path).unwrap();
+        let rec = data_schema::RunConfigRecord::parse(&path, &run.info.config).unwrap();
+        assert!(rec.agglomerate.ends_with(file), "{id}: {}", rec.agglomerate);
+        sums.push(postproc::summary::CaseSummary::of(&postproc::runs::Run::load(&path, false).unwrap()).unwrap());
+    }
+    let cells = postproc::ensemble::cells(&sums);
+    assert_eq!(cells.len(), 1, "one class");
+    assert_eq!((cells[0].agglomerate.as_str(), cells[0].runs()), ("G1", 4));
+    // A count out of range is refused, naming the field.
+    v["stage2"]["members"] = serde_json::json!({ "count": 0 });
+    let cfg = write_config(&d, &v);
+    let r = pipeline(&["list", "--config", cfg.to_str().unwrap()]);
+    assert_eq!(r.status.code(), Some(2));
+    assert!(text(&r).contains("stage2.members.count"), "{}", text(&r));
 }

@@ -88,10 +88,11 @@ pub fn cells(summaries: &[CaseSummary]) -> Vec<Cell> {
     let mut captured: Vec<(f64, usize)> = Vec::new();
     for s in summaries {
         let Some(i) = s.outcome.as_deref().and_then(|o| OUTCOMES.iter().position(|x| *x == o)) else { continue };
-        let at = match cells.iter().position(|c| c.agglomerate == s.agglomerate && same(c.ad, s.ad) && same(c.da_over_rg0, s.da_over_rg0)) {
+        let class = class_of(&s.agglomerate);
+        let at = match cells.iter().position(|c| c.agglomerate == class && same(c.ad, s.ad) && same(c.da_over_rg0, s.da_over_rg0)) {
             Some(at) => at,
             None => {
-                cells.push(Cell { agglomerate: s.agglomerate.clone(), ad: s.ad, da_over_rg0: s.da_over_rg0, cases: vec![], counts: [0; 3], mean_captured: None, fragment_classes: [0; 4] });
+                cells.push(Cell { agglomerate: class, ad: s.ad, da_over_rg0: s.da_over_rg0, cases: vec![], counts: [0; 3], mean_captured: None, fragment_classes: [0; 4] });
                 captured.push((0.0, 0));
                 cells.len() - 1
             }
@@ -132,6 +133,26 @@ pub fn base_case(name: &str) -> &str {
         }
     }
     s
+}
+
+/// The class and member number of an agglomerate name (the pipeline's
+/// `stage2.members` names member k of class G1 `G1-m<k>`): `G1-m3` →
+/// (G1, 3), `G1` → (G1, 1).
+pub fn member_of(name: &str) -> (&str, u32) {
+    if let Some((class, k)) = name.rsplit_once("-m") {
+        if k.chars().all(|c| c.is_ascii_digit()) {
+            if let Some(k) = k.parse::<u32>().ok().filter(|&k| k >= 2) {
+                return (class, k);
+            }
+        }
+    }
+    (name, 1)
+}
+
+/// The collision class of a summary's agglomerate name: its members'
+/// class, per agglomerate of an unequal pair (`G1-m2+G3` → `G1+G3`).
+pub fn class_of(agglomerate: &str) -> String {
+    agglomerate.split('+').map(|a| member_of(a).0).collect::<Vec<_>>().join("+")
 }
 
 /// The study's published outcome letters (M, B, F) of the cases a cell's
@@ -227,6 +248,24 @@ mod tests {
         let reference: crate::compare::Reference = serde_json::from_value(serde_json::json!({"pair_outcomes": {"B.6": ["F", [331, 317, 8]], "B.2": ["M", [656]]}})).unwrap();
         let t = table(&cells, Some(&reference));
         assert!(t.contains("| 3.0 | 3 / 2 / 0 / 2 | F |\n") && t.contains("| 1 | 1.00 [0.21, 1.00] |"), "{t}");
+    }
+
+    #[test]
+    fn members_of_a_class_are_one_class() {
+        assert_eq!(member_of("G1-m3"), ("G1", 3));
+        assert_eq!(member_of("G1"), ("G1", 1));
+        // Not a member's name: no number, or the class's own number.
+        assert_eq!(member_of("my-model"), ("my-model", 1));
+        assert_eq!(member_of("G1-m1"), ("G1-m1", 1));
+        assert_eq!(member_of("G1-m2x"), ("G1-m2x", 1));
+        assert_eq!(class_of("G1-m2+G3"), "G1+G3");
+        let mut a = summary("B.6-m1", 666.0, 0.78, "merger", &[682], 0, [0, 0]);
+        let mut b = summary("B.6-m2", 666.0, 0.78, "bounce", &[342, 340], 0, [1, 1]);
+        a.agglomerate = "G1".into();
+        b.agglomerate = "G1-m2".into();
+        let cells = cells(&[a, b]);
+        assert_eq!(cells.len(), 1);
+        assert_eq!((cells[0].agglomerate.as_str(), cells[0].counts), ("G1", [1, 1, 0]));
     }
 
     #[test]
