@@ -360,6 +360,18 @@ fn turbulence_mode_grows_the_agglomerates_then_runs_the_cases() {
     // Again: stage 1 is kept.
     let r = pipeline(&["run", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(r.status.success() && text(&r).contains("is done for this configuration, kept"), "{}", text(&r));
+    // Members of the class (stage2.members): the next-nearest grown
+    // candidate, exported from the finished growth without growing again.
+    v["stage2"]["members"] = serde_json::json!({ "count": 2 });
+    let cfg = write_config(&d, &v);
+    let r = pipeline(&["run", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let t = text(&r);
+    assert!(r.status.success(), "{t}");
+    assert!(t.contains("stage 1: G1-m2 = grown agglomerate") && t.contains("turbulence.h5 exists for this configuration, kept") && t.contains("growth: resuming"), "{t}");
+    let m2 = data_schema::AgglomerateFile::read(&out.join("agglomerates/G1-m2.h5")).unwrap();
+    assert_ne!(m2.digest(), g1.digest());
+    assert!(RunFile::read(&out.join("cases/A.1-m2/run.h5")).unwrap().finished);
+    v["stage2"]["members"] = serde_json::Value::Null;
     // A bad turbulence field is refused before any work.
     v["stage1"]["turbulence"]["grid"] = serde_json::json!(15);
     let cfg = write_config(&d, &v);
