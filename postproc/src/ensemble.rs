@@ -42,8 +42,9 @@ pub struct Cell {
     /// Runs ending in merger, bounce, fragmentation (order of [`OUTCOMES`]).
     pub counts: [usize; 3],
     /// The same at the runs' first encounter (the copies' first parting or
-    /// joining, docs/methods.md §5), over the runs that recorded one.
-    pub first_counts: [usize; 3],
+    /// joining, docs/methods.md §5), and last the runs whose copies missed
+    /// each other on their first pass; over the runs that recorded one.
+    pub first_counts: [usize; 4],
     /// Mean particles captured by the other origin's agglomerate, summed
     /// over both origins, over the runs that recorded it (a merger records
     /// none: its copies no longer part).
@@ -95,7 +96,7 @@ pub fn cells(summaries: &[CaseSummary]) -> Vec<Cell> {
         let at = match cells.iter().position(|c| c.agglomerate == class && same(c.ad, s.ad) && same(c.da_over_rg0, s.da_over_rg0)) {
             Some(at) => at,
             None => {
-                cells.push(Cell { agglomerate: class, ad: s.ad, da_over_rg0: s.da_over_rg0, cases: vec![], counts: [0; 3], first_counts: [0; 3], mean_captured: None, fragment_classes: [0; 4] });
+                cells.push(Cell { agglomerate: class, ad: s.ad, da_over_rg0: s.da_over_rg0, cases: vec![], counts: [0; 3], first_counts: [0; 4], mean_captured: None, fragment_classes: [0; 4] });
                 captured.push((0.0, 0));
                 cells.len() - 1
             }
@@ -103,8 +104,12 @@ pub fn cells(summaries: &[CaseSummary]) -> Vec<Cell> {
         let c = &mut cells[at];
         c.cases.push(s.case.clone());
         c.counts[i] += 1;
-        if let Some(j) = s.first_encounter.as_ref().and_then(|e| e.outcome.as_deref()).and_then(|o| OUTCOMES.iter().position(|x| *x == o)) {
-            c.first_counts[j] += 1;
+        if let Some(e) = &s.first_encounter {
+            match e.outcome.as_deref().map(|o| OUTCOMES.iter().position(|x| *x == o)) {
+                Some(Some(j)) => c.first_counts[j] += 1,
+                Some(None) => {}
+                None => c.first_counts[3] += 1,
+            }
         }
         if !s.captured.is_empty() && s.captured.iter().all(Option::is_some) {
             captured[at].0 += s.captured.iter().flatten().sum::<usize>() as f64;
@@ -178,7 +183,7 @@ pub fn published(cell: &Cell, reference: &crate::compare::Reference) -> String {
 /// `reference`, the study's outcome of the case beside it (the study ran
 /// one orientation of one agglomerate per case).
 pub fn table(cells: &[Cell], reference: Option<&crate::compare::Reference>) -> String {
-    let mut md = String::from("| agglomerate | Ad | D_a/Rg0 | runs | P(merger) [95 %] | P(bounce) [95 %] | P(fragmentation) [95 %] | first encounter M / B / F | mean captured | fragment pieces: lone / 2–9 / 10–99 / ≥ 100 |");
+    let mut md = String::from("| agglomerate | Ad | D_a/Rg0 | runs | P(merger) [95 %] | P(bounce) [95 %] | P(fragmentation) [95 %] | first encounter M / B / F / missed | mean captured | fragment pieces: lone / 2–9 / 10–99 / ≥ 100 |");
     md += if reference.is_some() { " the study (one run) |\n|---|---|---|---|---|---|---|---|---|---|---|\n" } else { "\n|---|---|---|---|---|---|---|---|---|---|\n" };
     for c in cells {
         let p = |i: usize| {
@@ -187,8 +192,8 @@ pub fn table(cells: &[Cell], reference: Option<&crate::compare::Reference>) -> S
         };
         let captured = c.mean_captured.map_or("–".to_string(), |m| format!("{m:.1}"));
         let pieces = if c.counts[2] == 0 { "–".to_string() } else { c.fragment_classes.map(|n| n.to_string()).join(" / ") };
-        let [fm, fb, ff] = c.first_counts;
-        md += &format!("| {} | {} | {} | {} | {} | {} | {} | {fm} / {fb} / {ff} | {captured} | {pieces} |", c.agglomerate, c.ad, c.da_over_rg0, c.runs(), p(0), p(1), p(2));
+        let [fm, fb, ff, fx] = c.first_counts;
+        md += &format!("| {} | {} | {} | {} | {} | {} | {} | {fm} / {fb} / {ff} / {fx} | {captured} | {pieces} |", c.agglomerate, c.ad, c.da_over_rg0, c.runs(), p(0), p(1), p(2));
         if let Some(r) = reference {
             md += &format!(" {} |", published(c, r));
         }
@@ -239,11 +244,13 @@ mod tests {
         ];
         // The first run's copies bounced at their first encounter, then merged.
         runs[0].first_encounter = Some(crate::summary::EncounterSummary { outcome: Some("bounce".into()), sizes: vec![342, 340], time: 17.0, parted: true, first_touch: Some(6.0) });
+        // The fourth's missed each other on their first pass.
+        runs[3].first_encounter = Some(crate::summary::EncounterSummary { outcome: None, sizes: vec![], time: 16.0, parted: true, first_touch: None });
         let cells = cells(&runs);
         assert_eq!(cells.len(), 2);
         let (b2, b6) = (&cells[0], &cells[1]);
         assert_eq!((b2.da_over_rg0, b2.counts), (0.52, [1, 0, 0]));
-        assert_eq!((b6.counts, b6.first_counts), ([2, 1, 1], [0, 1, 0]));
+        assert_eq!((b6.counts, b6.first_counts), ([2, 1, 1], [0, 1, 0, 1]));
         assert_eq!(b6.cases, ["B.6-o1", "B.6-o2", "B.6-o3", "B.6-o4"]);
         assert_eq!(b6.fraction(0).0, 0.5);
         assert_eq!(b6.fraction(0).1, wilson(2, 4, Z95));
@@ -252,7 +259,7 @@ mod tests {
         // The fragmenting run's pieces 331, 317 (≥ 100), 8, 2 (2–9) and its 3 lone particles.
         assert_eq!(b6.fragment_classes, [3, 2, 0, 2]);
         let t = table(&cells, None);
-        assert!(t.contains("| G1 | 666 | 0.78 | 4 | 0.50 [0.15, 0.85] | 0.25 [0.05, 0.70] | 0.25 [0.05, 0.70] | 0 / 1 / 0 | 3.0 | 3 / 2 / 0 / 2 |\n"), "{t}");
+        assert!(t.contains("| G1 | 666 | 0.78 | 4 | 0.50 [0.15, 0.85] | 0.25 [0.05, 0.70] | 0.25 [0.05, 0.70] | 0 / 1 / 0 / 1 | 3.0 | 3 / 2 / 0 / 2 |\n"), "{t}");
         // Beside the study's outcome of the case the runs were expanded from.
         let reference: crate::compare::Reference = serde_json::from_value(serde_json::json!({"pair_outcomes": {"B.6": ["F", [331, 317, 8]], "B.2": ["M", [656]]}})).unwrap();
         let t = table(&cells, Some(&reference));

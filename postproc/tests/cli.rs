@@ -399,7 +399,7 @@ fn ensemble_maps_and_the_effective_comparison_come_from_summaries() {
     let (d, r) = (dir.to_str().unwrap(), reference.to_str().unwrap());
     let (code, stdout, stderr) = postproc(&["ensemble", d, "--reference", r]);
     assert_eq!(code, 0, "{stderr}");
-    assert!(stdout.contains("| G1 | 999 | 1.04 | 4 | 0.50 [0.15, 0.85] | 0.25 [0.05, 0.70] | 0.25 [0.05, 0.70] | 0 / 0 / 0 |") && stdout.contains(" B |\n"), "{stdout}");
+    assert!(stdout.contains("| G1 | 999 | 1.04 | 4 | 0.50 [0.15, 0.85] | 0.25 [0.05, 0.70] | 0.25 [0.05, 0.70] | 0 / 0 / 0 / 0 |") && stdout.contains(" B |\n"), "{stdout}");
     assert!(stdout.contains("| G1 | 333 | 0.52 | 1 | 1.00 [0.21, 1.00] |") && stdout.contains(" F |\n"), "{stdout}");
     // The effective spheres bounce in every run: right in B.11-o2 only.
     let (code, stdout, stderr) = postproc(&["ensemble", d, "--reference", r, "--effective"]);
