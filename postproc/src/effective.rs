@@ -191,6 +191,63 @@ mod tests {
         assert_eq!(predict(&PairInputs { gamma: 1e3, ..p }).outcome, EffectiveOutcome::Stick);
         assert!(agrees(&EffectiveOutcome::Stick, "merger") && !agrees(&a.outcome, "fragmentation"));
     }
+
+    #[test]
+    fn a_surface_energy_factor_rescales_the_prediction_as_the_jkr_law_does() {
+        let p = PairInputs { n: 341, rg0: 0.19, da_over_rg0: 0.52, diameter: 0.04, density: 9.45, young: 2e5, poisson: 0.25, gamma: 0.0192, shear_rate: 0.5, viscosity: 3e-4 };
+        let base = EffectiveSummary::of(&predict(&p), &p);
+        for k in [0.5, 3.0, 16.2, 400.0] {
+            let direct = EffectiveSummary::of(&predict(&PairInputs { gamma: k * p.gamma, ..p }), &p);
+            let scaled = base.at(k);
+            let (a, b) = (direct.impact_over_sticking.unwrap(), scaled.impact_over_sticking.unwrap());
+            assert!((a - b).abs() < 1e-12 * a, "κ = {k}: {a} directly, {b} scaled");
+            assert_eq!(direct.prediction, scaled.prediction, "κ = {k}");
+            match (direct.restitution, scaled.restitution) {
+                (Some(x), Some(y)) => assert!((x - y).abs() < 1e-12, "κ = {k}: e {x} / {y}"),
+                (None, None) => {}
+                other => panic!("κ = {k}: {other:?}"),
+            }
+        }
+        assert_eq!(base.at(400.0).prediction, "stick");
+    }
+
+    fn summary(case: &str, ratio: f64) -> crate::summary::CaseSummary {
+        serde_json::from_value(serde_json::json!({
+            "schema": "agglo-case-summary", "schema_version": 1, "case": case, "kind": "pair", "agglomerate": "G1",
+            "ad": 666.0, "da_over_rg0": 0.52, "gamma": 0.01, "grid": 64, "t_end": 30.0, "outcome": "merger",
+            "sizes": [682], "lone": 0, "captured": [null, null], "first_encounter": null, "diagnostics": null,
+            "revision": "test", "config": {}, "config_digest": "0", "agglomerate_digest": null, "initial_state": null,
+            "effective": {"stokes": 40.7, "radius_over_rg0": 1.291, "impact_over_sticking": ratio, "prediction": "bounce", "restitution": 0.9}
+        }))
+        .unwrap()
+    }
+
+    #[test]
+    fn the_calibration_picks_the_factor_that_matches_the_most_published_mergers_and_bounces() {
+        // Mergers stick at κ^(5/6) ≥ r: M at r = 2, 3, 6; bounces at 4, 8.5, 9.
+        // Thresholds x in [3, 4) match 5 of 6 (all but the merger at 6), as
+        // do x in [6, 8.5) (all but the bounce at 4); the second step is the
+        // wider in ratio (8.5/6 against 4/3), so x = √(6 · 8.5).
+        let reference: crate::compare::Reference = serde_json::from_value(serde_json::json!({"pair_outcomes": {
+            "B.1": ["M", [1]], "B.2": ["M", [1]], "B.3": ["M", [1]], "B.4": ["B", [1, 1]], "B.5": ["B", [1, 1]], "B.6": ["B", [1, 1]], "B.7": ["F", [1, 1, 1]]
+        }}))
+        .unwrap();
+        let mut set = vec![summary("B.1", 2.0), summary("B.2", 3.0), summary("B.3", 6.0), summary("B.4", 4.0), summary("B.5", 8.5), summary("B.6", 9.0)];
+        // A fragmentation, an unpublished case (as the withheld G2) and a
+        // second orientation of B.4 do not count.
+        set.extend([summary("B.7", 5.0), summary("B.13", 3.5), summary("B.4-o2", 4.0)]);
+        let c = calibrate(&set, &reference).expect("cases to calibrate on");
+        assert_eq!((c.matched, c.of), (5, 6));
+        let x = c.factor.powf(STICKING_GAMMA_EXPONENT);
+        assert!((x - 51f64.sqrt()).abs() < 1e-12, "threshold {x}");
+        assert!((c.range.0.powf(STICKING_GAMMA_EXPONENT) - 6.0).abs() < 1e-12 && (c.range.1.powf(STICKING_GAMMA_EXPONENT) - 8.5).abs() < 1e-12, "{:?}", c.range);
+        // Only bounces: below every threshold, 0.8 of the smallest.
+        let only = [summary("B.5", 8.0), summary("B.6", 9.0)];
+        let c = calibrate(&only, &reference).unwrap();
+        assert_eq!((c.matched, c.of), (2, 2));
+        assert!((c.factor.powf(STICKING_GAMMA_EXPONENT) - 6.4).abs() < 1e-12);
+        assert_eq!(calibrate(&[summary("B.7", 5.0)], &reference), None);
+    }
 }
 
 /// The effective-sphere inputs of a pair run: its first snapshot (particles
@@ -296,6 +353,85 @@ impl EffectiveSummary {
     pub fn agrees(&self, cfd_dem: &str) -> bool {
         matches!((self.prediction.as_str(), cfd_dem), ("stick", "merger") | ("bounce", "bounce"))
     }
+
+    /// The prediction with the surface energy scaled by `factor` (γ_e =
+    /// factor · γ): v_s scales as γ^(5/6) ([`STICKING_GAMMA_EXPONENT`]).
+    pub fn at(&self, factor: f64) -> Self {
+        let Some(r) = self.impact_over_sticking else { return self.clone() };
+        let r = r / factor.powf(STICKING_GAMMA_EXPONENT);
+        let (prediction, restitution) = if r <= 1.0 { ("stick", None) } else { ("bounce", Some((1.0 - 1.0 / (r * r)).sqrt())) };
+        EffectiveSummary { impact_over_sticking: Some(r), prediction: prediction.into(), restitution, ..self.clone() }
+    }
+}
+
+/// How the sticking velocity scales with the surface energy: `v_s ∝
+/// √(F_c δ_c)`, with `F_c = 3πγR*` and `δ_c ∝ a0² ∝ γ^(2/3)`
+/// (`dem::contact::jkr::Jkr`), so `v_s ∝ γ^(5/6)` (and `∝ E^(−1/3)`: one
+/// factor on γ is all a calibration of γ and E together can set).
+pub const STICKING_GAMMA_EXPONENT: f64 = 5.0 / 6.0;
+
+/// One surface-energy factor for every case (docs/methods.md §5.5).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Calibration {
+    /// κ of γ_e = κ γ.
+    pub factor: f64,
+    /// The study's mergers and bounces it predicts, of those it was chosen on.
+    pub matched: usize,
+    pub of: usize,
+    /// The range of κ that matches as many.
+    pub range: (f64, f64),
+}
+
+/// The effective spheres calibrated once: the surface-energy factor κ
+/// (γ_e = κ γ of each case, the same κ for all) with which their stick or
+/// bounce matches the most of the study's published mergers and bounces
+/// among the pair cases of `summaries` (each study case once, whatever its
+/// ensemble members; fragmentations are beyond the model, and cases the
+/// study does not publish, such as the withheld G2, never enter). Case i
+/// sticks when κ^(5/6) ≥ r_i = v_n/v_s, so the count is a step function of
+/// κ; κ is the geometric middle of the widest best step (the lowest or
+/// highest step, unbounded: 0.8 r_min or 1.25 r_max). None without such cases.
+pub fn calibrate(summaries: &[crate::summary::CaseSummary], reference: &crate::compare::Reference) -> Option<Calibration> {
+    let mut seen = std::collections::BTreeSet::new();
+    let mut cases: Vec<(f64, bool)> = Vec::new();
+    for s in summaries {
+        let base = crate::ensemble::base_case(&s.case);
+        let Some(r) = s.effective.as_ref().and_then(|e| e.impact_over_sticking) else { continue };
+        let merger = match reference.pair_outcomes.get(base).map(|(l, _)| l.as_str()) {
+            Some("M") => true,
+            Some("B") => false,
+            _ => continue,
+        };
+        if seen.insert(base.to_string()) {
+            cases.push((r, merger));
+        }
+    }
+    if cases.is_empty() {
+        return None;
+    }
+    let mut cuts: Vec<f64> = cases.iter().map(|c| c.0).collect();
+    cuts.sort_by(f64::total_cmp);
+    cuts.dedup();
+    // Step k: thresholds x in [cuts[k−1], cuts[k]) (k = 0: below all; k = n: above all).
+    let score = |x: f64| cases.iter().filter(|&&(r, m)| (r <= x) == m).count();
+    let n = cuts.len();
+    let step = |k: usize| -> (f64, f64) { (if k == 0 { 0.0 } else { cuts[k - 1] }, if k == n { f64::INFINITY } else { cuts[k] }) };
+    let pick = |k: usize| -> f64 {
+        match step(k) {
+            (lo, _) if k == n => 1.25 * lo,
+            (_, hi) if k == 0 => 0.8 * hi,
+            (lo, hi) => (lo * hi).sqrt(),
+        }
+    };
+    let width = |k: usize| -> f64 {
+        let (lo, hi) = step(k);
+        if k == 0 || k == n { f64::INFINITY } else { hi / lo }
+    };
+    let best = (0..=n).max_by(|&a, &b| score(pick(a)).cmp(&score(pick(b))).then(width(a).total_cmp(&width(b))).then(b.cmp(&a)))?;
+    let x = pick(best);
+    let (lo, hi) = step(best);
+    let to_factor = |x: f64| x.powf(1.0 / STICKING_GAMMA_EXPONENT);
+    Some(Calibration { factor: to_factor(x), matched: score(x), of: cases.len(), range: (to_factor(lo), to_factor(hi)) })
 }
 
 /// The effective-sphere comparison of a campaign's summaries per
@@ -312,19 +448,24 @@ pub struct ClassComparison {
     pub impact_over_sticking: Option<f64>,
     /// The predictions' kinds with their counts, e.g. "bounce (e = 0.993–0.995) × 8".
     pub predictions: String,
+    /// Each run's case and prediction ("stick", "bounce", "miss").
+    pub per_run: Vec<(String, String)>,
 }
 
-/// [`ClassComparison`] of every collision class among `summaries`.
-pub fn by_class(summaries: &[crate::summary::CaseSummary]) -> Vec<ClassComparison> {
+/// [`ClassComparison`] of every collision class among `summaries`, with
+/// the surface energy scaled by `factor` (1: the particles' own;
+/// [`calibrate`]'s κ).
+pub fn by_class(summaries: &[crate::summary::CaseSummary], factor: f64) -> Vec<ClassComparison> {
     crate::ensemble::cells(summaries)
         .into_iter()
         .map(|cell| {
-            let runs: Vec<(&EffectiveSummary, &str)> = cell
+            let scaled: Vec<(EffectiveSummary, &str, &str)> = cell
                 .cases
                 .iter()
                 .filter_map(|c| summaries.iter().find(|s| &s.case == c))
-                .filter_map(|s| Some((s.effective.as_ref()?, s.outcome.as_deref()?)))
+                .filter_map(|s| Some((s.effective.as_ref()?.at(factor), s.outcome.as_deref()?, s.case.as_str())))
                 .collect();
+            let runs: Vec<(&EffectiveSummary, &str)> = scaled.iter().map(|(e, o, _)| (e, *o)).collect();
             let mean = |v: Vec<f64>| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
             let mut kinds: Vec<String> = Vec::new();
             for kind in ["stick", "bounce", "miss"] {
@@ -347,11 +488,38 @@ pub fn by_class(summaries: &[crate::summary::CaseSummary]) -> Vec<ClassCompariso
                 stokes: mean(runs.iter().map(|r| r.0.stokes).collect()),
                 impact_over_sticking: mean(runs.iter().filter_map(|r| r.0.impact_over_sticking).collect()),
                 predictions: kinds.join(", "),
+                per_run: scaled.iter().map(|(e, _, c)| (c.to_string(), e.prediction.clone())).collect(),
                 cell,
             }
         })
         .filter(|c| c.runs > 0)
         .collect()
+}
+
+/// The effective-sphere comparison of `summaries` as Markdown: per class
+/// at the particles' own surface energy, then (when `calibration_set`, or
+/// else `summaries`, holds published mergers or bounces) calibrated once
+/// by [`calibrate`] on them, with the factor, its range and what it
+/// matched.
+pub fn comparison(summaries: &[crate::summary::CaseSummary], reference: &crate::compare::Reference, calibration_set: Option<(&str, &[crate::summary::CaseSummary])>) -> String {
+    let mut md = String::from("At the particles' own surface energy:\n\n");
+    md += &class_table(&by_class(summaries, 1.0), Some(reference));
+    let (name, set) = calibration_set.unwrap_or(("these summaries", summaries));
+    if let Some(c) = calibrate(set, reference) {
+        md += &format!(
+            "\nCalibrated once on the study's published mergers and bounces of {name}: γ_e = κ γ with κ = {:.1} ({} matches as many), which predicts {} of those {}:\n\n",
+            c.factor,
+            match (c.range.0 > 0.0, c.range.1.is_finite()) {
+                (true, true) => format!("any κ from {:.1} to {:.1}", c.range.0, c.range.1),
+                (false, _) => format!("any κ below {:.1}", c.range.1),
+                (true, false) => format!("any κ above {:.1}", c.range.0),
+            },
+            c.matched,
+            c.of
+        );
+        md += &class_table(&by_class(summaries, c.factor), Some(reference));
+    }
+    md
 }
 
 /// The Markdown table of [`by_class`], with the study's outcome of each
@@ -378,6 +546,13 @@ pub fn class_table(classes: &[ClassComparison], reference: Option<&crate::compar
         runs += c.runs;
         agree += c.agree;
     }
-    md += &format!("\nThe effective spheres agree with the CFD-DEM outcome in {agree} of {runs} pair runs.\n");
+    md += &format!("\nThe effective spheres agree with the CFD-DEM outcome in {agree} of {runs} pair runs");
+    if let Some(r) = reference {
+        // With the study's outcome of each run's case, where it publishes one.
+        let letters: Vec<(&str, &str)> = classes.iter().flat_map(|c| c.per_run.iter()).filter_map(|(case, p)| Some((r.pair_outcomes.get(crate::ensemble::base_case(case))?.0.as_str(), p.as_str()))).collect();
+        let right = letters.iter().filter(|(l, p)| matches!((*l, *p), ("M", "stick") | ("B", "bounce"))).count();
+        md += &format!(", and with the study's published outcome of the case in {right} of {}", letters.len());
+    }
+    md += ".\n";
     md
 }

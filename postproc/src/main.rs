@@ -79,9 +79,12 @@ enum Cmd {
         /// The study's results (configs/study_reference.json): its outcome of each class's case in a last column
         #[arg(long)]
         reference: Option<PathBuf>,
-        /// Print the effective-sphere comparison per class instead (from the summaries' effective-sphere predictions)
+        /// Print the effective-sphere comparison per class instead (from the summaries' effective-sphere predictions; needs --reference)
         #[arg(long)]
         effective: bool,
+        /// With --effective: calibrate the effective surface energy on the study's mergers and bounces among these summaries (default: the ones compared)
+        #[arg(long)]
+        calibration: Vec<PathBuf>,
     },
     /// The effective-sphere comparison of pair runs (docs/methods.md §5.5): St_A, what two adhesive elastic spheres of the agglomerates' Rg and mass would do (stick or bounce, with e), beside the CFD-DEM outcome (Markdown)
     Effective {
@@ -205,6 +208,9 @@ enum Fig {
         out: PathBuf,
         #[arg(long)]
         reference: Option<PathBuf>,
+        /// Calibrate the effective surface energy once on the study's mergers and bounces among these summaries (needs --reference); default: the particles' own
+        #[arg(long)]
+        calibration: Vec<PathBuf>,
     },
     /// Captured particles vs N0 (pair runs)
     Captured { #[arg(required = true)] runs: Vec<PathBuf>, #[arg(long, default_value = "results/captured.png")] out: PathBuf, #[command(flatten)] common: Common },
@@ -320,7 +326,7 @@ fn run(cli: Cli) -> Result<(), PostError> {
                 }
             }
         }
-        Cmd::Ensemble { dirs, reference, effective } => {
+        Cmd::Ensemble { dirs, reference, effective, calibration } => {
             let summaries = read_summaries(&dirs)?;
             let reference = reference.map(|p| postproc::compare::Reference::read(&p)).transpose()?;
             let cells = postproc::ensemble::cells(&summaries);
@@ -328,8 +334,10 @@ fn run(cli: Cli) -> Result<(), PostError> {
                 return Err(PostError::Input(format!("no pair run with an outcome in {}", dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(", "))));
             }
             if effective {
-                let classes = postproc::effective::by_class(&summaries);
-                print!("{}", postproc::effective::class_table(&classes, reference.as_ref()));
+                let reference = reference.ok_or_else(|| PostError::Input("--effective needs --reference (the study's outcomes, for the calibration and the last column)".into()))?;
+                let set = read_summaries(&calibration)?;
+                let name = calibration.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(", ");
+                print!("{}", postproc::effective::comparison(&summaries, &reference, (!calibration.is_empty()).then(|| (name.as_str(), set.as_slice()))));
             } else {
                 print!("{}", postproc::ensemble::table(&cells, reference.as_ref()));
             }
@@ -465,10 +473,18 @@ fn figure(fig: Fig) -> Result<(), PostError> {
             make::fig_ensemble(&read_summaries(&dirs)?, reference.as_ref(), &out)?;
             done(&out);
         }
-        Fig::Effective { dirs, out, reference } => {
+        Fig::Effective { dirs, out, reference, calibration } => {
             let reference = reference.map(|p| postproc::compare::Reference::read(&p)).transpose()?;
+            let factor = match (&reference, calibration.is_empty()) {
+                (_, true) => 1.0,
+                (None, false) => return Err(PostError::Input("--calibration needs --reference (the study's outcomes it is calibrated on)".into())),
+                (Some(r), false) => {
+                    let set = read_summaries(&calibration)?;
+                    postproc::effective::calibrate(&set, r).ok_or_else(|| PostError::Input("no published merger or bounce with an effective-sphere prediction among the calibration summaries".into()))?.factor
+                }
+            };
             prepare(&out)?;
-            make::fig_effective(&read_summaries(&dirs)?, reference.as_ref(), &out)?;
+            make::fig_effective(&read_summaries(&dirs)?, reference.as_ref(), factor, &out)?;
             done(&out);
         }
         Fig::Captured { runs, out, common } => {

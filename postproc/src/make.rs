@@ -296,10 +296,10 @@ pub fn fig_ensemble(summaries: &[crate::summary::CaseSummary], reference: Option
 
 /// Where the effective spheres are wrong (docs/methods.md §5.5): each
 /// collision class coloured by the fraction of its runs whose CFD-DEM
-/// outcome the effective spheres predict, labelled with that count, and
-/// the study's outcomes overlaid.
-pub fn fig_effective(summaries: &[crate::summary::CaseSummary], reference: Option<&crate::compare::Reference>, out: &Path) -> Result<(), PostError> {
-    let classes = crate::effective::by_class(summaries);
+/// outcome the effective spheres predict (surface energy scaled by
+/// `factor`), labelled with that count, and the study's outcomes overlaid.
+pub fn fig_effective(summaries: &[crate::summary::CaseSummary], reference: Option<&crate::compare::Reference>, factor: f64, out: &Path) -> Result<(), PostError> {
+    let classes = crate::effective::by_class(summaries, factor);
     if classes.is_empty() {
         return Err(PostError::Input("no pair summary with an effective-sphere prediction (summaries of pairs of one agglomerate made by this build keep one)".into()));
     }

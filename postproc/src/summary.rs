@@ -368,12 +368,13 @@ pub fn campaign_counts(summaries: &[CaseSummary], reference: &Reference) -> Stri
 /// What a generated block holds: a campaign's tables, their short form
 /// (`--counts`), the outcome probabilities per collision class
 /// (`--ensemble`, [`crate::ensemble::table`]) or the effective-sphere
-/// comparison per class (`--effective`, [`crate::effective::class_table`]).
+/// comparison per class (`--effective`, [`crate::effective::comparison`]),
+/// calibrated on the summaries of another folder (`--calibration DIR`).
 enum Block {
     Campaign,
     Counts,
     Ensemble,
-    Effective,
+    Effective(Option<String>),
 }
 
 /// The mark that opens a generated block; its argument line names the
@@ -395,8 +396,9 @@ pub fn update_generated_blocks(text: &str, root: &Path) -> Result<String, PostEr
             [dir, "--reference", r] => (*dir, *r, Block::Campaign),
             [dir, "--reference", r, "--counts"] => (*dir, *r, Block::Counts),
             [dir, "--reference", r, "--ensemble"] => (*dir, *r, Block::Ensemble),
-            [dir, "--reference", r, "--effective"] => (*dir, *r, Block::Effective),
-            _ => return Err(PostError::Input(format!("a generated block's mark must read `{BEGIN}DIR --reference FILE [--counts | --ensemble | --effective] -->`, found `{}`", rest[at..line_end].trim()))),
+            [dir, "--reference", r, "--effective"] => (*dir, *r, Block::Effective(None)),
+            [dir, "--reference", r, "--effective", "--calibration", c] => (*dir, *r, Block::Effective(Some(c.to_string()))),
+            _ => return Err(PostError::Input(format!("a generated block's mark must read `{BEGIN}DIR --reference FILE [--counts | --ensemble | --effective [--calibration DIR]] -->`, found `{}`", rest[at..line_end].trim()))),
         };
         let end = rest[line_end..].find(END).map(|e| line_end + e).ok_or_else(|| PostError::Input(format!("the block of {dir} has no `{END}`")))?;
         let summaries = read_campaign(&root.join(dir))?;
@@ -406,7 +408,8 @@ pub fn update_generated_blocks(text: &str, root: &Path) -> Result<String, PostEr
             Block::Campaign => campaign_tables(&summaries, &reference),
             Block::Counts => campaign_counts(&summaries, &reference),
             Block::Ensemble => crate::ensemble::table(&crate::ensemble::cells(&summaries), Some(&reference)),
-            Block::Effective => crate::effective::class_table(&crate::effective::by_class(&summaries), Some(&reference)),
+            Block::Effective(None) => crate::effective::comparison(&summaries, &reference, None),
+            Block::Effective(Some(c)) => crate::effective::comparison(&summaries, &reference, Some((c.as_str(), &read_campaign(&root.join(&c))?))),
         };
         out += END;
         rest = &rest[end + END.len()..];

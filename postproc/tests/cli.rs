@@ -384,7 +384,7 @@ fn ensemble_maps_and_the_effective_comparison_come_from_summaries() {
     let root = scratch("ensemble");
     let dir = root.join("summaries");
     std::fs::create_dir_all(&dir).unwrap();
-    let bounce = Some(("bounce", Some(0.99)));
+    let bounce = Some(("bounce", Some((1.0f64 - 1.0 / 100.0).sqrt())));
     for (case, ad, da, outcome, sizes) in [
         ("B.11-o1", 999.0, 1.04, "merger", vec![682]),
         ("B.11-o2", 999.0, 1.04, "bounce", vec![341, 341]),
@@ -404,14 +404,21 @@ fn ensemble_maps_and_the_effective_comparison_come_from_summaries() {
     // The effective spheres bounce in every run: right in B.11-o2 only.
     let (code, stdout, stderr) = postproc(&["ensemble", d, "--reference", r, "--effective"]);
     assert_eq!(code, 0, "{stderr}");
-    assert!(stdout.contains("| G1 | 999 | 1.04 | 4 | 40.7 | 10.0 | bounce (e = 0.990) × 4 | 2 / 1 / 1 | 1 of 4 | B |"), "{stdout}");
-    assert!(stdout.contains("agree with the CFD-DEM outcome in 1 of 5 pair runs"), "{stdout}");
+    assert!(stdout.contains("| G1 | 999 | 1.04 | 4 | 40.7 | 10.0 | bounce (e = 0.995) × 4 | 2 / 1 / 1 | 1 of 4 | B |"), "{stdout}");
+    assert!(stdout.contains("agree with the CFD-DEM outcome in 1 of 5 pair runs, and with the study's published outcome of the case in 4 of 5"), "{stdout}");
+    // Calibrated on the one published bounce among them (B.11; B.1 fragments): below its threshold.
+    assert!(stdout.contains("γ_e = κ γ with κ = 12.1 (any κ below 15.8 matches as many), which predicts 1 of those 1"), "{stdout}");
     for fig in ["ensemble", "effective"] {
         let png = root.join(format!("{fig}.png"));
         let (code, _, stderr) = postproc(&["figure", fig, d, "--reference", r, "--out", png.to_str().unwrap()]);
         assert_eq!(code, 0, "{fig}: {stderr}");
         assert!(is_png(&png), "{fig}");
     }
+    // The effective map calibrated on the same summaries.
+    let png = root.join("effective-calibrated.png");
+    let (code, _, stderr) = postproc(&["figure", "effective", d, "--reference", r, "--calibration", d, "--out", png.to_str().unwrap()]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(is_png(&png));
     // Without predictions (summaries of older builds) the effective map has nothing to draw.
     let old = root.join("old");
     std::fs::create_dir_all(&old).unwrap();
