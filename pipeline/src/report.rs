@@ -45,9 +45,11 @@ pub fn postprocess(study: &Study, rep: &Reporter, wall: Option<f64>) -> Result<P
     w("pair_runs.csv", &pair)?;
     w("tables.json", &(serde_json::to_string_pretty(&rows).unwrap() + "\n"))?;
     // One summary per finished case (what a campaign commits under results/).
+    let mut summaries = Vec::new();
     for r in &runs {
         let s = postproc::summary::CaseSummary::of(r).map_err(|e| e.to_string())?;
         w(&format!("summaries/{}.json", s.case), &s.to_text())?;
+        summaries.push(s);
     }
     let mut o = Collected { figs: Vec::new(), notes: Vec::new() };
     // Study figures.
@@ -71,6 +73,26 @@ pub fn postprocess(study: &Study, rep: &Reporter, wall: Option<f64>) -> Result<P
         let title = if reference.is_some() { "Regime map (filled: computed; hollow: the study's outcome of the same case)" } else { "Regime map" };
         o.attempt(title.into(), res.join("regime.png"), make::fig_regime(&runs, reference, &res.join("regime.png")));
         o.attempt("Captured particles".into(), res.join("captured.png"), make::fig_captured(&runs, &res.join("captured.png")));
+        o.attempt("Outcome probability: each collision class coloured by P(merger)".into(), res.join("ensemble.png"), make::fig_ensemble(&summaries, reference, &res.join("ensemble.png")));
+    }
+    // The effective spheres (docs/methods.md §5.5), calibrated on this study's published mergers and bounces.
+    let calibration = reference.and_then(|r| postproc::effective::calibrate(&summaries, r));
+    if summaries.iter().any(|s| s.effective.is_some()) {
+        let title = match &calibration {
+            Some(c) => format!("Effective spheres (γ_e = {:.1} γ): runs whose outcome they predict", c.factor),
+            None => "Effective spheres (the particles' γ): runs whose outcome they predict".into(),
+        };
+        o.attempt(title, res.join("effective.png"), make::fig_effective(&summaries, reference, calibration.as_ref().map_or(1.0, |c| c.factor), &res.join("effective.png")));
+    }
+    let mut probabilities = String::new();
+    if summaries.iter().any(|s| s.kind == data_schema::RunKind::Pair && s.outcome.is_some()) {
+        probabilities += &format!(
+            "\n## Outcome probabilities\n\nPer collision class (agglomerate, Ad, D_a/Rg0) over its runs (several with `stage2.orientations` or `stage2.members`), with Wilson 95 % intervals (docs/methods.md §5.4).\n\n{}",
+            postproc::ensemble::table(&postproc::ensemble::cells(&summaries), reference)
+        );
+        if let Some(r) = reference {
+            probabilities += &format!("\n## The effective-sphere comparison\n\nWhat two adhesive elastic spheres of the agglomerates' Rg and mass would have done (docs/methods.md §5.5).\n\n{}", postproc::effective::comparison(&summaries, r, None));
+        }
     }
     if runs.iter().filter(|r| !r.is_pair()).count() >= 2 {
         match make::fig_fragments(&runs, &res.join("fragments.png")) {
@@ -126,7 +148,7 @@ pub fn postprocess(study: &Study, rep: &Reporter, wall: Option<f64>) -> Result<P
         }
         None => None,
     };
-    let report = write_report(study, &rows, &single, &pair, &o.figs, &o.notes, &laws, &rotation, &missing, wall, comparison)?;
+    let report = write_report(study, &rows, &single, &pair, &o.figs, &o.notes, &laws, &rotation, &missing, wall, comparison, &probabilities)?;
     Ok(report)
 }
 
@@ -150,6 +172,7 @@ fn write_report(
     missing: &[&str],
     wall: Option<f64>,
     comparison: Option<(PathBuf, String)>,
+    probabilities: &str,
 ) -> Result<PathBuf, String> {
     let mut md = String::new();
     let _ = writeln!(md, "# agglo study report: {}\n", study.config.name);
@@ -187,6 +210,7 @@ fn write_report(
             path.display()
         );
     }
+    md += probabilities;
     let _ = writeln!(md, "\n## Figures\n");
     for f in figs {
         let _ = writeln!(md, "### {}\n\n![{}]({})\n", f.title, f.title, rel(&study.out, &f.path));

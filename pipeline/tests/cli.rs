@@ -649,6 +649,8 @@ fn member_ensembles_run_each_case_on_several_agglomerates_of_its_class() {
     v["select"] = serde_json::json!(["B.2"]);
     v["stage2"]["members"] = serde_json::json!({ "count": 2 });
     v["stage2"]["orientations"] = serde_json::json!({ "count": 2 });
+    v["reference"] = serde_json::json!("study_reference.json");
+    std::fs::copy(concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/study_reference.json"), d.join("study_reference.json")).unwrap();
     let cfg = write_config(&d, &v);
     let out = d.join("out");
     let r = pipeline(&["list", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
@@ -672,6 +674,14 @@ fn member_ensembles_run_each_case_on_several_agglomerates_of_its_class() {
     let cells = postproc::ensemble::cells(&sums);
     assert_eq!(cells.len(), 1, "one class");
     assert_eq!((cells[0].agglomerate.as_str(), cells[0].runs()), ("G1", 4));
+    // The report: the class's probabilities beside the study's B.2, the
+    // effective spheres calibrated on it, and both maps.
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(report.contains("## Outcome probabilities") && report.contains("| G1 | 666 | 0.52 | 4 |") && report.contains("## The effective-sphere comparison"), "{report}");
+    assert!(report.contains("Calibrated once on the study's published mergers and bounces of these summaries"), "{report}");
+    for f in ["ensemble.png", "effective.png"] {
+        assert!(out.join("results").join(f).exists(), "{f}");
+    }
     // A count out of range is refused, naming the field.
     v["stage2"]["members"] = serde_json::json!({ "count": 0 });
     let cfg = write_config(&d, &v);
