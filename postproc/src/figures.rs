@@ -249,7 +249,7 @@ pub struct MapCell {
 pub fn probability_map(path: &Path, title: &str, x_label: &str, y_label: &str, p_name: &str, cells: &[MapCell], overlay: &[PointGroup]) -> FigResult {
     let root = BitMapBackend::new(path, SIZE).into_drawing_area();
     root.fill(&WHITE)?;
-    let (main, bar) = root.split_horizontally(SIZE.0 - 130);
+    let (main, bar) = root.split_horizontally(SIZE.0 - 170);
     // At least a decade of Ad, so that the 1-2-5 ticks have room.
     let (lo, hi) = finite_range(cells.iter().map(|c| c.x), true);
     let widen = (10.0 / (hi / lo)).max(1.0).sqrt();
