@@ -57,6 +57,25 @@ pub enum EffectiveOutcome {
 }
 
 impl EffectiveOutcome {
+    /// Stick below the sticking velocity, else bounce with
+    /// `e = √(1 − (v_s/v_n)²)` (docs/methods.md §5.5).
+    pub fn at_speed(v_n: f64, v_s: f64) -> Self {
+        if v_n <= v_s {
+            EffectiveOutcome::Stick
+        } else {
+            EffectiveOutcome::Bounce((1.0 - (v_s / v_n).powi(2)).sqrt())
+        }
+    }
+
+    /// "stick", "bounce" or "miss" (what a case summary keeps).
+    pub fn kind(&self) -> &'static str {
+        match self {
+            EffectiveOutcome::Miss => "miss",
+            EffectiveOutcome::Stick => "stick",
+            EffectiveOutcome::Bounce(_) => "bounce",
+        }
+    }
+
     pub fn label(&self) -> String {
         match self {
             EffectiveOutcome::Miss => "miss".into(),
@@ -113,7 +132,7 @@ pub fn predict(p: &PairInputs) -> Prediction {
         return Prediction { radius, stokes, impact_speed: 0.0, sticking_velocity: v_s, outcome: EffectiveOutcome::Miss };
     }
     let v_n = 2.0 * p.shear_rate * da * (1.0 - (da / radius).powi(2)).sqrt();
-    let outcome = if v_n <= v_s { EffectiveOutcome::Stick } else { EffectiveOutcome::Bounce((1.0 - (v_s / v_n).powi(2)).sqrt()) };
+    let outcome = EffectiveOutcome::at_speed(v_n, v_s);
     Prediction { radius, stokes, impact_speed: v_n, sticking_velocity: v_s, outcome }
 }
 
@@ -121,7 +140,12 @@ pub fn predict(p: &PairInputs) -> Prediction {
 /// ("merger", "bounce", "fragmentation"): stick is a merger, a bounce a
 /// bounce; a fragmentation is beyond the model.
 pub fn agrees(outcome: &EffectiveOutcome, cfd_dem: &str) -> bool {
-    matches!((outcome, cfd_dem), (EffectiveOutcome::Stick, "merger") | (EffectiveOutcome::Bounce(_), "bounce"))
+    kind_agrees(outcome.kind(), cfd_dem)
+}
+
+/// [`agrees`] for a prediction's kind ([`EffectiveOutcome::kind`]).
+pub fn kind_agrees(kind: &str, outcome: &str) -> bool {
+    matches!((kind, outcome), ("stick", "merger") | ("bounce", "bounce"))
 }
 
 #[cfg(test)]
@@ -335,23 +359,26 @@ pub struct EffectiveSummary {
 
 impl EffectiveSummary {
     pub fn of(p: &Prediction, inputs: &PairInputs) -> Self {
-        let (prediction, restitution) = match p.outcome {
-            EffectiveOutcome::Miss => ("miss", None),
-            EffectiveOutcome::Stick => ("stick", None),
-            EffectiveOutcome::Bounce(e) => ("bounce", Some(e)),
-        };
         EffectiveSummary {
             stokes: p.stokes,
             radius_over_rg0: p.radius / inputs.rg0,
             impact_over_sticking: (p.impact_speed > 0.0).then(|| p.impact_speed / p.sticking_velocity),
-            prediction: prediction.into(),
-            restitution,
+            ..Self::predicting(p.outcome)
         }
+    }
+
+    /// The prediction and restitution fields of `outcome` (the others zero).
+    fn predicting(outcome: EffectiveOutcome) -> Self {
+        let restitution = match outcome {
+            EffectiveOutcome::Bounce(e) => Some(e),
+            _ => None,
+        };
+        EffectiveSummary { stokes: 0.0, radius_over_rg0: 0.0, impact_over_sticking: None, prediction: outcome.kind().into(), restitution }
     }
 
     /// Whether it agrees with a CFD-DEM outcome (as [`agrees`]).
     pub fn agrees(&self, cfd_dem: &str) -> bool {
-        matches!((self.prediction.as_str(), cfd_dem), ("stick", "merger") | ("bounce", "bounce"))
+        kind_agrees(&self.prediction, cfd_dem)
     }
 
     /// The prediction with the surface energy scaled by `factor` (γ_e =
@@ -359,8 +386,8 @@ impl EffectiveSummary {
     pub fn at(&self, factor: f64) -> Self {
         let Some(r) = self.impact_over_sticking else { return self.clone() };
         let r = r / factor.powf(STICKING_GAMMA_EXPONENT);
-        let (prediction, restitution) = if r <= 1.0 { ("stick", None) } else { ("bounce", Some((1.0 - 1.0 / (r * r)).sqrt())) };
-        EffectiveSummary { impact_over_sticking: Some(r), prediction: prediction.into(), restitution, ..self.clone() }
+        let p = Self::predicting(EffectiveOutcome::at_speed(r, 1.0));
+        EffectiveSummary { impact_over_sticking: Some(r), prediction: p.prediction, restitution: p.restitution, ..self.clone() }
     }
 }
 
@@ -550,7 +577,7 @@ pub fn class_table(classes: &[ClassComparison], reference: Option<&crate::compar
     if let Some(r) = reference {
         // With the study's outcome of each run's case, where it publishes one.
         let letters: Vec<(&str, &str)> = classes.iter().flat_map(|c| c.per_run.iter()).filter_map(|(case, p)| Some((r.pair_outcomes.get(crate::ensemble::base_case(case))?.0.as_str(), p.as_str()))).collect();
-        let right = letters.iter().filter(|(l, p)| matches!((*l, *p), ("M", "stick") | ("B", "bounce"))).count();
+        let right = letters.iter().filter(|(l, p)| crate::compare::outcome_of_letter(l).is_some_and(|o| kind_agrees(p, o.as_str()))).count();
         md += &format!(", and with the study's published outcome of the case in {right} of {}", letters.len());
     }
     md += ".\n";
