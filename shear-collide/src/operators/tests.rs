@@ -249,3 +249,98 @@ fn line_abs_max_is_the_largest_magnitude_for_every_length() {
         assert_eq!(line_abs_max(0.25, &a, Some(&b)), want_ab, "n = {n}");
     }
 }
+
+/// u = (sin(πz/2) + y², cos(πx/2) sin(πz/2), sin(πx/2) y), periodic in x
+/// and z on the 4-wide box, and its curl in closed form.
+fn curl_case(g: &ShearGrid) -> ([Vec<f64>; 3], [Vec<f64>; 3]) {
+    let h = PI / 2.0;
+    let u = [field(g, |_, y, z| (h * z).sin() + y * y), field(g, |x, _, z| (h * x).cos() * (h * z).sin()), field(g, |x, y, _| (h * x).sin() * y)];
+    let w = [
+        field(g, |x, _, z| (h * x).sin() - (h * x).cos() * h * (h * z).cos()),
+        field(g, |x, y, z| h * (h * z).cos() - h * (h * x).cos() * y),
+        field(g, |x, y, z| -h * (h * x).sin() * (h * z).sin() - 2.0 * y),
+    ];
+    (u, w)
+}
+
+/// The largest error of `vorticity` on the interior and on the wall nodes.
+fn curl_errors(n: usize) -> (f64, f64) {
+    let g = ShearGrid::cube(n).unwrap();
+    let (u, exact) = curl_case(&g);
+    let mut w = [vec![0.0; g.len()], vec![0.0; g.len()], vec![0.0; g.len()]];
+    vorticity(&g, &u, &mut w);
+    let (mut interior, mut wall) = (0.0f64, 0.0f64);
+    for ix in 0..g.nx {
+        for iy in 0..g.ny {
+            for iz in 0..g.nz {
+                let k = g.idx(ix, iy, iz);
+                let e = (0..3).map(|c| (w[c][k] - exact[c][k]).abs()).fold(0.0, f64::max);
+                if iy == 0 || iy == g.ny - 1 {
+                    wall = wall.max(e);
+                } else {
+                    interior = interior.max(e);
+                }
+            }
+        }
+    }
+    (interior, wall)
+}
+
+/// Centred differences inside converge at second order, the one-sided y
+/// differences on the walls at first (only ∂u/∂y = 2y errs there, by h_y).
+#[test]
+fn vorticity_converges_to_the_closed_form_curl() {
+    let (i24, w24) = curl_errors(24);
+    let (i48, w48) = curl_errors(48);
+    let (i96, w96) = curl_errors(96);
+    for (coarse, fine) in [(i24, i48), (i48, i96)] {
+        let order = (coarse / fine).log2();
+        assert!((1.9..2.1).contains(&order), "interior order {order} ({coarse:e} → {fine:e})");
+    }
+    for (coarse, fine) in [(w24, w48), (w48, w96)] {
+        let order = (coarse / fine).log2();
+        assert!((0.9..1.1).contains(&order), "wall order {order} ({coarse:e} → {fine:e})");
+    }
+    // On the walls: the one-sided ∂(y²)/∂y errs by h_y exactly, plus the
+    // centred x and z differences' errors, which the interior's largest
+    // error bounds (the y differences are exact inside: y² and y).
+    let hy = 4.0 / 95.0;
+    assert!((w96 - hy).abs() <= i96 * (1.0 + 1e-9), "{w96} vs h_y = {hy} ± {i96}");
+}
+
+/// The node-by-node formula of `vorticity`'s doc comment, every neighbour
+/// wrapped: the kernel must give it bitwise (a faster one may not change
+/// a digit of stage 2's coupling).
+#[test]
+fn vorticity_equals_the_node_by_node_differences_bitwise() {
+    let g = ShearGrid::cube(14).unwrap();
+    let u: [Vec<f64>; 3] = std::array::from_fn(|c| (0..g.len()).map(|k| ((k * (7 + c)) % 31) as f64 * 0.37 - 4.0).collect());
+    let mut w = [vec![0.0; g.len()], vec![0.0; g.len()], vec![0.0; g.len()]];
+    vorticity(&g, &u, &mut w);
+    let wrap = |i: i64, n: usize| i.rem_euclid(n as i64) as usize;
+    for ix in 0..g.nx {
+        for iy in 0..g.ny {
+            let (jp, jm, ay) = if iy == 0 {
+                (1, 0, 1.0 / g.hy)
+            } else if iy == g.ny - 1 {
+                (g.ny - 1, g.ny - 2, 1.0 / g.hy)
+            } else {
+                (iy + 1, iy - 1, 0.5 / g.hy)
+            };
+            for iz in 0..g.nz {
+                let at = |c: usize, x: usize, y: usize, z: usize| u[c][g.idx(x, y, z)];
+                let (xp, xm) = (wrap(ix as i64 + 1, g.nx), wrap(ix as i64 - 1, g.nx));
+                let (zp, zm) = (wrap(iz as i64 + 1, g.nz), wrap(iz as i64 - 1, g.nz));
+                let (ax, az) = (0.5 / g.hx, 0.5 / g.hz);
+                let dudy = (at(0, ix, jp, iz) - at(0, ix, jm, iz)) * ay;
+                let dwdy = (at(2, ix, jp, iz) - at(2, ix, jm, iz)) * ay;
+                let dvdx = (at(1, xp, iy, iz) - at(1, xm, iy, iz)) * ax;
+                let dwdx = (at(2, xp, iy, iz) - at(2, xm, iy, iz)) * ax;
+                let dudz = (at(0, ix, iy, zp) - at(0, ix, iy, zm)) * az;
+                let dvdz = (at(1, ix, iy, zp) - at(1, ix, iy, zm)) * az;
+                let k = g.idx(ix, iy, iz);
+                assert_eq!([w[0][k], w[1][k], w[2][k]], [dwdy - dvdz, dudz - dwdx, dvdx - dudy], "node ({ix}, {iy}, {iz})");
+            }
+        }
+    }
+}

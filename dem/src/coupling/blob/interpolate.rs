@@ -111,13 +111,30 @@ impl BlobSpreader {
                 let planes: [&[f64]; K] = std::array::from_fn(|k| &fields[k][ix * plane..(ix + 1) * plane]);
                 rows.gather(&planes, nz, buf);
                 for &(kx, lo, hi) in &ranges[..nb] {
-                    for j in lo..hi {
+                    let mut j = lo;
+                    while j < hi {
                         let st = this.stencil(j);
                         // SAFETY: each slot is in one bin and one band, and each band is one task.
                         let acc = unsafe { &mut *sums.get().add(j) };
                         let mut a: [f64; K] = std::array::from_fn(|k| acc[k]);
+                        // Two particles at once where their rows have the
+                        // same shape: two independent chains of additions.
+                        if j + 1 < hi {
+                            let sb = this.stencil(j + 1);
+                            if let Some((za, zb)) = pair_runs(&st, &sb) {
+                                // SAFETY: as above; slot j + 1 is not slot j.
+                                let acc_b = unsafe { &mut *sums.get().add(j + 1) };
+                                let mut b: [f64; K] = std::array::from_fn(|k| acc_b[k]);
+                                plane_terms_pair(&mut a, &mut b, buf, &rows, [st.w[0][kx], sb.w[0][kx]], [&st, &sb], nz, [za, zb]);
+                                acc[..K].copy_from_slice(&a);
+                                acc_b[..K].copy_from_slice(&b);
+                                j += 2;
+                                continue;
+                            }
+                        }
                         plane_terms(&mut a, buf, &rows, st.w[0][kx], &st, nz);
                         acc[..K].copy_from_slice(&a);
+                        j += 1;
                     }
                 }
             }
@@ -243,4 +260,47 @@ pub(super) fn plane_terms_fixed<const K: usize, const W: usize>(a: &mut [f64; K]
             }
         }
     }
+}
+
+/// The first z nodes of two stencils whose z nodes are each one run of a
+/// grid row, of the same width, and which have as many y rows on the grid
+/// (None otherwise): the shape [`plane_terms_pair`] takes.
+#[inline(always)]
+fn pair_runs(a: &Stencil, b: &Stencil) -> Option<(usize, usize)> {
+    if a.row(2).0.len() != b.row(2).0.len() || a.row(1).0.len() != b.row(1).0.len() {
+        return None;
+    }
+    Some((a.z_run()?, b.z_run()?))
+}
+
+/// [`plane_terms`] for two particles at once (stencils `st`, x weights
+/// `wx`, first z nodes `z0`, of the shape [`pair_runs`] checks): each
+/// particle's sums receive the same additions in the same order as from
+/// `plane_terms`, and the two chains of additions, being independent,
+/// overlap in the processor.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn plane_terms_pair<const K: usize>(a: &mut [f64; K], b: &mut [f64; K], buf: &[f64], rows: &BandRows, wx: [f64; 2], st: [&Stencil; 2], nz: usize, z0: [usize; 2]) {
+    let ((wya, yna), (wyb, ynb)) = (st[0].row(1), st[1].row(1));
+    let (wza, wzb) = (st[0].row(2).0, st[1].row(2).0);
+    let w = wza.len();
+    let (mut sa, mut sb) = (*a, *b);
+    for r in 0..wya.len() {
+        let (wxya, wxyb) = (wx[0] * wya[r], wx[1] * wyb[r]);
+        let ra = (rows.row(yna[r]) * nz + z0[0]) * K;
+        let rb = (rows.row(ynb[r]) * nz + z0[1]) * K;
+        let (row_a, row_b) = (&buf[ra..ra + w * K], &buf[rb..rb + w * K]);
+        for (((na, nb), &za), &zb) in row_a.chunks_exact(K).zip(row_b.chunks_exact(K)).zip(wza).zip(wzb) {
+            let (wa, wb) = (wxya * za, wxyb * zb);
+            let (na, nb): (&[f64; K], &[f64; K]) = (na.try_into().expect("K values per node"), nb.try_into().expect("K values per node"));
+            for k in 0..K {
+                sa[k] += na[k] * wa;
+            }
+            for k in 0..K {
+                sb[k] += nb[k] * wb;
+            }
+        }
+    }
+    *a = sa;
+    *b = sb;
 }

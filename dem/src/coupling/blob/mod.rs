@@ -14,10 +14,10 @@
 //! recurrence with two exponentials (`WeightRatios`).
 //!
 //! **Blob radius.** The caller chooses `R`; agglo's stages take it from
-//! their config in units of Δx (`blob_radius`, default 1: `R = Δx`), with
-//! `cutoff = 3` (the truncated tail is below e⁻⁹ ≈ 1.2e-4 of the peak).
-//! The void fraction it gives at an agglomerate's particles, and why the
-//! default is not yet the ε > 0.9 of §3: `docs/blob-radius.md`.
+//! their config in units of Δx (`blob_radius`: stage 1 `R = Δx`, stage 2
+//! 6 Δx at 128³, docs/methods.md §3), with `cutoff = 3` (the truncated
+//! tail is below e⁻⁹ ≈ 1.2e-4 of the peak). The void fraction it gives at
+//! an agglomerate's particles: `docs/blob-radius.md`.
 //!
 //! Interpolation to particles uses the same weights, normalised:
 //! `u(x_n) = Σ_j f_w(g_j − x_n) u_j / Σ_j f_w(g_j − x_n)` (the adjoint of
@@ -26,7 +26,11 @@
 //! Spreading runs in parallel over x-planes of the grid; each plane adds
 //! the contributions of the particles whose support reaches it in a fixed
 //! order (by x offset, then particle index), so the result is bitwise
-//! independent of the thread count.
+//! independent of the thread count. Every way of spreading or
+//! interpolating several values at once (the planes of 4-vectors for
+//! narrow rows, a plane per value for wide ones, two particles' sums at a
+//! time) adds the same terms in the same order as the one-value
+//! `spread` and `interpolate`, and the tests hold them to it bitwise.
 use crate::grid::UniformGrid;
 use crate::mem::SendPtr;
 use crate::Vec3;

@@ -112,13 +112,16 @@ fn interpolating_ten_fields_over_many_y_bands_matches_one_at_a_time() {
     // Periodic, and walled in y with nodes on the walls (stage 2's
     // layout): the bands' gathered rows wrap in the one and are
     // clipped at the walls in the other.
+    // Blobs of one spacing (rows of 7 nodes) and, on finer grids, of 2.7
+    // (rows of 19, stage 2's wide blobs).
     let walled = UniformGrid { n: [12, 40, 14], origin: [0.0, -0.5, 0.0], spacing: [1.0 / 12.0, 1.0 / 39.0, 1.0 / 14.0], periodic: [true, false, true] };
-    for grid in [UniformGrid::periodic_cube(40, 1.0), walled] {
+    let walled_wide = UniformGrid { n: [24, 40, 28], origin: [0.0, -0.5, 0.0], spacing: [1.0 / 24.0, 1.0 / 39.0, 1.0 / 28.0], periodic: [true, false, true] };
+    for (grid, blob) in [(UniformGrid::periodic_cube(40, 1.0), 1.0), (walled, 1.0), (UniformGrid::periodic_cube(40, 1.0), 2.7), (walled_wide, 2.7)] {
         let mut rng = Rng::new(11);
         let lo = grid.origin[1];
         let pos: Vec<Vec3> = (0..600).map(|_| Vec3::new(rng.uniform(), lo + rng.uniform() * 1.1 - 0.05, rng.uniform() * 1.1 - 0.05)).collect();
         let pos: Vec<Vec3> = if grid.periodic[1] { pos } else { pos.into_iter().map(|x| Vec3::new(x.x, x.y.clamp(lo, lo + 1.0), x.z)).collect() };
-        let mut sp = BlobSpreader::new(grid, grid.spacing[0], 3.0);
+        let mut sp = BlobSpreader::new(grid, blob * grid.spacing[0], 3.0);
         sp.prepare(&pos);
         let f: Vec<Vec<f64>> = (0..10).map(|_| (0..grid.len()).map(|_| rng.uniform()).collect()).collect();
         let one = each_interpolated(&sp, &f, pos.len());
@@ -136,12 +139,15 @@ fn spreading_many_values_at_once_matches_one_at_a_time() {
     // Walled in y; periodic, with stencils that wrap across the y
     // seam; a periodic grid hardly wider than a stencil; on 1 and 3
     // threads (the x planes dealt to the threads in turn).
+    // Blobs of one spacing (rows of 7 nodes, one plane of 4-vectors) and
+    // of 2.7 spacings (rows of 19, a plane per value).
     let walled = UniformGrid { n: [10, 9, 12], origin: [0.0, -0.5, 0.0], spacing: [0.1; 3], periodic: [true, false, true] };
-    for grid in [walled, UniformGrid::periodic_cube(40, 1.2), UniformGrid::periodic_cube(12, 1.2)] {
+    let walled_wide = UniformGrid { n: [24, 30, 28], origin: [0.0, -0.5, 0.0], spacing: [0.05; 3], periodic: [true, false, true] };
+    for (grid, blob) in [(walled, 1.0), (UniformGrid::periodic_cube(40, 1.2), 1.0), (UniformGrid::periodic_cube(12, 1.2), 1.0), (walled_wide, 2.7), (UniformGrid::periodic_cube(40, 1.2), 2.7)] {
         let mut rng = Rng::new(6);
         let pos: Vec<Vec3> = (0..300).map(|_| Vec3::new(rng.uniform(), rng.uniform() * 0.8 - 0.45, rng.uniform() * 1.2)).collect();
         let pos: Vec<Vec3> = if grid.periodic[1] { pos.into_iter().map(|x| Vec3::new(x.x, x.y * 1.5 + 0.6, x.z)).collect() } else { pos };
-        let mut sp = BlobSpreader::new(grid, grid.spacing[0], 3.0);
+        let mut sp = BlobSpreader::new(grid, blob * grid.spacing[0], 3.0);
         sp.prepare(&pos);
         let v: Vec<Vec<f64>> = (0..2).map(|_| pos.iter().map(|_| rng.uniform() - 0.5).collect()).collect();
         let mut one = vec![vec![0.0; grid.len()]; 2];
