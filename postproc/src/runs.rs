@@ -326,15 +326,31 @@ pub fn find_runs(dir: &Path) -> Result<Vec<PathBuf>, PostError> {
     Ok(out)
 }
 
-/// Case ids such as "A.4", "B.12" in natural order.
+/// Case ids such as "A.4", "B.12", "B.1-o2", "B.11-m2-o3" in natural
+/// order: each run of digits compares as a number, the text between them
+/// as text ("B.1-o2" before "B.10", "B.2" before "B.2-o1").
 pub fn case_order(a: &str, b: &str) -> std::cmp::Ordering {
+    // (text, number) pairs: the text before each run of digits and its value.
     let key = |s: &str| -> Vec<(String, u64)> {
-        s.split('.').map(|p| {
-            let digits: String = p.chars().filter(|c| c.is_ascii_digit()).collect();
-            (p.chars().filter(|c| !c.is_ascii_digit()).collect(), digits.parse().unwrap_or(0))
-        }).collect()
+        let mut out = Vec::new();
+        let (mut text, mut digits) = (String::new(), String::new());
+        for c in s.chars() {
+            if c.is_ascii_digit() {
+                digits.push(c);
+            } else {
+                if !digits.is_empty() {
+                    out.push((std::mem::take(&mut text), digits.parse().unwrap_or(u64::MAX)));
+                    digits.clear();
+                }
+                text.push(c);
+            }
+        }
+        if !digits.is_empty() || !text.is_empty() {
+            out.push((text, if digits.is_empty() { 0 } else { digits.parse().unwrap_or(u64::MAX) }));
+        }
+        out
     };
-    key(a).cmp(&key(b))
+    key(a).cmp(&key(b)).then_with(|| a.cmp(b))
 }
 
 /// Load runs given as files or folders (folders are searched for `run.h5`).
@@ -422,7 +438,16 @@ pub fn csv_to_markdown(csv: &str) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::{intervals_text, merged_intervals};
+    use super::{case_order, intervals_text, merged_intervals};
+
+    #[test]
+    fn case_ids_sort_naturally_with_members_and_orientations() {
+        let mut ids = vec!["B.10", "B.1-o2", "B.2", "A.12", "B.11-m2-o3", "B.1", "A.4", "B.11-m2-o10", "B.11-m10", "B.1-o10", "B.11"];
+        ids.sort_by(|a, b| case_order(a, b));
+        assert_eq!(ids, ["A.4", "A.12", "B.1", "B.1-o2", "B.1-o10", "B.2", "B.10", "B.11", "B.11-m2-o3", "B.11-m2-o10", "B.11-m10"]);
+        // Equal numbers written differently still order (and not as equal).
+        assert_eq!(case_order("B.01", "B.1"), "B.01".cmp("B.1"));
+    }
     use data_schema::GlobalRow;
 
     fn rows(counts: &[(f64, f64)]) -> Vec<GlobalRow> {
