@@ -1,6 +1,6 @@
 //! Interpolating grid fields to the particles with the normalised blob
 //! weights: one field at a time, or K fields in one sweep of the grid.
-use super::{BlobSpreader, GridValue, Stencil, LANES, MAX_WIDTH, Y_BAND};
+use super::{BlobSpreader, GridValue, Stencil, FIXED_WIDEST, LANES, MAX_WIDTH, Y_BAND};
 use crate::mem::SendPtr;
 use rayon::prelude::*;
 
@@ -37,7 +37,7 @@ impl BlobSpreader {
     ///
     /// The grid is swept x-plane by x-plane, like spreading: at each plane
     /// every particle whose support reaches it adds that plane's terms to
-    /// its running sums (in parallel over bands of `Y_BAND` (16) y base
+    /// its running sums (in parallel over bands of at most `Y_BAND` (16) y base
     /// nodes, each band through all the bins reaching the plane, reading
     /// the rows its stencils reach from a buffer it gathers first, the K
     /// values of a node side by side: a node's K terms are then two or
@@ -64,11 +64,18 @@ impl BlobSpreader {
         let plane = g.n[1] * g.n[2];
         // The y base nodes in bands of Y_BAND (bins are sorted by y base).
         let (y_min, y_max) = this.base.iter().fold((i64::MAX, i64::MIN), |(lo, hi), b| (lo.min(b[1]), hi.max(b[1])));
-        let y_bands = if y_min > y_max { 0 } else { ((y_max - y_min) as usize) / Y_BAND + 1 };
-        // Each band's gathered rows: its base nodes' Y_BAND rows and the
+        // Bands of at most Y_BAND base nodes, fewer where the particles
+        // span few: at least four bands per thread, so that the threads
+        // share the work evenly (a pair of agglomerates may span only two
+        // or three bands of 16). The bands only say which task sums which
+        // particles, not in what order, so the sums are the same bitwise.
+        let y_span = if y_min > y_max { 0 } else { (y_max - y_min) as usize + 1 };
+        let y_band = y_span.div_ceil(4 * rayon::current_num_threads()).clamp(1, Y_BAND);
+        let y_bands = y_span.div_ceil(y_band);
+        // Each band's gathered rows: its base nodes' y_band rows and the
         // stencils' half-width each side (all rows at most, periodic y).
         let (ny, nz, hy) = (g.n[1], g.n[2], this.half[1]);
-        let band_rows = BandRows { start: 0, rows: if g.periodic[1] { (Y_BAND + 2 * hy as usize).min(ny) } else { Y_BAND + 2 * hy as usize }, ny: ny as i64, periodic: g.periodic[1] };
+        let band_rows = BandRows { start: 0, rows: if g.periodic[1] { (y_band + 2 * hy as usize).min(ny) } else { y_band + 2 * hy as usize }, ny: ny as i64, periodic: g.periodic[1] };
         let mut bufs = std::mem::take(&mut self.band_bufs);
         bufs.resize_with(y_bands, Vec::new);
         for b in &mut bufs {
@@ -87,7 +94,7 @@ impl BlobSpreader {
         // parallel pass: no hand-off per plane, and a band never waits for
         // the others.
         bufs.par_iter_mut().enumerate().for_each(|(band, buf)| {
-            let (y_lo, y_hi) = (y_min + (band * Y_BAND) as i64, y_min + ((band + 1) * Y_BAND) as i64);
+            let (y_lo, y_hi) = (y_min + (band * y_band) as i64, y_min + ((band + 1) * y_band) as i64);
             let y_of = |p: &u32| this.base[*p as usize][1];
             let rows = band_rows.at(y_lo - hy);
             for s in sweep.clone() {
@@ -226,6 +233,7 @@ pub(super) fn plane_terms<const K: usize>(a: &mut [f64; K], buf: &[f64], rows: &
                 }
             };
         }
+        // The widths up to FIXED_WIDEST.
         fixed!(3 5 7 9 11 13 15 17 19 21 23 25);
     }
     let (wy, yn) = st.row(1);
@@ -263,11 +271,14 @@ pub(super) fn plane_terms_fixed<const K: usize, const W: usize>(a: &mut [f64; K]
 }
 
 /// The first z nodes of two stencils whose z nodes are each one run of a
-/// grid row, of the same width, and which have as many y rows on the grid
-/// (None otherwise): the shape [`plane_terms_pair`] takes.
+/// grid row, of the same width, wider than the fixed-width kernels take
+/// (narrower rows run faster one particle at a time, unrolled), and which
+/// have as many y rows on the grid (None otherwise): the shape
+/// [`plane_terms_pair`] takes.
 #[inline(always)]
 fn pair_runs(a: &Stencil, b: &Stencil) -> Option<(usize, usize)> {
-    if a.row(2).0.len() != b.row(2).0.len() || a.row(1).0.len() != b.row(1).0.len() {
+    let w = a.row(2).0.len();
+    if w <= FIXED_WIDEST || w != b.row(2).0.len() || a.row(1).0.len() != b.row(1).0.len() {
         return None;
     }
     Some((a.z_run()?, b.z_run()?))

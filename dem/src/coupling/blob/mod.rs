@@ -359,6 +359,11 @@ const Y_BAND: usize = 16;
 /// Fields interpolated at once, at most.
 const LANES: usize = 10;
 
+/// The widest z row the fixed-width kernels of spreading and
+/// interpolation take (3 to 25 nodes, unrolled); wider rows, as stage 2's
+/// default blob at 128³ gives (37), take the kernels for wide rows.
+const FIXED_WIDEST: usize = 25;
+
 /// Widest stencil along an axis (2·half + 1).
 pub const MAX_WIDTH: usize = 64;
 

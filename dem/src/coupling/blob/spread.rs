@@ -1,11 +1,6 @@
 //! Spreading particle values onto the grid with the blob weights: into
 //! whole fields, or plane by plane as rows for a pass over the grid.
-use super::{BlobSpreader, GridValue};
-
-/// z rows at least this wide spread each value into a plane of its own
-/// ([`BlobSpreader::spread_many`]); narrower ones into one plane of
-/// 4-vectors, a node's values side by side.
-const WIDE_ROW: usize = 16;
+use super::{BlobSpreader, GridValue, FIXED_WIDEST};
 use crate::mem::SendPtr;
 use rayon::prelude::*;
 
@@ -117,10 +112,11 @@ impl BlobSpreader {
             assert_eq!(o.len(), g.len(), "output field size");
         }
         let plane = g.n[1] * g.n[2];
-        if 2 * self.half[2] as usize + 1 >= WIDE_ROW {
-            // Wide rows: each value's plane on its own, z fastest, written
-            // in place (a row of W nodes is W/4 vector additions per value,
-            // where the plane of 4-vectors takes W).
+        if 2 * self.half[2] as usize + 1 > FIXED_WIDEST {
+            // Rows wider than the fixed-width kernels: each value's plane
+            // on its own, z fastest, written in place (a row of W nodes is
+            // W/4 vector additions per value, where the plane of 4-vectors
+            // takes W, not unrolled).
             let ptrs: [SendPtr<f64>; K] = std::array::from_fn(|k| SendPtr(out[k].as_ptr() as *mut f64));
             (0..g.n[0]).into_par_iter().for_each(|ix| {
                 // SAFETY: each x plane is one task's.
@@ -235,7 +231,7 @@ impl BlobSpreader {
     }
 
     /// The spread of K values onto x plane `ix`, one plane per value
-    /// (overwritten), for rows at least [`WIDE_ROW`] nodes wide: the
+    /// (overwritten), for rows wider than [`FIXED_WIDEST`]: the
     /// operations and their order of [`BlobSpreader::spread`], value by
     /// value, so the results are bitwise equal.
     fn spread_plane_wide<const K: usize>(&self, values: [&[f64]; K], ix: usize, mut slabs: [&mut [f64]; K]) {

@@ -112,11 +112,11 @@ fn interpolating_ten_fields_over_many_y_bands_matches_one_at_a_time() {
     // Periodic, and walled in y with nodes on the walls (stage 2's
     // layout): the bands' gathered rows wrap in the one and are
     // clipped at the walls in the other.
-    // Blobs of one spacing (rows of 7 nodes) and, on finer grids, of 2.7
-    // (rows of 19, stage 2's wide blobs).
+    // Blobs of one spacing (rows of 7 nodes) and, on finer grids, of 4.4
+    // (rows of 29, wider than the fixed kernels: two particles at a time).
     let walled = UniformGrid { n: [12, 40, 14], origin: [0.0, -0.5, 0.0], spacing: [1.0 / 12.0, 1.0 / 39.0, 1.0 / 14.0], periodic: [true, false, true] };
-    let walled_wide = UniformGrid { n: [24, 40, 28], origin: [0.0, -0.5, 0.0], spacing: [1.0 / 24.0, 1.0 / 39.0, 1.0 / 28.0], periodic: [true, false, true] };
-    for (grid, blob) in [(UniformGrid::periodic_cube(40, 1.0), 1.0), (walled, 1.0), (UniformGrid::periodic_cube(40, 1.0), 2.7), (walled_wide, 2.7)] {
+    let walled_wide = UniformGrid { n: [32, 40, 34], origin: [0.0, -0.5, 0.0], spacing: [1.0 / 32.0, 1.0 / 39.0, 1.0 / 34.0], periodic: [true, false, true] };
+    for (grid, blob) in [(UniformGrid::periodic_cube(40, 1.0), 1.0), (walled, 1.0), (UniformGrid::periodic_cube(40, 1.0), 4.4), (walled_wide, 4.4)] {
         let mut rng = Rng::new(11);
         let lo = grid.origin[1];
         let pos: Vec<Vec3> = (0..600).map(|_| Vec3::new(rng.uniform(), lo + rng.uniform() * 1.1 - 0.05, rng.uniform() * 1.1 - 0.05)).collect();
@@ -125,12 +125,17 @@ fn interpolating_ten_fields_over_many_y_bands_matches_one_at_a_time() {
         sp.prepare(&pos);
         let f: Vec<Vec<f64>> = (0..10).map(|_| (0..grid.len()).map(|_| rng.uniform()).collect()).collect();
         let one = each_interpolated(&sp, &f, pos.len());
-        let mut many = vec![vec![0.0; pos.len()]; 10];
-        {
-            let [a, b, c, d, e, g, h, i, j, k] = &mut many[..] else { unreachable!() };
-            sp.interpolate_many(std::array::from_fn(|q| f[q].as_slice()), [a, b, c, d, e, g, h, i, j, k]);
+        // The y bands depend on the thread count (at least four per
+        // thread); the sums may not.
+        for threads in [1, 2, 3] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let mut many = vec![vec![0.0; pos.len()]; 10];
+            {
+                let [a, b, c, d, e, g, h, i, j, k] = &mut many[..] else { unreachable!() };
+                pool.install(|| sp.interpolate_many(std::array::from_fn(|q| f[q].as_slice()), [a, b, c, d, e, g, h, i, j, k]));
+            }
+            assert_eq!(many, one, "bitwise the same on {threads} threads, blob {blob}, grid {:?}", grid.n);
         }
-        assert_eq!(many, one, "bitwise the same");
     }
 }
 
@@ -140,10 +145,11 @@ fn spreading_many_values_at_once_matches_one_at_a_time() {
     // seam; a periodic grid hardly wider than a stencil; on 1 and 3
     // threads (the x planes dealt to the threads in turn).
     // Blobs of one spacing (rows of 7 nodes, one plane of 4-vectors) and
-    // of 2.7 spacings (rows of 19, a plane per value).
+    // of 4.4 spacings (rows of 29, wider than the fixed kernels: a plane
+    // per value).
     let walled = UniformGrid { n: [10, 9, 12], origin: [0.0, -0.5, 0.0], spacing: [0.1; 3], periodic: [true, false, true] };
-    let walled_wide = UniformGrid { n: [24, 30, 28], origin: [0.0, -0.5, 0.0], spacing: [0.05; 3], periodic: [true, false, true] };
-    for (grid, blob) in [(walled, 1.0), (UniformGrid::periodic_cube(40, 1.2), 1.0), (UniformGrid::periodic_cube(12, 1.2), 1.0), (walled_wide, 2.7), (UniformGrid::periodic_cube(40, 1.2), 2.7)] {
+    let walled_wide = UniformGrid { n: [32, 30, 34], origin: [0.0, -0.5, 0.0], spacing: [0.05; 3], periodic: [true, false, true] };
+    for (grid, blob) in [(walled, 1.0), (UniformGrid::periodic_cube(40, 1.2), 1.0), (UniformGrid::periodic_cube(12, 1.2), 1.0), (walled_wide, 4.4), (UniformGrid::periodic_cube(40, 1.2), 4.4)] {
         let mut rng = Rng::new(6);
         let pos: Vec<Vec3> = (0..300).map(|_| Vec3::new(rng.uniform(), rng.uniform() * 0.8 - 0.45, rng.uniform() * 1.2)).collect();
         let pos: Vec<Vec3> = if grid.periodic[1] { pos.into_iter().map(|x| Vec3::new(x.x, x.y * 1.5 + 0.6, x.z)).collect() } else { pos };
