@@ -62,7 +62,7 @@ impl BlobSpreader {
         let this = &*self;
         let (nx, hx) = (g.n[0] as i64, this.half[0]);
         let plane = g.n[1] * g.n[2];
-        // The y base nodes in bands of Y_BAND (bins are sorted by y base).
+        // The y base nodes in bands (bins are sorted by y base).
         let (y_min, y_max) = this.base.iter().fold((i64::MAX, i64::MIN), |(lo, hi), b| (lo.min(b[1]), hi.max(b[1])));
         // Bands of at most Y_BAND base nodes, fewer where the particles
         // span few: at least four bands per thread, so that the threads

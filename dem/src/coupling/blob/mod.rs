@@ -351,9 +351,10 @@ fn x_bin(g: &UniformGrid, hx: i64, b: i64) -> Option<usize> {
     }
 }
 
-/// y base nodes per band of [`BlobSpreader::interpolate_many`]'s sweep
-/// (at 128³, R = Δx, 46,656 particles: 16 and 32 about 10 % faster than 8,
-/// 16 keeps more bands for two threads on small grids).
+/// y base nodes per band of [`BlobSpreader::interpolate_many`]'s sweep, at
+/// most (at 128³, R = Δx, 46,656 particles: 16 and 32 about 10 % faster
+/// than 8, 16 keeps more bands for two threads on small grids); fewer when
+/// the particles span too few bands for four per thread.
 const Y_BAND: usize = 16;
 
 /// Fields interpolated at once, at most.
