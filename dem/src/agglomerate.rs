@@ -86,10 +86,28 @@ pub struct AgglomerateStats {
     pub rg: f64,
     /// Coordination number: mean number of live contacts per particle.
     pub coordination: f64,
+    /// Second moment of the coordination, [`second_moment`] of each
+    /// member's contact count: below 1 when the rim is less coordinated
+    /// than the core (docs/methods.md §5).
+    pub coordination_moment: f64,
     /// Member particles, ascending.
     pub members: Vec<usize>,
     /// Unwrapped member positions (same order as `members`).
     pub unwrapped: Vec<Vec3>,
+}
+
+/// Second-moment measure of a per-particle quantity `f` over (unwrapped)
+/// positions (docs/methods.md §5):
+/// `μ(f) = N Σ |x_j − x̄|² f_j / (Σ |x_j − x̄|² · Σ f_j)`. 1 for a uniform
+/// `f`; above 1 when `f` is concentrated at the periphery, below when at
+/// the core. NaN when Σf = 0 or every position is the centroid.
+pub fn second_moment(pos: &[Vec3], f: &[f64]) -> f64 {
+    assert_eq!(pos.len(), f.len(), "one value per position");
+    let c = centroid(pos);
+    let r2: Vec<f64> = pos.iter().map(|x| (x - c).norm_squared()).collect();
+    let num: f64 = r2.iter().zip(f).map(|(r, f)| r * f).sum();
+    let (sr, sf): (f64, f64) = (r2.iter().sum(), f.iter().sum());
+    pos.len() as f64 * num / (sr * sf)
 }
 
 /// Radius of gyration of a set of (unwrapped) positions.
@@ -193,13 +211,15 @@ pub fn agglomerates(pos: &[Vec3], edges: &[[u32; 2]], domain: &Domain) -> (Vec<i
                 }
             }
             let up: Vec<Vec3> = mem.iter().map(|&i| unwrapped[i]).collect();
-            let contacts: usize = mem.iter().map(|&i| start[i + 1] - start[i]).sum();
+            let degree: Vec<f64> = mem.iter().map(|&i| (start[i + 1] - start[i]) as f64).collect();
+            let contacts: f64 = degree.iter().sum();
             AgglomerateStats {
                 label: l as i64,
                 n: mem.len(),
                 centroid: domain.wrap(centroid(&up)),
                 rg: radius_of_gyration(&up),
-                coordination: contacts as f64 / mem.len() as f64,
+                coordination: contacts / mem.len() as f64,
+                coordination_moment: second_moment(&up, &degree),
                 members: mem,
                 unwrapped: up,
             }
@@ -309,6 +329,20 @@ mod tests {
         // Spacing 0.04: Rg² = (1/5) Σ (k·0.04)², k = −2..2 → 0.04²·2.
         assert!((a.rg - 0.04 * 2f64.sqrt()).abs() < 1e-12);
         assert!((a.coordination - 8.0 / 5.0).abs() < 1e-15);
+        // Contacts 1, 2, 2, 2, 1 at r² ∝ 4, 1, 0, 1, 4: the ends, least
+        // coordinated, lie outermost, μ = 5 · 12 / (10 · 8) = 0.75.
+        assert!((a.coordination_moment - 0.75).abs() < 1e-12, "{}", a.coordination_moment);
+    }
+
+    #[test]
+    fn second_moment_of_uniform_and_hand_computed_sets() {
+        // Centroid 0; r² = 1, 1, 4, 4 (sum 10); with f = 0, 0, 1, 1:
+        // Σ r² f = 8, Σ f = 2 → μ = 4 · 8 / 20 = 1.6; f = 1, 1, 0, 0 → 0.4.
+        let p = [Vec3::new(1.0, 0.0, 0.0), Vec3::new(-1.0, 0.0, 0.0), Vec3::new(0.0, 2.0, 0.0), Vec3::new(0.0, -2.0, 0.0)];
+        assert!((second_moment(&p, &[2.5; 4]) - 1.0).abs() < 1e-15);
+        assert!((second_moment(&p, &[0.0, 0.0, 1.0, 1.0]) - 1.6).abs() < 1e-15);
+        assert!((second_moment(&p, &[1.0, 1.0, 0.0, 0.0]) - 0.4).abs() < 1e-15);
+        assert!(second_moment(&p, &[0.0; 4]).is_nan());
     }
 
     #[test]

@@ -70,16 +70,13 @@ fn dist2(a: &[f64; 3], b: &[f64; 3]) -> f64 {
 }
 
 /// Second-moment measure of a per-particle field F (docs/methods.md §5):
-/// `μ(F) = N Σ |x_j − x̄|² F_j / ( Σ |x_j − x̄|² · Σ F_j )`. Equals 1 for a
-/// uniform F; above 1 when F is concentrated at the periphery. NaN when
-/// ΣF = 0 or all particles sit at the centroid.
+/// `μ(F) = N Σ |x_j − x̄|² F_j / ( Σ |x_j − x̄|² · Σ F_j )`, as
+/// [`dem::agglomerate::second_moment`] (which stage 1's export also uses).
+/// Equals 1 for a uniform F; above 1 when F is concentrated at the
+/// periphery. NaN when ΣF = 0 or all particles sit at the centroid.
 pub fn second_moment(pos: &[[f64; 3]], f: &[f64]) -> f64 {
-    assert_eq!(pos.len(), f.len());
-    let c = centroid(pos);
-    let r2: Vec<f64> = pos.iter().map(|p| dist2(p, &c)).collect();
-    let num: f64 = r2.iter().zip(f).map(|(r, f)| r * f).sum();
-    let (sr, sf): (f64, f64) = (r2.iter().sum(), f.iter().sum());
-    pos.len() as f64 * num / (sr * sf)
+    let pos: Vec<dem::Vec3> = pos.iter().map(|&p| dem::Vec3::from(p)).collect();
+    dem::agglomerate::second_moment(&pos, f)
 }
 
 /// Relative rotation rate of each particle, `|(x − x̄) × w| / |x − x̄|²`

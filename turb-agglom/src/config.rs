@@ -155,6 +155,12 @@ pub struct ExportTarget {
     /// (N, Rg/d) is exported (docs/methods.md §2; [`crate::export::target_distance`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rg_over_d: Option<f64>,
+    /// With `size`, the target second moment of coordination μ(coordination)
+    /// (docs/methods.md §2, §5; below 1 when the rim is less coordinated
+    /// than the core, the study's A.4 about 0.9): then the agglomerate
+    /// closest jointly in N, Rg/d (if given) and μ is exported.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub coordination_moment: Option<f64>,
     /// The k-th largest agglomerate instead.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rank: Option<usize>,
@@ -163,15 +169,19 @@ pub struct ExportTarget {
 impl ExportTarget {
     /// The agglomerate closest to `n` particles.
     pub fn by_size(name: &str, n: usize) -> Self {
-        Self { name: name.into(), size: Some(n), rg_over_d: None, rank: None }
+        Self { name: name.into(), size: Some(n), rg_over_d: None, coordination_moment: None, rank: None }
     }
     /// The agglomerate closest jointly to `n` particles and `rg_over_d`.
     pub fn by_size_and_rg(name: &str, n: usize, rg_over_d: f64) -> Self {
-        Self { name: name.into(), size: Some(n), rg_over_d: Some(rg_over_d), rank: None }
+        Self { name: name.into(), size: Some(n), rg_over_d: Some(rg_over_d), coordination_moment: None, rank: None }
+    }
+    /// This target, also closest to the second moment of coordination `mu`.
+    pub fn with_coordination_moment(self, mu: f64) -> Self {
+        Self { coordination_moment: Some(mu), ..self }
     }
     /// The `k`-th largest agglomerate (1 = the largest).
     pub fn by_rank(name: &str, k: usize) -> Self {
-        Self { name: name.into(), size: None, rg_over_d: None, rank: Some(k) }
+        Self { name: name.into(), size: None, rg_over_d: None, coordination_moment: None, rank: Some(k) }
     }
 }
 
@@ -319,6 +329,11 @@ impl TurbConfig {
             match (e.rg_over_d, e.size) {
                 (Some(g), Some(_)) if !(g > 0.0 && g.is_finite()) => return bad(&format!("export[{k}].rg_over_d"), format!("expected a positive number, found {g}")),
                 (Some(_), None) => return bad(&format!("export[{k}].rg_over_d"), "needs \"size\" (it refines a target size)".into()),
+                _ => {}
+            }
+            match (e.coordination_moment, e.size) {
+                (Some(m), Some(_)) if !(m > 0.0 && m.is_finite()) => return bad(&format!("export[{k}].coordination_moment"), format!("expected a positive number, found {m}")),
+                (Some(_), None) => return bad(&format!("export[{k}].coordination_moment"), "needs \"size\" (it refines a target size)".into()),
                 _ => {}
             }
         }

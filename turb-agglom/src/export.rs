@@ -32,13 +32,16 @@ pub struct Grown {
     pub positions: Vec<Vec3>,
     /// Mean coordination number, 2 × contacts / N.
     pub coordination: f64,
+    /// Second moment of the coordination (docs/methods.md §5; below 1
+    /// when the rim is less coordinated than the core).
+    pub coordination_moment: f64,
 }
 
 /// The agglomerates (≥ 2 touching particles, docs/methods.md §1.6) of a DEM
 /// state, largest first.
 pub fn grown(sys: &dem::DemSystem) -> Vec<Grown> {
     let (_, stats) = dem::agglomerate::agglomerates(&sys.particles.pos, &sys.contact_edges(), &sys.domain);
-    let mut out: Vec<Grown> = stats.into_iter().map(|s| Grown { n: s.n, rg: s.rg, members: s.members, positions: s.unwrapped, coordination: s.coordination }).collect();
+    let mut out: Vec<Grown> = stats.into_iter().map(|s| Grown { n: s.n, rg: s.rg, members: s.members, positions: s.unwrapped, coordination: s.coordination, coordination_moment: s.coordination_moment }).collect();
     out.sort_by(|a, b| b.n.cmp(&a.n).then(a.members[0].cmp(&b.members[0])));
     out
 }
@@ -83,15 +86,25 @@ impl Population {
     }
 }
 
-/// How far an agglomerate of `n` particles and `rg_over_d` lies from a
-/// size target: the relative differences in N and (when the target has
-/// one) in Rg/d, combined in quadrature,
-/// `√(((N − N_t)/N_t)² + ((Rg/d − g_t)/g_t)²)`. None for rank targets.
-pub fn target_distance(n: usize, rg_over_d: f64, t: &crate::config::ExportTarget) -> Option<f64> {
+/// How far an agglomerate lies from a size target: the relative
+/// differences in N and, where the target has them, in Rg/d and in the
+/// second moment of coordination μ, combined in quadrature,
+/// `√(((N − N_t)/N_t)² + ((Rg/d − g_t)/g_t)² + ((μ − μ_t)/μ_t)²)`. None
+/// for rank targets.
+pub fn target_distance(a: &Grown, d: f64, t: &crate::config::ExportTarget) -> Option<f64> {
     let size = t.size? as f64;
-    let dn = (n as f64 - size) / size;
-    let dg = t.rg_over_d.map_or(0.0, |g| (rg_over_d - g) / g);
-    Some(dn.hypot(dg))
+    let dn = (a.n as f64 - size) / size;
+    let dg = t.rg_over_d.map_or(0.0, |g| (a.rg / d - g) / g);
+    // A μ that is not a number (no contacts) is as far as can be.
+    let dm = t.coordination_moment.map_or(0.0, |m| {
+        let x = (a.coordination_moment - m) / m;
+        if x.is_nan() {
+            f64::INFINITY
+        } else {
+            x
+        }
+    });
+    Some(dn.hypot(dg).hypot(dm))
 }
 
 /// Pick the agglomerate of each target (`aggs` largest first, particle
@@ -106,7 +119,7 @@ pub fn pick(aggs: &[Grown], targets: &[crate::config::ExportTarget], d: f64) -> 
     }
     for (t, o) in targets.iter().zip(out.iter_mut()) {
         if t.size.is_some() {
-            let dist = |k: usize| target_distance(aggs[k].n, aggs[k].rg / d, t).expect("a size target");
+            let dist = |k: usize| target_distance(&aggs[k], d, t).expect("a size target");
             *o = (0..aggs.len()).filter(|&k| !used[k]).min_by(|&a, &b| dist(a).total_cmp(&dist(b)).then(aggs[b].n.cmp(&aggs[a].n)));
             if let Some(k) = *o {
                 used[k] = true;
@@ -169,7 +182,7 @@ mod tests {
     }
 
     fn agg(n: usize, rg: f64) -> Grown {
-        Grown { n, rg, members: vec![0], positions: Vec::new(), coordination: 2.0 * (n - 1) as f64 / n as f64 }
+        Grown { n, rg, members: vec![0], positions: Vec::new(), coordination: 2.0 * (n - 1) as f64 / n as f64, coordination_moment: 1.0 }
     }
 
     #[test]
@@ -180,13 +193,30 @@ mod tests {
         assert_eq!(pick(&aggs, &[ExportTarget::by_size("G1", 328)], 1.0), vec![Some(0)]);
         assert_eq!(pick(&aggs, &[ExportTarget::by_size_and_rg("G1", 328, 4.81)], 1.0), vec![Some(1)]);
         let t = ExportTarget::by_size_and_rg("G1", 328, 4.81);
-        let d = target_distance(300, 4.9, &t).unwrap();
+        let d = target_distance(&agg(300, 4.9), 1.0, &t).unwrap();
         assert!((d - ((28.0f64 / 328.0).powi(2) + (0.09f64 / 4.81).powi(2)).sqrt()).abs() < 1e-15);
         // Targets in order, each agglomerate once; ranks first.
         let ts = [ExportTarget::by_size_and_rg("G1", 328, 4.81), ExportTarget::by_size_and_rg("G2", 269, 4.40), ExportTarget::by_rank("big", 1)];
         assert_eq!(pick(&aggs, &ts, 1.0), vec![Some(1), Some(2), Some(0)]);
         // Ties go to the larger.
         assert_eq!(pick(&[agg(12, 2.0), agg(8, 2.0)], &[ExportTarget::by_size("x", 10)], 1.0), vec![Some(0)]);
-        assert_eq!(target_distance(10, 1.0, &ExportTarget::by_rank("r", 1)), None);
+        assert_eq!(target_distance(&agg(10, 1.0), 1.0, &ExportTarget::by_rank("r", 1)), None);
+    }
+
+    #[test]
+    fn export_by_the_second_moment_of_coordination_as_well() {
+        let with = |n: usize, rg: f64, mu: f64| Grown { coordination_moment: mu, ..agg(n, rg) };
+        // Nearest in (N, Rg/d) is the first; with μ = 0.9 the second,
+        // whose rim is less coordinated than its core.
+        let aggs = [with(330, 4.8, 0.99), with(310, 4.7, 0.91), with(200, 4.0, 0.9)];
+        let t = ExportTarget::by_size_and_rg("G1", 328, 4.81);
+        assert_eq!(pick(&aggs, std::slice::from_ref(&t), 1.0), vec![Some(0)]);
+        let tm = t.clone().with_coordination_moment(0.9);
+        assert_eq!(pick(&aggs, std::slice::from_ref(&tm), 1.0), vec![Some(1)]);
+        let d = target_distance(&aggs[1], 1.0, &tm).unwrap();
+        let expect = ((18.0f64 / 328.0).powi(2) + (0.11f64 / 4.81).powi(2) + (0.01f64 / 0.9).powi(2)).sqrt();
+        assert!((d - expect).abs() < 1e-15, "{d} vs {expect}");
+        // Without contacts μ is NaN: never nearer than a number.
+        assert_eq!(target_distance(&with(328, 4.81, f64::NAN), 1.0, &tm), Some(f64::INFINITY));
     }
 }

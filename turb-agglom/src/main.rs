@@ -84,8 +84,9 @@ struct ExportArgs {
     #[arg(long)]
     state: PathBuf,
     /// Targets NAME=SIZE, NAME=SIZE:RG_OVER_D (closest jointly in N and
-    /// Rg/d) or NAME=#RANK (replaces the config's export list), e.g.
-    /// G1=328:4.81,G3=577:6.17 or largest=#1.
+    /// Rg/d), NAME=SIZE:RG_OVER_D:MU (and in the second moment of
+    /// coordination) or NAME=#RANK (replaces the config's export list),
+    /// e.g. G1=328:4.81,G3=577:6.17, G1=328:4.81:0.9 or largest=#1.
     #[arg(long, value_delimiter = ',')]
     targets: Vec<String>,
     /// Output folder for the table, the fit and agglomerates/.
@@ -215,7 +216,13 @@ fn stage1_cmd(cmd: &Cmd) -> Result<(), (u8, String)> {
                         let num = |v: &str| v.parse::<usize>().map_err(|_| (2, format!("--targets: {t:?}: expected a whole number")));
                         Ok(match (size.strip_prefix('#'), size.split_once(':')) {
                             (Some(r), _) => ExportTarget::by_rank(name, num(r)?),
-                            (None, Some((n, g))) => ExportTarget::by_size_and_rg(name, num(n)?, g.parse::<f64>().map_err(|_| (2, format!("--targets: {t:?}: expected Rg/d as a number after ':'")))?),
+                            (None, Some((n, rest))) => {
+                                let real = |v: &str, what: &str| v.parse::<f64>().map_err(|_| (2, format!("--targets: {t:?}: expected {what} as a number, found {v:?}")));
+                                match rest.split_once(':') {
+                                    Some((g, m)) => ExportTarget::by_size_and_rg(name, num(n)?, real(g, "Rg/d")?).with_coordination_moment(real(m, "the second moment of coordination")?),
+                                    None => ExportTarget::by_size_and_rg(name, num(n)?, real(rest, "Rg/d")?),
+                                }
+                            }
                             (None, None) => ExportTarget::by_size(name, num(size)?),
                         })
                     })

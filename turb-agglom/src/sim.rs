@@ -12,7 +12,7 @@
 //! grow_stats.csv         fluid statistics and agglomerate counts over the growth
 //! sizes.csv              t, N, number of agglomerates of N particles
 //! fractal_stats.csv      the fractal fits (N ≥ fit_min_size, N ≥ 20) and mean coordinations over the growth
-//! fractal.csv            N, Rg_over_r, coordination of every agglomerate with N ≥ fit_min_size at the end
+//! fractal.csv            N, Rg_over_r, coordination, coordination_moment (μ, docs/methods.md §5) of every agglomerate with N ≥ fit_min_size at the end
 //! fractal_fit.json       N = k_f (Rg/r)^d_f, least squares in log–log, at the end
 //! agglomerates/NAME.h5   exported agglomerates (agglomerate files)
 //! checkpoint.h5          the latest state (spin-up or growth); --resume continues

@@ -144,6 +144,10 @@ pub struct Exported {
     pub rg_over_d: f64,
     /// Mean coordination, 2 × contacts / N.
     pub coordination: f64,
+    /// Second moment of the coordination (docs/methods.md §5; None in
+    /// the records of builds before it was kept).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub coordination_moment: Option<f64>,
     /// Distance to its size target ([`crate::export::target_distance`]; None for rank targets).
     pub distance: Option<f64>,
     pub path: PathBuf,
@@ -153,10 +157,16 @@ impl Exported {
     /// One line: N, Rg/d, coordination and distance to the target.
     pub fn describe(&self, target: Option<&crate::config::ExportTarget>) -> String {
         let to = match (target, self.distance) {
-            (Some(t), Some(d)) => format!(", distance {d:.3} to the target (N = {}{})", t.size.unwrap_or(0), t.rg_over_d.map(|g| format!(", Rg/d = {g}")).unwrap_or_default()),
+            (Some(t), Some(d)) => format!(
+                ", distance {d:.3} to the target (N = {}{}{})",
+                t.size.unwrap_or(0),
+                t.rg_over_d.map(|g| format!(", Rg/d = {g}")).unwrap_or_default(),
+                t.coordination_moment.map(|m| format!(", μ(coordination) = {m}")).unwrap_or_default()
+            ),
             _ => String::new(),
         };
-        format!("exported {}: N = {}, Rg/d = {:.3}, coordination {:.2}{to} → {}", self.name, self.n, self.rg_over_d, self.coordination, self.path.display())
+        let moment = self.coordination_moment.map(|m| format!(" (second moment {m:.3})")).unwrap_or_default();
+        format!("exported {}: N = {}, Rg/d = {:.3}, coordination {:.2}{moment}{to} → {}", self.name, self.n, self.rg_over_d, self.coordination, self.path.display())
     }
 }
 
@@ -238,9 +248,9 @@ fn finish(cfg: &TurbConfig, sim: &TurbSim, out: &Path) -> Result<GrowSummary, St
     let sys = &parts.dem;
     let r = sys.model.material.radius();
     let aggs = grown(sys);
-    let mut table = "N,Rg_over_r,coordination\n".to_string();
+    let mut table = "N,Rg_over_r,coordination,coordination_moment\n".to_string();
     for a in aggs.iter().filter(|a| a.n >= cfg.fit_min_size) {
-        table += &format!("{},{},{}\n", a.n, a.rg / r, a.coordination);
+        table += &format!("{},{},{},{}\n", a.n, a.rg / r, a.coordination, a.coordination_moment);
     }
     write_text(&out.join("fractal.csv"), &table)?;
     let count = aggs.iter().filter(|a| a.n >= cfg.fit_min_size).count();
@@ -268,11 +278,11 @@ fn finish(cfg: &TurbConfig, sim: &TurbSim, out: &Path) -> Result<GrowSummary, St
         let Some(k) = chosen else { continue };
         let a = &aggs[k];
         let path = dir.join(format!("{}.h5", e.name));
-        let distance = target_distance(a.n, a.rg / d, e);
-        let config = serde_json::json!({ "stage1": cfg, "target_size": e.size, "target_rg_over_d": e.rg_over_d, "target_rank": e.rank, "Rg_over_d": a.rg / d, "distance": distance, "time": sim.ns.time }).to_string();
+        let distance = target_distance(a, d, e);
+        let config = serde_json::json!({ "stage1": cfg, "target_size": e.size, "target_rg_over_d": e.rg_over_d, "target_coordination_moment": e.coordination_moment, "target_rank": e.rank, "Rg_over_d": a.rg / d, "coordination_moment": a.coordination_moment, "distance": distance, "time": sim.ns.time }).to_string();
         let prov = Provenance { tool: "turb-agglom".into(), version: crate::VERSION.into(), config, sim_time: sim.ns.time };
         let contacts = write_grown(&path, sys, a, prov).map_err(|e| e.to_string())?;
-        exported.push(Exported { name: e.name.clone(), n: a.n, rg_over_d: a.rg / d, coordination: 2.0 * contacts as f64 / a.n as f64, distance, path });
+        exported.push(Exported { name: e.name.clone(), n: a.n, rg_over_d: a.rg / d, coordination: 2.0 * contacts as f64 / a.n as f64, coordination_moment: a.coordination_moment.is_finite().then_some(a.coordination_moment), distance, path });
     }
     let summary = GrowSummary {
         config: cfg.clone(),

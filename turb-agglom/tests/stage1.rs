@@ -124,11 +124,17 @@ fn a_32_cubed_run_forms_and_exports_agglomerates() {
     }
     // The fractal table has the columns postproc reads.
     let table = std::fs::read_to_string(out.join("fractal.csv")).unwrap();
-    assert!(table.starts_with("N,Rg_over_r,coordination\n") && table.lines().count() > 2, "{table}");
-    // Every agglomerate is connected: coordination ≥ 2 (N − 1)/N.
+    assert!(table.starts_with("N,Rg_over_r,coordination,coordination_moment\n") && table.lines().count() > 2, "{table}");
+    // Every agglomerate is connected: coordination ≥ 2 (N − 1)/N; pairs
+    // and triangles have μ(coordination) = 1 (each member alike), and a
+    // connected agglomerate's μ is positive.
     for l in table.lines().skip(1) {
         let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
         assert!(v[2] >= 2.0 * (v[0] - 1.0) / v[0] - 1e-12, "{l}");
+        assert!(v[3] > 0.0 && v[3].is_finite(), "{l}");
+        if v[0] == 2.0 {
+            assert!((v[3] - 1.0).abs() < 1e-12, "{l}");
+        }
     }
     // A second run keeps the spun-up field.
     let o = Command::new(bin()).args(["spinup", "--config"]).arg(&cfg).arg("--out").arg(&out).output().unwrap();
@@ -142,6 +148,23 @@ fn a_32_cubed_run_forms_and_exports_agglomerates() {
     assert!(err.lines().any(|l| l.starts_with("exported y: N = ") && l.contains("coordination") && l.contains("to the target (N = 4, Rg/d = 1)")), "{err}");
     let grow: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("again/grow.json")).unwrap()).unwrap();
     assert!(grow["exported"][1]["distance"].as_f64().unwrap() >= 0.0 && grow["exported"][1]["coordination"].as_f64().unwrap() >= 1.0, "{grow}");
+    // A target of the second moment of coordination too: its value and
+    // the agglomerate's are printed, recorded and in the file's provenance.
+    let o = Command::new(bin()).args(["export", "--config"]).arg(&cfg).arg("--state").arg(out.join("final_state.h5")).args(["--targets", "z=4:1.0:0.9"]).arg("--out").arg(dir.join("moment")).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.lines().any(|l| l.starts_with("exported z: N = ") && l.contains("second moment") && l.contains("μ(coordination) = 0.9)")), "{err}");
+    let grow: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("moment/grow.json")).unwrap()).unwrap();
+    let mu = grow["exported"][0]["coordination_moment"].as_f64().unwrap();
+    let prov: serde_json::Value = serde_json::from_str(&AgglomerateFile::read(&dir.join("moment/agglomerates/z.h5")).unwrap().provenance.config).unwrap();
+    assert_eq!((prov["target_coordination_moment"].as_f64(), prov["coordination_moment"].as_f64()), (Some(0.9), Some(mu)), "{prov}");
+    // A malformed or non-positive moment is refused with exit code 2, naming it.
+    for bad in ["z=4:1.0:x", "z=4:1.0:-1"] {
+        let o = Command::new(bin()).args(["export", "--config"]).arg(&cfg).arg("--state").arg(out.join("final_state.h5")).args(["--targets", bad]).arg("--out").arg(dir.join("bad")).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{bad}: {err}");
+        assert!(err.contains("second moment of coordination") || err.contains("coordination_moment"), "{bad}: {err}");
+    }
 }
 
 #[test]
