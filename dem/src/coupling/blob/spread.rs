@@ -99,12 +99,13 @@ impl BlobSpreader {
         });
     }
 
-    /// Spread K ≤ 4 scalar values per particle onto K grids in one pass
-    /// over the stencils: the same result as K calls of
-    /// [`BlobSpreader::spread`]. Each thread accumulates its x planes in a
-    /// plane of 4-vectors ([`BlobSpreader::spread_plane`]), then copies the
-    /// plane out; every node receives its additions in the order of
-    /// `spread`, so the results are bitwise equal.
+    /// Spread K ≤ 4 scalar values per particle onto K grids: the same
+    /// result as K calls of [`BlobSpreader::spread`], bitwise. For rows
+    /// of at most [`FIXED_WIDEST`] nodes in one pass over the stencils:
+    /// each thread accumulates its x planes in a plane of 4-vectors
+    /// ([`BlobSpreader::spread_plane`]), then copies the plane out, every
+    /// node receiving its additions in the order of `spread`. Wider rows
+    /// are spread value by value with `spread` itself.
     pub fn spread_many<const K: usize>(&mut self, values: [&[f64]; K], out: [&mut [f64]; K]) {
         let g = self.grid;
         self.check_values(&values);
@@ -113,16 +114,12 @@ impl BlobSpreader {
         }
         let plane = g.n[1] * g.n[2];
         if 2 * self.half[2] as usize + 1 > FIXED_WIDEST {
-            // Rows wider than the fixed-width kernels: each value's plane
-            // on its own, z fastest, written in place (a row of W nodes is
-            // W/4 vector additions per value, where the plane of 4-vectors
-            // takes W, not unrolled).
-            let ptrs: [SendPtr<f64>; K] = std::array::from_fn(|k| SendPtr(out[k].as_ptr() as *mut f64));
-            (0..g.n[0]).into_par_iter().for_each(|ix| {
-                // SAFETY: each x plane is one task's.
-                let slabs: [&mut [f64]; K] = std::array::from_fn(|k| unsafe { std::slice::from_raw_parts_mut(ptrs[k].get().add(ix * plane), plane) });
-                self.spread_plane_wide(values, ix, slabs);
-            });
+            // Rows wider than the fixed-width kernels: one value at a time
+            // (a row of W nodes is W/4 vector additions per value, where
+            // the plane of 4-vectors takes W, not unrolled).
+            for (v, o) in values.into_iter().zip(out) {
+                self.spread(v, o);
+            }
             return;
         }
         let threads = self.thread_planes().min(g.n[0]);
@@ -223,47 +220,6 @@ impl BlobSpreader {
                     } else {
                         for (&wzv, &iz) in wz.iter().zip(zn) {
                             add(&mut row[iz as usize], wzv);
-                        }
-                    }
-                }
-            }
-        }
-    }
-
-    /// The spread of K values onto x plane `ix`, one plane per value
-    /// (overwritten), for rows wider than [`FIXED_WIDEST`]: the
-    /// operations and their order of [`BlobSpreader::spread`], value by
-    /// value, so the results are bitwise equal.
-    fn spread_plane_wide<const K: usize>(&self, values: [&[f64]; K], ix: usize, mut slabs: [&mut [f64]; K]) {
-        let g = self.grid;
-        let nz = g.n[2];
-        let inv_cell = 1.0 / g.cell_volume();
-        let hx = self.half[0];
-        for s in &mut slabs {
-            s.iter_mut().for_each(|v| *v = 0.0);
-        }
-        for d in -hx..=hx {
-            let Some(bin) = self.bin(ix as i64 - d) else { continue };
-            for j in bin {
-                let st = self.stencil(j);
-                let p = self.order[j] as usize;
-                let scale = st.w[0][(d + hx) as usize] * self.inv_norm[j] * inv_cell;
-                let (wz, zn) = st.row(2);
-                let z0 = st.z_run();
-                for k in 0..K {
-                    let amp = values[k][p] * scale;
-                    let slab = &mut *slabs[k];
-                    for (ky, iy) in st.axis(1) {
-                        let ay = amp * st.w[1][ky];
-                        let row = &mut slab[iy * nz..(iy + 1) * nz];
-                        if let Some(z0) = z0 {
-                            for (r, &wzv) in row[z0..z0 + wz.len()].iter_mut().zip(wz) {
-                                *r += ay * wzv;
-                            }
-                        } else {
-                            for (&wzv, &iz) in wz.iter().zip(zn) {
-                                row[iz as usize] += ay * wzv;
-                            }
                         }
                     }
                 }
